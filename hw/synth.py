@@ -1,4 +1,4 @@
-"""``spikekal synth``: synthesise gateware with Yosys and report LUTs, flip-flops, BRAMs, DSPs.
+"""``spikekal synth nfu|core``: synthesise gateware with Yosys; report LUTs, flip-flops, BRAMs, DSPs.
 
 The design is exported to RTLIL by Amaranth's own back end, then synthesised by a
 full Yosys (``synth_ice40 -dsp`` for an iCE40 UP5K-class part, ``synth_xilinx`` for
@@ -15,11 +15,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 
 from spikekal.errors import UserError
 
-HELP = "synthesise the NFU with Yosys and print LUTs, flip-flops, block RAMs and DSPs"
+HELP = ("synthesise the NFU or the core with Yosys and print LUTs, flip-flops, block RAMs "
+        "and DSPs")
 
 TARGETS = {
     "ice40": "synth_ice40 -dsp -top {top}",
@@ -117,28 +119,66 @@ def nfu_rtlil(lanes: int) -> str:
     return rtlil.convert(nfu, name="top")
 
 
+def core_rtlil(design: str, lanes: int = 1) -> str:
+    """RTLIL of a core synthesis top (``spikekal.hw.core.synth_tops.TOPS``); the NFU of
+    ``core+retire+nfu`` at its default configuration with ``lanes`` lanes."""
+    from dataclasses import replace
+
+    from amaranth.back import rtlil
+
+    from spikekal.hw.core.synth_tops import TOPS, CoreTop
+    from spikekal.nfu.config import NFUConfig
+
+    options = dict(TOPS[design])
+    if "nfu" in options:
+        options["nfu"] = replace(NFUConfig(), lanes=lanes)
+    return rtlil.convert(CoreTop(**options), name="top")
+
+
 def add_arguments(parser) -> None:
-    parser.add_argument("unit", choices=["nfu"], help="the unit to synthesise")
+    parser.add_argument("unit", choices=["nfu", "core"],
+                        help="nfu: the neuromorphic unit; core: the core without and with its "
+                             "retirement port, and with the NFU attached")
     parser.add_argument("--lanes", type=int, action="append", choices=LANES_CHOICES,
-                        help="LANES setting (repeatable; default: 1, 2, 4 and 8)")
+                        help="LANES setting (repeatable; default: 1, 2, 4 and 8 for nfu, "
+                             "1 for the NFU attached to the core)")
     parser.add_argument("--target", action="append", choices=sorted(TARGETS),
                         help="FPGA family (repeatable; default: both)")
 
 
-def format_row(lanes: int, target: str, r: Resources) -> str:
-    """One line of the report table."""
-    return (f"| {lanes:5d} | {target:6s} | {r.luts:6d} | {r.ffs:5d} | {r.brams:5g} | "
-            f"{r.dsps:4d} | {r.lutram:6d} | {r.carry:5d} |")
+HEADER = ("| design          | LANES | target |   LUTs |   FFs | BRAMs | DSPs | LUTRAM | carry |\n"
+          "|:----------------|------:|:-------|-------:|------:|------:|-----:|-------:|------:|")
+
+
+def format_row(design: str, lanes: int | None, target: str, r: Resources) -> str:
+    """One line of the report table (``lanes`` None: no NFU in the design)."""
+    lanes_text = "-" if lanes is None else str(lanes)
+    return (f"| {design:15s} | {lanes_text:>5s} | {target:6s} | {r.luts:6d} | {r.ffs:5d} | "
+            f"{r.brams:5g} | {r.dsps:4d} | {r.lutram:6d} | {r.carry:5d} |")
+
+
+def designs(unit: str, lanes_list: list[int] | None):
+    """The (design, lanes, RTLIL thunk) rows that ``spikekal synth UNIT`` reports."""
+    if unit == "nfu":
+        for lanes in lanes_list or LANES_CHOICES:
+            yield "nfu", lanes, lambda lanes=lanes: nfu_rtlil(lanes)
+        return
+    yield "core", None, lambda: core_rtlil("core")
+    yield "core+retire", None, lambda: core_rtlil("core+retire")
+    for lanes in lanes_list or [1]:
+        yield "core+retire+nfu", lanes, lambda lanes=lanes: core_rtlil("core+retire+nfu", lanes)
 
 
 def run(args) -> int:
-    lanes_list = args.lanes or list(LANES_CHOICES)
     targets = args.target or ["ice40", "xilinx"]
-    print("| LANES | target |   LUTs |   FFs | BRAMs | DSPs | LUTRAM | carry |")
-    print("|------:|:-------|-------:|------:|------:|-----:|-------:|------:|")
-    for lanes in lanes_list:
-        rtlil = nfu_rtlil(lanes)
+    print(HEADER)
+    for design, lanes, make_rtlil in designs(args.unit, args.lanes):
+        rtlil = make_rtlil()
         for target in targets:
-            print(format_row(lanes, target, classify(synthesize(rtlil, target), target)),
-                  flush=True)
+            label = design if lanes is None else f"{design} LANES {lanes}"
+            print(f"synthesising {label} for {target} ...", file=sys.stderr, flush=True)
+            start = time.monotonic()
+            resources = classify(synthesize(rtlil, target), target)
+            print(format_row(design, lanes, target, resources), flush=True)
+            print(f"  {time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
     return 0

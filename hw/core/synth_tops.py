@@ -1,15 +1,11 @@
 """Synthesis tops for the core: with and without its retirement port, and with the NFU.
 
-``python -m spikekal.hw.core.synth_tops [--target ice40|xilinx ...]`` synthesises each
-with ``spikekal.hw.synth`` (Yosys) and prints LUTs, FFs, BRAMs, DSPs. The RAM is left
-out (it is the SoC's, and 256 KiB would dominate every figure); the buses are ports.
+``spikekal synth core`` (``spikekal.hw.synth``) synthesises each. The RAM is left out
+(it is the SoC's, and 256 KiB would dominate every figure); the buses are ports.
 """
 from __future__ import annotations
 
-import argparse
-
 from amaranth import Module
-from amaranth.back import rtlil
 from amaranth.lib import wiring
 from amaranth.lib.wiring import Out
 
@@ -55,23 +51,3 @@ TOPS = {
     "core+retire+nfu": dict(trace=True, nfu=NFUConfig()),
 }
 
-
-def main(argv=None) -> int:
-    from spikekal.hw.synth import classify, synthesize
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--target", action="append", choices=("ice40", "xilinx"))
-    args = parser.parse_args(argv)
-    print("| design | target | LUTs | FFs | BRAMs | DSPs | LUTRAM | carry |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
-    for name, options in TOPS.items():
-        text = rtlil.convert(CoreTop(**options), name="top")
-        for target in args.target or ["xilinx", "ice40"]:
-            r = classify(synthesize(text, target), target)
-            print(f"| {name} | {target} | {r.luts} | {r.ffs} | {r.brams:g} | {r.dsps} | "
-                  f"{r.lutram} | {r.carry} |", flush=True)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,6 +1,7 @@
 """``spikekal synth``: cell classification, tool discovery, argument errors, and real Yosys runs
 (skipped when no full Yosys is installed)."""
 import importlib.util
+import re
 import shutil
 
 import pytest
@@ -75,5 +76,51 @@ def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
     assert cli.main(["synth", "nfu", "--lanes", "2", "--lanes", "8", "--target", "ice40"]) == 0
     assert seen == [("rtlil 2", "ice40"), ("rtlil 8", "ice40")]
     rows = [line for line in capsys.readouterr().out.splitlines() if "ice40" in line]
-    assert rows == ["|     2 | ice40  |      7 |     0 |     0 |    0 |      0 |     0 |",
-                    "|     8 | ice40  |      7 |     0 |     0 |    0 |      0 |     0 |"]
+    assert rows == [
+        "| nfu             |     2 | ice40  |      7 |     0 |     0 |    0 |      0 |     0 |",
+        "| nfu             |     8 | ice40  |      7 |     0 |     0 |    0 |      0 |     0 |"]
+
+
+def test_synth_core_reports_the_three_tops(monkeypatch, capsys):
+    seen = []
+    monkeypatch.setattr(synth, "core_rtlil", lambda design, lanes=1: f"{design} {lanes}")
+    monkeypatch.setattr(synth, "synthesize",
+                        lambda text, target: seen.append((text, target)) or {"LUT6": 3})
+    assert cli.main(["synth", "core", "--target", "xilinx", "--lanes", "4"]) == 0
+    assert seen == [("core 1", "xilinx"), ("core+retire 1", "xilinx"),
+                    ("core+retire+nfu 4", "xilinx")]
+    captured = capsys.readouterr()
+    rows = [line.split("|")[1:4] for line in captured.out.splitlines() if "xilinx" in line]
+    assert [[cell.strip() for cell in row] for row in rows] == [
+        ["core", "-", "xilinx"], ["core+retire", "-", "xilinx"],
+        ["core+retire+nfu", "4", "xilinx"]]
+    assert "synthesising core+retire+nfu LANES 4 for xilinx" in captured.err
+
+
+def _top_ports(text):
+    return set(re.findall(r"^  wire width \d+ (?:input|output) \d+ +\\(\S+)$", text, re.M))
+
+
+def _modules(text):
+    return set(re.findall(r"^module \\(\S+)$", text, re.M))
+
+
+def test_core_tops_export_with_the_requested_nfu():
+    """``core`` has no retirement port (so Yosys drops the tracing logic) and no NFU; the
+    NFU top carries the NFU with one bank module per requested lane."""
+    core = synth.core_rtlil("core")
+    assert "retire" not in _top_ports(core) and "halted" in _top_ports(core)
+    assert not any(name.startswith("top.nfu") for name in _modules(core))
+    with_nfu = synth.core_rtlil("core+retire+nfu", lanes=2)
+    assert "retire" in _top_ports(with_nfu)
+    assert {"top.nfu.bank0", "top.nfu.bank1"} <= _modules(with_nfu)
+    assert "top.nfu.bank2" not in _modules(with_nfu)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["ice40", "xilinx"])
+def test_core_synthesises(target):
+    """The core alone: a multiplier in DSPs and well under the NFU's size."""
+    require_yosys()
+    r = synth.classify(synth.synthesize(synth.core_rtlil("core"), target), target)
+    assert 800 < r.luts < 5000 and r.ffs > 300 and r.dsps >= 1
