@@ -3,6 +3,7 @@
 import importlib.util
 import re
 import shutil
+import subprocess
 
 import pytest
 from amaranth import Module, Signal
@@ -10,7 +11,7 @@ from amaranth.back import rtlil
 
 from spikekal import cli
 from spikekal.errors import UserError
-from spikekal.hw import synth
+from spikekal.hw import synth, yosys_flows
 
 
 def require_yosys():
@@ -60,6 +61,46 @@ def test_yosys_counts_a_known_design_on_xilinx():
     assert r.ffs >= 4                 # the counter (the product register may sit in the DSP)
 
 
+def _yosys_help(command):
+    proc = subprocess.run([*synth.yosys_command(), "-h", command], capture_output=True,
+                          text=True, check=True)
+    return proc.stdout
+
+
+def _coarse_step(help_text, target):
+    """The commands of the ``coarse:`` step in ``help synth_*``, options resolved as
+    ``yosys_flows`` uses them (``-dsp`` on iCE40, 6-input LUTs on 7-series)."""
+    lines = help_text.split("\n    coarse:\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    commands = []
+    for line in lines:
+        command, _, condition = line.strip().partition("  ")
+        condition = condition.strip()
+        if condition and condition != "(if -dsp)":
+            continue
+        command = re.sub(r" \[[^]]*\]", "", command).replace("LUT_WIDTH=[46]", "LUT_WIDTH=6")
+        commands.append(command)
+    return commands
+
+
+@pytest.mark.parametrize("target", ["ice40", "xilinx"])
+def test_flow_command_lists_match_the_installed_yosys(target):
+    """yosys_flows copies each family's coarse step; it must still be Yosys' own, and
+    the label it resumes at must follow that step."""
+    require_yosys()
+    help_text = _yosys_help(f"synth_{target}")
+    assert _coarse_step(help_text, target) == yosys_flows.COARSE[target]
+    labels = re.findall(r"^    (\w+):", help_text, re.M)
+    assert labels[labels.index("coarse") + 1] == yosys_flows.RESUME[target]
+
+
+@pytest.mark.parametrize("target", ["ice40", "xilinx"])
+def test_flow_without_share_equals_the_standard_flow_on_a_small_design(target):
+    require_yosys()
+    design = _counter_and_multiplier()
+    assert (synth.synthesize(design, target)
+            == synth.synthesize(design, target, share=True))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("target", ["ice40", "xilinx"])
 def test_nfu_synthesises(target):
@@ -72,7 +113,7 @@ def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
     seen = []
     monkeypatch.setattr(synth, "nfu_rtlil", lambda lanes: f"rtlil {lanes}")
     monkeypatch.setattr(synth, "synthesize",
-                        lambda text, target: seen.append((text, target)) or {"SB_LUT4": 7})
+                        lambda text, target, share: seen.append((text, target)) or {"SB_LUT4": 7})
     assert cli.main(["synth", "nfu", "--lanes", "2", "--lanes", "8", "--target", "ice40"]) == 0
     assert seen == [("rtlil 2", "ice40"), ("rtlil 8", "ice40")]
     rows = [line for line in capsys.readouterr().out.splitlines() if "ice40" in line]
@@ -85,7 +126,7 @@ def test_synth_core_reports_the_three_tops(monkeypatch, capsys):
     seen = []
     monkeypatch.setattr(synth, "core_rtlil", lambda design, lanes=1: f"{design} {lanes}")
     monkeypatch.setattr(synth, "synthesize",
-                        lambda text, target: seen.append((text, target)) or {"LUT6": 3})
+                        lambda text, target, share: seen.append((text, target)) or {"LUT6": 3})
     assert cli.main(["synth", "core", "--target", "xilinx", "--lanes", "4"]) == 0
     assert seen == [("core 1", "xilinx"), ("core+retire 1", "xilinx"),
                     ("core+retire+nfu 4", "xilinx")]
@@ -124,3 +165,13 @@ def test_core_synthesises(target):
     require_yosys()
     r = synth.classify(synth.synthesize(synth.core_rtlil("core"), target), target)
     assert 800 < r.luts < 5000 and r.ffs > 300 and r.dsps >= 1
+
+
+@pytest.mark.parametrize("target", ["ice40", "xilinx"])
+def test_default_script_is_the_family_script_without_share(target):
+    commands = [c.strip() for c in yosys_flows.script(target, "top").split(";")]
+    assert "share" not in commands
+    assert commands[0] == yosys_flows.STANDARD[target].format(top="top") + " -run :coarse"
+    assert commands[1:-1] == [c for c in yosys_flows.COARSE[target] if c != "share"]
+    assert yosys_flows.script(target, "top", share=True) == \
+        yosys_flows.STANDARD[target].format(top="top")
