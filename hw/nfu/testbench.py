@@ -69,8 +69,7 @@ class Bench:
         self.dut = dut
         self.config = dut.config
         self.registers = register_map(dut.config)
-        self._memories = ([mem for banks in dut.neuron_mem for mem in banks]
-                          + [mem for banks in dut.syn_mem for mem in banks])
+        self._memories = [*dut.neuron_mem, *dut.syn_mem]
         self._enables = None            # write enables, one bit per memory, once elaborated
         self._dirty = (1 << len(self._memories)) - 1
         self._cells = None
@@ -85,7 +84,7 @@ class Bench:
     async def execute(self, ctx, operation: Operation):
         """Issue one instruction and wait for its result: (rd value or None, latency, tag)."""
         if self._enables is None:
-            self._enables = Cat(*[mem.write_ports[0].en for mem in self._memories])
+            self._enables = Cat(*[mem.write_ports[0].en.any() for mem in self._memories])
         p = self.dut.port
         ctx.set(p.valid, 1)
         ctx.set(p.insn, operation.word)
@@ -107,20 +106,18 @@ class Bench:
         return value, cycles, tag
 
     def _memory_cells(self):
-        """Per memory (in ``_memories`` order): its (array, index, row object) triples."""
+        """Per memory (in ``_memories`` order): its (row object, row layout, array, index)
+        cells; field f of the row goes to ``array[f][index]``."""
         c, d, lanes = self.config, self.dut, self.config.lanes
         cells = [[] for _ in self._memories]
-        for f, banks in enumerate(d.neuron_mem):
-            for n in range(c.neurons):
-                bank, row = neuron_place(n, lanes)
-                cells[f * lanes + bank].append((self._neurons, (f, n), banks[bank].data[row]))
-        base = len(d.neuron_mem) * lanes
-        for f, banks in enumerate(d.syn_mem):
-            for r in range(c.syn_rows):
-                for col in range(c.syn_cols):
-                    bank, addr = synapse_place(r, col, c.syn_cols, lanes)
-                    cells[base + f * lanes + bank].append(
-                        (self._synapses, (f, r, col), banks[bank].data[addr]))
+        for n in range(c.neurons):
+            bank, row = neuron_place(n, lanes)
+            cells[bank].append((d.neuron_mem[bank].data[row], d.neuron_row, self._neurons, n))
+        for r in range(c.syn_rows):
+            for col in range(c.syn_cols):
+                bank, addr = synapse_place(r, col, c.syn_cols, lanes)
+                cells[lanes + bank].append((d.syn_mem[bank].data[addr], d.syn_row,
+                                            self._synapses, (r, col)))
         return cells
 
     def read_state(self, ctx, full: bool = False) -> NFUState:
@@ -131,8 +128,9 @@ class Bench:
         get = ctx.get
         for k, cells in enumerate(self._cells):
             if dirty >> k & 1:
-                for array, index, row in cells:
-                    array[index] = get(row)
+                for row, layout, array, index in cells:
+                    for f, value in enumerate(layout.decode(get(row))):
+                        array[f][index] = value
         self._dirty = 0
         cfg = [0] * (LAYER_BASE + LAYER_STRIDE * self.config.layers)
         for index, reg in self.registers.items():

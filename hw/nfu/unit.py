@@ -9,13 +9,14 @@ reading memories in the step's cycle and computing/writing in the next.
 """
 
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
-from amaranth.lib import enum, wiring
+from amaranth.lib import data, enum, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from spikekal.hw.nfu.arith import leak, min_max, rshr
 from spikekal.hw.nfu.banks import neuron_rows
 from spikekal.hw.nfu.decode import Op, decode_into
+from spikekal.hw.nfu.rows import PackedRow
 from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
 from spikekal.nfu.config import MASK_BITS, NFUConfig
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STATUS_CFG,
@@ -62,6 +63,12 @@ def _wire(module, expr, name):
     return sig
 
 
+def _registers(name, fields):
+    """The fields (in order) of one signal named ``name`` with a struct of ``fields``."""
+    sig = Signal(data.StructLayout(fields), name=name)
+    return [sig[field] for field in fields]
+
+
 def _or(values):
     """OR of a list of 1-bit values."""
     result = values[0]
@@ -80,9 +87,11 @@ def _reg_shape(reg):
 class NFU(wiring.Component):
     """The neuromorphic functional unit for one ``NFUConfig`` (sizes, widths and LANES).
 
-    Neuron field f of bank b is ``neuron_mem[f][b]``; synapse weights and
-    eligibilities of bank b are ``syn_mem[W][b]`` / ``syn_mem[E][b]`` (placement in
-    ``spikekal.hw.nfu.banks``); configuration register k is ``cfg[k]``.
+    Bank b keeps its neurons' fields in the rows of ``neuron_mem[b]`` (layout
+    ``neuron_row``), a copy of their trace and spike fields in ``pre_mem[b]`` (read
+    as presynaptic neurons, ``pre_row``) and its synapses' weight and eligibility in
+    ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``.
+    Configuration register k is ``cfg[k]``, a field of the signal ``cfg_file``.
     """
 
     port: In(NFUPort())
@@ -97,14 +106,22 @@ class NFU(wiring.Component):
                     unsigned(c.dec_bits), signed(c.bias_bits), unsigned(1),
                     unsigned(c.cnt_bits)]
         self.neuron_ranges = n_ranges
-        self.neuron_mem = [[Memory(shape=shape, depth=neuron_rows(c.neurons, L), init=[])
-                            for _ in range(L)] for shape in n_shapes]
-        self.syn_mem = [[Memory(shape=signed(bits), depth=c.synapses // L, init=[])
-                         for _ in range(L)] for bits in (c.w_bits, c.e_bits)]
-        self.cfg = {}
-        for index, reg in self.registers.items():
-            if reg.kind != "ro":
-                self.cfg[index] = Signal(_reg_shape(reg), init=reg.reset, name=f"cfg_{reg.name}")
+        self.neuron_row = PackedRow(n_shapes)
+        self.pre_row = PackedRow([n_shapes[TR], n_shapes[SPK]])
+        self.syn_row = PackedRow([signed(c.w_bits), signed(c.e_bits)])
+        rows = neuron_rows(c.neurons, L)
+        self.neuron_mem = [Memory(shape=self.neuron_row.width, depth=rows, init=[])
+                           for _ in range(L)]
+        self.pre_mem = [Memory(shape=self.pre_row.width, depth=rows, init=[]) for _ in range(L)]
+        self.syn_mem = [Memory(shape=self.syn_row.width, depth=c.synapses // L, init=[])
+                        for _ in range(L)]
+        # the writable registers as fields of one signal: pysim then updates one value per
+        # clock edge rather than one per register (the NFU is idle most cycles in a SoC)
+        writable = {index: reg for index, reg in self.registers.items() if reg.kind != "ro"}
+        layout = data.StructLayout({reg.name: _reg_shape(reg) for reg in writable.values()})
+        self.cfg_file = Signal(layout, init={reg.name: reg.reset for reg in writable.values()},
+                               name="cfg")
+        self.cfg = {index: self.cfg_file[reg.name] for index, reg in writable.items()}
 
     def _r(self, name):
         """The register signal of configuration register ``name``."""
@@ -120,30 +137,24 @@ class NFU(wiring.Component):
         p = self.port
 
         # ---- memories and ports ----------------------------------------------------
-        rd_a, rd_b, wr_n = [], [], []
-        for f, banks in enumerate(self.neuron_mem):
-            rd_a.append([]), rd_b.append([]), wr_n.append([])
-            for b, mem in enumerate(banks):
-                m.submodules[f"n_{NEURON_FIELDS[f]}{b}"] = mem
-                rd_a[f].append(mem.read_port())
-                rd_b[f].append(mem.read_port() if f in (TR, SPK) else None)
-                wr_n[f].append(mem.write_port())
-        rd_s, wr_s = [], []
-        for f, banks in enumerate(self.syn_mem):
-            rd_s.append([]), wr_s.append([])
-            for b, mem in enumerate(banks):
-                m.submodules[f"s_{SYNAPSE_FIELDS[f]}{b}"] = mem
-                rd_s[f].append(mem.read_port())
-                wr_s[f].append(mem.write_port())
+        # per bank: port A (neuron_mem), port B (pre_mem), synapse port (syn_mem), one
+        # write port each (enables per field, see PackedRow)
+        rd_a, rd_b, rd_s, wr_n, wr_pre, wr_s = [], [], [], [], [], []
+        for b in range(L):
+            for name, mem, row, reads, writes in (
+                    ("neurons", self.neuron_mem[b], self.neuron_row, rd_a, wr_n),
+                    ("pre", self.pre_mem[b], self.pre_row, rd_b, wr_pre),
+                    ("synapses", self.syn_mem[b], self.syn_row, rd_s, wr_s)):
+                m.submodules[f"{name}{b}"] = mem
+                reads.append(mem.read_port())
+                writes.append(mem.write_port(granularity=1))
 
         # ---- latched operation ---------------------------------------------------
+        # Registers that change together are fields of one signal (pysim updates each
+        # signal of a clocked process at every edge, so fewer signals run faster).
         phase = Signal(Phase)
-        op = Signal(Op)
-        field = Signal(3)
-        rs1 = Signal(32)
-        rs2 = Signal(32)
-        tag = Signal(5)
-        imm = Signal(12)
+        op, field, rs1, rs2, tag, imm = _registers("operation", {
+            "op": Op, "field": 3, "rs1": 32, "rs2": 32, "tag": 5, "imm": 12})
         dec_op = Signal(Op)
         dec_field = Signal(3)
         m.submodules.decode = decoder = Module()
@@ -152,28 +163,26 @@ class NFU(wiring.Component):
 
         # ---- step state -----------------------------------------------------------
         count_bits = max(N, c.syn_rows, MASK_BITS).bit_length() + 1
-        g = Signal(count_bits)       # lane group (tick, clear, prop, elig) or row block (reward)
-        i = Signal(6)                # pre row within a group (elig)
-        more = Signal()              # a step remains to be issued
-        n_r = Signal(count_bits)     # neurons (tick, clear) or pre rows (elig, reward)
-        post_r = Signal(count_bits)
-        groups_r = Signal(count_bits)
-        pb_r, qb_r, wb_r = Signal(16), Signal(16), Signal(16)
-        j_r = Signal(24)
-        bits_r = Signal(MASK_BITS)
-        rem = Signal(MASK_BITS)
-        mask_r = Signal(MASK_BITS)
+        # g: lane group (tick, clear, prop, elig) or row block (reward); i: pre row within
+        # a group (elig); more: a step remains to be issued; rem: spikes left (prop);
+        # mask_r: spikes so far (tick)
+        g, i, more, rem, mask_r = _registers("step", {
+            "g": count_bits, "i": 6, "more": 1, "rem": MASK_BITS, "mask": MASK_BITS})
+        # the ranges resolved in SETUP: n_r counts neurons (tick, clear) or pre rows
+        # (elig, reward); get_bank/get_ok: where a get's row is and whether it exists
+        n_r, post_r, groups_r, pb_r, qb_r, wb_r, j_r, bits_r, get_bank, get_ok = _registers(
+            "span", {"n": count_bits, "post": count_bits, "groups": count_bits,
+                     "pre_base": 16, "post_base": 16, "w_base": 16, "j": 24,
+                     "bits": MASK_BITS, "get_bank": max(1, lb), "get_ok": 1})
         acc = [Signal(signed(max(c.i_bits, c.w_bits + 6) + 2), name=f"acc{b}") for b in range(L)]
 
         # pipeline registers: what the step issued last cycle needs when its data arrives
-        pv = Signal()
-        g_p = Signal(count_bits)
-        first_p, last_p = Signal(), Signal()
-        rot_p = Signal(max(1, lb))
-        psel_p = Signal(max(1, lb))
-        act_p = Signal(L)
-        nrow_p = [Signal(range(max(2, neuron_rows(N, L))), name=f"nrow_p{b}") for b in range(L)]
-        saddr_p = [Signal(range(max(2, c.synapses // L)), name=f"saddr_p{b}") for b in range(L)]
+        rows_n, rows_s = max(2, neuron_rows(N, L)), max(2, c.synapses // L)
+        pv, g_p, first_p, last_p, rot_p, psel_p, act_p, nrow_p, saddr_p = _registers(
+            "pipe", {"valid": 1, "g": count_bits, "first": 1, "last": 1, "rot": max(1, lb),
+                     "psel": max(1, lb), "act": L,
+                     "nrow": data.ArrayLayout(range(rows_n), L),
+                     "saddr": data.ArrayLayout(range(rows_s), L)})
 
         # ---- configuration values ------------------------------------------------
         cfg = {name: self._r(name) for name in (
@@ -373,25 +382,26 @@ class NFU(wiring.Component):
             with m.If(last_issue):
                 m.d.sync += more.eq(0)
 
-        # port A / port B / synapse read addresses
-        for f in range(len(NEURON_FIELDS)):
-            for b in range(L):
-                bank_mods[b].d.comb += rd_a[f][b].addr.eq(naddr[b])
-                if rd_b[f][b] is not None:
-                    bank_mods[b].d.comb += rd_b[f][b].addr.eq(pre_now >> lb)
+        # port A / port B / synapse read addresses; an idle unit reads nothing (an
+        # operation's first read is in SETUP), which spares pysim the reads while idle
+        reading = _wire(m, phase != Phase.IDLE, "reading")
+        for b in range(L):
+            bank_mods[b].d.comb += [rd_a[b].addr.eq(naddr[b]), rd_a[b].en.eq(reading),
+                                    rd_b[b].addr.eq(pre_now >> lb), rd_b[b].en.eq(reading)]
         # synapse address for get/set: row = index / C, col = index % C
         s_row = rs1 >> _log2(C)
         s_col = rs1[:_log2(C)]
         s_bank = (s_row + s_col)[:lb] if L > 1 else Const(0, 1)
         s_addr_single = (s_row << lcl) + (s_col >> lb)
-        for f in range(len(SYNAPSE_FIELDS)):
-            for b in range(L):
-                bank_mods[b].d.comb += rd_s[f][b].addr.eq(
-                    Mux(in_setup, s_addr_single, saddr_issue[b]))
+        for b in range(L):
+            bank_mods[b].d.comb += [
+                rd_s[b].addr.eq(Mux(in_setup, s_addr_single, saddr_issue[b])),
+                rd_s[b].en.eq(reading)]
 
         # ---- datapath: processing of the step issued last cycle -------------------
-        data = [[rd_a[f][b].data for b in range(L)] for f in range(len(NEURON_FIELDS))]
-        sdata = [[rd_s[f][b].data for b in range(L)] for f in range(len(SYNAPSE_FIELDS))]
+        ndata = list(zip(*[self.neuron_row.unpack(rd_a[b].data) for b in range(L)]))
+        sdata = list(zip(*[self.syn_row.unpack(rd_s[b].data) for b in range(L)]))
+        pre_data = list(zip(*[self.pre_row.unpack(rd_b[b].data) for b in range(L)]))
         proc = in_run & pv
         lo = [r[0] for r in self.neuron_ranges]
         hi = [r[1] for r in self.neuron_ranges]
@@ -404,7 +414,7 @@ class NFU(wiring.Component):
             lane_tick.append(tk), lane_syn.append(sy)
         for b in range(L):
             tk = lane_tick[b]
-            v, cur, tr, dc, bias, cnt = (data[f][b] for f in (V, I, TR, DEC, BIAS, CNT))
+            v, cur, tr, dc, bias, cnt = (ndata[f][b] for f in (V, I, TR, DEC, BIAS, CNT))
             vrest = cfg["V_REST"]
             cur_new = leak(cur, cfg["K_I"])
             drive = rshr(cur_new + bias, cfg["K_IV"])
@@ -466,14 +476,13 @@ class NFU(wiring.Component):
             bk = bank_mods[b]
             # prop: accumulate the selected weights per post neuron, saturate once
             w_lane = pick(sdata[W], b, rot_p)
-            total = _wire(lane_syn[b], Mux(first_p, data[I][b], acc[b]) + w_lane, f"sum{b}")
+            total = _wire(lane_syn[b], Mux(first_p, ndata[I][b], acc[b]) + w_lane, f"sum{b}")
             with bk.If(w_prop):
                 bk.d.sync += acc[b].eq(total)
+            enables, values = [], []
             for f in range(len(NEURON_FIELDS)):
-                wp = wr_n[f][b]
                 selects = [w_set_n & here_n[b] & field_hot[f]]
                 value = set_value
-                late = Const(0, 1)            # written from the pipeline registers
                 if f == BIAS:
                     selects.append(w_inject & here_n[b])
                     value = Mux(w_inject, inject_value, value)
@@ -481,19 +490,25 @@ class NFU(wiring.Component):
                     selects += [clear_write & n_act_s[b], w_tick & act_p[b]]
                     value = Mux(clear_write, cfg["V_REST"] if f == V else 0, value)
                     value = Mux(w_tick, tick_out[b][f], value)
-                    late = w_tick
                 if f == I:
                     selects.append(w_prop_last & act_p[b])
                     value = Mux(w_prop, min_max(total, lo[I], hi[I]), value)
-                    late = late | w_prop
-                bk.d.comb += [wp.en.eq(_or(selects)), wp.addr.eq(Mux(late, nrow_p[b], naddr[b])),
-                              wp.data.eq(value)]
+                enables.append(_or(selects))
+                values.append(value)
+            # tick and prop write from the pipeline registers, every other write in SETUP
+            # or at issue (no two kinds in one cycle, so the fields share one address)
+            addr = Mux(w_tick | w_prop, nrow_p[b], naddr[b])
+            bk.d.comb += [wr_n[b].en.eq(self.neuron_row.enable(enables)), wr_n[b].addr.eq(addr),
+                          wr_n[b].data.eq(self.neuron_row.pack(values)),
+                          wr_pre[b].en.eq(self.pre_row.enable([enables[TR], enables[SPK]])),
+                          wr_pre[b].addr.eq(addr),
+                          wr_pre[b].data.eq(self.pre_row.pack([values[TR], values[SPK]]))]
 
         # ---- synapse writes ------------------------------------------------------
         e_lo, e_hi = c.signed_range(c.e_bits)
         m.submodules.pre = pre_mod = Module()
-        tr_pre = pick([rd_b[TR][b].data for b in range(L)], 0, psel_p)
-        spk_pre = _wire(pre_mod, pick([rd_b[SPK][b].data for b in range(L)], 0, psel_p), "spk_pre")
+        tr_pre = pick(pre_data[0], 0, psel_p)
+        spk_pre = _wire(pre_mod, pick(pre_data[1], 0, psel_p), "spk_pre")
         es = cfg["E_SHIFT"]
         pot = _wire(pre_mod, rshr(cfg["A_PLUS"] * tr_pre, es), "pot")
         r_lo, r_hi = c.signed_range(c.reward_bits)
@@ -502,8 +517,8 @@ class NFU(wiring.Component):
         s_addr = _wire(sm, s_addr_single, "s_addr")
         for b in range(L):
             bk = bank_mods[b]
-            tr_post = pick(data[TR], b, rot_p)
-            spk_post = pick(data[SPK], b, rot_p)
+            tr_post = pick(ndata[TR], b, rot_p)
+            spk_post = pick(ndata[SPK], b, rot_p)
             dep = rshr(cfg["A_MINUS"] * tr_post, es)
             e_old = sdata[E][b]
             e_new = _wire(lane_syn[b], min_max(leak(e_old, cfg["K_E"]) + Mux(spk_post, pot, 0)
@@ -511,17 +526,16 @@ class NFU(wiring.Component):
             reward_step = rshr(reward_r * e_old, cfg["LR_SHIFT"])
             w_new = _wire(lane_syn[b], min_max(sdata[W][b] + reward_step, cfg["W_MIN"],
                                                cfg["W_MAX"]), f"w_new{b}")
-            for f, strobe, new in ((W, w_reward, w_new), (E, w_elig, e_new)):
-                wp = wr_s[f][b]
-                bk.d.comb += [
-                    wp.en.eq((w_set_s & here_s[b] & field_hot[f]) | (strobe & act_p[b])),
-                    wp.addr.eq(Mux(strobe, saddr_p[b], s_addr)),
-                    wp.data.eq(Mux(strobe, new, set_value)),
-                ]
+            set_here = w_set_s & here_s[b]
+            bk.d.comb += [
+                wr_s[b].en.eq(self.syn_row.enable([(set_here & field_hot[W]) | (w_reward & act_p[b]),
+                                                   (set_here & field_hot[E]) | (w_elig & act_p[b])])),
+                wr_s[b].addr.eq(Mux(w_reward | w_elig, saddr_p[b], s_addr)),
+                wr_s[b].data.eq(self.syn_row.pack([Mux(w_reward, w_new, set_value),
+                                                   Mux(w_elig, e_new, set_value)])),
+            ]
 
         # ---- results -------------------------------------------------------------
-        get_bank = Signal(max(1, lb))
-        get_ok = Signal()
         with m.If(in_setup):
             m.d.sync += [get_bank.eq(Mux(op == Op.GET_S, s_bank, nr)),
                          get_ok.eq(Mux(op == Op.GET_S, rs1 < c.synapses, rs1 < N))]
@@ -530,7 +544,7 @@ class NFU(wiring.Component):
         with m.Switch(field):
             for f in range(len(NEURON_FIELDS)):
                 with m.Case(f):
-                    m.d.comb += get_n.eq(pick(data[f], 0, get_bank))
+                    m.d.comb += get_n.eq(pick(ndata[f], 0, get_bank))
         with m.Switch(field):
             for f in range(len(SYNAPSE_FIELDS)):
                 with m.Case(f):
