@@ -512,7 +512,9 @@ class NFU(wiring.Component):
         es = cfg["E_SHIFT"]
         pot = _wire(pre_mod, rshr(cfg["A_PLUS"] * tr_pre, es), "pot")
         r_lo, r_hi = c.signed_range(c.reward_bits)
-        reward_r = _wire(pre_mod, min_max(rs2.as_signed(), r_lo, r_hi), "reward_r")
+        # clamped to reward_bits, so the narrow field is exact: R * e then fits one DSP
+        reward_r = _wire(pre_mod, min_max(rs2.as_signed(), r_lo, r_hi)[:c.reward_bits].as_signed(),
+                         "reward_r")
         here_s = _wire(sm, Const(1, 1) << s_bank if L > 1 else Const(1, 1), "here_s")
         s_addr = _wire(sm, s_addr_single, "s_addr")
         for b in range(L):
@@ -527,9 +529,10 @@ class NFU(wiring.Component):
             w_new = _wire(lane_syn[b], min_max(sdata[W][b] + reward_step, cfg["W_MIN"],
                                                cfg["W_MAX"]), f"w_new{b}")
             set_here = w_set_s & here_s[b]
+            w_en = (set_here & field_hot[W]) | (w_reward & act_p[b])
+            e_en = (set_here & field_hot[E]) | (w_elig & act_p[b])
             bk.d.comb += [
-                wr_s[b].en.eq(self.syn_row.enable([(set_here & field_hot[W]) | (w_reward & act_p[b]),
-                                                   (set_here & field_hot[E]) | (w_elig & act_p[b])])),
+                wr_s[b].en.eq(self.syn_row.enable([w_en, e_en])),
                 wr_s[b].addr.eq(Mux(w_reward | w_elig, saddr_p[b], s_addr)),
                 wr_s[b].data.eq(self.syn_row.pack([Mux(w_reward, w_new, set_value),
                                                    Mux(w_elig, e_new, set_value)])),
