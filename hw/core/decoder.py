@@ -5,12 +5,14 @@ bits from ``match``/``mask``, the rest don't-care) that drives a constant ``Deco
 payload derived from the row's ``unit``, ``fmt`` and ``operands``, and the row's
 immediate. Only the ALU's
 operation is looked up by mnemonic (``ALU_OPS``): it is semantics, not encoding.
+A second switch on bits 31:20 recognises the table's counter CSRs (``CSRS``), so
+execute only selects the counter.
 """
 from amaranth import C, Cat, Module
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from spikekal.isa.table import INSTRUCTIONS, Instr
+from spikekal.isa.table import CSRS, INSTRUCTIONS, Instr
 from spikekal.hw.core.layouts import ASel, AluOp, Decoded, ImmFormat, Unit
 
 UNITS = {"alu": Unit.ALU, "branch": Unit.BRANCH, "jump": Unit.JUMP, "load": Unit.LOAD,
@@ -61,6 +63,17 @@ def decoded_fields(instr: Instr) -> dict:
     }
 
 
+def counter_csrs():
+    """(number, counter name, high half) for each counter CSR of the table."""
+    rows = []
+    for name, number in CSRS.items():
+        base = name.removeprefix("m").removesuffix("h")
+        if base not in ("cycle", "instret"):
+            raise ValueError(f"CSR {name}: the core implements only the cycle/instret counters")
+        rows.append((number, base, name.endswith("h")))
+    return rows
+
+
 def rows(nfu: bool):
     """The table rows this core decodes: all of them, the NFU ones only with an NFU."""
     return [row for row in INSTRUCTIONS if nfu or row.unit != "nfu"]
@@ -102,4 +115,10 @@ class Decoder(wiring.Component):
                                  self.imm.eq(immediate(self.insn, fields["imm"]))]
             with m.Default():
                 m.d.comb += self.dec.eq(Decoded.const({"unit": Unit.ILLEGAL}))
+        dec = self.dec
+        with m.Switch(self.insn[20:32]):
+            for number, base, high in counter_csrs():
+                with m.Case(number):
+                    m.d.comb += [dec.csr_known.eq(1), dec.csr_cycle.eq(base == "cycle"),
+                                 dec.csr_high.eq(high)]
         return m

@@ -12,13 +12,13 @@ from amaranth.lib import data, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from spikekal.isa.table import CSRS
 from spikekal.hw.core.alu import alu, branch_taken, multiply, select
 from spikekal.hw.core.divider import Divider
 from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, ExecuteOut, FetchOut, Forward,
                                       Halt, Unit)
 from spikekal.hw.core.pma import MemoryMap
 from spikekal.hw.core.trap import decide_halt
+from spikekal.hw.flat import flat
 
 # Level 1 -> level 2 of the execute stage (see ``Execute.elaborate``).
 Operands = data.StructLayout({
@@ -26,10 +26,7 @@ Operands = data.StructLayout({
     "rs1": 32,
     "rs2": 32,
     "side": 32,        # rd value from the CSR, divider or NFU
-    "csr_old": 32,
-    "csr_known": 1,
-    "csr_cycle": 1,
-    "csr_high": 1,
+    "csr_old": 32,     # the counter CSR's value
     "load_use": 1,
     "stall": 1,
     "fire": 1,
@@ -51,17 +48,6 @@ Datapath = data.StructLayout({
     "halt": Halt,
     "halt_value": 32,
 })
-
-
-def counter_csrs():
-    """(number, counter name, high half) for each counter CSR of the table."""
-    rows = []
-    for name, number in CSRS.items():
-        base = name.removeprefix("m").removesuffix("h")
-        if base not in ("cycle", "instret"):
-            raise ValueError(f"CSR {name}: the core implements only the cycle/instret counters")
-        rows.append((number, base, name.endswith("h")))
-    return rows
 
 
 class Execute(wiring.Component):
@@ -130,11 +116,11 @@ class Execute(wiring.Component):
         d = Signal(Datapath)
 
         # ---- level 1: operands with forwarding, hazards, counter and unit reads ------
-        fx, fwd = self.fx, self.fwd
+        # fields are read through ``flat`` (one slice each, see spikekal.hw.flat)
+        fx, fwd, late = flat(self.fx), flat(self.fwd), flat(self.late)
         dec = fx.dec
         unit = dec.unit
         forwardable = fwd.rd_write & ~fwd.is_load
-        late = self.late
 
         def operand(reg, read):
             """The value of ``reg``: forwarded, else missed while stalled, else as read."""
@@ -147,26 +133,16 @@ class Execute(wiring.Component):
         div_wait = (unit == Unit.DIV) & ~divider.done
         nfu_wait = (unit == Unit.NFU) & ~(self.nfu_issued & self.nfu_result_valid)
         stalls = fx.valid & (hazard | div_wait | nfu_wait)
-        csr_num = fx.insn[20:32]
-        old, known, is_cycle, is_high = 0, 0, 0, 0
-        for number, base, high in counter_csrs():
-            counter = self.cycle if base == "cycle" else self.instret
-            hit = csr_num == number
-            old = Mux(hit, counter[32:] if high else counter[:32], old)
-            known = known | hit
-            if base == "cycle":
-                is_cycle = is_cycle | hit
-            if high:
-                is_high = is_high | hit
+        counter = Mux(dec.csr_cycle, self.cycle, self.instret)
+        old = Mux(dec.csr_high, counter[32:], counter[:32])
         ops.d.comb += [
-            o.x.eq(fx),
+            o.x.eq(self.fx),
             o.rs1.eq(operand(fx.rs1, self.rf_read[0].data)),
             o.rs2.eq(operand(fx.rs2, self.rf_read[1].data)),
             o.load_use.eq(hazard),
             o.stall.eq(stalls),
             o.fire.eq(fx.valid & ~stalls),
-            o.csr_old.eq(old), o.csr_known.eq(known),
-            o.csr_cycle.eq(is_cycle), o.csr_high.eq(is_high),
+            o.csr_old.eq(old),
             o.side.eq(select(unit, {Unit.CSR: old, Unit.DIV: divider.result,
                                     Unit.NFU: self.nfu_result})),
             o.nfu_write.eq(self.nfu_result_write),
@@ -174,7 +150,8 @@ class Execute(wiring.Component):
         ]
 
         # ---- level 2: datapath ----------------------------------------------------------
-        x, rs1, rs2 = o.x, o.rs1, o.rs2
+        of = flat(o)
+        x, rs1, rs2 = of.x, of.rs1, of.rs2
         dec, insn = x.dec, x.insn
         unit = dec.unit
         funct3 = insn[12:15]
@@ -185,7 +162,7 @@ class Execute(wiring.Component):
         target = (Mux(dec.is_jalr, rs1, x.pc) + x.imm)[:32] & ~1
         redirect = (unit == Unit.JUMP) | ((unit == Unit.BRANCH) & branch_taken(funct3, rs1, rs2))
         csr_writes = (funct3[:2] == 1) | (insn[15:20] != 0)
-        decide_halt(dp, self._map, x, rs1, rs2, addr, target, redirect, o.csr_known,
+        decide_halt(dp, self._map, x, rs1, rs2, addr, target, redirect, x.dec.csr_known,
                     csr_writes, d.halt, d.halt_value, d.trap)
         dp.d.comb += [
             d.o.eq(o),
@@ -194,23 +171,24 @@ class Execute(wiring.Component):
             d.redirect.eq(redirect),
             d.csr_writes.eq(csr_writes),
             d.exit.eq(self._map.is_exit(addr, unit == Unit.STORE, funct3[:2])),
-            d.csr_new.eq(select(funct3[:2], {1: csr_src, 2: o.csr_old | csr_src,
-                                             3: o.csr_old & ~csr_src})),
+            d.csr_new.eq(select(funct3[:2], {1: csr_src, 2: of.csr_old | csr_src,
+                                             3: of.csr_old & ~csr_src})),
             d.result.eq(select(unit, {
                 Unit.ALU: alu(dec.alu_op, a, b),
                 Unit.JUMP: (x.pc + 4)[:32],
                 Unit.MUL: multiply(funct3, rs1, rs2),
-            }, o.side)),
+            }, of.side)),
             divider.dividend.eq(rs1),
             divider.divisor.eq(rs2),
             divider.is_signed.eq(~funct3[0]),
             divider.want_rem.eq(funct3[1]),
-            divider.start.eq(x.valid & (unit == Unit.DIV) & ~o.load_use & ~divider.busy
+            divider.start.eq(x.valid & (unit == Unit.DIV) & ~of.load_use & ~divider.busy
                              & ~divider.done),
-            divider.ack.eq(o.fire),
+            divider.ack.eq(of.fire),
         ]
 
         # ---- level 3: commit decisions, the payload for memory/writeback -----------------
+        d = flat(d)
         o = d.o
         x, rs1, rs2, fire = o.x, o.rs1, o.rs2, o.fire
         dec, insn = x.dec, x.insn
@@ -241,8 +219,8 @@ class Execute(wiring.Component):
             self.halting.eq(fire & (trap | d.exit)),
             self.retiring.eq(fire & ~trap),
             self.csr_write.eq(fire & (unit == Unit.CSR) & d.csr_writes & ~trap),
-            self.csr_cycle.eq(o.csr_cycle),
-            self.csr_high.eq(o.csr_high),
+            self.csr_cycle.eq(dec.csr_cycle),
+            self.csr_high.eq(dec.csr_high),
             self.csr_new.eq(d.csr_new),
             self.mem_en.eq(fire & mem_ok),
             self.mem_write.eq(is_store),

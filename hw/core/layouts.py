@@ -99,6 +99,11 @@ Decoded = data.StructLayout({
     "rd_write": 1,
     "is_jalr": 1,
     "is_ecall": 1,
+    # the CSR number (bits 31:20, decoded for every word): a counter of the table,
+    # which one (cycle, else instret) and which half (high: bits 63:32)
+    "csr_known": 1,
+    "csr_cycle": 1,
+    "csr_high": 1,
 })
 
 # Fetch -> execute payload: the decoded instruction and its source register numbers.

@@ -41,6 +41,27 @@ def test_decoder_follows_the_table():
     sim.run()
 
 
+
+def test_decoder_recognises_the_counter_csrs():
+    """csrrs rd, CSR, x0 for the privileged spec's counter numbers (cycle 0xC00, time
+    0xC01 is not a counter here, instret 0xC02, their high halves at +0x80, the
+    machine copies 0xB00/0xB02/0xB80/0xB82); mstatus 0x300 is none of them."""
+    expected = {0xC00: (1, 1, 0), 0xC02: (1, 0, 0), 0xC80: (1, 1, 1), 0xC82: (1, 0, 1),
+                0xB00: (1, 1, 0), 0xB02: (1, 0, 0), 0xB80: (1, 1, 1), 0xB82: (1, 0, 1),
+                0xC01: (0, 0, 0), 0x300: (0, 0, 0)}
+    dut = Decoder()
+
+    async def bench(ctx):
+        for number, fields in expected.items():
+            ctx.set(dut.insn, number << 20 | 2 << 12 | 10 << 7 | 0x73)   # csrrs a0, n, x0
+            got = (ctx.get(dut.dec.csr_known), ctx.get(dut.dec.csr_cycle),
+                   ctx.get(dut.dec.csr_high))
+            assert got == fields, hex(number)
+
+    sim = Simulator(dut)
+    sim.add_testbench(bench)
+    sim.run()
+
 def test_alu_results_match_the_specification():
     a, b = 0x12345678, (-7) & M32
     result = run_asm(f"""
