@@ -8,7 +8,7 @@ side by side, unpadded; the write port has one enable bit per data bit
 """
 from __future__ import annotations
 
-from amaranth import Cat, Shape, Value
+from amaranth import Cat, Const, Mux, Shape, Value
 
 
 class PackedRow:
@@ -37,8 +37,11 @@ class PackedRow:
         return Cat(*[Value.cast(value)[:shape.width] for value, shape in zip(values, self.shapes)])
 
     def enable(self, enables) -> Value:
-        """The write port's bit enables for one enable per field."""
-        return Cat(*[Value.cast(en).replicate(shape.width)
+        """The write port's bit enables for one enable per field.
+
+        A ``Mux`` to all ones, not ``en.replicate(width)``: pysim would evaluate a
+        replicated expression once per bit (it has no common subexpressions)."""
+        return Cat(*[Mux(en, Const((1 << shape.width) - 1, shape.width), Const(0, shape.width))
                      for en, shape in zip(enables, self.shapes)])
 
     def decode(self, word: int) -> list[int]:

@@ -17,9 +17,24 @@ def test_pack_truncates_each_field_to_its_width():
     assert Const.cast(ROW.pack([Const(0, 4), Const(13, 4), Const(0, 1)])).value == 0b101 << 4
 
 
+def evaluate(*values):
+    """The simulator's values of constant expressions (``Mux`` does not fold)."""
+    got = []
+
+    async def read(ctx):
+        got.extend(ctx.get(v) for v in values)
+
+    sim = Simulator(Module())
+    sim.add_testbench(read)
+    sim.run()
+    return got
+
+
 def test_enable_spreads_one_bit_over_its_field():
-    assert Const.cast(ROW.enable([Const(1, 1), Const(0, 1), Const(1, 1)])).value == 0b1000_1111
-    assert Const.cast(ROW.enable([Const(0, 1), Const(1, 1), Const(0, 1)])).value == 0b0111_0000
+    on_off_on = ROW.enable([Const(1, 1), Const(0, 1), Const(1, 1)])
+    off_on_off = ROW.enable([Const(0, 1), Const(1, 1), Const(0, 1)])
+    assert len(on_off_on) == ROW.width
+    assert evaluate(on_off_on, off_on_off) == [0b1000_1111, 0b0111_0000]
 
 
 def test_decode_sign_extends_signed_fields():
@@ -31,12 +46,4 @@ def test_decode_sign_extends_signed_fields():
 def test_unpack_gives_each_field_its_shape_and_value():
     fields = ROW.unpack(Const(0xDD, 8))
     assert [f.shape() for f in fields] == [signed(4), unsigned(3), unsigned(1)]
-    values = []
-
-    async def read(ctx):
-        values.extend(ctx.get(f) for f in fields)
-
-    sim = Simulator(Module())
-    sim.add_testbench(read)
-    sim.run()
-    assert values == [-3, 5, 1]
+    assert evaluate(*fields) == [-3, 5, 1]
