@@ -1,10 +1,12 @@
 """Run the SoC under Amaranth's simulator: retirements, console, trace and the halt.
 
-One async testbench samples the SoC's outputs every cycle (the retirement record
-as one integer, decoded only when valid) until an instruction halts the run or the
-cycle limit is reached; ``trace_row`` turns records into commit-trace rows,
-``outcome`` the end of the run into the ISS's ``Outcome``; ``simulate`` is the
-``spikekal sim --engine pysim`` entry point.
+One async testbench samples the SoC's outputs (the retirement record as one
+integer, decoded only when valid) until an instruction halts the run or a limit is
+reached: every cycle when it must see every record (a commit trace), else only the
+cycles with a console or trace write or a halt, sleeping through the rest.
+``trace_row`` turns records into commit-trace rows, ``outcome`` the end of the run
+into the ISS's ``Outcome``; ``simulate`` is the ``spikekal sim --engine pysim``
+entry point.
 """
 from __future__ import annotations
 
@@ -78,25 +80,36 @@ class PysimRun:
 
 
 def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
-        console=None, stop=None) -> PysimRun:
+        console=None, stop=None, horizon=None) -> PysimRun:
     """Simulate ``soc`` until it halts, ``stop(record)`` is true, or ``max_cycles`` cycles.
 
     ``vcd`` (a path or an open text file) receives a waveform of every signal.
     ``console(byte)`` is called for each console write as it happens; ``stop`` sees
     every retirement record first (a record it stops at is not kept and its console
     byte is not printed; ``result.stopped`` is that record); ``keep_retired`` False
-    keeps only the halting record (for long benchmark runs).
+    keeps only the halting record (for long runs). Then, unless ``stop`` is given
+    without ``horizon``, the testbench sleeps through quiet cycles (see ``_quiet``):
+    ``horizon(cycle, instret)`` is how many cycles from ``cycle`` on ``stop`` is
+    sure to return false, and ``stop`` is not shown those cycles' records.
     """
     result = PysimRun(cycles=0, halt=None)
     watched = (soc.retire.as_value(), soc.console_valid, soc.console_data, soc.trace_valid,
                soc.trace_data)
+    may_sleep = not keep_retired and (stop is None or horizon is not None)
 
     async def testbench(ctx):
         cycle = 0
         start, cpu_start = time.perf_counter(), time.process_time()
-        # each sample holds the values during the cycle that the tick ends
-        async for _, _, raw, console_valid, byte, trace_valid, word in ctx.tick().sample(
-                *watched):
+        while True:
+            if may_sleep:
+                quiet = max_cycles - cycle if horizon is None else min(
+                    max_cycles - cycle, horizon(cycle, result.instret))
+                if quiet > _MIN_SLEEP:
+                    cycle = await _quiet(ctx, soc, quiet - 2)
+                    result.instret = ctx.get(soc.retire.order)
+            # each sample holds the values during the cycle that the tick ends
+            _, _, raw, console_valid, byte, trace_valid, word = await ctx.tick().sample(
+                *watched)
             if raw & 1:
                 halt = raw >> _HALT_OFFSET & _HALT_MASK
                 if keep_retired or halt or stop is not None:
@@ -132,6 +145,26 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
     else:
         sim.run()
     return result
+
+
+# Sleeping costs a trigger set-up; below this many cycles sampling each is cheaper.
+_MIN_SLEEP = 8
+
+
+async def _quiet(ctx, soc: SoC, cycles: int) -> int:
+    """Sleep through at most ``cycles`` cycles in which the engine has nothing to do
+    (no console or trace write, no halt), waking in the cycle where one appears; the
+    index of the cycle it wakes in. Resuming the testbench every cycle costs about as
+    much as simulating a sixth of the SoC, so quiet stretches are slept through.
+
+    It does not sleep while a console or trace write or the halting record is
+    showing: the signals that wake it would not change again (a second write in the
+    next cycle, a halt that came in the same clock edge as the end of a write)."""
+    if ctx.get(soc.console_valid) or ctx.get(soc.trace_valid) or ctx.get(soc.core.halted):
+        return ctx.get(soc.cycles)
+    await ctx.changed(soc.console_valid, soc.trace_valid, soc.core.halted).delay(
+        cycles * CLOCK_PERIOD)
+    return ctx.get(soc.cycles)
 
 
 # The outcome reason (``spikekal.iss.outcome.REASONS``) of each halt.
@@ -239,22 +272,25 @@ def simulate(args, entry, segments, console, trace):
     ram_size = parse_size(args.ram_size)
     golden = make_nfu(args.lanes)
     max_cycles, max_insns = args.max_cycles, args.max_insns
-    retired = 0
 
     def stop(record: Retired) -> bool:
-        nonlocal retired
-        if retired >= max_insns or (max_cycles is not None
-                                    and start_cycle(record) >= max_cycles):
+        # order = instructions before this one (none of them trapped: a trap halts)
+        if record.order >= max_insns or (max_cycles is not None
+                                         and start_cycle(record) >= max_cycles):
             return True
-        if not record.trap:
-            retired += 1
-            if trace is not None:
-                trace.append(trace_row(record))
+        if not record.trap and trace is not None:
+            trace.append(trace_row(record))
         return False
+
+    def horizon(cycle: int, instret: int) -> int:
+        # at most one retirement per cycle, and one retiring in cycle c started before it
+        left = max_insns - instret
+        return left if max_cycles is None else min(left, max_cycles - cycle)
 
     with _open_vcd(getattr(args, "vcd", None)) as vcd:
         soc = SoC(entry, segments, ram_size=ram_size, nfu=golden.config)
-        result = run(soc, 1 << 62, vcd=vcd, keep_retired=False, console=console, stop=stop)
+        result = run(soc, 1 << 62, vcd=vcd, keep_retired=False, console=console, stop=stop,
+                     horizon=None if trace is not None else horizon)
     return outcome(result, max_cycles), result.trace
 
 

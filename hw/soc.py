@@ -61,9 +61,12 @@ class SoC(wiring.Component):
     table's NFU instructions are illegal, as on the ISS without one.
 
     ``console_valid``/``trace_valid`` pulse in the cycle the store retires.
+    ``cycles`` counts clock cycles from reset (the engine's clock when it does not
+    sample every cycle; the core's own counter can be written by the program).
     """
 
     retire: Out(Retirement)
+    cycles: Out(64)
     console_valid: Out(1)
     console_data: Out(8)
     trace_valid: Out(1)
@@ -114,4 +117,5 @@ class SoC(wiring.Component):
             self.trace_data.eq(dbus.wdata),
         ]
         m.d.comb += self.retire.eq(core.retire)
+        m.d.sync += self.cycles.eq(self.cycles + 1)
         return m

@@ -259,6 +259,32 @@ ENGINE_CASES = {
     "max-insns": ("li a0, 0\n1: addi a0, a0, 1\nj 1b", {"max_insns": 77}),
     "nfu": (NFU_PROGRAM, {"lanes": 2}),
     "misaligned-entry": ("nop" + EXIT, {"entry_offset": 2}),
+    # writes in back-to-back cycles (the same byte twice, two trace words), after a
+    # quiet stretch, and a console byte in the cycle before the exit store
+    "host-writes": ("""
+        li t0, 0x10000000
+        li t1, 'l'
+        li t2, 0x1234
+        li a0, 40
+    1:  addi a0, a0, -1
+        bnez a0, 1b
+        sb t1, 0(t0)
+        sb t1, 0(t0)
+        sw t2, 8(t0)
+        sw t2, 8(t0)
+        li a0, 30
+    2:  addi a0, a0, -1
+        bnez a0, 2b
+        sb t2, 0(t0)
+        sw zero, 4(t0)
+    """, {}),
+    "max-insns-after-writes": ("""
+        li t0, 0x10000000
+        li t1, 'x'
+        sb t1, 0(t0)
+    1:  addi a0, a0, 1
+        j 1b
+    """, {"max_insns": 200}),
 }
 
 
@@ -282,6 +308,10 @@ def test_sim_engine_outcome_console_and_trace_equal_the_iss(name):
         runs[engine] = (outcome, bytes(console), host_trace, [tuple(r) for r in rows])
     for got, want in zip(runs[simulate], runs[run_iss]):
         assert got == want
+    # without a commit trace the engine sleeps through quiet cycles: the same outcome
+    console = bytearray()
+    outcome, host_trace = simulate(args, entry, segments, console.append, None)
+    assert (outcome, bytes(console), host_trace) == runs[run_iss][:3]
 
 
 # ---- random programs ------------------------------------------------------------------

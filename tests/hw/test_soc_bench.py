@@ -13,11 +13,16 @@ def loop_cycles(iterations: int) -> int:
     return 3 + 10 * iterations - 1 + 3
 
 
-def test_loop_runs_to_its_exit_with_the_model_cpi():
-    figures = measure(40)
+@pytest.mark.parametrize("traced", [False, True])
+def test_loop_runs_to_its_exit_with_the_model_cpi(traced):
+    figures = measure(40, traced=traced)
     assert figures["instructions"] == 8 * 40 + 6
     assert figures["cpi"] == loop_cycles(40) / (8 * 40 + 6)
     assert figures["cycles_per_s"] > 0 and figures["startup_s"] > 0
+
+
+def test_sleeping_and_sampling_every_cycle_count_the_same_cycles():
+    assert measure(40)["cycles"] == measure(40, traced=True)["cycles"]
 
 
 @pytest.mark.slow
@@ -27,7 +32,9 @@ def test_bench_pysim_prints_speed_and_cpi(capsys):
     assert lines[0].startswith("spikekal bench pysim: 1 repetitions; ")
     names = [line.split("  min ")[0].strip() for line in lines[1:]]
     assert names == ["SoC loop", "SoC loop, CPU time", "SoC loop CPI", "SoC + NFU loop",
-                     "SoC + NFU loop, CPU time", "SoC + NFU loop CPI"]
+                     "SoC + NFU loop, CPU time", "SoC + NFU loop CPI",
+                     "SoC + NFU, traced", "SoC + NFU, traced, CPU time",
+                     "SoC + NFU, traced CPI"]
     cpi = f"{loop_cycles(2000) / 16006:.2f}"
     assert lines[3].split()[-2] == cpi and lines[3].endswith("cycles/instruction")
     assert lines[1].endswith("cycles/s") and lines[2].endswith("cycles/CPU-s")
