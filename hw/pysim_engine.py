@@ -87,10 +87,10 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
     ``console(byte)`` is called for each console write as it happens; ``stop`` sees
     every retirement record first (a record it stops at is not kept and its console
     byte is not printed; ``result.stopped`` is that record); ``keep_retired`` False
-    keeps only the halting record (for long runs). Then, unless ``stop`` is given
-    without ``horizon``, the testbench sleeps through quiet cycles (see ``_quiet``):
-    ``horizon(cycle, instret)`` is how many cycles from ``cycle`` on ``stop`` is
-    sure to return false, and ``stop`` is not shown those cycles' records.
+    keeps only the halting record (for long runs), and then, unless ``stop`` is
+    given without ``horizon``, the testbench sleeps through quiet cycles (see
+    ``_quiet``): ``horizon(cycle, instret)`` is how many cycles from ``cycle`` on
+    ``stop`` is sure to return false, and ``stop`` is not shown those records.
     """
     result = PysimRun(cycles=0, halt=None)
     watched = (soc.retire.as_value(), soc.console_valid, soc.console_data, soc.trace_valid,
@@ -130,7 +130,7 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
             if raw & 1 and halt:
                 result.halt = result.retired[-1]
                 break
-            if cycle == max_cycles:
+            if cycle >= max_cycles:
                 break
         result.cycles = cycle
         result.seconds = time.perf_counter() - start
