@@ -25,8 +25,7 @@ Operands = data.StructLayout({
     "x": FetchOut,
     "rs1": 32,
     "rs2": 32,
-    "side": 32,        # rd value from the CSR, divider or NFU
-    "csr_old": 32,     # the counter CSR's value
+    "side": 32,        # rd value from the CSR (its old value), divider or NFU
     "load_use": 1,
     "stall": 1,
     "fire": 1,
@@ -142,7 +141,6 @@ class Execute(wiring.Component):
             o.load_use.eq(hazard),
             o.stall.eq(stalls),
             o.fire.eq(fx.valid & ~stalls),
-            o.csr_old.eq(old),
             o.side.eq(select(unit, {Unit.CSR: old, Unit.DIV: divider.result,
                                     Unit.NFU: self.nfu_result})),
             o.nfu_write.eq(self.nfu_result_write),
@@ -171,8 +169,9 @@ class Execute(wiring.Component):
             d.redirect.eq(redirect),
             d.csr_writes.eq(csr_writes),
             d.exit.eq(self._map.is_exit(addr, unit == Unit.STORE, funct3[:2])),
-            d.csr_new.eq(select(funct3[:2], {1: csr_src, 2: of.csr_old | csr_src,
-                                             3: of.csr_old & ~csr_src})),
+            # for a CSR instruction ``side`` is the counter's old value
+            d.csr_new.eq(select(funct3[:2], {1: csr_src, 2: of.side | csr_src,
+                                             3: of.side & ~csr_src})),
             d.result.eq(select(unit, {
                 Unit.ALU: alu(dec.alu_op, a, b),
                 Unit.JUMP: (x.pc + 4)[:32],

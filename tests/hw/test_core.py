@@ -41,7 +41,6 @@ def test_decoder_follows_the_table():
     sim.run()
 
 
-
 def test_decoder_recognises_the_counter_csrs():
     """csrrs rd, CSR, x0 for the privileged spec's counter numbers (cycle 0xC00, time
     0xC01 is not a counter here, instret 0xC02, their high halves at +0x80, the
@@ -61,6 +60,7 @@ def test_decoder_recognises_the_counter_csrs():
     sim = Simulator(dut)
     sim.add_testbench(bench)
     sim.run()
+
 
 def test_alu_results_match_the_specification():
     a, b = 0x12345678, (-7) & M32
