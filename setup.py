@@ -1,19 +1,20 @@
-"""Maps the design card's folders onto one import package (metadata is in pyproject.toml).
+"""Where the packages of ``spikekal`` live: one namespace package in three folders.
 
-sw/ is the root of ``spikekal``; hw/ and firmware/ are ``spikekal.hw`` and
-``spikekal.firmware``. Subpackages are found automatically.
+``sw/spikekal``, ``hw/spikekal/hw`` and ``firmware/spikekal/firmware`` are real
+directories (docs/architecture.md); pyproject.toml's static tables cannot list
+packages found under several roots, so this file does. Metadata is in pyproject.toml.
 """
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
-ROOTS = {"spikekal": "sw", "spikekal.hw": "hw", "spikekal.firmware": "firmware"}
+PACKAGE_DIR = {"spikekal": "sw/spikekal", "spikekal.hw": "hw/spikekal/hw",
+               "spikekal.firmware": "firmware/spikekal/firmware"}
 
-packages = []
-for name, folder in ROOTS.items():
-    packages.append(name)
-    packages += [f"{name}.{sub}" for sub in find_packages(folder)]
+packages = [name for root in ("sw", "hw", "firmware")
+            for name in find_namespace_packages(root, include=["spikekal", "spikekal.*"],
+                                                exclude=["*.__pycache__"])]
 
 setup(
-    package_dir=ROOTS,
-    packages=packages,
+    packages=sorted(set(packages)),
+    package_dir=PACKAGE_DIR,
     package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"]},
 )

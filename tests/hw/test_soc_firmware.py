@@ -1,4 +1,4 @@
-"""GCC-built C firmware (firmware/examples, crt0 + link.ld) on the SoC: the commit trace,
+"""GCC-built C firmware (firmware/spikekal/firmware/examples, crt0 + link.ld) on the SoC: the commit trace,
 console output and outcome equal the ISS's (with its default timing model)."""
 import subprocess
 from pathlib import Path

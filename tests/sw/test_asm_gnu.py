@@ -1,4 +1,4 @@
-"""Our assembler against GNU as + ld (firmware/link.ld) + objcopy, and GNU tools reading our ELF.
+"""Our assembler against GNU as + ld (firmware/spikekal/firmware/link.ld) + objcopy, and GNU tools reading our ELF.
 
 The programs here target what GNU does in non-obvious ways: li expansions, code
 alignment, expression precedence, section layout across files. The corpus-wide
@@ -15,12 +15,12 @@ from spikekal.asm import assemble
 from spikekal.asm.output import raw_binary
 from spikekal.elf import read_elf, write_elf
 
-LINK_LD = Path(__file__).parents[2] / "firmware" / "link.ld"
+LINK_LD = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld"
 GAS_FLAGS = ["-march=rv32im_zicsr", "-mabi=ilp32", "-mno-relax"]
 
 
 def gnu_link(sources: list[tuple[str, str]], tmp: Path) -> Path:
-    """Assemble each source with GNU as and link them with firmware/link.ld."""
+    """Assemble each source with GNU as and link them with firmware/spikekal/firmware/link.ld."""
     gas = require_tool("riscv64-unknown-elf-as")
     ld = require_tool("riscv64-unknown-elf-ld")
     objects = []
@@ -335,7 +335,7 @@ def test_weak_sections_stack_rept_org_equal_gnu(files, tmp_path):
     assert handlers == (["weak"] if files == ["w.s"] else ["global"])
 
 
-FIRMWARE = Path(__file__).parents[2] / "firmware"
+FIRMWARE = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
 
 
 @pytest.mark.parametrize("example", sorted(p.stem for p in (FIRMWARE / "examples").glob("*.c")))

@@ -26,7 +26,7 @@ CFLAGS = ["-march=rv32im", "-mabi=ilp32", "-O2", "-Wall", "-Wextra", "-Werror", 
 def test_generated_headers_match_sources(name):
     text = (firmware_gen.include_dir() / name).read_text()
     assert text == firmware_gen.HEADERS[name](), (
-        f"firmware/include/{name} drifted; run python -m spikekal.firmware_gen")
+        f"firmware/spikekal/firmware/include/{name} drifted; run python -m spikekal.firmware_gen")
 
 
 def test_generator_check_mode_reports_no_drift():

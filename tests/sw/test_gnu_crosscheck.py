@@ -1,7 +1,7 @@
 """Cross-check against GNU binutils on the corpus in tests/sw/corpus/.
 
 For every corpus file: our assembler's bytes equal those of riscv64-unknown-elf-as +
-ld (firmware/link.ld) + objcopy (NFU rows given to GNU in their table ``.insn`` form);
+ld (firmware/spikekal/firmware/link.ld) + objcopy (NFU rows given to GNU in their table ``.insn`` form);
 our disassembly of GNU's ELF equals objdump's (both styles) but for NFU words, which
 objdump cannot name; and asm -> disasm --asm -> asm reproduces the bytes.
 """
@@ -19,7 +19,7 @@ from spikekal.isa.table import BY_NAME, INSTRUCTIONS, decode, insn_form
 
 CORPUS_DIR = Path(__file__).parent / "corpus"
 CORPUS = sorted(CORPUS_DIR.glob("*.s"))
-LINK_LD = Path(__file__).parents[2] / "firmware" / "link.ld"
+LINK_LD = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld"
 # binutils 2.40 wants Zicsr named explicitly; the instructions are the same.
 MARCH = ["-march=rv32im_zicsr", "-mabi=ilp32", "-mno-relax"]
 

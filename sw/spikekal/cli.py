@@ -32,12 +32,24 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    import spikekal
+DESCRIPTION = "spikekal: a hardware/software co-design simulator for Spike-Kal."
 
-    parser = _Parser(prog="spikekal", description=spikekal.__doc__.splitlines()[0],
+
+def version() -> str:
+    """The installed distribution's version (pyproject.toml is its one source)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("spikekal")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="spikekal", description=DESCRIPTION,
                      epilog="spikekal COMMAND --help explains one command.")
-    parser.add_argument("--version", action="version", version=f"spikekal {spikekal.__version__}")
+    parser.add_argument("--version", action="version", version=f"spikekal {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, module_name in COMMANDS.items():

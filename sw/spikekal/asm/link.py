@@ -76,7 +76,7 @@ def link(buffers: list[SectionBuffer], text_base: int, ram_size: int | None, dia
 
 
 def linker_symbols(outputs: list[OutputSection], ram_size: int | None) -> dict[str, int]:
-    """The symbols firmware/link.ld defines, for start-up code assembled here."""
+    """The symbols firmware/spikekal/firmware/link.ld defines, for start-up code assembled here."""
     end = max((o.addr + o.size for o in outputs), default=RAM_BASE)
     bss = next((o for o in outputs if o.name == ".bss"), None)
     start = bss.addr if bss else end

@@ -1,4 +1,4 @@
-"""Generates the C headers in firmware/include/ from their single sources.
+"""Generates the C headers in firmware/spikekal/firmware/include/ from their single sources.
 
 ``spikekal_nfu.h`` gets one inline-asm macro per NFU row of the ISA table (spelled
 with ``.insn`` so stock GNU as accepts it); ``spikekal_machine.h`` gets the memory
@@ -54,7 +54,7 @@ def _nfu_macro(instr) -> str:
 def nfu_header() -> str:
     """Text of spikekal_nfu.h."""
     rows = [i for i in INSTRUCTIONS if i.unit == "nfu"]
-    parts = [GENERATED.format(source="the NFU rows of sw/isa/table.py"),
+    parts = [GENERATED.format(source="the NFU rows of sw/spikekal/isa/table.py"),
              "/* Neuromorphic (NFU) instructions for GCC: one macro per instruction, spelled\n"
              "   with .insn so that stock binutils accept it. Macros with an rd operand are\n"
              "   expressions of type uint32_t; the others are statements. An imm operand must\n"
@@ -69,7 +69,7 @@ def machine_header() -> str:
     """Text of spikekal_machine.h: memory map constants (usable from assembly too) and
     counter CSR readers as ``csrrs rd, CSR, x0`` in ``.insn`` form (plain -march=rv32im)."""
     csrrs = BY_NAME["csrrs"]
-    lines = [GENERATED.format(source="spikekal.iss.machine and the CSRs of sw/isa/table.py"),
+    lines = [GENERATED.format(source="spikekal.iss.machine and the CSRs of sw/spikekal/isa/table.py"),
              "/* The machine's memory map and counter CSR readers (docs/firmware.md). */",
              "#ifndef SPIKEKAL_MACHINE_H", "#define SPIKEKAL_MACHINE_H", "",
              f"#define SK_RAM_BASE     {RAM_BASE:#010x}",
@@ -92,7 +92,7 @@ HEADERS = {"spikekal_nfu.h": nfu_header, "spikekal_machine.h": machine_header}
 
 
 def include_dir() -> Path:
-    """firmware/include inside the installed (editable) package."""
+    """firmware/spikekal/firmware/include inside the installed (editable) package."""
     return Path(str(resources.files("spikekal.firmware"))) / "include"
 
 

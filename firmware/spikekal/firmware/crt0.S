@@ -1,6 +1,6 @@
 /* Start-up code for C firmware on the Spike-Kal machine (docs/firmware.md):
    stack at the top of RAM, .bss cleared, main() called, its return value written
-   to the host exit register. Linked first by firmware/link.ld (.text.start). */
+   to the host exit register. Linked first by firmware/spikekal/firmware/link.ld (.text.start). */
 #include "spikekal_machine.h"
 
     .section .text.start, "ax"
