@@ -4,7 +4,11 @@ fixed-point model, the compiler and the gateware generator.
 Every decay is a right shift (``x -= x >> k``: time constant about 2^k ticks), every
 learning rate is a right shift, every weight and state bound is explicit, so the float
 model and the integer model are the same algorithm. Values are in units of the firing
-threshold (``v_th``), which the fixed-point formats map to a power of two.
+threshold (``v_th``), which the fixed-point formats map to a power of two. The fields
+that follow from the scenario's model (which gain elements exist, which are odd under
+its symmetry, which the adaptation moves, which state components drive the inputs) are
+derived by ``spikekal.filters.structure`` and stored here, so every consumer sees the
+same network.
 """
 from __future__ import annotations
 
@@ -15,52 +19,61 @@ from spikekal.errors import UserError
 SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
 _SHIFT_FIELDS = (
     "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
-    "k_stdp_plus", "k_stdp_minus", "k_lr_w", "k_lr_c", "k_lr_a", "k_reward",
-    "k_pem_mu", "k_pem_lambda", "k_pem_ridge",
+    "k_lr_w", "k_lr_c", "k_lr_settle", "k_pem_mu", "k_pem_lambda", "k_pem_ridge", "k_box",
 )
 
 
 @dataclass(frozen=True)
 class NetworkConfig:
-    """Dimensions, neuron constants, plasticity and adaptation constants of one network."""
+    """Dimensions, structure, neuron constants, plasticity and adaptation constants."""
 
     n_state: int                 # n: state dimension
     n_obs: int                   # m: observation dimension
+    # structure (derived from the model: spikekal.filters.structure)
+    gain_elements: tuple[int, ...] = ()      # flat indices i*m+j of K with an output neuron
+    gain_scale: tuple[float, ...] = ()       # |steady gain| of each element (its read-out size)
+    odd_elements: tuple[int, ...] = ()       # elements odd under the model's sign symmetry
+    parity_state: int = -1                   # state whose sign gives the parity (-1: none)
+    adapted_elements: tuple[int, ...] = ()   # elements the teacher-free adaptation moves
+    state_inputs: tuple[int, ...] = ()       # state components coded by input neurons
+    input_range: tuple[float, ...] = ()      # |x_c| that drives an input neuron at drive_max
+    # neuron dynamics (integrate-and-fire, reset by subtraction: a linear rate code)
     ticks: int = 8               # T: SNN ticks per filter step (power of two)
-    # neuron dynamics (decay shifts: x -= x >> k every tick)
-    k_mem: int = 3               # membrane leak, tau ~ 8 ticks
-    k_cur: int = 2               # synaptic current decay, tau ~ 4 ticks
+    k_mem: int = 15              # membrane leak 2^-15 per tick: integrate-and-fire
+    k_cur: int = 1               # synaptic current halves per tick: one weight of charge per spike
     v_th: float = 1.0            # firing threshold (the unit of every state)
-    v_reset: float = 0.0         # membrane value after a spike
     v_sat: float = 8.0           # |membrane| and |current| saturate here
-    input_shift: tuple[int, ...] = ()  # per input neuron: drive = |feature| * 2^shift
-    drive_max: float = 1.0       # direct-current drive saturates here (x threshold)
+    drive_max: float = 0.875     # largest direct-current drive (x threshold per tick)
+    bias_drive: float = 0.5      # the bias neuron's drive: it fires every other tick
     # traces and eligibility (paper eq. 14-16)
     k_trace: int = 2             # pre/post spike traces, tau ~ 4 ticks
     k_elig: int = 6              # eligibility decay per tick, tau ~ 64 ticks (8 steps)
-    k_stdp_plus: int = 0         # A+ = 2^-k: potentiation (pre before post)
-    k_stdp_minus: int = 1        # A- = 2^-k: depression (post before pre)
-    # decoder: leaky integrator d_j of output spikes, rate r_j = d_j 2^-k_dec, K_j = a_j r_j + c_j
-    k_dec: int = 4               # decoder decay per tick, tau ~ 16 ticks (2 steps)
-    # learning (teacher phase and adaptation)
-    k_lr_w: int = 8              # weight learning rate 2^-k (R-STDP)
-    k_lr_c: int = 3              # decoder constant LMS rate 2^-k
-    k_lr_a: int = 6              # decoder slope LMS rate 2^-k (per unit of r_j)
-    k_reward: int = 4            # reward R_j = sat((K*_j - K_j) * 2^k, +-1)
-    w_min: float = -0.25         # weight bounds (x threshold per input spike)
-    w_max: float = 0.25
-    a_max: float = 0.25          # decoder slope bound: |a_j| <= a_max
-    w_init: float = 0.03         # initial weight, same for every synapse
-    n_train: int = 200           # teacher-guided steps
-    n_settle: int = 100          # first teacher steps that train only the decoder constants
+    a_plus: float = 1.0          # potentiation amplitude (post spike after pre trace)
+    a_minus: float = 0.0         # depression amplitude (pre spike after post trace)
+    # decoder: d_j leaky integral of output spikes, r_j = d_j 2^-k_dec,
+    # K_j = parity_j (a_j r_j + c_j) with a fixed read-out slope a_j (a power of two)
+    k_dec: int = 6               # decoder decay per tick, tau ~ 64 ticks (8 steps)
+    # teacher phase
+    n_train: int = 100           # teacher-guided steps
+    n_settle: int = 50           # first teacher steps: only the decoder constants follow it
+    k_lr_settle: int = 0         # decoder constant rate while settling (0: equal the teacher)
+    k_lr_c: int = 8              # decoder constant rate 2^-k while the weights learn
+    k_lr_w: int = 5              # weight rate 2^-k of R-STDP
+    k_reward: int = 0            # reward R_j = (gain error) * 2^k, not saturated
+    w_min: float = -2.0          # weight bounds (x threshold per input spike)
+    w_max: float = 2.0
+    w_init: float = 0.25         # initial weight of a state input's synapse (the output must fire to learn)
+    w_bias: float = 1.0          # initial weight of the bias neuron's synapses (even outputs)
     # teacher-free adaptation (recursive prediction-error method)
     adapt: bool = True           # run the teacher-free adaptation after the teacher phase
-    k_pem_mu: int = 6            # mu = 2^-k, Gauss-Newton step size
+    k_pem_mu: int = 10           # mu = 2^-k, Gauss-Newton step size
+    pem_t0: int = 0              # mu = max(2^-k, 1 / (t - n_train + t0)) if t0 > 0, 1/t a power of two
     k_pem_lambda: int = 8        # forgetting factor lambda = 1 - 2^-k of the normaliser
-    k_pem_ridge: int = 15        # Levenberg damping 2^-k of the normaliser's mean diagonal
+    k_pem_ridge: int = 6         # Levenberg damping 2^-k of a block's mean diagonal
     pem_warmup: int = 64         # steps of sensitivity build-up before the first step
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
+    k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
 
     def __post_init__(self):
         if not isinstance(self.adapt, bool):
@@ -72,40 +85,56 @@ class NetworkConfig:
             raise UserError(f"config field ticks must be a power of two in [1, 256], got {self.ticks}")
         for name in _SHIFT_FIELDS:
             _check_int(self, name, *SHIFT_RANGE)
+        _check_int(self, "k_reward", -15, 15)
         _check_int(self, "n_train", 1, 1_000_000)
         _check_int(self, "pem_warmup", 0, 1_000_000)
+        _check_int(self, "pem_t0", 0, 1_000_000)
         _check_int(self, "n_settle", 0, self.n_train)
+        _check_int(self, "parity_state", -1, self.n_state - 1)
         _check_float(self, "v_th", 1e-6, 1e6)
-        _check_float(self, "v_reset", -abs(self.v_th), self.v_th * (1 - 1e-9))
         _check_float(self, "v_sat", self.v_th, 1e6)
-        _check_float(self, "drive_max", 1e-6, self.v_sat)
+        _check_float(self, "drive_max", 1e-6, self.v_th)
+        _check_float(self, "bias_drive", 0.0, self.drive_max)
+        _check_float(self, "a_plus", 0.0, 1.0)
+        _check_float(self, "a_minus", 0.0, 1.0)
         _check_float(self, "w_min", -1e3, 0.0)
         _check_float(self, "w_max", 0.0, 1e3)
         _check_float(self, "w_init", self.w_min, self.w_max)
-        _check_float(self, "a_max", 0.0, 1e3)
+        _check_float(self, "w_bias", self.w_min, self.w_max)
         _check_float(self, "pem_step_max", 1e-9, 10.0)
         _check_float(self, "pem_outlier", 1.0, 1e3)
-        if len(self.input_shift) != self.n_inputs:
-            raise UserError(
-                f"config field input_shift needs one shift per input neuron "
-                f"({self.n_inputs} = n_state + n_obs), got {len(self.input_shift)}")
-        for s in self.input_shift:
-            if not isinstance(s, int) or isinstance(s, bool) or not -16 <= s <= 16:
-                raise UserError(f"config field input_shift entries must be integers in [-16, 16], got {s!r}")
+        size = self.n_state * self.n_obs
+        for name in ("gain_elements", "odd_elements", "adapted_elements"):
+            _check_indices(self, name, size)
+        if self.gain_scale and len(self.gain_scale) != len(self.gain_elements):
+            raise UserError(f"config field gain_scale needs one value per gain element "
+                            f"({len(self.gain_elements)}), got {len(self.gain_scale)}")
+        for name in ("odd_elements", "adapted_elements"):
+            if not set(getattr(self, name)) <= set(self.gain_elements):
+                raise UserError(f"config field {name} must be a subset of gain_elements")
+        if self.odd_elements and self.parity_state < 0:
+            raise UserError("config field parity_state must name a state when odd_elements is not empty")
+        _check_indices(self, "state_inputs", self.n_state)
+        if len(self.input_range) != len(self.state_inputs):
+            raise UserError(f"config field input_range needs one value per state input "
+                            f"({len(self.state_inputs)}), got {len(self.input_range)}")
+        for value in self.input_range:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1e12:
+                raise UserError(f"config field input_range entries must be numbers in (0, 1e12), got {value!r}")
 
     @property
     def n_inputs(self) -> int:
-        """Input neurons: one per feature component (dx then dy)."""
-        return self.n_state + self.n_obs
+        """Input neurons: one per coded state component, then the bias neuron."""
+        return len(self.state_inputs) + 1
 
     @property
     def n_outputs(self) -> int:
-        """Output neurons: one per element of K (row-major)."""
-        return self.n_state * self.n_obs
+        """Output neurons: one per gain element that is not structurally zero."""
+        return len(self.gain_elements)
 
     @property
     def neurons(self) -> int:
-        """Neuron count the paper reports (14 for linear/uav, 7 for lorenz)."""
+        """Neuron count for the tables' Neurons column (the paper's: 14 linear/uav, 7 lorenz)."""
         return self.n_inputs + self.n_outputs
 
     def with_(self, **changes) -> "NetworkConfig":
@@ -127,3 +156,10 @@ def _check_float(cfg, name, lo, hi):
     value = getattr(cfg, name)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
         raise UserError(f"config field {name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
+
+
+def _check_indices(cfg, name, size):
+    values = getattr(cfg, name)
+    if (not isinstance(values, tuple) or len(set(values)) != len(values)
+            or any(isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < size for v in values)):
+        raise UserError(f"config field {name} must be distinct integers in [0, {size - 1}], got {values!r}")

@@ -32,7 +32,13 @@ def white_noise_acceleration(dt: float, q) -> np.ndarray:
 
 
 class LinearModel:
-    """x_t = F x_{t-1} + w, y_t = H x_t + v."""
+    """x_t = F x_{t-1} + w, y_t = H x_t + v.
+
+    Its transition does not depend on the state (``state_dependence`` is empty), and
+    f(-x) = -f(x) makes every element of its gain even (``sign_symmetry`` None)."""
+
+    state_dependence: tuple[int, ...] = ()
+    sign_symmetry = None
 
     def __init__(self, F: np.ndarray, H: np.ndarray):
         self.F = np.asarray(F, dtype=float)
@@ -45,6 +51,10 @@ class LinearModel:
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """The (constant) transition matrix."""
+        return self.F
+
+    def sensitivity_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """The transition the gain sensitivities are carried with: F itself."""
         return self.F
 
 
@@ -75,7 +85,14 @@ def lorenz_flow(x: np.ndarray, dt: float, substeps: int) -> np.ndarray:
 
 
 class LorenzModel:
-    """Filters' Lorenz model: f(x) = F(x) x, F(x) = I + sum_{j=1..5} (A(x) dt)^j / j!."""
+    """Filters' Lorenz model: f(x) = F(x) x, F(x) = I + sum_{j=1..5} (A(x) dt)^j / j!.
+
+    A(x) depends on x1 alone (``state_dependence``), and the flow is symmetric under
+    (x1, x2, x3) -> (-x1, -x2, x3) (``sign_symmetry``; with H = [1, 0, 0] the gain of X3
+    is then odd in that flip, the gains of X1 and X2 even: docs/spikekal.md)."""
+
+    state_dependence = (0,)
+    sign_symmetry = (-1.0, -1.0, 1.0)
 
     def __init__(self, dt: float):
         self.dt = dt
@@ -109,3 +126,25 @@ class LorenzModel:
             dF += dpower * self._inv_factorial[j]
         F[:, 0] += dF @ x
         return F
+
+    # Multiply-accumulates of the kernels as the firmware computes them (spikekal.cost):
+    # M = A(x) dt has 7 nonzero entries, 2 of them (+-dt x1) variable; dM/dx1 has 2.
+    def prior_cost(self) -> int:
+        """f(x) by Horner on vectors, v <- x + (M v) / j: per term dt x1 / j and M v."""
+        return TAYLOR_TERMS * (7 + 1) + 1
+
+    def jacobian_cost(self) -> int:
+        """The EKF's F(x) and dF/dx1 by Horner on matrices, dF x, and the prior F(x) x."""
+        return TAYLOR_TERMS * (7 * 3 + 2 * 3 + 7 * 3) + 9 + 9
+
+    def sensitivity_jacobian_cost(self) -> int:
+        """dt (rho - x3), dt x1 and dt x2 for I + dt Jf(x)."""
+        return 3
+
+    def sensitivity_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """I + dt Jf(x), Jf the Jacobian of the vector field: the first-order transition the
+        gain sensitivities are carried with (the exact Jacobian of the 5-term series costs
+        about ten times as much and changed no figure: docs/decisions.md)."""
+        x1, x2, x3 = float(x[0]), float(x[1]), float(x[2])
+        Jf = np.array([[-SIGMA, SIGMA, 0.0], [RHO - x3, -1.0, -x1], [x2, x1, -BETA]])
+        return np.eye(3) + self.dt * Jf
