@@ -1,2 +1,3 @@
-"""Spiking building blocks of Spike-Kal in float, following the hardware's arithmetic:
-power-of-two decays, shift learning rates, saturating state."""
+"""Spiking building blocks of Spike-Kal in float, operation for operation as the NFU
+does them (docs/isa.md): power-of-two decays, shift learning rates, saturating state.
+The golden fixed-point model is the same sequence in integers."""

@@ -1,14 +1,14 @@
-"""The neurons of one gain network: n_in direct-current input neurons followed by n_out
-LIF neurons behind current-based synapses (paper eq. 6-7), one update per tick.
+"""A population of integrate-and-fire neurons as the NFU advances them (``nfu.tick``).
 
-All neurons share one membrane and one current register file, as in the NFU's neuron
-memory. Per tick:
-  input neurons   ``i = drive`` (direct current, held over the filter step)
-  output neurons  ``i = sat(i - i 2^-k_cur + W s_in)`` (spikes of the input neurons
-                  from the previous tick)
-  every neuron    ``v = sat(v - v 2^-k_mem + i)``; ``v >= v_th`` spikes and sets ``v = v_reset``.
-The one-tick synaptic delay keeps the layers independent within a tick (the NFU
-advances neurons, then propagates the spike mask).
+Per tick, for every neuron (float mirror of the NFU's integer rule, V_REST = V_RESET = 0):
+  ``i = i (1 - 2^-k_cur)``                          synaptic current decays first
+  ``v = sat(v (1 - 2^-k_mem) + i + bias)``          bias: the direct (injected) current
+  spike where ``v >= v_th``, then ``v -= v_th``     reset by subtraction
+  ``tr = tr (1 - 2^-k_trace) + s``, ``dec = dec (1 - 2^-k_dec) + s``
+Reset by subtraction keeps the charge above threshold, so over many ticks the spike
+count is the integral of the drive divided by v_th: a linear rate code (docs/decisions.md).
+``propagate`` then adds a layer's weights of the spiking inputs to the output currents
+(``nfu.prop``): an input spike reaches its outputs' membranes from the next tick on.
 """
 from __future__ import annotations
 
@@ -17,37 +17,40 @@ import numpy as np
 from spikekal.snn.arith import leak_factor
 
 
-class LIFPopulation:
-    """Membrane ``v`` and current ``i`` of n_in input then n_out output neurons."""
+class Population:
+    """Membrane, current, direct drive, STDP trace and decoder trace of every neuron."""
 
-    def __init__(self, n_in: int, n_out: int, k_mem: int, k_cur: int,
-                 v_th: float, v_reset: float, v_sat: float):
-        self.n_in, self.n_out = n_in, n_out
-        size = n_in + n_out
-        self.keep_mem = leak_factor(k_mem)
-        self.keep_cur = np.concatenate([np.ones(n_in), np.full(n_out, leak_factor(k_cur))])
-        self.v_th, self.v_reset, self.v_sat = v_th, v_reset, v_sat
+    def __init__(self, size: int, k_mem: int, k_cur: int, k_trace: int, k_dec: int,
+                 v_th: float, v_sat: float):
+        self.keep_mem, self.keep_cur = leak_factor(k_mem), leak_factor(k_cur)
+        self.keep_trace, self.keep_dec = leak_factor(k_trace), leak_factor(k_dec)
+        self.v_th, self.v_sat = v_th, v_sat
         self.v = np.zeros(size)
         self.i = np.zeros(size)
-        self.spikes = np.zeros(size, dtype=bool)   # spike mask of the last tick
+        self.bias = np.zeros(size)
+        self.tr = np.zeros(size)
+        self.dec = np.zeros(size)
+        self.spikes = np.zeros(size)          # 1.0 where the neuron spiked at the last tick
 
-    def inject(self, drive: np.ndarray):
-        """Set the direct current of the input neurons."""
-        self.i[:self.n_in] = drive
-
-    def tick(self, weights: np.ndarray) -> np.ndarray:
-        """Propagate the last tick's input spikes through ``weights`` (n_out x n_in) into
-        the output currents, advance every neuron one tick; returns the new spike mask."""
-        i, v = self.i, self.v
+    def tick(self) -> np.ndarray:
+        """Advance every neuron one tick; returns the spike mask (as 0.0 / 1.0)."""
+        i, v, lim = self.i, self.v, self.v_sat
         i *= self.keep_cur
-        i[self.n_in:] += weights @ self.spikes[:self.n_in]
-        np.minimum(i, self.v_sat, out=i)
-        np.maximum(i, -self.v_sat, out=i)
         v *= self.keep_mem
         v += i
-        np.minimum(v, self.v_sat, out=v)
-        np.maximum(v, -self.v_sat, out=v)
-        spikes = v >= self.v_th
-        v[spikes] = self.v_reset
-        self.spikes = spikes
-        return spikes
+        v += self.bias
+        np.clip(v, -lim, lim, out=v)
+        s = self.spikes
+        np.greater_equal(v, self.v_th, out=s, casting="unsafe")
+        v -= self.v_th * s
+        self.tr *= self.keep_trace
+        self.tr += s
+        self.dec *= self.keep_dec
+        self.dec += s
+        return s
+
+    def propagate(self, weights: np.ndarray, pre: slice, post: slice) -> None:
+        """``i[post] += weights @ s[pre]``, saturated (weights: post x pre)."""
+        i = self.i[post]
+        i += weights @ self.spikes[pre]
+        np.clip(i, -self.v_sat, self.v_sat, out=i)

@@ -1,15 +1,19 @@
-"""Teacher-free adaptation of the gain: the recursive prediction-error method (Ljung).
+"""Teacher-free adaptation of the gain: the recursive prediction-error method (Ljung),
+restricted to the gain elements the innovation identifies and made cheap enough for
+firmware.
 
-Per gain element K_ij (moved through the decoder constant c_ij, dK_ij/dc_ij = 1) a
-sensitivity ``psi_ij = d xh / d K_ij`` is carried from step to step,
-``psi_ij <- J ((I - K H) psi_ij + u_i e_j)`` (J the transition matrix, or the Jacobian
-of f at the posterior). It is the eligibility trace of K_ij; the innovation e is the
-third factor: ``-d|e|^2/2 / dK_ij = e^T H psi_ij``. The step is Gauss-Newton,
-``dK = mu R^-1 g``, with the running normaliser ``R = lambda R + (1 - lambda) Psi Psi^T``
-(Levenberg-damped),
-and a guard: innovation outliers are not learnt from, each parameter moves at most
-``pem_step_max`` per step, and a step that makes the closed loop ``J (I - K H)``
-unstable is refused.
+Per adapted element K_ij a sensitivity ``psi_ij = d xh / d K_ij`` is carried from step
+to step, ``psi_ij <- J_s ((I - K H) psi_ij + u_i e_j)`` (J_s the model's sensitivity
+transition). It is the eligibility trace of K_ij; the innovation e is the third
+factor: ``g_ij = -d|e|^2/2 / dK_ij = e^T H psi_ij``. The step is Gauss-Newton within
+each observation channel's block of elements (the elements of one column of K, at
+most three; a channel's gains are strongly collinear, different channels hardly
+couple), ``dK_B = mu N_B^-1 g_B`` with the running normaliser
+``N = lambda N + (1 - lambda) Psi Psi^T`` plus a Levenberg ridge. The inverse is the
+adjugate over the determinant rounded to a power of two: no division. Guards:
+innovation outliers are not learnt from, and each element moves at most
+``pem_step_max`` per step (the filter also keeps K inside a box around the teacher's
+gain).
 """
 from __future__ import annotations
 
@@ -17,70 +21,92 @@ import numpy as np
 
 from spikekal.config import NetworkConfig
 
+MAX_BLOCK = 3        # larger blocks fall back to per-element (diagonal) normalisation
+
+
+def pow2_reciprocal(x: float) -> float:
+    """2^-round(log2 x) for x > 0 (a shift by the position of the leading one), else 0."""
+    return float(2.0 ** -np.round(np.log2(x))) if x > 0 else 0.0
+
+
+def block_solve(N: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """``adj(N) g / det(N)`` with 1/det rounded to a power of two (N symmetric, b <= 3);
+    per-element ``g_i / N_ii`` (also power-of-two) beyond MAX_BLOCK."""
+    b = len(g)
+    if b == 1:
+        return g * pow2_reciprocal(N[0, 0])
+    if b == 2:
+        a, c, d = N[0, 0], N[0, 1], N[1, 1]
+        adj_g = np.array([d * g[0] - c * g[1], a * g[1] - c * g[0]])
+        return adj_g * pow2_reciprocal(a * d - c * c)
+    if b == 3:
+        adj = np.array([
+            [N[1, 1] * N[2, 2] - N[1, 2] ** 2, N[0, 2] * N[1, 2] - N[0, 1] * N[2, 2],
+             N[0, 1] * N[1, 2] - N[0, 2] * N[1, 1]],
+            [0.0, N[0, 0] * N[2, 2] - N[0, 2] ** 2, N[0, 1] * N[0, 2] - N[0, 0] * N[1, 2]],
+            [0.0, 0.0, N[0, 0] * N[1, 1] - N[0, 1] ** 2]])
+        adj = np.triu(adj) + np.triu(adj, 1).T
+        det = N[0, 0] * adj[0, 0] + N[0, 1] * adj[0, 1] + N[0, 2] * adj[0, 2]
+        return (adj @ g) * pow2_reciprocal(det)
+    return np.array([gi * pow2_reciprocal(N[i, i]) for i, gi in enumerate(g)])
+
 
 class PredictionErrorAdapter:
-    """Sensitivities, normaliser and guarded Gauss-Newton steps for the flat gain."""
+    """Sensitivities, block normalisers and guarded Gauss-Newton steps for the adapted elements."""
 
     def __init__(self, cfg: NetworkConfig, H: np.ndarray):
         n, m = cfg.n_state, cfg.n_obs
         self.n, self.m, self.H = n, m, np.asarray(H, dtype=float)
-        size = n * m
-        self.mu = 2.0 ** -cfg.k_pem_mu
+        self.elements = np.array(cfg.adapted_elements, dtype=int)
+        size = len(self.elements)
+        self.state = self.elements // m           # psi row r gets e_j at state i
+        self.obs = self.elements % m
+        self.blocks = [np.flatnonzero(self.obs == j) for j in range(m) if (self.obs == j).any()]
+        self.k_mu, self.t0 = cfg.k_pem_mu, cfg.pem_t0
         self.lam = 1.0 - 2.0 ** -cfg.k_pem_lambda
-        self.warmup = cfg.pem_warmup
-        self.step_max = cfg.pem_step_max
-        self.outlier = cfg.pem_outlier
         self.ridge = 2.0 ** -cfg.k_pem_ridge
-        self.psi = np.zeros((size, n))            # d xh / d K_ij of the prior (row i*m + j)
+        self.warmup, self.step_max, self.outlier = cfg.pem_warmup, cfg.pem_step_max, cfg.pem_outlier
+        self.psi = np.zeros((size, n))            # d xh / d K_el of the prior
         self._pending = np.zeros((size, n))       # the same for the last posterior
         self.norm = np.zeros((size, size))        # running Psi Psi^T
         self.var_e = None                         # running innovation variance per channel
         self.steps = 0
-        # sensitivity row i*m + j gets e_j at state i
         self._rows = np.arange(size)
-        self._cols = np.repeat(np.arange(n), m)
-        self._obs = np.tile(np.arange(m), n)
-        self._eye_n, self._eye_p = np.eye(n), np.eye(size)
+        self._eye_n = np.eye(n)
 
-    def predict(self, J: np.ndarray):
-        """Carry the sensitivities to the new prior ``xh = f(x)``; J = df/dx at x."""
+    def predict(self, J: np.ndarray) -> None:
+        """Carry the sensitivities to the new prior ``xh = f(x)``; J the sensitivity transition."""
         self.psi = self._pending @ J.T
 
-    def step(self, e: np.ndarray, K: np.ndarray, J: np.ndarray) -> np.ndarray:
-        """One observed step: e the innovation, K (n x m) the gain this step uses, J the
-        transition for the stability guard. Returns the guarded change of K (flat)."""
-        Psi = self.psi @ self.H.T                   # d(H xh)/dK
-        g = Psi @ e                                 # -grad of |e|^2 / 2
+    def step(self, e: np.ndarray, K: np.ndarray, parity: np.ndarray, since_teacher: int | None):
+        """One observed step: e the innovation, K (n x m) the gain this step used, parity
+        the read-out sign of each adapted element. ``since_teacher`` is None during the
+        teacher phase (sensitivities and normaliser only), else the steps since it ended.
+        Returns the change of the decoder constants of the adapted elements."""
+        Psi = self.psi @ self.H.T                  # d(H xh)/dK_el, one row per element
+        g = parity * (Psi @ e)                     # in the decoder constants' frame
         lam = self.lam
         self.norm = lam * self.norm + (1.0 - lam) * (Psi @ Psi.T)
         e2 = e * e
         self.var_e = e2.copy() if self.var_e is None else lam * self.var_e + (1.0 - lam) * e2
         self.steps += 1
-        d = np.zeros(len(g))
-        outlier = np.any(e2 > self.outlier ** 2 * self.var_e)
-        if self.steps > self.warmup and not outlier:
-            d = self.mu * np.linalg.solve(self.norm + self._ridge(), g)
+        d = np.zeros(len(self.elements))
+        if (since_teacher is not None and self.steps > self.warmup
+                and not np.any(e2 > self.outlier ** 2 * self.var_e)):
+            mu = 2.0 ** -self.k_mu
+            if self.t0:                            # a power-of-two 1/t start: no division
+                mu = max(mu, pow2_reciprocal(since_teacher + self.t0))
+            for B in self.blocks:
+                N = self.norm[np.ix_(B, B)] * np.outer(parity[B], parity[B])
+                N = N + self.ridge * np.trace(N) / len(B) * np.eye(len(B))
+                d[B] = mu * block_solve(N, g[B])
             np.clip(d, -self.step_max, self.step_max, out=d)
-            if not stable(J, K + d.reshape(self.n, self.m), self.H):
-                d[:] = 0.0
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
-        rows[self._rows, self._cols] += e[self._obs]
+        rows[self._rows, self.state] += e[self.obs]
         self._pending = rows
         return d
 
-    def skip(self):
+    def skip(self) -> None:
         """A step without an observation: the posterior is the prior."""
         self._pending = self.psi
-
-    def _ridge(self) -> np.ndarray:
-        """Levenberg term ``2^-k_pem_ridge`` times the normaliser's mean diagonal: keeps it
-        invertible and damps steps along directions the innovation hardly sees."""
-        size = self.norm.shape[0]
-        return (self.ridge * np.trace(self.norm) / size + 1e-300) * self._eye_p
-
-
-def stable(J: np.ndarray, K: np.ndarray, H: np.ndarray) -> bool:
-    """Spectral radius of the closed-loop error map ``J (I - K H)`` below 1."""
-    closed = J - J @ K @ H
-    return bool(np.max(np.abs(np.linalg.eigvals(closed))) < 1.0)
