@@ -6,7 +6,7 @@ import pytest
 
 from spikekal.filters.base import run
 from spikekal.filters.snn_kalman import W_MAX, W_MIN, SNNKalman, make_snn_kalman
-from spikekal.filters.spikekal import steady_gain
+from spikekal.filters.structure import steady_gain
 from spikekal.scenarios import make
 from spikekal.scenarios.models import LinearModel, constant_velocity
 

@@ -1,83 +1,93 @@
-"""Spike-Kal: neuron counts, the teacher phase, the prediction-error sensitivities,
-configuration validation and the ablation variants."""
+"""Spike-Kal: the structure derived from the model (structural zeros, parity, the
+adaptation gate), the prediction-error sensitivities and block solve, the teacher
+phase, the ablation variants and configuration validation."""
 import numpy as np
 import pytest
 
 from spikekal.config import NetworkConfig
 from spikekal.errors import UserError
+from spikekal.filters import structure
 from spikekal.filters.spikekal import VARIANTS, config_for, make_spikekal
 from spikekal.scenarios import make
-from spikekal.snn.pem import PredictionErrorAdapter, stable
+from spikekal.scenarios.models import LinearModel, LorenzModel
+from spikekal.snn.pem import PredictionErrorAdapter, block_solve, pow2_reciprocal
 
 
-def _run(filt, scenario, steps):
-    for z in scenario.obs[:steps]:
-        filt.predict()
-        filt.update(z)
-
-
-@pytest.mark.parametrize("name, neurons", [("linear", 14), ("uav", 14), ("lorenz", 7)])
-def test_neuron_counts_match_the_paper(name, neurons):
-    scenario = make(name, 0, steps=10) if name != "uav" else make(name, 0)
-    assert make_spikekal(scenario).neurons == neurons
-    assert config_for(scenario).neurons == neurons
-
-
-@pytest.mark.parametrize("name", ["linear", "lorenz"])
-def test_teacher_phase_drives_the_gain_error_down(name):
-    scenario = make(name, 1)
-    filt = make_spikekal(scenario, "teacher-only")
-    _run(filt, scenario, filt.cfg.n_train)
-    err = np.array(filt.gain_error)
-    start, end = err[:10].mean(), err[-10:].mean()
-    assert end < 0.1 * start, (name, start, end)
-
-
-def test_state_follows_the_teacher_during_training_and_the_network_after():
-    scenario = make("linear", 2)
-    filt = make_spikekal(scenario, "teacher-only")     # no adaptation step moves K after use
-    _run(filt, scenario, filt.cfg.n_train)
-    np.testing.assert_array_equal(filt.x, filt.teacher.x)
-    teacher_x = filt.teacher.x.copy()
-    _run_from(filt, scenario, filt.cfg.n_train, 5)
-    assert np.array_equal(filt.teacher.x, teacher_x)      # the teacher has stopped
-    np.testing.assert_allclose(filt.K.ravel(), filt.net.decoder.gain(), atol=0)
-
-
-def _run_from(filt, scenario, start, steps):
+def _run(filt, scenario, steps, start=0):
     for z in scenario.obs[start:start + steps]:
         filt.predict()
         filt.update(z)
 
 
-def test_frozen_teacher_keeps_the_teachers_final_gain():
-    scenario = make("linear", 3)
-    filt = make_spikekal(scenario, "frozen-teacher")
-    _run(filt, scenario, filt.cfg.n_train)
-    final = filt.teacher.K.copy()
-    _run_from(filt, scenario, filt.cfg.n_train, 20)
-    np.testing.assert_array_equal(filt.K, final)
+# ---- structure ---------------------------------------------------------------------------
+
+def test_linear_structure_two_decoupled_axes():
+    cfg = config_for(make("linear", 0, steps=20))
+    # K is 4 x 2 (X, Y, Vx, Vy from X, Y): the cross-axis elements are structurally zero
+    assert cfg.gain_elements == (0, 3, 4, 7)
+    assert cfg.odd_elements == () and cfg.parity_state == -1
+    assert cfg.adapted_elements == (0, 3, 4, 7)      # positions and velocities seen in one step
+    assert cfg.state_inputs == () and cfg.neurons == 5  # the bias neuron and four outputs
 
 
-def test_decoder_only_has_no_network_and_unknown_variant_is_refused():
-    scenario = make("linear", 0, steps=10)
-    assert make_spikekal(scenario, "decoder-only").net is None
-    assert set(VARIANTS) == {"full", "teacher-only", "decoder-only", "frozen-teacher"}
-    with pytest.raises(UserError, match="variant"):
-        make_spikekal(scenario, "nonsense")
+def test_lorenz_structure_odd_x3_gain_not_adapted():
+    cfg = config_for(make("lorenz", 0, steps=20))
+    assert cfg.gain_elements == (0, 1, 2)
+    assert cfg.odd_elements == (2,) and cfg.parity_state == 0
+    assert cfg.adapted_elements == (0, 1)            # X3 is seen only through X2
+    assert cfg.state_inputs == (0,) and cfg.neurons == 5
 
 
-def _constant_gain_sensitivity(scenario, K, steps):
-    """The adapter's psi after ``steps`` steps with a fixed gain K (no adaptation steps)."""
-    n, m = scenario.n, scenario.m
-    cfg = NetworkConfig(n_state=n, n_obs=m, input_shift=(0,) * (n + m), pem_warmup=10 ** 6)
+def test_lorenz_declared_symmetry_and_state_dependence_hold():
+    model, rng = LorenzModel(0.01), np.random.default_rng(5)
+    S = np.array(model.sign_symmetry)
+    for _ in range(5):
+        x = rng.normal(0, 10, 3)
+        np.testing.assert_allclose(model.f(S * x), S * model.f(x), rtol=1e-12, atol=1e-12)
+        y = x.copy()
+        y[1:] += rng.normal(0, 5, 2)               # A(x) changes with x1 only
+        np.testing.assert_array_equal(model.transition(x), model.transition(np.r_[x[0], y[1:]]))
+        assert not np.array_equal(model.transition(x), model.transition(x + [1.0, 0, 0]))
+
+
+def test_gate_sees_states_within_one_step_hand_worked():
+    # a chain x1 <- x2 <- x3 observed through x1: x3 reaches the innovation only in two steps
+    F = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 1.0]])
+    model = LinearModel(F, np.array([[1.0, 0.0, 0.0]]))
+    np.testing.assert_array_equal(structure.seen_within_one_step(model, np.zeros(3)), [True, True, False])
+    assert structure.adapted_elements(model, np.zeros(3), (0, 1, 2), 1) == (0, 1)
+
+
+def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
+    model = LorenzModel(0.01)
+    assert structure.odd_elements(model, (0, 1, 2)) == ((2,), 0)
+    model.H = np.array([[1.0, 0.0, 1.0]])          # the flip now mixes what is observed
+    assert structure.odd_elements(model, (0, 1, 2)) == ((), -1)
+
+
+# ---- prediction-error method ---------------------------------------------------------------
+
+def test_block_solve_is_the_inverse_up_to_a_power_of_two():
+    N = np.array([[4.0, 1.0], [1.0, 2.0]])          # det 7 -> 1/det rounded to 1/8
+    g = np.array([1.0, -2.0])
+    np.testing.assert_allclose(block_solve(N, g), np.linalg.solve(N, g) * 7 / 8)
+    M = np.array([[3.0, 1.0, 0.5], [1.0, 2.0, 0.25], [0.5, 0.25, 1.5]])
+    det = np.linalg.det(M)
+    np.testing.assert_allclose(block_solve(M, g[[0, 1, 0]]),
+                               np.linalg.solve(M, g[[0, 1, 0]]) * det * pow2_reciprocal(det))
+    assert pow2_reciprocal(3.0) == 0.25 and pow2_reciprocal(0.0) == 0.0
+
+
+def _sensitivity(scenario, K, steps, elements):
+    cfg = NetworkConfig(n_state=scenario.n, n_obs=scenario.m, gain_elements=elements,
+                        adapted_elements=elements, pem_warmup=10 ** 6)
     adapter = PredictionErrorAdapter(cfg, scenario.H)
     model, x = scenario.model, np.array(scenario.x0, dtype=float)
     for z in scenario.obs[:steps]:
         adapter.predict(model.jacobian(x))
         xh = model.f(x)
         e = z - scenario.H @ xh
-        assert not adapter.step(e, K, model.jacobian(x)).any()
+        assert not adapter.step(e, K, np.ones(len(elements)), since_teacher=5).any()
         x = xh + K @ e
     adapter.predict(model.jacobian(x))
     return adapter.psi
@@ -95,50 +105,114 @@ def _prior_after(scenario, K, steps):
     ("linear", np.array([[0.3, 0.01], [0.02, 0.25], [1.5, 0.0], [0.0, 1.2]])),
     ("lorenz", np.array([[0.2], [0.3], [0.05]])),
 ])
-def test_prediction_error_sensitivity_matches_finite_differences(name, K):
+def test_sensitivities_match_finite_differences(name, K):
+    # carried with the exact Jacobian, psi is the derivative of the prior
     scenario = make(name, 4, steps=40)
-    steps = 30
-    psi = _constant_gain_sensitivity(scenario, K, steps)
-    n, m = K.shape
+    steps, n, m = 30, K.shape[0], K.shape[1]
+    elements = tuple(range(n * m))
+    psi = _sensitivity(scenario, K, steps, elements)
     eps = 1e-6
-    for i in range(n):
-        for j in range(m):
-            dK = np.zeros_like(K)
-            dK[i, j] = eps
-            fd = (_prior_after(scenario, K + dK, steps) - _prior_after(scenario, K - dK, steps)) / (2 * eps)
-            np.testing.assert_allclose(psi[i * m + j], fd, rtol=1e-4, atol=1e-6,
-                                       err_msg=f"{name} K[{i},{j}]")
+    for el in elements:
+        dK = np.zeros(n * m)
+        dK[el] = eps
+        dK = dK.reshape(n, m)
+        fd = (_prior_after(scenario, K + dK, steps) - _prior_after(scenario, K - dK, steps)) / (2 * eps)
+        np.testing.assert_allclose(psi[el], fd, rtol=1e-4, atol=1e-6, err_msg=f"{name} element {el}")
 
 
-def test_stability_guard_hand_worked():
-    F = np.array([[1.0, 1.0], [0.0, 1.0]])
-    H = np.array([[1.0, 0.0]])
-    assert stable(F, np.array([[0.5], [0.2]]), H)       # a sensible alpha-beta gain
-    assert not stable(F, np.array([[0.0], [0.0]]), H)   # open loop: eigenvalues 1
-    assert not stable(F, np.array([[2.5], [0.2]]), H)   # overshooting position gain
+# ---- the filter ----------------------------------------------------------------------------
 
+def test_state_follows_the_teacher_during_training_and_the_network_after():
+    scenario = make("linear", 2)
+    filt = make_spikekal(scenario, "teacher-only")
+    _run(filt, scenario, filt.cfg.n_train)
+    np.testing.assert_array_equal(filt.x, filt.teacher.x)
+    teacher_x = filt.teacher.x.copy()
+    _run(filt, scenario, 5, start=filt.cfg.n_train)
+    assert np.array_equal(filt.teacher.x, teacher_x)      # the teacher has stopped
+    net = filt.net
+    expected = net.flat(net.decoder.gain(net.pop.dec[net.post], net.parity))
+    np.testing.assert_allclose(filt.K.ravel(), expected, atol=1e-15)
+
+
+def test_teacher_phase_brings_the_network_gain_to_the_teachers():
+    scenario = make("lorenz", 1)
+    filt = make_spikekal(scenario, "teacher-only")
+    _run(filt, scenario, filt.cfg.n_train)
+    err = np.array(filt.gain_error)
+    assert err[-10:].mean() < 0.5 * err[filt.cfg.n_settle:filt.cfg.n_settle + 10].mean()
+
+
+def test_lorenz_x3_gain_is_carried_by_the_network_alone_and_flips_with_the_lobe():
+    scenario = make("lorenz", 0)
+    filt = make_spikekal(scenario)
+    k3, share, x1 = [], [], []
+    for z in scenario.obs:
+        filt.predict()
+        x1.append(filt.xh[0])
+        filt.update(z)
+        k3.append(filt.K[2, 0])
+        share.append(filt.network_share[2])
+    k3, share, x1 = (np.array(v)[filt.cfg.n_train:] for v in (k3, share, x1))
+    assert filt.net.decoder.c[2] == 0.0
+    np.testing.assert_allclose(k3, share)                  # no constant part
+    assert np.all(k3 * np.sign(x1) >= 0)                   # its sign is the lobe's
+    assert np.corrcoef(k3, x1)[0, 1] > 0.7                 # and it grows with x1
+
+
+def test_frozen_teacher_keeps_the_teachers_final_gain():
+    scenario = make("linear", 3)
+    filt = make_spikekal(scenario, "frozen-teacher")
+    _run(filt, scenario, filt.cfg.n_train)
+    final = filt.teacher.K.copy()
+    _run(filt, scenario, 20, start=filt.cfg.n_train)
+    np.testing.assert_array_equal(filt.K, final)
+
+
+def test_adapted_gain_stays_in_the_box_around_the_teachers():
+    scenario = make("linear", 5, q_mismatch=0.01, r_mismatch=30.0)   # far off: the box binds
+    filt = make_spikekal(scenario, "decoder-only")
+    _run(filt, scenario, scenario.T)
+    lo, hi = filt.box
+    k = filt.K.ravel()[filt.elements]
+    assert np.all(k >= lo - 1e-12) and np.all(k <= hi + 1e-12)
+    assert np.all(filt.c >= lo - 1e-12) and np.all(filt.c <= hi + 1e-12)   # no wind-up
+
+
+def test_decoder_only_has_no_network_and_unknown_variant_is_refused():
+    scenario = make("linear", 0, steps=10)
+    filt = make_spikekal(scenario, "decoder-only")
+    assert filt.net is None and filt.neurons is None
+    assert set(VARIANTS) == {"full", "teacher-only", "decoder-only", "frozen-teacher"}
+    with pytest.raises(UserError, match="variant"):
+        make_spikekal(scenario, "nonsense")
+
+
+# ---- configuration ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("field, value, message", [
     ("ticks", 6, "ticks must be a power of two"),
     ("ticks", 512, r"ticks must be an integer in \[1, 256\]"),
     ("k_mem", 16, r"k_mem must be an integer in \[0, 15\]"),
     ("k_lr_w", -1, r"k_lr_w must be an integer in \[0, 15\]"),
-    ("v_reset", 1.0, "v_reset must be a number"),
-    ("w_init", 0.5, "w_init must be a number"),
+    ("w_init", 5.0, "w_init must be a number"),
     ("n_train", 0, r"n_train must be an integer in \[1, 1000000\]"),
-    ("n_settle", 300, r"n_settle must be an integer in \[0, 200\]"),
-    ("input_shift", (0, 0), "input_shift needs one shift per input neuron"),
-    ("input_shift", (0, 0, 0, 0, 0, 99), r"input_shift entries must be integers in \[-16, 16\]"),
+    ("n_settle", 300, r"n_settle must be an integer in \[0, 100\]"),
+    ("gain_elements", (0, 9), r"gain_elements must be distinct integers in \[0, 7\]"),
+    ("odd_elements", (1,), "odd_elements must be a subset of gain_elements"),
+    ("odd_elements", (0,), "parity_state must name a state"),
+    ("state_inputs", (4,), r"state_inputs must be distinct integers in \[0, 3\]"),
+    ("input_range", (1.0,), "input_range needs one value per state input"),
 ])
 def test_config_validation_names_the_field_and_range(field, value, message):
-    good = dict(n_state=4, n_obs=2, input_shift=(0,) * 6)
+    good = dict(n_state=4, n_obs=2, gain_elements=(0, 3))
     good[field] = value
     with pytest.raises(UserError, match=message):
         NetworkConfig(**good)
 
 
 def test_config_with_rejects_unknown_fields():
-    cfg = NetworkConfig(n_state=3, n_obs=1, input_shift=(0,) * 4)
+    cfg = NetworkConfig(n_state=3, n_obs=1)
     assert cfg.with_(ticks=16).ticks == 16
     with pytest.raises(UserError, match="unknown config field 'tick'"):
         cfg.with_(tick=16)

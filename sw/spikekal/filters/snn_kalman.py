@@ -166,7 +166,7 @@ def make_snn_kalman(scenario, substeps: int = 8) -> SNNKalman:
     """SNN-Kalman for a scenario (weights drawn with the scenario's seed); each gain
     element's step size is set by the size of the mismatched KF's steady gain (the
     filter's own Q, R; no truth)."""
-    from spikekal.filters.spikekal import steady_gain
+    from spikekal.filters.structure import steady_gain
 
     seed = 0 if scenario.seed is None else scenario.seed
     K_ref, _ = steady_gain(scenario)

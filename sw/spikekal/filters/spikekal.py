@@ -1,11 +1,12 @@
 """Spike-Kal: a Kalman-form filter whose gain comes from a two-layer spiking network.
 
-Per step (algorithm.md, Spike-Kal 1-7): prior ``xh = f(x)``; features ``dx`` (previous
-posterior minus previous prior) and ``dy`` (innovation); the network's decoded gain K;
-posterior ``x = xh + K dy``. For the first ``n_train`` steps a mismatched KF/EKF runs
-alongside as teacher: its gain updates the state and trains the network (R-STDP with a
-per-neuron reward from the gain error, LMS on the decoder). After it, the network gives
-K alone and keeps adapting without a teacher by the recursive prediction-error method.
+Per step (docs/spikekal.md): prior ``xh = f(x)``; the network, driven by the coded
+prior, gives the gain K; posterior ``x = xh + K dy``. For the first ``n_train`` steps
+the scenario's mismatched KF/EKF runs alongside as teacher: its gain updates the state
+and trains the network (R-STDP with a per-output reward from the gain error, LMS on
+the decoder constants). After it the network gives K alone, and the decoder constants
+of the elements the innovation identifies keep adapting without a teacher by the
+recursive prediction-error method.
 """
 from __future__ import annotations
 
@@ -13,9 +14,10 @@ import numpy as np
 
 from spikekal.config import NetworkConfig
 from spikekal.errors import UserError
+from spikekal.filters import structure
+from spikekal.filters.base import missing
 from spikekal.snn.network import GainNetwork
-from spikekal.snn.pem import PredictionErrorAdapter, stable
-from spikekal.snn.plasticity import saturating_reward
+from spikekal.snn.pem import PredictionErrorAdapter
 
 VARIANTS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
 
@@ -23,12 +25,12 @@ VARIANTS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
 class SpikeKal:
     """The filter (filterpy convention: ``x, P, Q, R, F, H, K``, ``predict()``, ``update(z)``).
 
-    ``model`` supplies ``f(x)``, ``jacobian(x)`` and ``H``; ``teacher`` is a KF/EKF object
-    with the same convention, started at the same x. Variants (ablations):
-    ``full`` network + adaptation; ``teacher-only`` network trained by the teacher, no
-    adaptation (the paper's method); ``decoder-only`` K from the decoder constants alone
-    (no spiking network), adapted like ``full``; ``frozen-teacher`` K frozen at the
-    teacher's final gain.
+    ``model`` supplies ``f(x)``, ``jacobian(x)``, ``sensitivity_jacobian(x)`` and ``H``;
+    ``teacher`` is a KF/EKF object with the same convention, started at the same x.
+    Variants (ablations): ``full`` network + adaptation; ``teacher-only`` network trained
+    by the teacher, no adaptation (the paper's method); ``decoder-only`` K from decoder
+    constants alone (no spiking network), adapted like ``full``; ``frozen-teacher`` K
+    frozen at the teacher's final gain.
     """
 
     def __init__(self, model, teacher, cfg: NetworkConfig, variant: str = "full"):
@@ -38,19 +40,22 @@ class SpikeKal:
         n, m = cfg.n_state, cfg.n_obs
         self.H = np.asarray(model.H, dtype=float)
         self.x = np.array(teacher.x, dtype=float).reshape(n)
+        self.xh = self.x.copy()
         self.F = np.eye(n)
         self.K = np.zeros((n, m))
-        self.xh = self.x.copy()
-        self.dx = np.zeros(n)
         self.t = 0
         self.net = GainNetwork(cfg) if variant in ("full", "teacher-only") else None
-        self.c = np.zeros(n * m)          # decoder constants of the decoder-only variant
+        self.elements = np.array(cfg.gain_elements, dtype=int)
+        self.c = np.zeros(len(self.elements))      # decoder constants of the decoder-only variant
         self.adapter = (PredictionErrorAdapter(cfg, self.H)
                         if cfg.adapt and variant in ("full", "decoder-only") else None)
-        self.neurons = cfg.neurons
-        self._feature_power = np.zeros(n + m)   # sum of squared features before n_settle
-        self._feature_count = 0
-        self.gain_error = []              # |K - K*| (max over elements) per teacher step
+        adapted = np.array(cfg.adapted_elements, dtype=int)
+        self._adapted = np.searchsorted(self.elements, adapted)   # their output index
+        self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
+        self.box = None                            # (lo, hi) per output, parity frame
+        self.network_share = np.zeros(n * m)       # the network's part of the last K (flat)
+        self.gain_error = []                       # max |K - K*| per teacher step
+        self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
 
     @property
     def training(self) -> bool:
@@ -74,148 +79,120 @@ class SpikeKal:
         self.F = self.model.jacobian(self.x)
         self.xh = self.model.f(self.x)
         if self.adapter is not None:
-            self.adapter.predict(self.F)
+            self.adapter.predict(self.model.sensitivity_jacobian(self.x))
         if self.training:
             self.teacher.predict()
 
     def update(self, z):
         """Posterior from the observation z (None or NaN: predict-only step)."""
-        n, m = self.cfg.n_state, self.cfg.n_obs
-        if z is None or np.any(np.isnan(np.asarray(z, dtype=float))):
+        if missing(z):
             self._skip()
             return
+        n, m = self.cfg.n_state, self.cfg.n_obs
         dy = np.asarray(z, dtype=float).reshape(m) - self.H @ self.xh
-        features = np.concatenate([self.dx, dy])
-        if self.net is not None and self.t < self.cfg.n_settle:
-            self._feature_power += features * features
-            self._feature_count += 1
-        k = self._network_gain(features)
+        k, parity = self._network_gain()
         if self.training:
             self.teacher.update(z)
-            target = np.asarray(self.teacher.K, dtype=float).reshape(n * m)
-            self._teach(k, target)
+            target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
+            self._teach(k, target, parity)
             self.K = target.reshape(n, m)
             x = np.array(self.teacher.x, dtype=float).reshape(n)
         else:
             if self.variant == "frozen-teacher":
                 k = self._frozen
-            elif self.net is not None and not stable(self.F, k.reshape(n, m), self.H):
-                k = self.K.reshape(n * m)       # guard: keep the last gain, which was stable
+            elif self.box is not None:
+                lo, hi = self.box
+                k = k.copy()
+                k[self.elements] = parity * np.clip(parity * k[self.elements], lo, hi)
             self.K = k.reshape(n, m)
             x = self.xh + self.K @ dy
         if self.adapter is not None:
-            step = self.adapter.step(dy, self.K, self.F)
+            since = None if self.training else self.t - self.cfg.n_train
+            step = self.adapter.step(dy, self.K, parity[self._adapted], since)
             if not self.training:
                 self._adapt(step)
-        self.dx = x - self.xh
         self.x = x
         self._next_step()
 
-    def _next_step(self):
-        """Count the step; calibrate the inputs after the transient, freeze the teacher's
-        gain (for ``frozen-teacher``) when the teacher stops."""
-        self.t += 1
-        if self.t == self.cfg.n_settle and self.net is not None:
-            self._calibrate_inputs()
-        if self.t == self.cfg.n_train:
-            self._frozen = np.asarray(self.teacher.K, dtype=float).reshape(-1).copy()
-
-    def _calibrate_inputs(self):
-        """Input shifts from the features seen during the transient: one RMS drives half
-        the threshold per tick (the model-based shifts of ``input_shifts`` are only a
-        start: linearised at x0 they can be far off, e.g. on Lorenz)."""
-        rms = np.sqrt(self._feature_power / max(self._feature_count, 1))
-        self.net.set_input_shift(shifts_for(rms))
-
-    def _network_gain(self, features: np.ndarray) -> np.ndarray:
-        """Flat gain from the network (or the decoder constants alone)."""
+    def _network_gain(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flat gain and the parity of each output (decoder constants alone without a network)."""
         if self.net is None:
-            return self.c.copy()
-        return self.net.run(features, learn=self.training)
+            out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
+            out[self.elements] = self.c
+            return out, np.ones(len(self.elements))
+        k = self.net.run(self.xh, learn=self.training)
+        self.network_share = self.net.network_part()
+        return k, self.net.parity
 
-    def _teach(self, k: np.ndarray, target: np.ndarray):
-        """Teacher phase: reward from the gain error, R-STDP, LMS on the decoder."""
-        error = target - k
-        self.gain_error.append(float(np.max(np.abs(error))))
+    def _teach(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray):
+        """Teacher phase: LMS on the decoder constants, R-STDP from the gain error."""
         cfg = self.cfg
+        self.gain_error.append(float(np.max(np.abs(target - k))))
+        error = parity * (target - k)[self.elements]         # in the parity frame
         if self.net is None:
-            self.c += (2.0 ** -cfg.k_lr_c) * error
+            self.c += 2.0 ** -cfg.k_lr_settle * error
             return
         dec = self.net.decoder
         if self.t < cfg.n_settle:       # the teacher's start-up transient: constants only
-            dec.c += (2.0 ** -cfg.k_lr_c) * error
+            dec.c += 2.0 ** -cfg.k_lr_settle * error * ~dec.odd
+            self._settle_power += target[self.elements] ** 2
             return
-        sign = np.where(dec.a < 0, -1.0, 1.0)   # more spikes raise K_j when a_j >= 0
-        self.net.reinforce(saturating_reward(error, cfg.k_reward) * sign, cfg.k_lr_w)
-        dec.lms(error, cfg.k_lr_c, cfg.k_lr_a)
+        if self.t == cfg.n_settle:      # read-out slopes (docs/spikekal.md, "Decoder")
+            rms = np.sqrt(self._settle_power / max(cfg.n_settle, 1))
+            size = np.where(dec.odd, rms, np.asarray(cfg.gain_scale or rms))
+            dec.set_slope(size, self.net.pop.dec[self.net.post])
+        dec.c += 2.0 ** -cfg.k_lr_c * error * ~dec.odd
+        self.net.reinforce(error * 2.0 ** cfg.k_reward)
 
     def _adapt(self, step: np.ndarray):
-        """Teacher-free phase: the prediction-error step moves the decoder constants."""
-        if self.net is None:
-            self.c += step
-        else:
-            self.net.decoder.c += step
+        """Teacher-free phase: the prediction-error step moves the decoder constants,
+        kept so that the applied gain stays inside the box (no wind-up at its edge)."""
+        c = self.c if self.net is None else self.net.decoder.c
+        c[self._adapted] += step
+        if self.box is not None:
+            lo, hi = self.box
+            share = (np.zeros(len(self.elements)) if self.net is None
+                     else self.net.decoder.network_part(self.net.pop.dec[self.net.post]))
+            np.clip(c, lo - share, hi - share, out=c)
+
+    def _next_step(self):
+        """Count the step; at the end of the teacher phase freeze its gain (for
+        ``frozen-teacher``) and set the box the applied gain stays in."""
+        self.t += 1
+        if self.t == self.cfg.n_train:
+            last = np.asarray(self.teacher.K, dtype=float).reshape(-1)
+            self._frozen = last.copy()
+            parity = self.net.parity if self.net is not None else np.ones(len(self.elements))
+            k = parity * last[self.elements]
+            b = 2.0 ** self.cfg.k_box
+            odd = np.isin(self.elements, self.cfg.odd_elements)
+            lo = np.where(odd, 0.0, np.minimum(k / b, k * b))     # an odd element may reach 0
+            self.box = (lo, np.maximum(k / b, k * b))
 
     def _skip(self):
         """Missed observation: the posterior is the prior; sensitivities just propagate."""
-        n = self.cfg.n_state
         if self.training:
             self.teacher.update(None)
         if self.adapter is not None:
             self.adapter.skip()
         self.x = self.xh.copy()
-        self.dx = np.zeros(n)
         self._next_step()
 
 
 def config_for(scenario, **overrides) -> NetworkConfig:
-    """The network configuration of a scenario: its dimensions, input shifts from the
-    filter-side (mismatched) noise model, and the tuned constants (docs/spikekal.md)."""
-    n, m = scenario.n, scenario.m
-    fields = dict(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
+    """The network configuration of a scenario: its structure (spikekal.filters.structure)
+    and the tuned constants (docs/spikekal.md)."""
+    fields = structure.derive(scenario)
+    fields.update(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
     fields.update(overrides)
-    if "input_shift" not in fields:
-        fields["input_shift"] = input_shifts(scenario)
-    return NetworkConfig(n_state=n, n_obs=m, **fields)
+    return NetworkConfig(n_state=scenario.n, n_obs=scenario.m, **fields)
 
 
-def input_shifts(scenario) -> tuple[int, ...]:
-    """Power-of-two input scaling so a one-sigma feature drives about half the
-    threshold per tick (with k_mem = 3 the neuron fires above about 0.25 sigma and once
-    per tick from about 2 sigma, the rate rising in between):
-    dy_j by the predicted innovation std, dx_i by the std of the teacher's steady
-    correction K dy (both from the filter's own Q, R: no truth is used)."""
-    K, S = steady_gain(scenario)
-    dy_std = np.sqrt(np.diag(S))
-    dx_std = np.sqrt(np.diag(K @ S @ K.T))
-    return shifts_for(np.concatenate([dx_std, dy_std]))
-
-
-def shifts_for(std) -> tuple[int, ...]:
-    """The power-of-two scaling that makes ``std`` drive half the threshold per tick."""
-    return tuple(int(np.clip(np.round(-np.log2(max(float(s), 1e-12))) - 1, -16, 16)) for s in std)
-
-
-def steady_gain(scenario, iterations: int = 500):
-    """Gain and innovation covariance of the mismatched KF after ``iterations`` Riccati
-    steps, linearised at the filters' initial estimate."""
-    F = scenario.model.jacobian(np.asarray(scenario.x0, dtype=float))
-    H, Q, R = scenario.H, scenario.Q, scenario.R
-    P = np.array(scenario.P0, dtype=float)
-    for _ in range(iterations):
-        P = F @ P @ F.T + Q
-        S = H @ P @ H.T + R
-        K = np.linalg.solve(S, H @ P).T
-        IKH = np.eye(len(P)) - K @ H
-        P = IKH @ P @ IKH.T + K @ R @ K.T     # Joseph form: stays PSD for an unstable F
-    return K, S
-
-
-# Tuned per scenario on seeds 0-3 (docs/spikekal.md says why each differs).
+# Tuned per scenario on seeds 100-109 (docs/spikekal.md says why each differs).
 SCENARIO_CONSTANTS: dict[str, dict] = {
     "linear": {"k_pem_mu": 10, "k_pem_ridge": 6},
-    "lorenz": {"k_pem_mu": 6, "k_pem_ridge": 2},
-    "uav": {"k_pem_mu": 8},
+    "lorenz": {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15},
+    "uav": {"k_pem_mu": 8, "k_pem_ridge": 15},
 }
 
 
