@@ -1,0 +1,190 @@
+"""Operations per filter step: multiply-accumulates, divisions and NFU instructions.
+
+The count follows the structure a compiler that knows every constant exploits (docs/
+spikekal.md, "Cost"): a product with a structural zero is skipped, a product with a
+constant +-1 is an addition, a product of two constants is folded at compile time,
+symmetric results (P, S, the normalisers) are computed once per pair. Matrices are
+described by patterns of ZERO / ONE (+-1) / CONST / VAR entries, and each kernel is
+executed on patterns, so the count is the kernel's, not a formula beside it. Power-of-
+two scalings are shifts and count as no multiply.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ZERO, ONE, CONST, VAR = 0, 1, 2, 3
+
+
+def pattern(M, variable: bool = False) -> np.ndarray:
+    """The pattern of a numeric matrix (``variable``: every nonzero entry is a variable)."""
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if variable:
+        return np.where(M != 0, VAR, ZERO)
+    return np.where(M == 0, ZERO, np.where(np.abs(M) == 1, ONE, CONST))
+
+
+def variable(shape) -> np.ndarray:
+    """A dense matrix of variables."""
+    return np.full(shape, VAR)
+
+
+def mul(A: np.ndarray, B: np.ndarray, symmetric: bool = False) -> tuple[np.ndarray, int]:
+    """(pattern of A @ B, multiply-accumulates); ``symmetric``: only i <= k is computed."""
+    n, m = A.shape[0], B.shape[1]
+    C = np.zeros((n, m), dtype=int)
+    macs = 0
+    for i in range(n):
+        for k in range(m):
+            if symmetric and k < i:
+                C[i, k] = C[k, i]
+                continue
+            for a, b in zip(A[i], B[:, k]):
+                if a == ZERO or b == ZERO:
+                    continue
+                C[i, k] = max(C[i, k], VAR if VAR in (a, b) else CONST)
+                if VAR in (a, b) and ONE not in (a, b):
+                    macs += 1
+    return C, macs
+
+
+def add(*patterns: np.ndarray) -> np.ndarray:
+    """Pattern of a sum (additions are not counted)."""
+    out = np.zeros_like(patterns[0])
+    for p in patterns:
+        out = np.where((out == ZERO), p, np.where(p == ZERO, out, np.maximum(np.maximum(out, p), CONST)))
+    return out
+
+
+def inverse_cost(m: int) -> tuple[int, int]:
+    """(MACs, divisions) of the inverse of a symmetric m x m matrix by its adjugate and one
+    reciprocal of the determinant (m <= 3): the teacher's S^-1."""
+    if m == 1:
+        return 0, 1
+    if m == 2:
+        return 1 + 3, 1                 # det = a d - b^2, then three distinct entries scaled
+    if m == 3:
+        return 6 * 2 + 3 + 6, 1         # six cofactors, det by the first row, six entries scaled
+    return m ** 3, m                    # Gauss-Jordan, m pivots (beyond the scenarios here)
+
+
+class KalmanCost:
+    """Cost of one KF/EKF step, run on patterns until the covariance pattern is stable."""
+
+    def __init__(self, scenario, gain_elements):
+        model = scenario.model
+        n, m = scenario.n, scenario.m
+        self.H = pattern(scenario.H)
+        self.Q, self.R = pattern(scenario.Q), pattern(scenario.R)
+        if scenario.nonlinear:
+            x = np.asarray(scenario.x0, dtype=float) + 1.0
+            self.F = pattern(model.jacobian(x), variable=True)
+            self.model_macs = model.jacobian_cost()     # F(x), its derivative, then F(x) x
+        else:
+            self.F = pattern(model.F)
+            self.model_macs = mul(self.F, variable((n, 1)))[1]
+        self.K = np.zeros(n * m, dtype=int)
+        self.K[list(gain_elements)] = VAR
+        self.K = self.K.reshape(n, m)
+        self.n, self.m = n, m
+        P = pattern(scenario.P0, variable=True)
+        for _ in range(2 * n + 2):                      # the pattern reaches its fixed point
+            P_next = self._update(self._predict(P)[0])[0]
+            P_next = add(P, P_next)
+            if np.array_equal(P_next, P):
+                break
+            P = P_next
+        self.P = P
+
+    def _predict(self, P):
+        FP, a = mul(self.F, P)
+        FPF, b = mul(FP, self.F.T, symmetric=True)
+        return add(FPF, self.Q), a + b
+
+    def _update(self, P):
+        H, K = self.H, self.K
+        macs = mul(H, variable((self.n, 1)))[1]          # innovation z - H xh
+        PHt, a = mul(P, H.T)
+        S, b = mul(H, PHt, symmetric=True)
+        inv_macs, divisions = inverse_cost(self.m)
+        _, c = mul(PHt * (K != ZERO), variable((self.m, self.m)))   # K = P H^T S^-1
+        _, d = mul(K, variable((self.m, 1)))                        # x += K y
+        KH, e = mul(K, H)
+        IKH = add(pattern(np.eye(self.n)), KH)
+        A, f = mul(IKH, P)
+        AP, g = mul(A, IKH.T, symmetric=True)                       # Joseph form
+        KR, h = mul(K, self.R)
+        KRK, i = mul(KR, K.T, symmetric=True)
+        return add(AP, KRK), macs + a + b + inv_macs + c + d + e + f + g + h + i, divisions
+
+    def step(self) -> dict:
+        """MACs and divisions of one observed step."""
+        P, predict = self._predict(self.P)
+        _, update, divisions = self._update(P)
+        return {"macs": self.model_macs + predict + update, "divisions": divisions, "nfu": 0}
+
+
+def spikekal_step(scenario, cfg, training: bool) -> dict:
+    """Cost of one observed Spike-Kal step (the teacher's step included while training)."""
+    model = scenario.model
+    n, m = scenario.n, scenario.m
+    H = pattern(scenario.H)
+    prior = model.prior_cost() if scenario.nonlinear else mul(pattern(model.F), variable((n, 1)))[1]
+    macs = prior + mul(H, variable((n, 1)))[1]              # prior, innovation
+    macs += len(cfg.state_inputs)                           # |x_c| scaled (the parity is a sign test;
+                                                            # a_j r_j is a shift, + c_j an add)
+    macs += len(cfg.gain_elements)                          # posterior x = xh + K e
+    layers = 2 if cfg.odd_elements and len(cfg.odd_elements) < cfg.n_outputs else 1
+    nfu = len(cfg.state_inputs) + cfg.ticks * (1 + layers * (2 if training else 1)) + cfg.n_outputs
+    if training:
+        nfu += cfg.n_outputs                                # nfu.reward per output neuron
+    macs += adaptation_cost(scenario, cfg, solve=not training)
+    cost = {"macs": macs, "divisions": 0, "nfu": nfu}
+    if training:
+        teacher = KalmanCost(scenario, cfg.gain_elements).step()
+        cost["macs"] += teacher["macs"]
+        cost["divisions"] += teacher["divisions"]
+    return cost
+
+
+def adaptation_cost(scenario, cfg, solve: bool) -> int:
+    """MACs of the prediction-error method: sensitivities, gradient, normaliser (and the
+    block solves after the teacher phase)."""
+    if not cfg.adapt or not cfg.adapted_elements:
+        return 0
+    model = scenario.model
+    n, m = scenario.n, scenario.m
+    H = pattern(scenario.H)
+    x = np.asarray(scenario.x0, dtype=float) + 1.0
+    J = pattern(model.sensitivity_jacobian(x), variable=scenario.nonlinear)
+    K = np.zeros(n * m, dtype=int)
+    K[list(cfg.gain_elements)] = VAR
+    K = K.reshape(n, m)
+    macs = model.sensitivity_jacobian_cost() if scenario.nonlinear else 0
+    supports = []
+    for e in cfg.adapted_elements:
+        psi = np.zeros((n, 1), dtype=int)
+        psi[e // m] = VAR
+        for _ in range(n + 1):                              # structural support of psi
+            psi = add(psi, mul(J, psi)[0])
+        Hpsi, a = mul(H, psi)
+        _, b = mul(K, Hpsi)                                 # (I - K H) psi
+        _, c = mul(J, psi)                                  # psi <- J (...)
+        macs += a + b + c + int((Hpsi != ZERO).sum())       # + gradient e . H psi
+        supports.append(Hpsi[:, 0] != ZERO)
+    obs = np.array(cfg.adapted_elements) % m
+    for j in set(obs.tolist()):
+        block = [s for s, o in zip(supports, obs) if o == j]
+        b = len(block)
+        macs += sum(int((block[p] & block[q]).sum()) for p in range(b) for q in range(p, b))  # Psi Psi^T
+        if solve:
+            macs += {1: 0, 2: 2 + 4, 3: 12 + 3 + 9}.get(b, b) + 1   # adjugate, det, ridge
+    macs += m                                               # running innovation variance
+    return macs
+
+
+def step_costs(scenario, cfg) -> dict[str, dict]:
+    """Per method, the operations of one observed step."""
+    kalman = "EKF" if scenario.nonlinear else "KF"
+    return {kalman: KalmanCost(scenario, cfg.gain_elements).step(),
+            "Spike-Kal (teacher phase)": spikekal_step(scenario, cfg, training=True),
+            "Spike-Kal (after training)": spikekal_step(scenario, cfg, training=False)}
