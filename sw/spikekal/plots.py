@@ -24,7 +24,8 @@ def pyplot():
 
 
 def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
-    """Write ``<name>-trajectories.png`` and ``<name>-gain.png`` for one seed's run."""
+    """Write ``<name>-trajectories.png``, ``<name>-gain.png`` and
+    ``<name>-network-share.png`` for one seed's run."""
     plt = pyplot()
     scenario = traces["scenario"]
     time = np.arange(scenario.T) * scenario.dt
@@ -69,4 +70,34 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     paths.append(out / f"{name}-gain.png")
     fig.savefig(paths[1], dpi=120)
     plt.close(fig)
+    if "Spike-Kal" in traces.get("shares", {}):
+        paths.append(_network_share(plt, out, name, traces, time))
     return paths
+
+
+def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) -> Path:
+    """Each gain element Spike-Kal uses: K, the network's part, the decoder constant's
+    part, the teacher's (the mismatched KF/EKF) and the oracle's gain."""
+    scenario = traces["scenario"]
+    n, m = scenario.n, scenario.m
+    gain = traces["gains"]["Spike-Kal"]
+    network = traces["shares"]["Spike-Kal"]
+    used = [(i, j) for i in range(n) for j in range(m) if np.any(gain[:, i, j] != 0)]
+    kalman = next(k for k in ("KF", "EKF") if k in traces["gains"])
+    oracle = "Oracle " + kalman
+    fig, axes = plt.subplots(len(used), 1, figsize=(9, 1.9 * len(used)), sharex=True, squeeze=False)
+    for ax, (i, j) in zip(axes[:, 0], used):
+        ax.plot(time, traces["gains"][oracle][:, i, j], color="k", lw=0.8, label=oracle)
+        ax.plot(time, traces["gains"][kalman][:, i, j], color="0.6", lw=0.8, label=f"teacher ({kalman})")
+        ax.plot(time, gain[:, i, j], lw=1.0, label="Spike-Kal K")
+        ax.plot(time, network[:, i, j], lw=0.8, label="from the network")
+        ax.plot(time, gain[:, i, j] - network[:, i, j], lw=0.8, label="from the constant")
+        ax.set_ylabel(f"K[{scenario.state_names[i]},{j}]", fontsize=8)
+    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(f"{name}: Spike-Kal's gain, the network's and the constant's part (seed {scenario.seed})")
+    fig.tight_layout()
+    path = out / f"{name}-network-share.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -147,19 +147,20 @@ def run_seed(task) -> tuple:
     name, setting_index, options, seed, keep_traces, sweep = task
     scenario = make(name, seed, **options)
     rows = {}
-    traces = {"scenario": scenario, "estimates": {}, "gains": {}} if keep_traces else None
+    traces = {"scenario": scenario, "estimates": {}, "gains": {}, "shares": {}} if keep_traces else None
     for method, factory in methods_for(scenario, ablations=not sweep).items():
         if sweep and method in SWEEP_SKIP:
             continue
         filt = factory(scenario)
-        estimates, gains = run_filter(filt, scenario)
+        estimates, gains, shares = run_filter(filt, scenario, shares=True)
         errors = metrics.run_errors(estimates, scenario.truth, scenario.reported)
         rows[method] = {"neurons": filt.neurons, "summary": metrics.run_summary(errors, scenario.burn_in),
                         "sq_errors": (errors ** 2).astype(np.float32)}
         if keep_traces:
             traces["estimates"][method] = estimates
             traces["gains"][method] = gains
-    meta = {"states": scenario.reported_names, "dt": scenario.dt}
+            traces["shares"][method] = shares
+    meta = {"states": scenario.reported_names, "dt": scenario.dt, "costs": method_costs(scenario)}
     return (name, setting_index, seed), {"rows": rows, "meta": meta, "traces": traces}
 
 
@@ -203,13 +204,31 @@ class _Progress:
         print(f"reproduce: {self.total} runs in {time.monotonic() - self.start:.1f} s", file=sys.stderr)
 
 
+def method_costs(scenario) -> dict:
+    """Operations per observed step of the Kalman row and of Spike-Kal (spikekal.cost)."""
+    from spikekal.cost import step_costs
+    from spikekal.filters.spikekal import config_for
+
+    return step_costs(scenario, config_for(scenario))
+
+
+def _wins(per_seed: list, method: str, against: str) -> list[int] | None:
+    """Per reported state, on how many seeds ``method``'s MSE is below ``against``'s."""
+    if method not in per_seed[0]["rows"] or against not in per_seed[0]["rows"]:
+        return None
+    return [int(v) for v in sum(r["rows"][method]["summary"]["mse"] < r["rows"][against]["summary"]["mse"]
+                                for r in per_seed)]
+
+
 def _collect(results: dict, name: str, setting: int, seeds: int) -> dict:
-    """Per method over seeds: mean/std figures, convergence time and neurons."""
+    """Per method over seeds: mean/std figures, convergence time and neurons; the cost
+    per step and the per-seed wins of Spike-Kal over its decoder-only ablation."""
     from spikekal import metrics
 
     per_seed = [results[(name, setting, s)] for s in range(seeds)]
     meta = per_seed[0]["meta"]
-    table = {"states": meta["states"], "dt": meta["dt"], "methods": {}}
+    table = {"states": meta["states"], "dt": meta["dt"], "methods": {}, "costs": meta["costs"],
+             "wins": _wins(per_seed, "Spike-Kal", "Spike-Kal (decoder only)")}
     reference_level = None      # the first row's (KF/EKF) final level, per state
     for method, row in per_seed[0]["rows"].items():
         figures = metrics.over_seeds([r["rows"][method]["summary"] for r in per_seed])
@@ -236,14 +255,20 @@ def _number(value: float) -> float | None:
 
 
 def table_json(name: str, seeds: int, table: dict) -> dict:
-    """The issue's schema: scenario, seeds, methods -> neurons, mse, mae, mse_std per state."""
+    """The schema: scenario, seeds, methods -> neurons, mse, mae, mse_std per state;
+    cost_per_step -> method -> macs, divisions, nfu; wins -> Spike-Kal's per-state count
+    of seeds below its decoder-only ablation (null when that row is not run)."""
     states = table["states"]
+    wins = table.get("wins")
     return {"scenario": name, "seeds": seeds, "methods": {
         method: {"neurons": row["neurons"],
                  "mse": {s: _number(v) for s, v in zip(states, row["mse"])},
                  "mae": {s: _number(v) for s, v in zip(states, row["mae"])},
                  "mse_std": {s: _number(v) for s, v in zip(states, row["mse_std"])}}
-        for method, row in table["methods"].items()}}
+        for method, row in table["methods"].items()},
+        "cost_per_step": table["costs"],
+        "wins": None if wins is None else {"method": "Spike-Kal", "against": "Spike-Kal (decoder only)",
+                                           "seeds_below": dict(zip(states, wins))}}
 
 
 def sweep_json(name: str, seeds: int, sweep: list) -> dict:
@@ -285,6 +310,13 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
         lines += ["", title, f"{'Method':28s}{'Neurons':>8s}" + "".join(f"{s:>{width}s}" for s in states)]
         lines += [f"{method:28s}{neurons:>8s}" + "".join(f"{c:>{width}s}" for c in cells)
                   for method, neurons, cells in body]
+    if table.get("wins") is not None:
+        lines += ["", f"Spike-Kal below Spike-Kal (decoder only), seeds of {seeds}: "
+                  + ", ".join(f"{s} {w}" for s, w in zip(states, table["wins"]))]
+    lines += ["", "Cost per observed step (multiply-accumulates, divisions, NFU instructions; "
+              "structural zeros and ones skipped: docs/spikekal.md):"]
+    lines += [f"{method:28s}{c['macs']:>8d} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
+              for method, c in table["costs"].items()]
     lines += ["", "Convergence, s (slowest state), and as a ratio to the {kf} row:".format(kf=kf),
               f"{'':28s}{'within 10 % of own final level':>30s}{'at 1.1 x ' + kf + ' final level':>30s}"]
     ref = table["methods"][kf]

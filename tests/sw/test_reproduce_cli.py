@@ -39,7 +39,7 @@ def test_reproduce_writes_exactly_the_schema(tmp_path, capsys):
     assert status == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.json"]
     data = json.loads((tmp_path / "linear.json").read_text())
-    assert set(data) == {"scenario", "seeds", "methods"}
+    assert set(data) == {"scenario", "seeds", "methods", "cost_per_step", "wins"}
     assert data["scenario"] == "linear" and data["seeds"] == 2
     assert MAIN <= set(data["methods"])
     for name, row in data["methods"].items():
@@ -47,7 +47,13 @@ def test_reproduce_writes_exactly_the_schema(tmp_path, capsys):
         for key in ("mse", "mae", "mse_std"):
             assert list(row[key]) == ["X", "Y", "Vx", "Vy"]
     assert data["methods"]["KF"]["neurons"] is None
-    assert data["methods"]["Spike-Kal"]["neurons"] == 14
+    assert data["methods"]["Spike-Kal"]["neurons"] == 5           # bias neuron and four outputs
+    assert data["methods"]["Spike-Kal (decoder only)"]["neurons"] is None
+    assert set(data["cost_per_step"]) == {"KF", "Spike-Kal (teacher phase)", "Spike-Kal (after training)"}
+    assert set(data["cost_per_step"]["KF"]) == {"macs", "divisions", "nfu"}
+    assert data["wins"]["against"] == "Spike-Kal (decoder only)"
+    assert list(data["wins"]["seeds_below"]) == ["X", "Y", "Vx", "Vy"]
+    assert all(0 <= v <= 2 for v in data["wins"]["seeds_below"].values())
     assert "[0.19]" in out and "Oracle KF" in out and "MAE" in out
 
 
@@ -57,7 +63,7 @@ def test_reproduce_lorenz_rows_are_ekf_and_seeds_run_in_a_pool(tmp_path, capsys)
     assert status == 0
     data = json.loads((tmp_path / "lorenz.json").read_text())
     assert {"EKF", "Oracle EKF"} <= set(data["methods"]) and "KF" not in data["methods"]
-    assert data["methods"]["Spike-Kal"]["neurons"] == 7
+    assert data["methods"]["Spike-Kal"]["neurons"] == 5           # |x1|, bias and three outputs
     assert list(data["methods"]["EKF"]["mse"]) == ["X1", "X2", "X3"]
     assert "2/2 runs" in err
 
@@ -103,7 +109,8 @@ def test_plot_writes_the_figures(tmp_path, capsys):
     status, _, _ = cli(capsys, "reproduce", "uav", "--seeds", "1", "--steps", "60", "--jobs", "1",
                        "--plot", "--out", str(tmp_path))
     assert status == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["uav-gain.png", "uav-trajectories.png", "uav.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["uav-gain.png", "uav-network-share.png",
+                                                            "uav-trajectories.png", "uav.json"]
     assert (tmp_path / "uav-gain.png").read_bytes()[:4] == b"\x89PNG"
 
 

@@ -33,17 +33,22 @@ def missing(z) -> bool:
     return z is None or bool(np.isnan(np.asarray(z, dtype=float)).any())
 
 
-def run(filt: Filter, scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Filter every observation of ``scenario``; returns estimates (T x n) and gains (T x n x m).
+def run(filt: Filter, scenario, shares: bool = False):
+    """Filter every observation of ``scenario``; returns estimates (T x n) and gains (T x n x m),
+    and with ``shares`` also the spiking network's part of each gain (T x n x m; zero for a
+    filter without one, read from its ``network_share``).
 
     The gain recorded at a missed frame is the filter's current K (the last one used).
     """
     T, n, m = scenario.T, scenario.n, scenario.m
     estimates = np.empty((T, n))
     gains = np.empty((T, n, m))
+    network = np.zeros((T, n, m)) if shares else None
     for t, z in enumerate(scenario.obs):
         filt.predict()
         filt.update(z)
         estimates[t] = filt.x
         gains[t] = filt.K
-    return estimates, gains
+        if shares and hasattr(filt, "network_share"):
+            network[t] = filt.network_share.reshape(n, m)
+    return (estimates, gains, network) if shares else (estimates, gains)
