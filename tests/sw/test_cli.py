@@ -31,3 +31,65 @@ def test_unknown_command_is_one_line_with_status_2():
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "invalid choice: 'bogus'" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_a_bug_is_one_line_with_its_place_and_status_70(monkeypatch, capsys):
+    import spikekal.compare
+
+    def broken(args):
+        raise ValueError("negative count")
+    monkeypatch.setattr(spikekal.compare, "run", broken)
+    assert main(["compare", "a", "b"]) == 70
+    assert capsys.readouterr().err == (
+        "spikekal compare: internal error: ValueError: negative count "
+        f"({__file__}:{broken.__code__.co_firstlineno + 1}); please report it "
+        "(SPIKEKAL_TRACEBACK=1 shows the traceback)\n")
+    monkeypatch.setenv("SPIKEKAL_TRACEBACK", "1")
+    with pytest.raises(ValueError):
+        main(["compare", "a", "b"])
+
+
+def test_ctrl_c_while_the_commands_are_imported_is_status_130():
+    # a real SIGINT, delivered while the dispatcher imports and builds the parser
+    code = ("import os, signal, sys\nimport spikekal.cli as cli\nbuild = cli.build_parser\n"
+            "def interrupted():\n    os.kill(os.getpid(), signal.SIGINT)\n    return build()\n"
+            "cli.build_parser = interrupted\nsys.exit(cli.main(['sim', 'x.elf']))\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60)
+    assert (result.returncode, result.stdout, result.stderr) == (130, "", "spikekal: interrupted\n")
+
+
+def test_ctrl_c_during_a_run_is_status_130(monkeypatch, capsys):
+    import spikekal.disasm
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(spikekal.disasm, "run", interrupted)
+    assert main(["disasm", "x"]) == 130
+    assert capsys.readouterr().err == "spikekal disasm: interrupted\n"
+
+
+@pytest.fixture
+def listing_source(tmp_path):
+    src = tmp_path / "many.s"
+    src.write_text(".rept 20000\nnop\n.endr\n")
+    return src
+
+
+def test_a_full_standard_output_is_an_error_naming_it(listing_source):
+    with open("/dev/full", "w") as full:
+        result = subprocess.run([sys.executable, "-m", "spikekal", "asm", str(listing_source),
+                                 "--listing", "-"], stdout=full, stderr=subprocess.PIPE,
+                                text=True, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr == ("spikekal asm: error: standard output: cannot write: No space left "
+                             "on device\n")
+
+
+def test_a_closed_pipe_ends_quietly(listing_source):
+    proc = subprocess.Popen([sys.executable, "-m", "spikekal", "asm", str(listing_source),
+                             "--listing", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.readline()
+    proc.stdout.close()
+    assert proc.wait(timeout=60) == 0
+    assert proc.stderr.read() == b""

@@ -1,0 +1,349 @@
+"""The files a command reads and writes: clear errors, and outputs that never destroy data.
+
+Inputs: ``read_bytes``/``read_text`` name the path in every error (missing, a folder,
+unreadable, too large, not UTF-8 at line:col); ``-`` is standard input.
+
+Outputs go through ``Outputs``, which every command uses the same way::
+
+    with Outputs(inputs=[args.source]) as outputs:
+        elf = outputs.add("-o", args.output, "wb")   # checked now, before any work
+        ...                                          # the command's work
+        elf.file.write(data)
+    # leaving the block renames every output into place; an exception removes them
+
+``add`` checks an output at once: ``-`` is standard output (for one output only);
+otherwise its folder must take a new file (a temporary file is created there now,
+so the check is real, for root too), it must not be a folder, nor the same file as
+an input or another output by identity (device and inode, so hard and symbolic
+links count). The command writes into the temporary file; on success every
+temporary is completed first, then all are renamed over their targets, so a failure
+leaves an existing file as it was and never a partial one. A target that is not a
+regular file (``/dev/null``, a FIFO) is written directly, since a rename would
+replace the device itself. Write errors (a full disk) become a ``UserError`` naming
+the path.
+"""
+from __future__ import annotations
+
+import os
+import stat
+import sys
+import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+from spikekal.errors import UserError
+
+STDIO = "-"
+# Inputs are read whole; a larger one (or an endless device such as /dev/zero) is refused.
+DEFAULT_READ_LIMIT = 1 << 30
+
+
+def _reason(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError):
+        return "no such file"
+    if isinstance(exc, IsADirectoryError):
+        return "is a directory, not a file"
+    if isinstance(exc, PermissionError):
+        return "permission denied"
+    return exc.strerror or str(exc)
+
+
+def read_bytes(path, limit: int = DEFAULT_READ_LIMIT) -> bytes:
+    """The contents of ``path`` (``-``: standard input), as a ``UserError`` naming it when
+    it cannot be read or holds more than ``limit`` bytes."""
+    name = "standard input" if str(path) == STDIO else str(path)
+    try:
+        if str(path) == STDIO and hasattr(sys.stdin, "buffer"):
+            data = sys.stdin.buffer.read(limit + 1)
+        elif str(path) == STDIO:         # a text stream put in its place (tests, notebooks)
+            data = sys.stdin.read(limit + 1).encode("utf-8", "surrogateescape")
+        else:
+            with open(path, "rb") as f:
+                data = f.read(limit + 1)
+    except OSError as exc:
+        raise UserError(f"cannot read {name}: {_reason(exc)}") from None
+    if len(data) > limit:
+        raise UserError(f"cannot read {name}: larger than {limit} bytes")
+    return data
+
+
+def decode_text(name: str, data: bytes, errors: str = "strict") -> str:
+    """UTF-8 text (a leading byte-order mark dropped); undecodable bytes are a
+    ``UserError`` at ``name:line:col`` unless ``errors`` says how to keep them."""
+    try:
+        return data.decode("utf-8-sig", errors)
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise UserError(f"{name}:{line}:{col}: byte {data[exc.start]:#04x} is not UTF-8 "
+                        "text (save the file as UTF-8)") from None
+
+
+def read_text(path, limit: int = DEFAULT_READ_LIMIT, errors: str = "strict") -> str:
+    """``read_bytes`` decoded by ``decode_text``."""
+    name = "<stdin>" if str(path) == STDIO else str(path)
+    return decode_text(name, read_bytes(path, limit), errors)
+
+
+class _Guarded:
+    """A file whose write errors are ``UserError``s naming the output (``label``).
+
+    For standard output (``stdout``) a closed pipe stays a ``BrokenPipeError`` (the
+    reader went away: not an error), and after a failed write the stream is pointed
+    at /dev/null so that the interpreter's own flush at exit does not fail again."""
+
+    def __init__(self, file, label: str, stdout: bool = False):
+        self._file = file
+        self._label = label
+        self._stdout = stdout
+
+    def _call(self, method, *args):
+        try:
+            return getattr(self._file, method)(*args)
+        except BrokenPipeError:
+            if self._stdout:
+                silence_stdout()
+                raise
+            raise UserError(f"{self._label}: cannot write: the reader closed the pipe") from None
+        except OSError as exc:
+            if self._stdout:
+                silence_stdout()
+            raise UserError(f"{self._label}: cannot write: {_reason(exc)}") from None
+
+    def write(self, data):
+        return self._call("write", data)
+
+    def writelines(self, lines):
+        return self._call("writelines", lines)
+
+    def flush(self):
+        return self._call("flush")
+
+    def close(self):
+        return self._call("close")
+
+    @property
+    def buffer(self):
+        return _Guarded(self._file.buffer, self._label, self._stdout)
+
+    def __getattr__(self, name):
+        return getattr(self._file, name)
+
+
+@contextmanager
+def guarded_stdout():
+    """While a command runs, a write to standard output that fails (a full disk) is a
+    ``UserError`` naming it; the dispatcher (``spikekal.cli``) runs every command so."""
+    saved = sys.stdout
+    sys.stdout = _Guarded(saved, "standard output", stdout=True)
+    try:
+        yield
+        sys.stdout.flush()
+    finally:
+        sys.stdout = saved
+
+
+def silence_stdout() -> None:
+    """Point file descriptor 1 at /dev/null (after standard output failed)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+@dataclass
+class Output:
+    """One output of a command: write into ``file``; ``Outputs`` puts it in place."""
+
+    flag: str
+    path: str
+    file: object
+    temp: str | None = None        # temporary file renamed to ``target`` on commit
+    target: str | None = None
+    keep_on_interrupt: bool = False
+
+    @property
+    def label(self) -> str:
+        return f"{self.flag} {self.path}" if self.flag else self.path
+
+
+def _identity(path: str):
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+def _new_file_mode(target: str) -> int:
+    """The mode the output gets: the replaced file's, else what ``open`` would give."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+@dataclass
+class Outputs:
+    """The outputs of one command run (see the module docstring)."""
+
+    inputs: list = field(default_factory=list)
+    items: list[Output] = field(default_factory=list)
+
+    def __enter__(self) -> "Outputs":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        elif issubclass(exc_type, KeyboardInterrupt):
+            self.commit(only_kept=True)
+        else:
+            self.discard()
+
+    def add(self, flag: str, path, mode: str = "w", *, newline: str | None = None,
+            keep_on_interrupt: bool = False) -> Output:
+        """Check the output ``path`` of option ``flag`` and open where it will be written
+        (``mode`` ``"w"`` for text, ``"wb"`` for bytes)."""
+        path = str(path)
+        label = f"{flag} {path}" if flag else path
+        if path == STDIO:
+            if any(o.path == STDIO for o in self.items):
+                raise UserError(f"{label}: only one output can go to standard output")
+            stream = sys.stdout if "b" not in mode else sys.stdout.buffer
+            return self._keep(Output(flag, path, _Guarded(stream, "standard output", True),
+                                     keep_on_interrupt=keep_on_interrupt))
+        target = os.path.realpath(path)
+        self._check_identity(label, target)
+        try:
+            st = os.stat(target)
+        except FileNotFoundError:
+            st = None
+        except OSError as exc:
+            raise UserError(f"{label}: cannot write: {_reason(exc)}") from None
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise UserError(f"{label}: is a directory, not a file")
+        if st is not None and not stat.S_ISREG(st.st_mode):  # a device or FIFO: no rename
+            try:
+                file = open(target, mode, newline=newline)
+            except OSError as exc:
+                raise UserError(f"{label}: cannot write: {_reason(exc)}") from None
+            return self._keep(Output(flag, path, _Guarded(file, label),
+                                     keep_on_interrupt=keep_on_interrupt))
+        if st is not None and not os.access(target, os.W_OK):
+            raise UserError(f"{label}: the file is read-only; not replacing it")
+        folder = os.path.dirname(target)
+        if not os.path.isdir(folder):
+            raise UserError(f"{label}: directory {os.path.dirname(path) or '.'} does not exist")
+        try:
+            fd, temp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(target)}.",
+                                        suffix=".tmp")
+        except OSError as exc:
+            raise UserError(f"{label}: cannot write in directory "
+                            f"{os.path.dirname(path) or '.'}: {_reason(exc)}") from None
+        file = os.fdopen(fd, mode, newline=newline)
+        return self._keep(Output(flag, path, _Guarded(file, label), temp, target,
+                                 keep_on_interrupt))
+
+    def _check_identity(self, label: str, target: str) -> None:
+        ident = _identity(target)
+        for name in self.inputs:
+            if name is None or str(name) == STDIO:
+                continue
+            if ident is not None and _identity(str(name)) == ident:
+                raise UserError(f"{label}: is the same file as the input {name}; refusing "
+                                "to overwrite it")
+        for other in self.items:
+            if other.target is None:
+                continue
+            if other.target == target or (ident is not None and _identity(other.target) == ident):
+                raise UserError(f"{label}: same file as {other.label}")
+
+    def _keep(self, output: Output) -> Output:
+        self.items.append(output)
+        return output
+
+    def commit(self, only_kept: bool = False) -> None:
+        """Complete every output, then rename the temporary files into place (with
+        ``only_kept``, only outputs that keep an interrupted run; others are removed)."""
+        chosen = [o for o in self.items if o.keep_on_interrupt or not only_kept]
+        try:
+            for o in chosen:
+                self._finish(o)
+        except BaseException:
+            self.discard()
+            raise
+        for o in self.items:
+            if o not in chosen:
+                self._remove(o)
+        for o in chosen:
+            if o.temp is not None:
+                try:
+                    os.replace(o.temp, o.target)
+                except OSError as exc:
+                    self._remove(o)
+                    raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
+                o.temp = None
+        self.items = []
+
+    def _finish(self, o: Output) -> None:
+        """Flush an output to its file (and to the disk, for one about to be renamed)."""
+        raw = o.file._file
+        try:
+            if not raw.closed:       # a writer may have closed it (Amaranth's VCD writer does)
+                o.file.flush()
+                if o.temp is not None:
+                    os.fsync(raw.fileno())
+                if o.path != STDIO:
+                    raw.close()
+            if o.temp is not None:
+                os.chmod(o.temp, _new_file_mode(o.target))
+        except OSError as exc:
+            raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
+
+    def discard(self) -> None:
+        """Remove every temporary file: existing outputs stay as they were."""
+        for o in self.items:
+            self._remove(o)
+        self.items = []
+
+    @staticmethod
+    def _remove(o: Output) -> None:
+        raw = o.file._file
+        if o.path != STDIO and not getattr(raw, "closed", True):
+            try:
+                raw.close()
+            except OSError:
+                pass
+        if o.temp is not None:
+            try:
+                os.unlink(o.temp)
+            except OSError:
+                pass
+            o.temp = None
+
+
+def write_file(path, data: bytes | str, flag: str = "") -> None:
+    """Write one whole file at once through ``Outputs`` (the same checks and rename)."""
+    with Outputs() as outputs:
+        out = outputs.add(flag, path, "wb" if isinstance(data, bytes) else "w")
+        out.file.write(data)
+
+
+def check_folder(flag: str, path) -> None:
+    """Before a long command starts: ``path`` is (or can be made) a folder that takes
+    new files; it is created if missing."""
+    label = f"{flag} {path}"
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UserError(f"{label}: exists and is not a directory")
+    try:
+        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".spikekal-check.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UserError(f"{label}: cannot write in this directory: {_reason(exc)}") from None
