@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
-from pathlib import Path
 
 from spikekal.elf import ELF_MAGIC, Symbol, read_elf
 from spikekal.errors import UserError
+from spikekal.files import read_bytes
 from spikekal.isa.encoding import imm_b, imm_i, imm_j, imm_s, imm_u
 from spikekal.isa.table import ABI_NAMES, CSRS, OP_AUIPC, OP_LUI, decode
 
@@ -360,14 +360,14 @@ def disassemble_section(name: str, addr: int, data: bytes, symbols: list[Symbol]
 def disassemble_file(path, aliases: bool = True, raw: bool = False,
                      base: int = 0x8000_0000) -> str:
     """The full ``objdump -d`` text for an ELF (or a raw binary loaded at ``base``)."""
+    data = read_bytes(path)
     if raw:
-        data = Path(path).read_bytes()
         body = disassemble_section(".data", base, data, [], aliases)
         return "\n".join([f"\n{path}:     file format binary\n\n", "Disassembly of section .data:",
                           *body]) + "\n"
-    if Path(path).read_bytes()[:4] != ELF_MAGIC:
+    if data[:4] != ELF_MAGIC:
         raise UserError(f"{path}: not an ELF file; pass --raw to disassemble a raw binary")
-    image = read_elf(path)
+    image = read_elf(path, data)
     dis = Disassembler(SymbolMap(image.symbols, [s.name for s in image.sections]), aliases)
     out = [f"\n{path}:     file format elf32-littleriscv\n"]
     for section in image.sections:
@@ -487,12 +487,10 @@ def run(args) -> int:
         raise UserError(f"--base {args.base}: not an integer address") from None
     if not 0 <= base <= 0xFFFFFFFF:
         raise UserError(f"--base {args.base}: must be a 32-bit address")
-    if not Path(args.file).is_file():
-        raise UserError(f"cannot read {args.file}: no such file")
     if args.asm:
         if args.raw:
             raise UserError("--asm needs an ELF (sections and symbols), not --raw")
-        if Path(args.file).read_bytes()[:4] != ELF_MAGIC:
+        if read_bytes(args.file)[:4] != ELF_MAGIC:
             raise UserError(f"{args.file}: not an ELF file; --asm needs an ELF")
         print(source_text(args.file, aliases), end="")
         return 0

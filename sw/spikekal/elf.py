@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from pathlib import Path
-
 from spikekal.errors import UserError
+from spikekal.files import read_bytes
 
 ELF_MAGIC = b"\x7fELF"
 ELFCLASS32, ELFCLASS64 = 1, 2
@@ -80,12 +79,21 @@ class Symbol:
 
 @dataclass
 class ElfImage:
-    """What a loader needs from an executable: entry, memory contents, sections, symbols."""
+    """What a loader needs from an executable: entry, memory contents, sections, symbols.
+
+    ``loads`` are the PT_LOAD segments as (address, file bytes, memory size); their
+    memory contents (``segments``) are built only when asked for, after a loader has
+    checked that they fit its RAM."""
 
     entry: int
-    segments: list[tuple[int, bytes]]
+    loads: list[tuple[int, bytes, int]]
     sections: list[Section]
     symbols: list[Symbol]
+
+    @property
+    def segments(self) -> list[tuple[int, bytes]]:
+        """(address, contents) of each segment, the bytes past the file's part zero."""
+        return [(addr, data + bytes(memsz - len(data))) for addr, data, memsz in self.loads]
 
 
 class _StringTable:
@@ -111,7 +119,14 @@ def _alignment(addr: int) -> int:
 
 
 def write_elf(path, entry: int, sections: list[Section], symbols: list[Symbol]) -> None:
-    """Write an ELF32 LE RISC-V executable (e_flags 0: no RVC, soft-float ABI) to ``path``."""
+    """Write an ELF32 LE RISC-V executable to ``path`` (whole or not at all)."""
+    from spikekal.files import write_file
+
+    write_file(path, elf_bytes(entry, sections, symbols))
+
+
+def elf_bytes(entry: int, sections: list[Section], symbols: list[Symbol]) -> bytes:
+    """An ELF32 LE RISC-V executable (e_flags 0: no RVC, soft-float ABI)."""
     loadable = [s for s in sections if s.size > 0 or s.data]
     shstr = _StringTable()
     strtab = _StringTable()
@@ -189,14 +204,7 @@ def write_elf(path, entry: int, sections: list[Section], symbols: list[Symbol]) 
     out[strtab_off:strtab_off + len(strtab.data)] = strtab.data
     out[shstrtab_off:shstrtab_off + len(shstr.data)] = shstr.data
     out[shoff:] = b"".join(shdrs)
-    Path(path).write_bytes(bytes(out))
-
-
-def _read_file(path) -> bytes:
-    try:
-        return Path(path).read_bytes()
-    except OSError as exc:
-        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+    return bytes(out)
 
 
 def _check_header(path, raw: bytes) -> tuple:
@@ -228,76 +236,114 @@ def _cstring(table: bytes, offset: int) -> str:
     return table[offset:end if end >= 0 else len(table)].decode("utf-8", "replace")
 
 
-def read_elf(path) -> ElfImage:
-    """Parse an ELF32 LE RISC-V executable: entry, PT_LOAD contents, alloc sections, symbols."""
-    raw = _read_file(path)
+def read_elf(path, raw: bytes | None = None) -> ElfImage:
+    """Parse an ELF32 LE RISC-V executable: entry, PT_LOAD contents, alloc sections,
+    symbols. ``raw``: the file's bytes when already read. Every header is checked
+    against the file, so a corrupt file is a ``UserError``, never a wrong image."""
+    raw = read_bytes(path) if raw is None else raw
     header = _check_header(path, raw)
     (_, _, _, _, entry, phoff, shoff, _, _, phentsize, phnum, shentsize, shnum,
      shstrndx) = header
-    try:
-        segments = []
-        for i in range(phnum):
-            p_type, p_offset, p_vaddr, _, p_filesz, p_memsz, _, _ = PHDR.unpack_from(
-                raw, phoff + i * phentsize)
-            if p_type != PT_LOAD or p_memsz == 0:
-                continue
-            data = raw[p_offset:p_offset + p_filesz]
-            if len(data) != p_filesz:
-                raise UserError(f"{path}: segment at {p_vaddr:#x} runs past the end of the file")
-            segments.append((p_vaddr, data + bytes(p_memsz - p_filesz)))
+    table = _Table(path, raw)
+    loads = []
+    for p_type, p_offset, p_vaddr, _, p_filesz, p_memsz, _, _ in table.entries(
+            "program header", phoff, phnum, phentsize, PHDR):
+        if p_type != PT_LOAD or p_memsz == 0:
+            continue
+        where = f"segment at {p_vaddr:#x}"
+        if p_filesz > p_memsz:
+            raise UserError(f"{path}: {where}: file size {p_filesz} is larger than its memory "
+                            f"size {p_memsz} (corrupt program header)")
+        if p_vaddr + p_memsz > 1 << 32:
+            raise UserError(f"{path}: {where}: {p_memsz} bytes run past the 32-bit address space")
+        loads.append((p_vaddr, table.bytes(where, p_offset, p_filesz), p_memsz))
 
-        shdrs = [SHDR.unpack_from(raw, shoff + i * shentsize) for i in range(shnum)]
-        shstr = b""
-        if shdrs and shstrndx < len(shdrs):
-            _, _, _, _, off, size, *_ = shdrs[shstrndx]
-            shstr = raw[off:off + size]
-        names = [_cstring(shstr, h[0]) for h in shdrs]
-        sections = []
-        for name, (_, sh_type, flags, addr, off, size, *_rest) in zip(names, shdrs):
-            if not flags & SHF_ALLOC or sh_type == SHT_NULL:
-                continue
-            if sh_type == SHT_NOBITS:
-                sections.append(Section(name, addr, b"", "bss", size))
-            else:
-                kind = "text" if flags & SHF_EXECINSTR else "data"
-                sections.append(Section(name, addr, raw[off:off + size], kind, size))
-
-        symbols = []
-        for h in shdrs:
-            if h[1] != SHT_SYMTAB:
-                continue
-            _, _, _, _, off, size, link, _, _, entsize = h
-            strtab = raw[shdrs[link][4]:shdrs[link][4] + shdrs[link][5]]
-            for k in range(1, size // (entsize or SYM.size)):
-                st_name, value, sym_size, info, _, shndx = SYM.unpack_from(raw, off + k * entsize)
-                if info & 0xF in (STT_SECTION, STT_FILE) or shndx == SHN_UNDEF:
-                    continue
-                binding = {v: k for k, v in STB.items()}.get(info >> 4, "global")
-                kind = {v: k for k, v in STT.items()}.get(info & 0xF, "notype")
-                section = None if shndx >= len(names) else names[shndx]
-                symbols.append(Symbol(_cstring(strtab, st_name), value, sym_size, section,
-                                      binding, kind))
-    except (struct.error, IndexError):
-        raise UserError(f"{path}: truncated or corrupt ELF headers") from None
-    return ElfImage(entry, segments, sections, symbols)
+    shdrs = table.entries("section header", shoff, shnum, shentsize, SHDR)
+    shstr = b""
+    if shdrs and shstrndx != SHN_UNDEF:
+        if shstrndx >= len(shdrs):
+            raise UserError(f"{path}: section-name table index {shstrndx} is past the "
+                            f"{len(shdrs)} section headers")
+        shstr = table.bytes("section-name table", shdrs[shstrndx][4], shdrs[shstrndx][5])
+    names = [_cstring(shstr, h[0]) for h in shdrs]
+    sections = []
+    for name, (_, sh_type, flags, addr, off, size, *_rest) in zip(names, shdrs):
+        if not flags & SHF_ALLOC or sh_type == SHT_NULL:
+            continue
+        if sh_type == SHT_NOBITS:
+            sections.append(Section(name, addr, b"", "bss", size))
+        else:
+            kind = "text" if flags & SHF_EXECINSTR else "data"
+            sections.append(Section(name, addr, table.bytes(f"section {name}", off, size),
+                                    kind, size))
+    symbols = []
+    for h in shdrs:
+        if h[1] == SHT_SYMTAB:
+            symbols += _symbols(table, h, shdrs, names)
+    return ElfImage(entry, loads, sections, symbols)
 
 
-def load_image(path, ram_base: int, ram_size: int) -> tuple[int, list[tuple[int, bytes]]]:
-    """Entry and memory contents of an ELF or raw binary (loaded at ``ram_base``), checked
-    to fit the RAM ``[ram_base, ram_base + ram_size)``."""
-    raw = _read_file(path)
+class _Table:
+    """Bounds-checked views of an ELF file's bytes: a corrupt offset is a UserError."""
+
+    def __init__(self, path, raw: bytes):
+        self.path, self.raw = path, raw
+
+    def bytes(self, what: str, offset: int, size: int) -> bytes:
+        if offset + size > len(self.raw):
+            raise UserError(f"{self.path}: {what} ({size} bytes at offset {offset:#x}) runs "
+                            f"past the end of the {len(self.raw)}-byte file")
+        return self.raw[offset:offset + size]
+
+    def entries(self, what: str, offset: int, count: int, entsize: int, layout) -> list:
+        if count == 0:
+            return []
+        if entsize != layout.size:
+            raise UserError(f"{self.path}: {what} size {entsize}, expected {layout.size} "
+                            "(corrupt ELF header)")
+        data = self.bytes(f"{count} {what}s", offset, count * entsize)
+        return [layout.unpack_from(data, i * entsize) for i in range(count)]
+
+
+def _symbols(table: _Table, symtab, shdrs, names) -> list[Symbol]:
+    _, _, _, _, off, size, link, _, _, entsize = symtab
+    if link >= len(shdrs):
+        raise UserError(f"{table.path}: symbol table links to section {link}, past the "
+                        f"{len(shdrs)} section headers")
+    strtab = table.bytes("symbol-name table", shdrs[link][4], shdrs[link][5])
+    bindings = {v: k for k, v in STB.items()}
+    kinds = {v: k for k, v in STT.items()}
+    symbols = []
+    for st_name, value, sym_size, info, _, shndx in table.entries(
+            "symbol", off, size // (entsize or SYM.size), entsize, SYM)[1:]:
+        if info & 0xF in (STT_SECTION, STT_FILE) or shndx == SHN_UNDEF:
+            continue
+        section = None if shndx >= len(names) else names[shndx]
+        symbols.append(Symbol(_cstring(strtab, st_name), value, sym_size, section,
+                              bindings.get(info >> 4, "global"), kinds.get(info & 0xF, "notype")))
+    return symbols
+
+
+def load_image(path, ram_base: int, ram_size: int, raw: bool = False
+               ) -> tuple[int, list[tuple[int, bytes]]]:
+    """Entry and memory contents of an ELF, or with ``raw`` of a raw binary loaded at
+    ``ram_base``, checked to fit the RAM ``[ram_base, ram_base + ram_size)``."""
+    data = read_bytes(path)
     ram_end = ram_base + ram_size
-    if raw[:4] != ELF_MAGIC:
-        if not raw:
-            raise UserError(f"{path}: empty file, nothing to load")
-        if len(raw) > ram_size:
-            raise UserError(f"{path}: raw image of {len(raw)} bytes does not fit the "
+    if not data:
+        raise UserError(f"{path}: empty file, nothing to load")
+    if raw:
+        if len(data) > ram_size:
+            raise UserError(f"{path}: raw image of {len(data)} bytes does not fit the "
                             f"{ram_size}-byte RAM at {ram_base:#010x}")
-        return ram_base, [(ram_base, raw)]
-    image = read_elf(path)
-    for addr, data in image.segments:
-        if addr < ram_base or addr + len(data) > ram_end:
-            raise UserError(f"{path}: segment [{addr:#010x}, {addr + len(data):#010x}) lies "
+        return ram_base, [(ram_base, data)]
+    if data[:4] != ELF_MAGIC:
+        raise UserError(f"{path}: not an ELF file (no \\x7fELF magic); give --raw to load "
+                        f"it as a raw binary image at {ram_base:#010x}")
+    image = read_elf(path, data)
+    for addr, _, memsz in image.loads:
+        if addr < ram_base or addr + memsz > ram_end:
+            raise UserError(f"{path}: segment [{addr:#010x}, {addr + memsz:#010x}) lies "
                             f"outside the RAM [{ram_base:#010x}, {ram_end:#010x})")
     if not ram_base <= image.entry < ram_end:
         raise UserError(f"{path}: entry point {image.entry:#010x} lies outside the RAM "

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import importlib
 import sys
-from pathlib import Path
 
 from spikekal.errors import UserError
+from spikekal.memory_map import parse_ram_size
 
 HELP = "run a program on the ISS or the RTL (--engine pysim); exit status = program exit code"
 
@@ -22,30 +22,22 @@ ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:sim
 # engines that simulate the RTL and so can write a waveform (--vcd)
 RTL_ENGINES = ("pysim",)
 
-_SUFFIXES = {"k": 1 << 10, "m": 1 << 20}
-
-
-def parse_size(text: str) -> int:
-    """A byte count: decimal, 0x-hex, or with a K / M suffix (``256K``)."""
-    value = text.strip().lower()
-    scale = 1
-    if value and value[-1] in _SUFFIXES:
-        value, scale = value[:-1], _SUFFIXES[value[-1]]
-    try:
-        return int(value, 0) * scale
-    except ValueError:
-        raise UserError(f"--ram-size {text!r}: expected a byte count such as 262144, "
-                        "0x40000 or 256K") from None
+# A RAM size is parsed the same way by every command (``spikekal asm --ram-size`` too).
+parse_size = parse_ram_size
 
 
 def add_arguments(parser) -> None:
     from spikekal.iss import DEFAULT_MAX_INSNS, DEFAULT_RAM_SIZE
 
-    parser.add_argument("program", help="ELF32 RISC-V executable or raw binary image")
+    parser.add_argument("program", help="ELF32 RISC-V executable (or a raw image with --raw)")
+    parser.add_argument("--raw", action="store_true",
+                        help="PROGRAM is a raw binary image, loaded at 0x80000000 and run "
+                             "from there")
     parser.add_argument("--engine", default="iss", choices=sorted(ENGINES),
                         help="simulation engine (default: iss)")
     parser.add_argument("--trace", metavar="FILE",
-                        help="write the commit trace (Spike --log-commits format)")
+                        help="write the commit trace (Spike --log-commits format; '-' for "
+                             "standard output, with --trace-format text)")
     parser.add_argument("--trace-format", choices=("text", "npz", "both"), default="both",
                         help="text: FILE only; npz: structured array in FILE; both (default): "
                              "text in FILE and the array in FILE.npz")
@@ -57,8 +49,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--vcd", metavar="FILE",
                         help="write a waveform of the run (VCD, opens in GTKWave); "
                              "RTL engines only (--engine pysim)")
-    parser.add_argument("--ram-size", type=str, default=str(DEFAULT_RAM_SIZE), metavar="SIZE",
-                        help=f"RAM bytes at 0x80000000 (default {DEFAULT_RAM_SIZE}; 256K, 1M...)")
+    parser.add_argument("--ram-size", type=str, default=f"{DEFAULT_RAM_SIZE // 1024}K", metavar="SIZE",
+                        help="RAM size at 0x80000000: bytes, 0x hex, or K/M/G (default 256K)")
     parser.add_argument("--lanes", type=int, default=None,
                         help="NFU LANES (1, 2, 4, 8): changes NFU latencies, not results")
     parser.add_argument("--host-trace", metavar="FILE",
@@ -100,16 +92,28 @@ def _engine(name: str):
     return getattr(importlib.import_module(module_name), function)
 
 
-def _trace_writer(args):
+def _plan_outputs(args, outputs):
+    """Check every output before the run (``spikekal.files``): the trace writer and the
+    host-trace file; ``args.vcd`` becomes the open waveform file. The traces and the
+    waveform are kept when the run is interrupted, with what it did so far."""
     from spikekal.trace import TraceWriter
 
+    if args.vcd is not None:         # the engine writes into the open file
+        args.vcd = outputs.add("--vcd", args.vcd, "w", keep_on_interrupt=True).file
+    host = (outputs.add("--host-trace", args.host_trace, "w").file
+            if args.host_trace is not None else None)
     if args.trace is None:
-        return None
-    if args.trace_format == "text":
-        return TraceWriter(text_path=args.trace)
-    if args.trace_format == "npz":
-        return TraceWriter(npz_path=args.trace)
-    return TraceWriter(text_path=args.trace, npz_path=args.trace + ".npz")
+        return None, host
+    if args.trace == "-" and args.trace_format != "text":
+        raise UserError("--trace -: standard output takes only the text trace; add "
+                        "--trace-format text")
+    text = npz = None
+    if args.trace_format in ("text", "both"):
+        text = outputs.add("--trace", args.trace, "w", keep_on_interrupt=True).file
+    if args.trace_format in ("npz", "both"):
+        path = args.trace if args.trace_format == "npz" else args.trace + ".npz"
+        npz = outputs.add("--trace", path, "wb", keep_on_interrupt=True).file
+    return TraceWriter(text, npz), host
 
 
 def _disassemble(word: int, pc: int) -> str:
@@ -120,7 +124,8 @@ def _disassemble(word: int, pc: int) -> str:
 
 def run(args) -> int:
     from spikekal.elf import load_image
-    from spikekal.iss import RAM_BASE
+    from spikekal.files import Outputs
+    from spikekal.iss import DEFAULT_MAX_INSNS, RAM_BASE
 
     if args.max_insns < 0:
         raise UserError(f"--max-insns {args.max_insns}: must be 0 or more")
@@ -130,24 +135,25 @@ def run(args) -> int:
         raise UserError(f"--vcd needs an RTL engine (--engine {' or '.join(RTL_ENGINES)}): "
                         f"the {args.engine} engine has no signals to record")
     ram_size = parse_size(args.ram_size)
-    entry, segments = load_image(args.program, RAM_BASE, ram_size)
-    trace = _trace_writer(args)
-    try:
-        outcome, host_trace = _engine(args.engine)(args, entry, segments, _console(), trace)
-    except BaseException:
-        if trace is not None:
-            trace.close()
-        raise
-    if trace is not None:
-        trace.close(outcome, host_trace)
-    if args.host_trace:
+    with Outputs(inputs=[args.program]) as outputs:
+        trace, host = _plan_outputs(args, outputs)
+        entry, segments = load_image(args.program, RAM_BASE, ram_size, raw=args.raw)
         try:
-            Path(args.host_trace).write_text("".join(f"0x{w:08x}\n" for w in host_trace))
-        except OSError as exc:
-            raise UserError(f"{args.host_trace}: cannot write host trace: {exc.strerror}") from None
+            outcome, host_trace = _engine(args.engine)(args, entry, segments, _console(), trace)
+        except KeyboardInterrupt:
+            if trace is not None:        # the instructions run so far, both forms alike
+                trace.close()
+            raise
+        if trace is not None:
+            trace.close(outcome, host_trace)
+        if host is not None:
+            host.write("".join(f"0x{w:08x}\n" for w in host_trace))
     sys.stdout.flush()
-    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{args.engine}]",
-          file=sys.stderr)
+    default = (outcome.reason == "limit" and args.max_cycles is None
+               and args.max_insns == DEFAULT_MAX_INSNS)
+    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{args.engine}]"
+          + (" (the default limit; --max-insns or --max-cycles sets another)" if default
+             else ""), file=sys.stderr)
     return outcome.status
 
 

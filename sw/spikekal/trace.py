@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from pathlib import Path
-
 import numpy as np
 
 from spikekal.errors import UserError
@@ -53,27 +51,38 @@ def format_row(row) -> str:
 class TraceWriter:
     """Collects commit rows (``append``) into a text file and/or an ``.npz`` file.
 
-    Text lines are written as rows arrive; rows for the array are packed into NumPy
-    chunks so long traces stay compact. ``close(outcome, host_trace)`` finishes both.
+    ``text``/``npz`` are open files (``spikekal.files.Outputs`` gives them) or paths,
+    written through an ``Outputs`` of the writer's own, so they appear whole at
+    ``close`` or not at all. Rows are packed into NumPy chunks, and each chunk's text
+    lines are written from the same rows, so both forms always hold the same records,
+    also when a run is interrupted between two appends. ``close(outcome, host_trace)``
+    finishes both.
     """
 
-    def __init__(self, text_path=None, npz_path=None):
-        self.text = _create(text_path, "w") if text_path is not None else None
-        self.npz = _create(npz_path, "wb") if npz_path is not None else None
-        self.npz_path = npz_path
+    def __init__(self, text=None, npz=None):
+        from spikekal.files import Outputs
+
+        self.outputs = Outputs()
+        self.text = self._file("--trace", text, "w")
+        self.npz = self._file("--trace npz", npz, "wb")
         self.rows: list[tuple] = []
         self.chunks: list[np.ndarray] = []
 
+    def _file(self, flag, where, mode):
+        if where is None or hasattr(where, "write"):
+            return where
+        return self.outputs.add(flag, where, mode).file
+
     def append(self, row) -> None:
-        if self.text is not None:
-            self.text.write(format_row(row) + "\n")
-        if self.npz is not None:
-            self.rows.append(row)
-            if len(self.rows) >= _CHUNK:
-                self._pack()
+        self.rows.append(row)
+        if len(self.rows) >= _CHUNK:
+            self._pack()
 
     def _pack(self) -> None:
-        self.chunks.append(np.array(self.rows, dtype=TRACE_DTYPE))
+        if self.text is not None and self.rows:
+            self.text.write("".join(format_row(row) + "\n" for row in self.rows))
+        if self.npz is not None:
+            self.chunks.append(np.array(self.rows, dtype=TRACE_DTYPE))
         self.rows = []
 
     def records(self) -> np.ndarray:
@@ -82,21 +91,14 @@ class TraceWriter:
         return np.concatenate(self.chunks)
 
     def close(self, outcome=None, host_trace=()) -> None:
-        if self.text is not None:
-            self.text.close()
+        """Write what is left; ``outcome`` None records a run without one (interrupted)."""
+        self._pack()
         if self.npz is not None:
             meta = json.dumps(asdict(outcome)) if outcome is not None else ""
-            with self.npz:
-                np.savez_compressed(self.npz, records=self.records(), outcome=np.array(meta),
-                                    host_trace=np.array(host_trace, dtype="<u4"))
-
-
-def _create(path, mode):
-    """Open a trace file for writing, as a ``UserError`` when that is impossible."""
-    try:
-        return open(path, mode)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot write trace: {exc.strerror}") from None
+            np.savez_compressed(self.npz, records=np.concatenate(self.chunks),
+                                outcome=np.array(meta),
+                                host_trace=np.array(host_trace, dtype="<u4"))
+        self.outputs.commit()
 
 
 @dataclass
@@ -109,18 +111,21 @@ class Trace:
     has_cycles: bool = False
 
 
-def _hex(token: str, path, number: int) -> int:
+def _hex(token: str, path, number: int, bits: int = 32) -> int:
     try:
-        return int(token, 16)
+        value = int(token, 16)
     except ValueError:
         raise UserError(f"{path}:{number}: expected a hex value, found {token!r}") from None
+    if not 0 <= value < 1 << bits:
+        raise UserError(f"{path}:{number}: {token} does not fit in {bits} bits")
+    return value
 
 
 def parse_line(line: str, path="<trace>", number: int = 0) -> tuple:
     """One Spike commit line back to a row tuple (``cycle`` 0, load size from the insn)."""
     tokens = line.split()
     if len(tokens) < 5 or tokens[0] != "core" or not tokens[4].startswith("(0x"):
-        raise UserError(f"{path}:{number}: not a commit line: {line.strip()!r}")
+        raise UserError(f"{path}:{number}: not a commit line: {line.strip()[:80]!r}")
     pc = _hex(tokens[3], path, number)
     insn = _hex(tokens[4].strip("()"), path, number)
     rd = rd_value = mem = addr = size = data = nfu = latency = 0
@@ -130,33 +135,72 @@ def parse_line(line: str, path="<trace>", number: int = 0) -> tuple:
         token = rest[k]
         if token.startswith("x") and token[1:].isdigit() and k + 1 < len(rest):
             rd, rd_value, k = int(token[1:]), _hex(rest[k + 1], path, number), k + 2
+            if not 0 < rd < 32:
+                raise UserError(f"{path}:{number}: no register {token} (x1..x31)")
         elif token == "mem" and k + 1 < len(rest):
             addr = _hex(rest[k + 1], path, number)
             if k + 2 < len(rest) and rest[k + 2].startswith("0x"):
-                mem, data, size = MEM_STORE, _hex(rest[k + 2], path, number), (len(rest[k + 2]) - 2) // 2
+                digits = len(rest[k + 2]) - 2
+                if digits not in (2, 4, 8):
+                    raise UserError(f"{path}:{number}: store data {rest[k + 2]} should have "
+                                    "2, 4 or 8 hex digits (its access size)")
+                mem, data, size = MEM_STORE, _hex(rest[k + 2], path, number), digits // 2
                 k += 3
             else:
                 instr = decode(insn)
                 mem, size, k = MEM_LOAD, _LOAD_SIZES.get(instr.name if instr else "", 0), k + 2
         elif token == "nfu" and k + 1 < len(rest) and rest[k + 1].isdigit():
             nfu, latency, k = 1, int(rest[k + 1]), k + 2
+            if latency >= 1 << 32:
+                raise UserError(f"{path}:{number}: NFU latency {latency} does not fit in 32 bits")
         else:
-            raise UserError(f"{path}:{number}: unexpected field {token!r} in commit line")
+            raise UserError(f"{path}:{number}: unexpected field {token[:40]!r} in commit line")
     return (pc, insn, rd, rd_value, mem, addr, size, data, nfu, latency, 0)
+
+
+# Traces are read whole; this bounds what a mistaken input (a device) can take.
+TRACE_READ_LIMIT = 1 << 34
 
 
 def read_trace(path) -> Trace:
     """Read a trace written by ``TraceWriter``: ``.npz`` (by content) or Spike text."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read trace: {exc.strerror}") from None
+    from spikekal.files import decode_text, read_bytes
+
+    raw = read_bytes(path, TRACE_READ_LIMIT)
     if raw[:2] == b"PK":
-        with np.load(path) as data:
-            meta = str(data["outcome"])
-            return Trace(data["records"], json.loads(meta) if meta else None,
-                         data["host_trace"], has_cycles=True)
-    rows = [parse_line(line, path, n) for n, line in enumerate(raw.decode().splitlines(), 1)
+        return _read_npz(path, raw)
+    if raw[:4] == b"\x7fELF":
+        raise UserError(f"{path}: an ELF program, not a commit trace (spikekal sim PROGRAM "
+                        "--trace FILE writes one)")
+    text = decode_text(str(path), raw)
+    rows = [parse_line(line, path, n) for n, line in enumerate(text.splitlines(), 1)
             if line.strip()]
-    return Trace(np.array(rows, dtype=TRACE_DTYPE))
+    return Trace(np.array(rows, dtype=TRACE_DTYPE).reshape(-1))
+
+
+def _read_npz(path, raw: bytes) -> Trace:
+    """An ``.npz`` trace, every part checked: a damaged file is a UserError."""
+    import io
+    import zipfile
+    import zlib
+
+    bad = f"{path}: not a commit-trace .npz"
+    try:
+        with np.load(io.BytesIO(raw)) as data:
+            missing = {"records", "outcome", "host_trace"} - set(data.files)
+            if missing:
+                raise UserError(f"{bad} (no {', '.join(sorted(missing))})")
+            records, meta, host = data["records"], data["outcome"], data["host_trace"]
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError) as exc:
+        raise UserError(f"{bad} ({exc})") from None
+    if records.dtype != TRACE_DTYPE or records.ndim != 1:
+        raise UserError(f"{bad} (records are {records.dtype}, expected spikekal's trace rows)")
+    if host.ndim != 1 or host.dtype.kind not in "ui":
+        raise UserError(f"{bad} (host_trace is not a list of words)")
+    try:
+        outcome = json.loads(str(meta)) if str(meta) else None
+    except ValueError:
+        raise UserError(f"{bad} (its outcome is not JSON)") from None
+    if outcome is not None and not isinstance(outcome, dict):
+        raise UserError(f"{bad} (its outcome is not a JSON object)")
+    return Trace(records, outcome, host, has_cycles=True)

@@ -30,7 +30,7 @@ def runs():
 
 
 def write(path, rows, result_outcome=None, text=False):
-    writer = TraceWriter(text_path=path) if text else TraceWriter(npz_path=path)
+    writer = TraceWriter(text=path) if text else TraceWriter(npz=path)
     for row in rows:
         writer.append(row)
     writer.close(result_outcome, [])

@@ -95,7 +95,7 @@ def test_cycle_limit_same_on_both_engines(capfd, tmp_path):
 def test_image_too_large_for_the_ram_same_on_both_engines(capfd, tmp_path):
     program = tmp_path / "big.bin"
     program.write_bytes(bytes(8192))
-    results = [sim(capfd, program, "--engine", engine, "--ram-size", "4K")
+    results = [sim(capfd, "--raw", program, "--engine", engine, "--ram-size", "4K")
                for engine in ("iss", "pysim")]
     assert results[0] == results[1]
     status, out, err = results[0]
@@ -122,4 +122,12 @@ def test_vcd_is_a_waveform_of_the_run(capfd, tmp_path):
 def test_unwritable_vcd_is_a_user_error(capfd, tmp_path):
     status, _, err = sim(capfd, elf(tmp_path, HELLO), "--engine", "pysim",
                          "--vcd", tmp_path / "missing" / "x.vcd")
-    assert status == 2 and "cannot write the waveform" in err
+    assert status == 2 and err == (f"spikekal sim: error: --vcd {tmp_path}/missing/x.vcd: "
+                                   f"directory {tmp_path}/missing does not exist\n")
+
+
+def test_pysim_has_a_default_cycle_limit_and_says_so(capfd, tmp_path, monkeypatch):
+    monkeypatch.setattr("spikekal.hw.pysim_engine.DEFAULT_MAX_CYCLES", 300)
+    status, _, err = sim(capfd, elf(tmp_path, "1: j 1b\n"), "--engine", "pysim")
+    assert status == STATUS["limit"] and "limit of 300 cycles, after 150 instructions" in err
+    assert err.endswith("[pysim] (the default limit; --max-insns or --max-cycles sets another)\n")

@@ -27,7 +27,7 @@ def traces(tmp_path_factory):
     program = tmp / "prog.bin"
     program.write_bytes(straight_line().image())
     for name in ("a", "b"):
-        assert main(["sim", str(program), "--trace", str(tmp / f"{name}.trace")]) == 0
+        assert main(["sim", "--raw", str(program), "--trace", str(tmp / f"{name}.trace")]) == 0
     return tmp / "a.trace", tmp / "a.trace.npz", tmp / "b.trace.npz"
 
 

@@ -126,13 +126,15 @@ def test_refuses_non_elf_and_truncated(tmp_path):
 def test_raw_binary_loads_at_ram_base(tmp_path):
     raw = tmp_path / "x.bin"
     raw.write_bytes(TEXT)
-    assert load_image(raw, RAM, 1 << 18) == (RAM, [(RAM, TEXT)])
+    assert load_image(raw, RAM, 1 << 18, raw=True) == (RAM, [(RAM, TEXT)])
     with pytest.raises(UserError, match="does not fit"):
-        load_image(raw, RAM, 8)
+        load_image(raw, RAM, 8, raw=True)
+    with pytest.raises(UserError, match="not an ELF file .* give --raw"):
+        load_image(raw, RAM, 1 << 18)
     empty = tmp_path / "empty.bin"
     empty.write_bytes(b"")
     with pytest.raises(UserError, match="empty"):
-        load_image(empty, RAM, 1 << 18)
+        load_image(empty, RAM, 1 << 18, raw=True)
 
 
 def test_refuses_segment_outside_or_larger_than_ram(tmp_path):

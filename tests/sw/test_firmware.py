@@ -49,9 +49,9 @@ def build(tmp_path: Path, source: Path, stem: str) -> Path:
     return elf
 
 
-def simulate(elf: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "spikekal", "sim", "--engine", "iss", str(elf)],
-                          capture_output=True, text=True, timeout=120)
+def simulate(elf: Path, *options: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "spikekal", "sim", "--engine", "iss", *options,
+                           str(elf)], capture_output=True, text=True, timeout=120)
 
 
 def run_example(tmp_path, name) -> tuple[str, int]:
@@ -173,7 +173,7 @@ def test_crt0_clears_bss_sets_stack_and_exits_with_main_result(tmp_path):
     image = raw.read_bytes()
     assert bss.addr - RAM_BASE >= len(image) and bss.size >= 1200
     raw.write_bytes(image + b"\xff" * (bss.addr + bss.size - RAM_BASE - len(image)))
-    for program in (elf, raw):
-        result = simulate(program)
+    for program, options in ((elf, ()), (raw, ("--raw",))):
+        result = simulate(program, *options)
         assert result.stdout == "ok\n", result.stderr
         assert result.returncode == 42, result.stderr

@@ -51,7 +51,8 @@ def test_console_output_is_unbuffered(tmp_path):
     b = Builder().li("x5", HOST_BASE).op("addi", "x6", imm=ord("!")).op("sb", rs1="x5", rs2="x6")
     b.label("spin").op("jal", "zero", target="spin")
     path = raw(tmp_path, b)
-    proc = subprocess.run([sys.executable, "-m", "spikekal", "sim", str(path), "--max-insns", "50"],
+    proc = subprocess.run([sys.executable, "-m", "spikekal", "sim", "--raw", str(path),
+                           "--max-insns", "50"],
                           capture_output=True, text=True, timeout=60)
     assert proc.stdout == "!" and proc.returncode == STATUS["limit"]
 
@@ -70,7 +71,7 @@ def test_console_output_is_unbuffered(tmp_path):
 ])
 def test_halts_report_reason_pc_count_and_instruction(capfd, tmp_path, build, reason, pc, count,
                                                       words):
-    status, out, err = sim(capfd, raw(tmp_path, build(Builder())))
+    status, out, err = sim(capfd, "--raw", raw(tmp_path, build(Builder())))
     assert status == STATUS[reason]
     assert f"at pc 0x{RAM_BASE + pc:08x}" in err
     assert f"after {count} instructions" in err
@@ -101,7 +102,7 @@ def test_iss_engine_does_not_import_amaranth(hello_elf):
 
 def test_limit_reports_and_has_its_own_status(capfd, tmp_path):
     b = Builder().label("spin").op("addi", "x5", "x5", imm=1).op("jal", "zero", target="spin")
-    status, _, err = sim(capfd, raw(tmp_path, b), "--max-insns", 1001)
+    status, _, err = sim(capfd, "--raw", raw(tmp_path, b), "--max-insns", 1001)
     assert status == STATUS["limit"] == 124
     assert "run limit reached at pc 0x80000004" in err and "after 1001 instructions" in err
     assert "limit of 1001 instructions" in err
@@ -109,7 +110,7 @@ def test_limit_reports_and_has_its_own_status(capfd, tmp_path):
 
 def test_cycle_limit_through_the_cli(capfd, tmp_path):
     b = Builder().label("spin").op("jal", "zero", target="spin")    # 2 cycles each
-    status, _, err = sim(capfd, raw(tmp_path, b), "--max-cycles", 101)
+    status, _, err = sim(capfd, "--raw", raw(tmp_path, b), "--max-cycles", 101)
     assert status == STATUS["limit"]
     assert "limit of 101 cycles" in err and "after 51 instructions, 102 cycles" in err
 
@@ -122,7 +123,7 @@ def test_statuses_are_distinct_and_avoid_usage_error_and_signals():
 
 def test_exit_code_is_reduced_to_8_bits(capfd, tmp_path):
     b = Builder().li("a0", 0x1_01).exit()
-    status, _, err = sim(capfd, raw(tmp_path, b))
+    status, _, err = sim(capfd, "--raw", raw(tmp_path, b))
     assert status == 1 and "exit code 257 (0x101)" in err
 
 
@@ -146,15 +147,15 @@ def test_trace_format_npz_only(capfd, tmp_path, hello_elf):
 def test_host_trace_file(capfd, tmp_path):
     b = Builder().li("x5", HOST_BASE).li("x6", 0xABCD).op("sw", rs1="x5", rs2="x6", imm=8).exit("zero")
     out = tmp_path / "host.txt"
-    status, _, _ = sim(capfd, raw(tmp_path, b), "--host-trace", out)
+    status, _, _ = sim(capfd, "--raw", raw(tmp_path, b), "--host-trace", out)
     assert status == 0 and out.read_text() == "0x0000abcd\n"
 
 
 def test_lanes_change_cycles_not_results(capfd, tmp_path):
     b = Builder().li("s1", 32).op("nfu.tick", "s2", "zero", "s1").exit("zero")
     path = raw(tmp_path, b)
-    s1, _, err1 = sim(capfd, path, "--lanes", 1)
-    s8, _, err8 = sim(capfd, path, "--lanes", 8)
+    s1, _, err1 = sim(capfd, "--raw", path, "--lanes", 1)
+    s8, _, err8 = sim(capfd, "--raw", path, "--lanes", 8)
     assert s1 == s8 == 0
     # 5 retired instructions of 1 cycle; nfu.tick of 32 neurons stalls for its latency
     # 2 + ceil(32 / LANES) (docs/core.md): 5 + 34 with LANES 1, 5 + 6 with LANES 8
@@ -163,15 +164,18 @@ def test_lanes_change_cycles_not_results(capfd, tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["missing.elf"], "cannot read missing.elf: No such file"),
+    (["missing.elf"], "cannot read missing.elf: no such file"),
     (["/dev/null"], "empty file"),
     (["{bad}", "--ram-size", "lots"], "--ram-size 'lots'"),
-    (["{big}", "--ram-size", "1K"], "does not fit"),
+    (["--raw", "{big}", "--ram-size", "1K"], "does not fit"),
+    (["{big}"], "not an ELF file (no \\x7fELF magic); give --raw"),
     (["{x86}"], "RISC-V"),
     (["{bad}", "--max-insns", "-1"], "--max-insns -1"),
     (["{bad}", "--max-cycles", "-5"], "--max-cycles -5"),
-    (["{bad}", "--trace", "/nonexistent/dir/t.log"], "cannot write trace"),
-    (["{bad}", "--host-trace", "/nonexistent/dir/h.txt"], "cannot write host trace"),
+    (["{bad}", "--trace", "/nonexistent/dir/t.log"], "--trace /nonexistent/dir/t.log: directory "
+                                                     "/nonexistent/dir does not exist"),
+    (["{bad}", "--host-trace", "/nonexistent/dir/h.txt"], "--host-trace /nonexistent/dir/h.txt: "
+                                                          "directory /nonexistent/dir does not exist"),
 ])
 def test_bad_input_is_one_line_exit_2(capfd, tmp_path, argv, message):
     (tmp_path / "bad").write_bytes(b"\x13\x00\x00\x00")

@@ -108,5 +108,5 @@ def test_malformed_lines_are_user_errors(line):
 
 
 def test_unreadable_trace_is_a_user_error(tmp_path):
-    with pytest.raises(UserError, match="cannot read trace"):
+    with pytest.raises(UserError, match="cannot read .*missing.log: no such file"):
         read_trace(tmp_path / "missing.log")

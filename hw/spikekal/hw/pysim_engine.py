@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 from amaranth.sim import Simulator
 
-from spikekal.errors import UserError
 from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
 from spikekal.isa.table import CSRS, decode
 from spikekal.iss.outcome import Outcome
@@ -23,6 +22,9 @@ from spikekal.hw.soc import SoC
 from spikekal.trace import MEM_LOAD, MEM_NONE, MEM_STORE
 
 CLOCK_PERIOD = 1e-6
+# ``spikekal sim --engine pysim`` stops here unless --max-cycles says otherwise: about
+# three minutes at the engine's 5,000 cycles/s (docs/hardware.md).
+DEFAULT_MAX_CYCLES = 1_000_000
 _FIELDS = [(name, Retirement[name].offset, (1 << Retirement[name].width) - 1)
            for name in Retirement.members]
 _HALT_OFFSET = Retirement["halt"].offset
@@ -260,9 +262,11 @@ def simulate(args, entry, segments, console, trace):
     """The ``pysim`` engine of ``spikekal sim`` (``spikekal.sim.ENGINES`` interface).
 
     Same limits as the ISS: stops before the first instruction that would start at
-    or after ``--max-cycles``, or after ``--max-insns`` instructions; ``--vcd FILE``
-    (when the command line has it) writes a waveform; a misaligned entry point is
-    the ISS's ``misaligned-fetch`` outcome. Returns (Outcome, host trace).
+    or after ``--max-cycles`` (default DEFAULT_MAX_CYCLES: an endless loop ends in
+    minutes, not days), or after ``--max-insns`` instructions; ``args.vcd``, an open
+    text file (``spikekal sim`` checks and opens it), receives a waveform; a
+    misaligned entry point is the ISS's ``misaligned-fetch`` outcome. Returns
+    (Outcome, host trace).
     """
     from spikekal.sim import make_nfu, parse_size
 
@@ -271,7 +275,8 @@ def simulate(args, entry, segments, console, trace):
                        detail="pc not 4-byte aligned"), []
     ram_size = parse_size(args.ram_size)
     golden = make_nfu(args.lanes)
-    max_cycles, max_insns = args.max_cycles, args.max_insns
+    max_cycles = DEFAULT_MAX_CYCLES if args.max_cycles is None else args.max_cycles
+    max_insns = args.max_insns
 
     def stop(record: Retired) -> bool:
         # order = instructions before this one (none of them trapped: a trap halts)
@@ -284,24 +289,9 @@ def simulate(args, entry, segments, console, trace):
 
     def horizon(cycle: int, instret: int) -> int:
         # at most one retirement per cycle, and one retiring in cycle c started before it
-        left = max_insns - instret
-        return left if max_cycles is None else min(left, max_cycles - cycle)
+        return min(max_insns - instret, max_cycles - cycle)
 
-    with _open_vcd(getattr(args, "vcd", None)) as vcd:
-        soc = SoC(entry, segments, ram_size=ram_size, nfu=golden.config)
-        result = run(soc, 1 << 62, vcd=vcd, keep_retired=False, console=console, stop=stop,
-                     horizon=None if trace is not None else horizon)
+    soc = SoC(entry, segments, ram_size=ram_size, nfu=golden.config)
+    result = run(soc, 1 << 62, vcd=getattr(args, "vcd", None), keep_retired=False,
+                 console=console, stop=stop, horizon=None if trace is not None else horizon)
     return outcome(result, max_cycles), result.trace
-
-
-def _open_vcd(path: str | None):
-    """The waveform file to write (a null context without ``--vcd``); UserError if it
-    cannot be created, before any simulation."""
-    from contextlib import nullcontext
-
-    if path is None:
-        return nullcontext()
-    try:
-        return open(path, "w")
-    except OSError as exc:
-        raise UserError(f"--vcd {path}: cannot write the waveform: {exc.strerror}") from None
