@@ -81,7 +81,7 @@ def run_asm(tmp_path, capsys, text, *extra):
     ("addi a0, a0, (1", "t.s:1:16: error: expected ')'"),
 ])
 def test_each_error_kind(tmp_path, capsys, text, expected):
-    status, lines = run_asm(tmp_path, capsys, text, "--ram-size", "2048")
+    status, lines = run_asm(tmp_path, capsys, text, "--ram-size", "2M")
     assert status == 1
     assert lines == [expected]
     assert not (tmp_path / "t.elf").exists()
@@ -119,7 +119,8 @@ def test_refuses_to_overwrite_an_input(tmp_path, capsys):
     src = tmp_path / "t.s"
     src.write_text("nop\n")
     assert main(["asm", str(src), "-o", str(src)]) == 2
-    assert "refusing to overwrite an input file" in capsys.readouterr().err
+    assert capsys.readouterr().err == (f"spikekal asm: error: -o {src}: is the same file as the "
+                                       f"input {src}; refusing to overwrite it\n")
     assert src.read_text() == "nop\n"
     assert main(["asm", str(src), "--bin", str(src)]) == 2
 
@@ -131,10 +132,20 @@ def test_needs_an_output(tmp_path, capsys):
     assert "no output requested" in capsys.readouterr().err
 
 
-def test_program_too_big_for_ram(tmp_path, capsys):
-    status, lines = run_asm(tmp_path, capsys, ".zero 2048\n", "--ram-size", "1")
+def test_program_too_big_for_ram_stops_at_the_statement(tmp_path, capsys):
+    status, lines = run_asm(tmp_path, capsys, "nop\n.zero 2048\nnop\n", "--ram-size", "1K")
     assert status == 1
-    assert lines == ["error: program occupies 0x80000000..0x80000800, outside RAM "
+    assert lines == ["t.s:2:1: error: section .text takes the program to 2052 bytes, past the "
+                     "1024 bytes from 0x80000000 to the end of the 1024-byte RAM; assembly "
+                     "stopped"]
+
+
+def test_program_pushed_out_of_ram_by_alignment_is_a_link_error(tmp_path, capsys):
+    # 1020 + 4 bytes fit; the link step aligns .data to 16, so it ends at 0x80000404
+    text = ".zero 1020\n.data\n.balign 16\n.word 1\n"
+    status, lines = run_asm(tmp_path, capsys, text, "--ram-size", "1K")
+    assert status == 1
+    assert lines == ["spikekal asm: error: program occupies 0x80000000..0x80000404, outside RAM "
                      "0x80000000..0x80000400 (1 KiB)"]
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import difflib
 
-from spikekal.asm import conditionals, directives, expr, macros
+from spikekal.asm import conditionals, directives, expr, limits, macros
 from spikekal.asm.diagnostics import AsmError, Diagnostics, SourceError
 from spikekal.asm.fixups import Fixups
 from spikekal.asm.forms import Form, MachineOp, parse_operand, table_forms
@@ -31,7 +31,6 @@ def _all_forms() -> dict[str, list[Form]]:
 
 
 FORMS = _all_forms()
-MAX_MACRO_DEPTH = 100
 
 SHAPE_WORDS = {"reg": "a register", "mem": "an address 'offset(register)'",
                "expr": "an immediate or symbol"}
@@ -39,11 +38,18 @@ SHAPE_WORDS = {"reg": "a register", "mem": "an address 'offset(register)'",
 
 def assemble(sources: list[tuple[str, str]], *, text_base: int = RAM_BASE,
              ram_size: int | None = DEFAULT_RAM_SIZE) -> Program:
-    """Assemble and link ``(filename, text)`` sources into a Program; raise AsmError."""
-    asm = Assembler()
-    for index, (filename, text) in enumerate(sources):
-        asm.pass1(index, filename, text)
-    program = asm.finish(text_base, ram_size)
+    """Assemble and link ``(filename, text)`` sources into a Program; raise AsmError.
+
+    The sections may take the RAM from ``text_base`` on (``ram_size`` None: the rest of
+    the 32-bit address space); the assembly stops as soon as they pass it, or another
+    bound of ``spikekal.asm.limits``."""
+    asm = Assembler(_budget(text_base, ram_size))
+    try:
+        for index, (filename, text) in enumerate(sources):
+            asm.pass1(index, filename, text)
+        program = asm.finish(text_base, ram_size)
+    except limits.LimitReached as exc:
+        asm.diags.error_at(asm.stmt, exc.col, exc.message)
     order = {name: i for i, (name, _) in enumerate(sources)}
     asm.diags.items.sort(key=lambda d: (order.get(d.file, len(order)), d.line, d.col))
     if asm.diags.errors:
@@ -51,10 +57,21 @@ def assemble(sources: list[tuple[str, str]], *, text_base: int = RAM_BASE,
     return program
 
 
+def _budget(text_base: int, ram_size: int | None) -> limits.Budget:
+    end = RAM_BASE + ram_size if ram_size is not None else 1 << 32
+    if ram_size is None or not RAM_BASE <= text_base < end:  # the link step reports it
+        return limits.Budget((1 << 32) - text_base, f"of the address space from {text_base:#x}")
+    return limits.Budget(end - text_base, f"from {text_base:#x} to the end of the "
+                                          f"{ram_size}-byte RAM")
+
+
 class Assembler:
     """State of one assembly run: symbol tables, section buffers, diagnostics."""
 
-    def __init__(self):
+    def __init__(self, budget: limits.Budget):
+        self.budget = budget
+        self.total = 0  # bytes in every section so far
+        self.stmt = None
         self.diags = Diagnostics()
         self.symtab = SymbolTable()
         self.buffers: list[SectionBuffer] = []
@@ -77,6 +94,7 @@ class Assembler:
             long_branches |= far
             del self.diags.items[marks[0]:], self.buffers[marks[1]:], self.rows[marks[2]:]
             self.symtab.scopes.pop()
+            self.total = sum(buf.size for buf in self.buffers)
 
     def layout_file(self, index: int, filename: str, statements: list[Statement],
                     long_branches: set[int]) -> None:
@@ -94,7 +112,7 @@ class Assembler:
         self.section_stack: list[SectionBuffer] = []
         self.previous = self.cur
         self.conditions = conditionals.Conditions()
-        self.macro_depth = 0
+        self.depth = 0  # blocks and expansions being assembled, one inside another
         self.run_statements(statements)
         self.conditions.finish(self.diags)
         for buf in self.file_sections.values():
@@ -104,10 +122,14 @@ class Assembler:
     def run_statements(self, statements: list[Statement]) -> None:
         """Process statements in order (conditionals, ``.rept`` and ``.macro`` blocks,
         macro expansions), recording each one's bytes for the listing and its errors."""
+        blocks = {".rept": self.repeat, ".irp": self.iterate, ".irpc": self.iterate,
+                  ".macro": self.define_macro}
         i = 0
         while i < len(statements):
             stmt = self.stmt = statements[i]
             word = stmt.tokens[0].text
+            if self.depth:
+                self.budget.statement(stmt.tokens[0].col)
             start_buffer, start = self.cur, self.cur.size
             self.expanded = False
             i += 1
@@ -117,14 +139,10 @@ class Assembler:
                     continue
                 if not self.conditions.active:
                     continue
-                if word == ".rept":
-                    i = self.repeat(statements, i - 1)
-                    continue
-                if word in (".irp", ".irpc"):
-                    i = self.iterate(statements, i - 1)
-                    continue
-                if word == ".macro":
-                    i = self.define_macro(statements, i - 1)
+                if word in blocks:
+                    first, end = i - 1, macros.block_end(statements, i - 1)
+                    i = end + 1  # an error in the block's first line skips the block
+                    blocks[word](statements, first, end)
                     continue
                 if word in (".endr", ".endm"):
                     opener = ".rept" if word == ".endr" else ".macro"
@@ -136,10 +154,9 @@ class Assembler:
                 end = self.cur.size if self.cur is start_buffer else start
                 self.rows.append((stmt, start_buffer, start, end))
 
-    def define_macro(self, statements: list[Statement], i: int) -> int:
-        """``.macro NAME [params]`` ... ``.endm``; returns the index after the ``.endm``."""
+    def define_macro(self, statements: list[Statement], i: int, end: int) -> None:
+        """``.macro NAME [params]`` ... ``.endm`` (the block from ``i`` to ``end``)."""
         stmt = statements[i]
-        end = macros.block_end(statements, i)
         if len(stmt.tokens) < 2 or stmt.tokens[1].kind != "ident":
             raise SourceError(stmt.tokens[0].col, ".macro needs a name")
         name_tok = stmt.tokens[1]
@@ -147,7 +164,6 @@ class Assembler:
         params = macros.parse_params(stmt.source[params_start:], name_tok.col)
         lines = macros.source_lines(statements[i + 1:end])
         self.scope.macros[name_tok.text] = macros.Macro(name_tok.text, params, lines)
-        return end + 1
 
     def expand_macro(self, macro: macros.Macro, head: Token, rest: list[Token]) -> None:
         """Assemble the body of ``macro`` with this statement's arguments."""
@@ -160,26 +176,33 @@ class Assembler:
     def run_lines(self, lines: list[tuple[int, str]], what: str, col: int) -> None:
         """Lex and assemble substituted body lines, errors naming ``what`` and its use."""
         stmt = self.stmt
-        if self.macro_depth >= MAX_MACRO_DEPTH:
-            raise SourceError(col, f"{what} nested more than {MAX_MACRO_DEPTH} deep")
+        self.check_depth(col, what)
+        self.budget.expanded(col, sum(len(text) for _, text in lines))
         where = f" (in {what} used at {stmt.file}:{stmt.line})" + stmt.context
         expanded = []
         for line, text in lines:
             for part in tokenize(stmt.file, text, self.diags, first_line=line):
                 part.context = where
                 expanded.append(part)
-        self.macro_depth += 1
-        try:
-            self.run_statements(expanded)
-        finally:
-            self.macro_depth -= 1
+        self.run_nested(expanded)
 
-    def iterate(self, statements: list[Statement], i: int) -> int:
+    def check_depth(self, col: int, what: str) -> None:
+        if self.depth >= limits.MAX_NESTING:
+            raise SourceError(col, f"{what} nested more than {limits.MAX_NESTING} deep")
+
+    def run_nested(self, statements: list[Statement]) -> None:
+        """Assemble the statements of a block or an expansion, one level deeper."""
+        self.depth += 1
+        try:
+            self.run_statements(statements)
+        finally:
+            self.depth -= 1
+
+    def iterate(self, statements: list[Statement], i: int, end: int) -> None:
         """``.irp NAME, values...`` / ``.irpc NAME, chars`` ... ``.endr``: the body once per
-        value with ``\\NAME`` replaced; returns the index after the ``.endr``."""
+        value with ``\\NAME`` replaced."""
         stmt = statements[i]
         head = stmt.tokens[0]
-        end = macros.block_end(statements, i)
         args = macros.argument_texts(stmt, stmt.tokens[1:])
         if not args or not macros.NAME.fullmatch(args[0][0]):
             raise SourceError(head.col, f"{head.text} needs a parameter name")
@@ -191,11 +214,9 @@ class Assembler:
         for value in values or [("", head.col)]:
             self.run_lines(body.expand([value], self.scope.macro_count, head.col), head.text,
                            head.col)
-        return end + 1
 
-    def repeat(self, statements: list[Statement], i: int) -> int:
-        """``.rept COUNT`` ... ``.endr``: the body COUNT times; returns the index after it."""
-        end = macros.block_end(statements, i)
+    def repeat(self, statements: list[Statement], i: int, end: int) -> None:
+        """``.rept COUNT`` ... ``.endr``: the body COUNT times."""
         head = statements[i].tokens[0]
         ops = split_operands(statements[i].tokens[1:], self.end_col)
         if len(ops) != 1:
@@ -203,9 +224,9 @@ class Assembler:
         count = self.const(expr.parse(ops[0].tokens, ops[0].end_col, self.scope))
         if not 0 <= count <= 1 << 16:
             raise SourceError(ops[0].col, f".rept count {count} out of range 0..65536")
+        self.check_depth(head.col, ".rept")
         for _ in range(count):
-            self.run_statements(statements[i + 1:end])
-        return end + 1
+            self.run_nested(statements[i + 1:end])
 
     def statement(self, stmt: Statement) -> None:
         toks = stmt.tokens
@@ -362,8 +383,19 @@ class Assembler:
 
     def add_chunk(self, chunk: Chunk, buf: SectionBuffer | None = None) -> None:
         buf = buf or self.cur
+        self.grow(buf, chunk.size)
         buf.chunks.append(chunk)
-        buf.size += chunk.size
+
+    def grow(self, buf: SectionBuffer, size: int) -> None:
+        """Add ``size`` bytes to ``buf``, stopping the assembly if the program no longer
+        fits the RAM (checked before anything is allocated: see ``room_for``)."""
+        self.room_for(size, buf)
+        buf.size += size
+        self.total += size
+
+    def room_for(self, size: int, buf: SectionBuffer | None = None) -> None:
+        """Stop the assembly unless ``size`` more bytes of ``buf`` still fit the RAM."""
+        self.budget.fits(self.stmt.tokens[0].col, self.total + size, (buf or self.cur).name)
 
     def emit_bytes(self, data: bytes, buf: SectionBuffer | None = None) -> None:
         buf = buf or self.cur
@@ -371,7 +403,7 @@ class Assembler:
             if any(data):
                 raise SourceError(self.stmt.tokens[0].col,
                                   f"bss section {buf.name} can hold only zeros")
-            buf.size += len(data)
+            self.grow(buf, len(data))
             return
         self.add_chunk(Chunk(buf.size, len(data), self.stmt, self.scope, data=data), buf)
 
@@ -381,7 +413,7 @@ class Assembler:
                 if self.const(node) != 0:
                     raise SourceError(expr.start_col(node),
                                       f"bss section {self.cur.name} can hold only zeros")
-            self.cur.size += width * len(nodes)
+            self.grow(self.cur, width * len(nodes))
             return
         self.add_chunk(Chunk(self.cur.size, width * len(nodes), self.stmt, self.scope,
                              values=nodes, width=width))

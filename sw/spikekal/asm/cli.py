@@ -1,11 +1,11 @@
 """``spikekal asm``: assemble GNU-syntax sources into an ELF, raw binary, hex file or listing."""
 from __future__ import annotations
 
-import os
 import sys
-from pathlib import Path
 
 from spikekal.errors import UserError
+from spikekal.files import Outputs, read_text
+from spikekal.memory_map import DEFAULT_RAM_SIZE, RAM_BASE, parse_ram_size
 
 HELP = "assemble RV32IM + NFU sources (GNU as syntax) into an ELF executable and images"
 
@@ -21,78 +21,73 @@ def _address(text: str) -> int:
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("sources", nargs="+", metavar="SRC", help="assembly source files")
+    parser.add_argument("sources", nargs="+", metavar="SRC",
+                        help="assembly source files ('-' for standard input)")
     parser.add_argument("-o", "--output", metavar="OUT", help="ELF32 executable to write")
     parser.add_argument("--bin", metavar="FILE", help="raw binary image (from the lowest "
                         "section address, bss not included)")
     parser.add_argument("--hex", metavar="FILE", help="$readmemh file: 32-bit words, "
                         "@ word index from the RAM base")
-    parser.add_argument("--listing", metavar="FILE", help="listing: address, words, source "
-                        "('-' for standard output)")
+    parser.add_argument("--listing", metavar="FILE", help="listing: address, words, source")
     parser.add_argument("--text-base", default="0x80000000", metavar="ADDR",
                         help="address of .text (default 0x80000000, the RAM base)")
-    parser.add_argument("--ram-size", type=int, default=256, metavar="KIB",
-                        help="RAM size in KiB the program must fit in (default 256)")
+    parser.add_argument("--ram-size", default=f"{DEFAULT_RAM_SIZE // 1024}K", metavar="SIZE",
+                        help="RAM size the program must fit in: bytes, 0x hex, or K/M/G "
+                             "(default 256K), as spikekal sim takes it")
+    parser.epilog = "Any output may be '-' for standard output."
 
 
-def _outputs(args) -> list[tuple[str, str]]:
-    outs = [(flag, path) for flag, path in (("-o", args.output), ("--bin", args.bin),
-                                            ("--hex", args.hex), ("--listing", args.listing))
-            if path is not None]
-    if not outs:
-        raise UserError("no output requested: give -o OUT (ELF), --bin, --hex or --listing")
-    inputs = {os.path.realpath(s) for s in args.sources if s != "-"}
-    seen = {}
-    for flag, path in outs:
-        if path == "-":
-            continue
-        real = os.path.realpath(path)
-        if real in inputs:
-            raise UserError(f"{flag} {path}: refusing to overwrite an input file")
-        if real in seen:
-            raise UserError(f"{flag} {path}: same file as {seen[real]}")
-        seen[real] = flag
-    return outs
+MODES = {"-o": "wb", "--bin": "wb", "--hex": "w", "--listing": "w"}
+
+
+def _contents(flag: str, program):
+    from spikekal.asm import output
+    from spikekal.elf import elf_bytes
+
+    if flag == "-o":
+        return elf_bytes(program.entry, program.sections, program.symbols)
+    return {"--bin": output.raw_binary, "--hex": output.readmemh,
+            "--listing": output.listing}[flag](program)
 
 
 def _read_sources(names: list[str]) -> list[tuple[str, str]]:
-    sources = []
-    for name in names:
-        try:
-            text = sys.stdin.read() if name == "-" else Path(name).read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise UserError(f"cannot read {name}: {exc}")
-        sources.append(("<stdin>" if name == "-" else name, text))
-    return sources
+    """(name, text) of each source; bytes that are not UTF-8 are kept (as GNU as does,
+    they may sit in comments and strings) and reported with their line elsewhere."""
+    return [("<stdin>" if name == "-" else name, read_text(name, errors="surrogateescape"))
+            for name in names]
 
 
 def run(args) -> int:
     from spikekal.asm import AsmError, assemble
-    from spikekal.asm import output
-    from spikekal.elf import write_elf
 
-    if args.ram_size <= 0:
-        raise UserError(f"--ram-size {args.ram_size}: must be a positive number of KiB")
-    outs = _outputs(args)
-    try:
-        program = assemble(_read_sources(args.sources), text_base=_address(args.text_base),
-                           ram_size=args.ram_size * 1024)
-    except AsmError as exc:
-        for diag in exc.diagnostics:
-            print(diag, file=sys.stderr)
-        return 1
-    for diag in program.warnings:
-        print(diag, file=sys.stderr)
-    writers = {
-        "-o": lambda path: write_elf(path, program.entry, program.sections, program.symbols),
-        "--bin": lambda path: Path(path).write_bytes(output.raw_binary(program)),
-        "--hex": lambda path: Path(path).write_text(output.readmemh(program)),
-        "--listing": lambda path: (sys.stdout.write(output.listing(program)) if path == "-"
-                                   else Path(path).write_text(output.listing(program))),
-    }
-    for flag, path in outs:
+    ram_size = parse_ram_size(args.ram_size)
+    text_base = _address(args.text_base)
+    if not RAM_BASE <= text_base < RAM_BASE + ram_size:
+        raise UserError(f"--text-base {args.text_base}: outside the RAM {RAM_BASE:#x}.."
+                        f"{RAM_BASE + ram_size:#x} (--ram-size {args.ram_size})")
+    requested = [(flag, path) for flag, path in (("-o", args.output), ("--bin", args.bin),
+                                                 ("--hex", args.hex), ("--listing", args.listing))
+                 if path is not None]
+    if not requested:
+        raise UserError("no output requested: give -o OUT (ELF), --bin, --hex or --listing")
+    with Outputs(inputs=args.sources) as outputs:
+        files = [(flag, outputs.add(flag, path, MODES[flag])) for flag, path in requested]
         try:
-            writers[flag](path)
-        except OSError as exc:
-            raise UserError(f"{flag} {path}: cannot write: {exc.strerror}")
+            program = assemble(_read_sources(args.sources), text_base=text_base,
+                               ram_size=ram_size)
+        except AsmError as exc:
+            outputs.discard()
+            for diag in exc.diagnostics:
+                print(_shown(diag), file=sys.stderr)
+            return 1
+        for diag in program.warnings:
+            print(_shown(diag), file=sys.stderr)
+        for flag, out in files:
+            out.file.write(_contents(flag, program))
     return 0
+
+
+def _shown(diag) -> str:
+    """A diagnostic line: ``file:line:col: ...``, or ``spikekal asm: ...`` when it is
+    about the whole program."""
+    return str(diag) if diag.file is not None else f"spikekal asm: {diag}"

@@ -130,6 +130,7 @@ def _org(asm, head, ops):
         raise SourceError(ops[0].col, f".org {value:#x} would move backwards (the section "
                                       f"is already {asm.cur.size:#x} bytes)")
     fill = _const(asm, ops[1]) & 0xFF if len(ops) > 1 else 0
+    asm.room_for(value - asm.cur.size)
     asm.emit_bytes(bytes([fill]) * (value - asm.cur.size))
 
 
@@ -210,6 +211,7 @@ def _space(asm, head, ops):
     if not 0 <= count <= 1 << 24:
         raise SourceError(ops[0].col, f"size {count} out of range 0..{1 << 24}")
     fill = _const(asm, ops[1]) & 0xFF if len(ops) > 1 else 0
+    asm.room_for(count)
     asm.emit_bytes(bytes([fill]) * count)
 
 
@@ -224,6 +226,7 @@ def _fill(asm, head, ops):
         raise SourceError(ops[1].col, f".fill size {size} out of range 0..8")
     # GNU stores the value as at most 4 bytes, the rest of each item zero.
     item = (value & 0xFFFFFFFF).to_bytes(8, "little")[:min(size, 4)].ljust(size, b"\0")
+    asm.room_for(len(item) * repeat)
     asm.emit_bytes(item * repeat)
 
 

@@ -82,16 +82,22 @@ _LEVELS = [  # lowest first
     ("|", "&", "^", "!"),
     ("*", "/", "%", "<<", ">>"),
 ]
+_LEVEL = {op: level for level, ops in enumerate(_LEVELS) for op in ops}
+_UNARY = ("-", "~", "!", "+")
 
 
 class _Parser:
-    """Recursive descent over one operand's tokens."""
+    """Operator precedence over one operand's tokens with explicit stacks (no recursion),
+    so an expression is limited only by its line: 100,000 nested parentheses or terms
+    parse as well as one (GNU as recurses and overflows its stack near there)."""
 
     def __init__(self, tokens: list[Token], end_col: int, names):
         self.tokens = tokens
         self.pos = 0
         self.end_col = end_col
         self.names = names
+        self.operands: list = []
+        self.operators: list[tuple] = []  # ("binary"|"unary"|"(", text, col) or ("reloc", ...)
 
     def peek(self) -> Token | None:
         return self.tokens[self.pos] if self.pos < len(self.tokens) else None
@@ -107,25 +113,44 @@ class _Parser:
         self.pos += 1
         return tok
 
-    def binary(self, level: int):
-        if level == len(_LEVELS):
-            return self.unary()
-        left = self.binary(level + 1)
+    def expression(self):
+        """Parse from the current token to the first one that cannot continue it."""
         while True:
-            tok = self.peek()
-            if tok is None or tok.kind != "op" or tok.text not in _LEVELS[level]:
-                return left
-            self.pos += 1
-            left = Binary(tok.text, left, self.binary(level + 1), tok.col)
+            self.operand()
+            while True:
+                tok = self.peek()
+                if tok is not None and tok.kind == "op" and tok.text in _LEVEL:
+                    self.reduce(_LEVEL[tok.text])
+                    self.operators.append(("binary", tok.text, tok.col))
+                    self.pos += 1
+                    break
+                if tok is not None and tok.text == ")" and self.close():
+                    continue
+                self.reduce(0)
+                if any(kind != "binary" for kind, *_ in self.operators):
+                    raise SourceError(self.col(), "expected ')'")
+                return self.operands.pop()
 
-    def unary(self):
-        tok = self.take()
-        if tok.kind == "op" and tok.text in ("-", "~", "!", "+"):
-            return Unary(tok.text, self.unary(), tok.col)
-        if tok.kind == "op" and tok.text == "(":
-            inner = self.binary(0)
-            self.expect(")")
-            return inner
+    def operand(self) -> None:
+        """Prefix operators and ``(`` up to one value, which is pushed."""
+        while True:
+            tok = self.take()
+            if tok.kind == "op" and tok.text in _UNARY:
+                self.operators.append(("unary", tok.text, tok.col))
+            elif tok.kind == "op" and tok.text == "(":
+                self.operators.append(("(", "(", tok.col))
+            elif tok.kind == "reloc":
+                if tok.text not in RELOC_FUNCS:
+                    raise SourceError(tok.col, f"unknown relocation function {tok.text} "
+                                               f"(expected one of {', '.join(RELOC_FUNCS)})")
+                self.expect("(")
+                self.operators.append(("reloc", tok.text[1:], tok.col))
+            else:
+                self.operands.append(self.leaf(tok))
+                self.prefixes()
+                return
+
+    def leaf(self, tok: Token):
         if tok.kind == "num":
             return Num(tok.value, tok.col)
         if tok.kind == "local":
@@ -136,15 +161,34 @@ class _Parser:
                 return Dot(tok.col)
             value = self.names.constant(tok.text)
             return Sym(tok.text, tok.col) if value is None else Num(value, tok.col)
-        if tok.kind == "reloc":
-            if tok.text not in RELOC_FUNCS:
-                raise SourceError(tok.col, f"unknown relocation function {tok.text} "
-                                           f"(expected one of {', '.join(RELOC_FUNCS)})")
-            self.expect("(")
-            inner = self.binary(0)
-            self.expect(")")
-            return Reloc(tok.text[1:], inner, tok.col)
         raise SourceError(tok.col, f"expected a value, found {tok.text!r}")
+
+    def prefixes(self) -> None:
+        """Apply the unary operators written before the value just completed."""
+        while self.operators and self.operators[-1][0] == "unary":
+            _, op, col = self.operators.pop()
+            self.operands.append(Unary(op, self.operands.pop(), col))
+
+    def reduce(self, level: int) -> None:
+        """Combine the pending binary operators that bind at least as tight as ``level``
+        (all of them are left-associative)."""
+        while (self.operators and self.operators[-1][0] == "binary"
+               and _LEVEL[self.operators[-1][1]] >= level):
+            _, op, col = self.operators.pop()
+            right = self.operands.pop()
+            self.operands.append(Binary(op, self.operands.pop(), right, col))
+
+    def close(self) -> bool:
+        """A ``)``: finish the parenthesis or relocation it closes; False if none is open."""
+        self.reduce(0)
+        if not self.operators:
+            return False
+        kind, func, col = self.operators.pop()
+        self.pos += 1
+        if kind == "reloc":
+            self.operands.append(Reloc(func, self.operands.pop(), col))
+        self.prefixes()
+        return True
 
     def expect(self, text: str):
         tok = self.peek()
@@ -155,7 +199,9 @@ class _Parser:
 
 def start_col(node) -> int:
     """The column where the expression ``node`` begins (its leftmost token)."""
-    return start_col(node.left) if isinstance(node, Binary) else node.col
+    while isinstance(node, Binary):
+        node = node.left
+    return node.col
 
 
 def parse(tokens: list[Token], end_col: int, names) -> object:
@@ -166,7 +212,7 @@ def parse(tokens: list[Token], end_col: int, names) -> object:
     if not tokens:
         raise SourceError(end_col, "missing expression")
     p = _Parser(tokens, end_col, names)
-    node = p.binary(0)
+    node = p.expression()
     if p.peek() is not None:
         raise SourceError(p.col(), f"unexpected {p.peek().text!r} in expression")
     return node
@@ -195,27 +241,43 @@ def _absolute(value, col, what="this operator"):
 
 
 def evaluate(node, env: Env):
-    """The value ``(number, section)`` of ``node`` in ``env``."""
-    if isinstance(node, Num):
-        return wrap64(node.value), None
-    if isinstance(node, Sym):
-        return env.symbol(node.name, node.col)
-    if isinstance(node, Dot):
-        return env.dot()
-    if isinstance(node, Unary):
-        v = _absolute(evaluate(node.arg, env), node.col, f"unary {node.op}")
-        if node.op == "-":
-            return wrap64(-v), None
-        if node.op == "~":
-            return wrap64(~v), None
-        if node.op == "!":
-            return int(v == 0), None
-        return v, None
-    if isinstance(node, Binary):
-        return _binary(node, evaluate(node.left, env), evaluate(node.right, env))
-    if isinstance(node, Reloc):
-        return _reloc(node, env), None
-    raise TypeError(f"not an expression node: {node!r}")
+    """The value ``(number, section)`` of ``node`` in ``env``: left operands first, with
+    an explicit stack, so a tree of any depth is evaluated."""
+    work, values = [(node, False)], []
+    while work:
+        node, ready = work.pop()
+        if isinstance(node, Num):
+            values.append((wrap64(node.value), None))
+        elif isinstance(node, Sym):
+            values.append(env.symbol(node.name, node.col))
+        elif isinstance(node, Dot):
+            values.append(env.dot())
+        elif not ready:
+            work.append((node, True))
+            if isinstance(node, Binary):
+                work.append((node.right, False))
+                work.append((node.left, False))
+            else:
+                work.append((node.arg, False))
+        elif isinstance(node, Binary):
+            right = values.pop()
+            values.append(_binary(node, values.pop(), right))
+        elif isinstance(node, Unary):
+            values.append(_unary(node, values.pop()))
+        else:
+            values.append((_reloc(node, values.pop(), env), None))
+    return values.pop()
+
+
+def _unary(node: Unary, value):
+    v = _absolute(value, node.col, f"unary {node.op}")
+    if node.op == "-":
+        return wrap64(-v), None
+    if node.op == "~":
+        return wrap64(~v), None
+    if node.op == "!":
+        return int(v == 0), None
+    return v, None
 
 
 def _binary(node: Binary, left, right):
@@ -262,8 +324,7 @@ def lo12(value: int) -> int:
     return sext(value, 12)
 
 
-def _reloc(node: Reloc, env: Env) -> int:
-    value = evaluate(node.arg, env)
+def _reloc(node: Reloc, value, env: Env) -> int:
     if node.func in ("hi", "lo"):
         v = _absolute(value, node.col, f"%{node.func}")
         return hi20(v) if node.func == "hi" else lo12(v)

@@ -58,7 +58,7 @@ def unescape(body: str) -> bytes:
     while i < len(body):
         c = body[i]
         if c != "\\":
-            out += c.encode()
+            out += c.encode("utf-8", "surrogateescape")  # a byte that was not UTF-8 stays
             i += 1
             continue
         nxt = body[i + 1]
@@ -71,9 +71,15 @@ def unescape(body: str) -> bytes:
             out.append(int(m.group(), 16) & 0xFF)
             i += 2 + len(m.group())
         else:
-            out += bytes([_ESCAPES[nxt]]) if nxt in _ESCAPES else nxt.encode()
+            out += (bytes([_ESCAPES[nxt]]) if nxt in _ESCAPES
+                    else nxt.encode("utf-8", "surrogateescape"))
             i += 2
     return bytes(out)
+
+
+# GNU as keeps larger literals as bignums, which only .octa and floats take (neither
+# is supported here); for an instruction or a smaller datum it reports or truncates them.
+MAX_LITERAL = (1 << 64) - 1
 
 
 def _number(text: str) -> int:
@@ -85,7 +91,16 @@ def _number(text: str) -> int:
         return int(text[2:], 2)
     if len(text) > 1 and text[0] == "0":
         return int(text, 8)
+    if len(text) > 20:  # more digits than 2^64 has; int() would also refuse 4300 and more
+        return MAX_LITERAL + 1
     return int(text)
+
+
+def _bad_character(c: str) -> str:
+    if "\udc80" <= c <= "\udcff":  # a byte the UTF-8 decoder kept (surrogateescape)
+        return (f"byte {ord(c) - 0xdc00:#04x} is not UTF-8 text (such bytes may appear "
+                "only in comments and strings)")
+    return f"unexpected character {c!r}"
 
 
 def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
@@ -93,7 +108,7 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
     """Split ``text`` into statements (lines numbered from ``first_line``); lexical
     errors go to ``diags``."""
     statements: list[Statement] = []
-    in_block = False
+    in_block = None  # (line, column) of an open /* comment
     for lineno, line in enumerate(text.splitlines(), start=first_line):
         tokens: list[Token] = []
         pos = 0
@@ -101,13 +116,13 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
             end = line.find("*/")
             if end < 0:
                 continue
-            in_block = False
+            in_block = None
             pos = end + 2
         while pos < len(line):
             m = _TOKEN.match(line, pos)
             col = pos + 1
             if m is None:
-                diags.error(filename, lineno, col, f"unexpected character {line[pos]!r}")
+                diags.error(filename, lineno, col, _bad_character(line[pos]))
                 pos += 1
                 continue
             kind = m.lastgroup if m.lastgroup != "numtail" else "num"
@@ -119,7 +134,7 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
             if kind == "block":
                 end = line.find("*/", pos)
                 if end < 0:
-                    in_block = True
+                    in_block = (lineno, col)
                     break
                 pos = end + 2
                 continue
@@ -139,7 +154,13 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
                 try:
                     if m.group("numtail"):
                         raise ValueError
-                    tokens.append(Token("num", tok_text, col, _number(tok_text)))
+                    value = _number(tok_text)
+                    if value > MAX_LITERAL:
+                        diags.error(filename, lineno, col, f"constant {tok_text[:24]}"
+                                    f"{'...' if len(tok_text) > 24 else ''} does not fit in "
+                                    "64 bits")
+                        value = 0
+                    tokens.append(Token("num", tok_text, col, value))
                 except ValueError:
                     diags.error(filename, lineno, col, f"bad number {tok_text!r} (a leading 0 "
                                                        "means octal)" if tok_text[:1] == "0"
@@ -149,6 +170,9 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
             else:
                 tokens.append(Token(kind, tok_text, col))
         _split_statements(filename, lineno, line, tokens, statements)
+    if in_block:  # GNU: "end of file in multiline comment"
+        diags.warning(filename, *in_block, "end of file inside this /* comment: the rest of "
+                                           "the file is part of it")
     return statements
 
 

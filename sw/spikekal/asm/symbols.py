@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from spikekal.asm import expr
 from spikekal.asm.diagnostics import SourceError
+from spikekal.asm.limits import MAX_SYMBOL_CHAIN
 
 
 @dataclass
@@ -106,6 +107,10 @@ class SymbolTable:
             return sym.value
         if id(sym) in self._evaluating:
             raise SourceError(col, f"symbol {name} is defined in terms of itself")
+        if len(self._evaluating) >= MAX_SYMBOL_CHAIN:
+            raise SourceError(col, f"symbol {name} is defined through more than "
+                                   f"{MAX_SYMBOL_CHAIN} symbols that are set later in the "
+                                   "file; set them before they are used")
         self._evaluating.add(id(sym))
         try:
             value = expr.evaluate(sym.node, env_for(sym))
