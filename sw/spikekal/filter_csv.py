@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import csv
 import math
-from pathlib import Path
+import sys
 
 import numpy as np
 
 from spikekal.errors import UserError
+from spikekal.files import STDIO
 
 HELP = "filter a CSV of observations (optional true_* columns) with every method"
 
@@ -33,53 +34,90 @@ def add_arguments(parser) -> None:
     parser.add_argument("--model", choices=("cv", "lorenz"), default="cv",
                         help="state model: constant velocity (default) or Lorenz (X1 observed)")
     parser.add_argument("--q", type=float, help="process-noise level the filters assume")
-    parser.add_argument("--r", type=float, help="observation-noise std the filters assume")
-    parser.add_argument("--out", help="write the estimates to this CSV file")
+    parser.add_argument("--r", type=float, help="observation-noise std the filters assume (> 0)")
+    parser.add_argument("--out", help="write the estimates to this CSV file ('-': standard "
+                        "output, the report then goes to standard error)")
+
+
+# Spike-Kal's network takes at most 16 states (spikekal.config, n_state) and the CV model
+# has two per observation column; the filters' cost grows with the cube of the state.
+MAX_CV_COLUMNS = 8
+# Covariances square the data and some filters square those: past these magnitudes the
+# fourth powers overflow or underflow.
+MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
 
 
 def run(args) -> int:
-    for flag in ("q", "r"):
+    from spikekal.files import Outputs
+
+    for flag, low in (("q", 0.0), ("r", None)):
         value = getattr(args, flag)
-        if value is not None and (not math.isfinite(value) or value < 0):
-            raise UserError(f"--{flag} must be a finite noise level >= 0, got {value}")
-    header, rows = read_csv(Path(args.file))
-    scenario = build_scenario(args.file, header, rows, args)
-
-    from spikekal import metrics
-    from spikekal.filters.base import run as run_filter
-    from spikekal.methods import methods_for
-
-    estimates = {}
-    for name, factory in methods_for(scenario, ablations=False).items():
-        if name not in METHODS:
-            continue
-        filt = factory(scenario)
-        estimates[name] = (filt.neurons, run_filter(filt, scenario)[0])
-    print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model {args.model}, "
-          f"filters' q {scenario.params['q']:.4g}, r {scenario.params['r']:.4g}")
-    if scenario.truth is not None:
-        states = scenario.reported_names
-        print(f"{'Method':14s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states))
-        for name, (neurons, est) in estimates.items():
-            mse = metrics.run_summary(metrics.run_errors(est, scenario.truth, scenario.reported), 0)["mse"]
-            print(f"{name:14s}{'-' if neurons is None else neurons:>8}" + "".join(f"{v:14.4g}" for v in mse))
-    if args.out:
-        write_estimates(Path(args.out), rows["t"], scenario.state_names, estimates)
-        print(f"wrote {args.out}")
-    else:
-        print("(use --out FILE.csv to save the estimates)")
+        if value is not None and (not math.isfinite(value) or value < 0
+                                  or (low is None and value == 0)):
+            bound = ">= 0" if low is not None else "> 0 (the filters need some observation noise)"
+            raise UserError(f"--{flag} must be a finite noise level {bound}, got {value}")
+    with Outputs(inputs=[args.file]) as outputs:
+        out = (outputs.add("--out", args.out, "w", newline="")
+               if args.out is not None else None)
+        report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
+        header, rows = read_csv(args.file)
+        scenario = build_scenario(args.file, header, rows, args)
+        estimates = _run_methods(scenario)
+        print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model {args.model}, "
+              f"filters' q {scenario.params['q']:.4g}, r {scenario.params['r']:.4g}",
+              file=report)
+        if scenario.truth is not None:
+            _print_errors(scenario, estimates, report)
+        if out is not None:
+            write_estimates(out.file, rows["t"], scenario.state_names, estimates)
+            print(f"wrote {args.out}", file=report)
+        else:
+            print("(use --out FILE.csv to save the estimates)", file=report)
     return 0
 
 
-def read_csv(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
-    """Header and numeric columns; any problem is a UserError naming file, line and column."""
+def _run_methods(scenario) -> dict:
+    """Every method's (neurons, estimates); all are built (and their configuration
+    checked) before the first one runs."""
+    from spikekal.filters.base import run as run_filter
+    from spikekal.methods import methods_for
+
+    filters = {name: factory(scenario) for name, factory in
+               methods_for(scenario, ablations=False).items() if name in METHODS}
+    estimates = {}
+    for name, filt in filters.items():
+        est = run_filter(filt, scenario)[0]
+        if not np.isfinite(est).all():
+            raise UserError(f"{name} diverged on this data (non-finite estimates); try "
+                            "other --q/--r")
+        estimates[name] = (filt.neurons, est)
+    return estimates
+
+
+def _print_errors(scenario, estimates: dict, report) -> None:
+    from spikekal import metrics
+
+    states = scenario.reported_names
+    print(f"{'Method':14s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states),
+          file=report)
+    for name, (neurons, est) in estimates.items():
+        mse = metrics.run_summary(metrics.run_errors(est, scenario.truth, scenario.reported),
+                                  0)["mse"]
+        print(f"{name:14s}{'-' if neurons is None else neurons:>8}"
+              + "".join(f"{v:14.4g}" for v in mse), file=report)
+
+
+def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
+    """Header and numeric columns; any problem is a UserError naming file, line and column
+    (a UTF-8 byte-order mark, as spreadsheets write, is accepted)."""
+    from spikekal.files import read_text
+
+    text = read_text(path)
+    reader = csv.reader(text.splitlines())
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text CSV file") from None
-    lines = list(csv.reader(text.splitlines()))
+        lines = list(reader)
+    except csv.Error as exc:
+        raise UserError(f"{path}:{reader.line_num}: {exc}") from None
     numbered = [(i + 1, row) for i, row in enumerate(lines) if any(cell.strip() for cell in row)]
     if not numbered:
         raise UserError(f"{path}:1: empty file; expected a header row")
@@ -132,8 +170,14 @@ def build_scenario(path, header: list[str], columns: dict, args):
     obs = np.column_stack([columns[name] for name in obs_names])
     if np.isnan(obs).all():
         raise UserError(f"{path}: every observation cell is empty")
-    dt = _time_step(path, columns["t"], args.dt)
     k = len(obs_names)
+    if args.model == "cv" and k > MAX_CV_COLUMNS:
+        raise UserError(f"{path}: {k} observation columns; model cv takes at most "
+                        f"{MAX_CV_COLUMNS} (Spike-Kal's network has at most "
+                        f"{2 * MAX_CV_COLUMNS} states, two per column)")
+    for name, column in zip(obs_names, obs.T):
+        _check_scale(path, name, column)
+    dt = _time_step(path, columns["t"], args.dt)
     cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
     state_names = ("X1", "X2", "X3") if args.model == "lorenz" else cv_names
     truth, reported = _truth(path, columns, state_names, len(obs))
@@ -151,7 +195,7 @@ def build_scenario(path, header: list[str], columns: dict, args):
         model = LinearModel(constant_velocity(dt, k), np.hstack([np.eye(k), np.zeros((k, k))]))
         q, r = args.q, args.r
         if q is None or r is None:
-            q_est, r_est = estimate_cv_noise(path, obs, dt)
+            q_est, r_est = estimate_cv_noise(path, obs, dt, obs_names)
             q, r = (q_est if q is None else q), (r_est if r is None else r)
         Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
         first = np.array([col[~np.isnan(col)][0] for col in obs.T])
@@ -193,32 +237,62 @@ def _truth(path, columns, state_names, T):
     return truth, tuple(present)
 
 
-def estimate_cv_noise(path, obs: np.ndarray, dt: float) -> tuple[float, float]:
+def _check_scale(path, name: str, column: np.ndarray) -> None:
+    """The filters' covariances square the data: refuse magnitudes they cannot hold."""
+    values = column[~np.isnan(column)]
+    if values.size == 0:
+        raise UserError(f"{path}: column {name!r} has no values")
+    largest, spread = float(np.abs(values).max()), float(np.ptp(values))
+    if largest > MAX_MAGNITUDE:
+        raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the filters square "
+                        f"the data, so values must stay within {MAX_MAGNITUDE:g} (rescale the "
+                        "column, e.g. to other units)")
+    if 0 < spread < MIN_SPREAD:
+        raise UserError(f"{path}: column {name!r} varies by only {spread:.3g}; the filters "
+                        f"square the data, so it must vary by {MIN_SPREAD:g} or more (rescale "
+                        "the column, e.g. to other units)")
+
+
+def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[float, float]:
     """(q, r) of a white-noise-acceleration CV model, fitted to the observations.
 
     Per axis, the lag-L second difference y_{t+L} - 2 y_t + y_{t-L} has variance
     6 r^2 + (2/3) q^2 (L dt)^3; fitting that line in (L dt)^3 over L = 1, 2, 4, ...
     (least squares on relative error) gives r^2 from the intercept and q^2 from the
     slope. At a fast sample rate the process term only shows at long lags, hence the
-    range of L. Axes are averaged; the result is clipped to small positive values.
+    range of L. Each axis is fitted in units of its own spread (so any scale the
+    data has works alike); axes are averaged; the result is clipped to small positive
+    values. An axis with nothing to fit (constant, or a straight line: every second
+    difference zero) is a UserError naming the column, suggesting --q and --r.
     """
     r2, q2 = [], []
     T = obs.shape[0]
     lags = [L for L in (2 ** k for k in range(16)) if L <= max(1, T // 8)]
-    for y in obs.T:
+    names = names or [f"column {j + 1}" for j in range(obs.shape[1])]
+    for name, y in zip(names, obs.T):
+        scale = float(np.nanmax(y) - np.nanmin(y))
+        if not scale > 0:
+            raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
+                            "estimate; give --q and --r")
+        y = y / scale
         points = []
         for L in lags:
             d2 = y[2 * L:] - 2 * y[L:-L] + y[:-2 * L]
             d2 = d2[~np.isnan(d2)]
             if d2.size >= 10:
                 points.append(((L * dt) ** 3, float(np.mean(d2 ** 2))))
+        if len(points) >= 2 and not any(v > 1e-24 for _, v in points):
+            raise UserError(f"{path}: column {name!r} is a straight line (every second "
+                            "difference is zero): there is no noise to estimate; give --q "
+                            "and --r")
+        points = [(x, v) for x, v in points if v > 0]
         if len(points) < 2:
             continue
         x, v = np.array(points).T
         A = np.column_stack([np.ones_like(x), x]) / v[:, None]
         intercept, slope = np.linalg.lstsq(A, np.ones_like(v), rcond=None)[0]
-        r2.append(max(intercept / 6, 0.0))
-        q2.append(max(1.5 * slope, 0.0))
+        r2.append(max(intercept / 6, 0.0) * scale ** 2)
+        q2.append(max(1.5 * slope, 0.0) * scale ** 2)
     if not r2:
         raise UserError(f"{path}: too few consecutive observations to estimate the noise; "
                         "give --q and --r")
@@ -226,18 +300,15 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float) -> tuple[float, float]:
     return math.sqrt(max(q2_mean, 1e-12)), math.sqrt(max(r2_mean, 1e-12))
 
 
-def write_estimates(path: Path, t, state_names, estimates: dict) -> None:
-    """One column per (method, state), ``t`` first when the input had it."""
+def write_estimates(file, t, state_names, estimates: dict) -> None:
+    """One column per (method, state), ``t`` first when the input had it, into the open
+    text ``file``."""
     names = list(estimates)
     header = ([TIME_COLUMN] if t is not None else []) + [f"{m}:{s}" for m in names for s in state_names]
     T = next(iter(estimates.values()))[1].shape[0]
-    try:
-        with path.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            for i in range(T):
-                row = ([repr(float(t[i]))] if t is not None else [])
-                row += [f"{estimates[m][1][i, j]:.9g}" for m in names for j in range(len(state_names))]
-                writer.writerow(row)
-    except OSError as exc:
-        raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
+    writer = csv.writer(file)
+    writer.writerow(header)
+    for i in range(T):
+        row = ([repr(float(t[i]))] if t is not None else [])
+        row += [f"{estimates[m][1][i, j]:.9g}" for m in names for j in range(len(state_names))]
+        writer.writerow(row)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from spikekal.errors import UserError
+from spikekal.files import check_folder, write_file
 
 HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scenario>.json"
 
@@ -67,8 +68,6 @@ def run(args) -> int:
     if args.jobs < 1:
         raise UserError(f"--jobs must be at least 1, got {args.jobs}")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
     names = [s + ("-step" if args.noise_step else "") for s in
              (SCENARIOS if args.scenario == "all" else (args.scenario,))]
     from spikekal.scenarios import make
@@ -80,7 +79,7 @@ def run(args) -> int:
 
     settings = ([dict(options, q_mismatch=q, r_mismatch=r) for q, r in SWEEP]
                 if args.sweep else [options])
-    out.mkdir(parents=True, exist_ok=True)
+    check_folder("--out", out)                         # before the runs, not after them
     progress = _Progress(len(names) * len(settings) * args.seeds)
     with _Mapper(args.jobs) as mapper:
         for name in names:           # one scenario at a time, so its output comes as soon as it is done
@@ -167,7 +166,8 @@ class _Mapper:
     """``map`` over a process pool of ``jobs`` workers (plain ``map`` when jobs is 1)."""
 
     def __init__(self, jobs: int):
-        self.pool = ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else None
+        self.pool = (ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts)
+                     if jobs > 1 else None)
 
     def __enter__(self):
         return self.pool.map if self.pool else map
@@ -175,6 +175,14 @@ class _Mapper:
     def __exit__(self, *exc) -> None:
         if self.pool:
             self.pool.shutdown(cancel_futures=True)
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: Ctrl-C is the parent's to handle (one message, status 130), not each
+    worker's traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class _Progress:
@@ -254,7 +262,7 @@ def sweep_json(name: str, seeds: int, sweep: list) -> dict:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    write_file(path, json.dumps(data, indent=2, allow_nan=False) + "\n", "--out")
     print(f"wrote {path}")
 
 

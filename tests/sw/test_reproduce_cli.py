@@ -116,7 +116,7 @@ def test_plot_writes_the_figures(tmp_path, capsys):
     (["reproduce", "uav", "--r-mismatch", "0"], ["--r-mismatch", "> 0"]),
     (["reproduce", "linear", "--steps", "1"], ["--steps"]),
     (["reproduce", "linear", "--seeds", "ten"], ["--seeds", "invalid int"]),
-    (["filter", "x.csv", "--r", "-2"], ["--r", ">= 0"]),
+    (["filter", "x.csv", "--r", "-2"], ["--r", "> 0"]),
 ])
 def test_bad_arguments(argv, words, capsys, tmp_path):
     argv = [a if a != "x.csv" else str(tmp_path / "x.csv") for a in argv]
