@@ -75,7 +75,7 @@ class Assembler:
         self.diags = Diagnostics()
         self.symtab = SymbolTable()
         self.buffers: list[SectionBuffer] = []
-        self.rows: list[tuple[Statement, SectionBuffer, int, int]] = []
+        self.rows: list[tuple] = []  # (file, line, source, buffer, start, end): the listing
         self.bases: dict[tuple, int] = {}
 
     # ---- pass 1 -------------------------------------------------------------------
@@ -129,7 +129,7 @@ class Assembler:
             stmt = self.stmt = statements[i]
             word = stmt.tokens[0].text
             if self.depth:
-                self.budget.statement(stmt.tokens[0].col)
+                self.budget.statement(stmt.tokens[0].col, len(stmt.tokens))
             start_buffer, start = self.cur, self.cur.size
             self.expanded = False
             i += 1
@@ -152,7 +152,7 @@ class Assembler:
                 self.diags.error_at(stmt, exc.col, exc.message)
             if not self.expanded:
                 end = self.cur.size if self.cur is start_buffer else start
-                self.rows.append((stmt, start_buffer, start, end))
+                self.rows.append((stmt.file, stmt.line, stmt.source, start_buffer, start, end))
 
     def define_macro(self, statements: list[Statement], i: int, end: int) -> None:
         """``.macro NAME [params]`` ... ``.endm`` (the block from ``i`` to ``end``)."""
@@ -185,6 +185,8 @@ class Assembler:
                 part.context = where
                 expanded.append(part)
         self.run_nested(expanded)
+        for part in expanded:  # done with: chunks and symbols keep only where it came from
+            part.tokens = []
 
     def check_depth(self, col: int, what: str) -> None:
         if self.depth >= limits.MAX_NESTING:

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 # Macro expansions, .rept and .irp/.irpc blocks inside one another.
 MAX_NESTING = 100
-# Statements assembled from .rept, .irp/.irpc and macro bodies, over the whole assembly.
-MAX_EXPANDED_STATEMENTS = 1 << 20
+# Tokens of the statements assembled from .rept, .irp/.irpc and macro bodies, over the
+# whole assembly (each costs about 10 us: the bound is reached in seconds).
+MAX_EXPANDED_TOKENS = 1 << 20
 # Characters of source text that macro and .irp substitution produce.
-MAX_EXPANDED_TEXT = 1 << 24
+MAX_EXPANDED_TEXT = 1 << 22
 # A .equ evaluated through others not yet defined where it was set, in a chain.
 MAX_SYMBOL_CHAIN = 100
 
@@ -32,14 +33,15 @@ class Budget:
     def __init__(self, room: int, room_text: str):
         self.room = room
         self.room_text = room_text
-        self.statements = 0
+        self.tokens = 0
         self.text = 0
 
-    def statement(self, col: int) -> None:
-        self.statements += 1
-        if self.statements > MAX_EXPANDED_STATEMENTS:
-            raise LimitReached(col, f"more than {MAX_EXPANDED_STATEMENTS} statements from "
-                                    ".rept, .irp and macro expansion; assembly stopped")
+    def statement(self, col: int, tokens: int) -> None:
+        """An expanded statement of ``tokens`` tokens is assembled."""
+        self.tokens += tokens
+        if self.tokens > MAX_EXPANDED_TOKENS:
+            raise LimitReached(col, f".rept, .irp and macro expansion reached "
+                                    f"{MAX_EXPANDED_TOKENS} tokens; assembly stopped")
 
     def expanded(self, col: int, chars: int) -> None:
         self.text += chars

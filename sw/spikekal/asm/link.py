@@ -175,7 +175,7 @@ def _entry(fix, text_base: int) -> int:
     return fix.absolute(start.value)[0]
 
 
-def _row(fix, contents, stmt, buf, start, end) -> ListingRow:
+def _row(fix, contents, file, line, source, buf, start, end) -> ListingRow:
     addr = fix.bases[buf.key] + start
     data = contents[buf.key][start:end] if buf.kind != "bss" else b""
-    return ListingRow(stmt.file, stmt.line, stmt.source, addr, data, end - start)
+    return ListingRow(file, line, source, addr, data, end - start)
