@@ -35,7 +35,8 @@ from spikekal.errors import UserError
 
 STDIO = "-"
 # Inputs are read whole; a larger one (or an endless device such as /dev/zero) is refused.
-DEFAULT_READ_LIMIT = 1 << 30
+# 64 MiB is past any program, source or CSV the tools can use (traces have their own).
+DEFAULT_READ_LIMIT = 64 << 20
 
 
 def _reason(exc: OSError) -> str:
@@ -53,18 +54,36 @@ def read_bytes(path, limit: int = DEFAULT_READ_LIMIT) -> bytes:
     it cannot be read or holds more than ``limit`` bytes."""
     name = "standard input" if str(path) == STDIO else str(path)
     try:
-        if str(path) == STDIO and hasattr(sys.stdin, "buffer"):
-            data = sys.stdin.buffer.read(limit + 1)
-        elif str(path) == STDIO:         # a text stream put in its place (tests, notebooks)
-            data = sys.stdin.read(limit + 1).encode("utf-8", "surrogateescape")
+        if str(path) == STDIO and not hasattr(sys.stdin, "buffer"):
+            data = sys.stdin.read(limit + 1).encode("utf-8", "surrogateescape")  # a test's
+        elif str(path) == STDIO:
+            data = _read_at_most(sys.stdin.buffer, limit)
         else:
             with open(path, "rb") as f:
-                data = f.read(limit + 1)
+                data = _read_at_most(f, limit)
     except OSError as exc:
         raise UserError(f"cannot read {name}: {_reason(exc)}") from None
-    if len(data) > limit:
+    if data is None or len(data) > limit:
         raise UserError(f"cannot read {name}: larger than {limit} bytes")
     return data
+
+
+def _read_at_most(f, limit: int) -> bytes | None:
+    """Up to ``limit + 1`` bytes, None for a regular file known to be larger; read in
+    pieces into one buffer (``read(n)`` would reserve n bytes at once)."""
+    try:
+        st = os.fstat(f.fileno())
+    except (OSError, ValueError, AttributeError):
+        st = None
+    if st is not None and stat.S_ISREG(st.st_mode) and st.st_size > limit:
+        return None
+    data = bytearray()
+    while len(data) <= limit:
+        chunk = f.read(min(1 << 20, limit + 1 - len(data)))
+        if not chunk:
+            break
+        data += chunk
+    return bytes(data) if len(data) <= limit else None
 
 
 def decode_text(name: str, data: bytes, errors: str = "strict") -> str:

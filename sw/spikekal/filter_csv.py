@@ -77,19 +77,37 @@ def run(args) -> int:
 
 
 def _run_methods(scenario) -> dict:
-    """Every method's (neurons, estimates); all are built (and their configuration
-    checked) before the first one runs."""
+    """Every method's (neurons, estimates), in table order. A method that diverges (a
+    non-finite estimate) is reported in one warning line and its estimates from there
+    on are left empty; the KF diverging is an error, since Spike-Kal learns from it.
+    NumPy's overflow warnings are not shown: the check says it once."""
     from spikekal.filters.base import run as run_filter
+    from spikekal.filters.spikekal import steady_gain
     from spikekal.methods import methods_for
 
-    filters = {name: factory(scenario) for name, factory in
-               methods_for(scenario, ablations=False).items() if name in METHODS}
+    with np.errstate(all="ignore"):      # Spike-Kal scales its inputs by this gain
+        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
+            raise UserError("the filters' steady-state Kalman gain diverges on this data "
+                            "(the model linearised at the first observation, dt "
+                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
     estimates = {}
-    for name, filt in filters.items():
-        est = run_filter(filt, scenario)[0]
-        if not np.isfinite(est).all():
-            raise UserError(f"{name} diverged on this data (non-finite estimates); try "
-                            "other --q/--r")
+    for name, factory in methods_for(scenario, ablations=False).items():
+        if name not in METHODS:
+            continue
+        with np.errstate(all="ignore"):
+            filt = factory(scenario)
+            est = run_filter(filt, scenario)[0]
+        bad = ~np.isfinite(est).all(axis=1)
+        if bad.any():
+            step = int(np.flatnonzero(bad)[0])
+            if not estimates:
+                raise UserError(f"{name} diverged on this data at step {step} (non-finite "
+                                "estimate), and the other filters learn from it; check the "
+                                "model (--model) and give other --q/--r")
+            print(f"spikekal filter: warning: {name} diverged at step {step} (non-finite "
+                  "estimate); its estimates from there on are left empty", file=sys.stderr)
+            est = est.copy()
+            est[step:] = np.nan
         estimates[name] = (filt.neurons, est)
     return estimates
 
@@ -103,8 +121,8 @@ def _print_errors(scenario, estimates: dict, report) -> None:
     for name, (neurons, est) in estimates.items():
         mse = metrics.run_summary(metrics.run_errors(est, scenario.truth, scenario.reported),
                                   0)["mse"]
-        print(f"{name:14s}{'-' if neurons is None else neurons:>8}"
-              + "".join(f"{v:14.4g}" for v in mse), file=report)
+        cells = "".join(f"{v:14.4g}" if np.isfinite(v) else f"{'diverged':>14s}" for v in mse)
+        print(f"{name:14s}{'-' if neurons is None else neurons:>8}" + cells, file=report)
 
 
 def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
@@ -300,6 +318,11 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
     return math.sqrt(max(q2_mean, 1e-12)), math.sqrt(max(r2_mean, 1e-12))
 
 
+def _cell(value: float) -> str:
+    """An estimate as written: empty where the method had diverged (NaN)."""
+    return f"{value:.9g}" if np.isfinite(value) else ""
+
+
 def write_estimates(file, t, state_names, estimates: dict) -> None:
     """One column per (method, state), ``t`` first when the input had it, into the open
     text ``file``."""
@@ -310,5 +333,5 @@ def write_estimates(file, t, state_names, estimates: dict) -> None:
     writer.writerow(header)
     for i in range(T):
         row = ([repr(float(t[i]))] if t is not None else [])
-        row += [f"{estimates[m][1][i, j]:.9g}" for m in names for j in range(len(state_names))]
+        row += [_cell(estimates[m][1][i, j]) for m in names for j in range(len(state_names))]
         writer.writerow(row)

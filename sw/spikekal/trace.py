@@ -159,7 +159,7 @@ def parse_line(line: str, path="<trace>", number: int = 0) -> tuple:
 
 
 # Traces are read whole; this bounds what a mistaken input (a device) can take.
-TRACE_READ_LIMIT = 1 << 34
+TRACE_READ_LIMIT = 16 << 30
 
 
 def read_trace(path) -> Trace:

@@ -21,6 +21,18 @@ def test_read_limit_stops_an_endless_device():
         read_bytes("/dev/zero", limit=1000)
 
 
+def test_reading_a_small_file_takes_little_memory(tmp_path):
+    # found by fuzzing: read(limit + 1) reserved the whole 1 GiB limit for every input
+    import tracemalloc
+
+    (tmp_path / "small").write_bytes(bytes(340))
+    tracemalloc.start()
+    assert read_bytes(tmp_path / "small") == bytes(340)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 4 << 20
+
+
 def test_text_is_utf8_with_a_bom_dropped_and_bad_bytes_at_line_and_column(tmp_path):
     assert decode_text("f", "\ufeffa,b\n".encode()) == "a,b\n"
     with pytest.raises(UserError, match=r"^f:3:4: byte 0xe9 is not UTF-8 text"):
@@ -141,3 +153,11 @@ def test_check_folder_creates_it_and_refuses_a_file(tmp_path):
         check_folder("--out", tmp_path / "f")
     with pytest.raises(UserError, match="cannot write in this directory"):
         check_folder("--out", "/proc/self")
+
+
+def test_a_large_regular_file_is_refused_without_reading_it(tmp_path):
+    big = tmp_path / "big"
+    with big.open("wb") as f:
+        f.truncate(2000)                  # sparse: its size, not its bytes, is the test
+    with pytest.raises(UserError, match=f"cannot read {big}: larger than 1000 bytes"):
+        read_bytes(big, limit=1000)
