@@ -162,6 +162,25 @@ def test_load_use_stalls_one_cycle_only_when_the_next_instruction_reads_the_load
     assert gaps == [2, 1, 1, 1, 1, 2, 1, 1, 1]
 
 
+@pytest.mark.parametrize("load, value", [("lb", 0xFFFF_FF80), ("lbu", 0x80), ("lh", 0xFFFF_FF80),
+                                         ("lhu", 0xFF80), ("lw", 0xFFFF_FF80)])
+def test_every_load_kind_stalls_its_reader(load, value):
+    """Each load width, not only lw, makes the next instruction wait for the data (a
+    missed stall would forward the address, or read the stale register)."""
+    result = run_asm(f"""
+        la t0, data
+        {load} a0, 0(t0)
+        addi a1, a0, 1
+    """ + EXIT + """
+        .data
+    data: .word 0xffffff80
+    """)
+    assert final_registers(result)[R["a1"]] == (value + 1) & 0xFFFF_FFFF
+    load_pc = result.retired[2].pc   # after the two-instruction la
+    first, second = retire_cycles(result, load_pc, 2)
+    assert second - first == 2
+
+
 def test_a_stalled_instruction_keeps_its_other_operand():
     """During a load-use stall the word behind reads other registers; the stalled
     store must still use its own base register and the loaded data."""

@@ -111,3 +111,25 @@ def test_cycles_are_compared_between_npz_traces_only(capfd, traces, tmp_path):
     assert status == 1 and err.startswith(
         f"traces differ at instruction 3 (pc 0x{RAM_BASE + 12:08x}), field cycle: ")
     assert compare(capfd, text, shifted)[0] == 0     # text traces carry no cycles
+
+
+# Every field of a commit row (docs/iss.md, "Commit trace"), listed here rather than taken
+# from COMPARED_FIELDS, so that a field dropped from the comparison fails this test.
+ROW_EDITS = [("pc", 4, 0x8000_0100), ("insn", 4, 0x00B2_A023), ("rd", 5, 8),
+             ("rd_value", 5, 0x1234_5679), ("mem", 4, 1), ("mem_addr", 4, DATA + 4),
+             ("mem_size", 4, 2), ("mem_data", 4, 0x1234_5600), ("nfu", 6, 1),
+             ("nfu_latency", 6, 3)]
+
+
+@pytest.mark.parametrize("field, index, value", ROW_EDITS, ids=[e[0] for e in ROW_EDITS])
+def test_each_row_field_is_compared(capfd, traces, tmp_path, field, index, value):
+    _, npz, _ = traces
+
+    def change(records):
+        assert records[field][index] != value
+        records[field][index] = value
+    changed = edited_npz(npz, tmp_path / "changed.npz", change)
+    status, _, err = compare(capfd, npz, changed)
+    assert status == 1
+    assert err.splitlines()[0].startswith(
+        f"traces differ at instruction {index} (pc 0x{RAM_BASE + 4 * index:08x}), field {field}: ")

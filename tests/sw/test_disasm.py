@@ -40,6 +40,17 @@ VECTORS = [
     (0x00050863, "beqz\ta0,80000010 <loop>", "beq\ta0,zero,80000010 <loop>"),
     (0x00A05863, "blez\ta0,80000010 <loop>", "bge\tzero,a0,80000010 <loop>"),
     (0x00A04863, "bgtz\ta0,80000010 <loop>", "blt\tzero,a0,80000010 <loop>"),
+    # B-type +16, rs1 a0, rs2 a1: 0x00b50863 with funct3 (bits 14:12) of each branch; the
+    # signed and unsigned pairs differ in funct3 bit 13 only (spec table 24.2)
+    (0x00B51863, "bne\ta0,a1,80000010 <loop>", "bne\ta0,a1,80000010 <loop>"),
+    (0x00B54863, "blt\ta0,a1,80000010 <loop>", "blt\ta0,a1,80000010 <loop>"),
+    (0x00B55863, "bge\ta0,a1,80000010 <loop>", "bge\ta0,a1,80000010 <loop>"),
+    (0x00B56863, "bltu\ta0,a1,80000010 <loop>", "bltu\ta0,a1,80000010 <loop>"),
+    (0x00B57863, "bgeu\ta0,a1,80000010 <loop>", "bgeu\ta0,a1,80000010 <loop>"),
+    (0x00A5F863, "bgeu\ta1,a0,80000010 <loop>", "bgeu\ta1,a0,80000010 <loop>"),
+    (0x00055863, "bgez\ta0,80000010 <loop>", "bge\ta0,zero,80000010 <loop>"),
+    (0x00054863, "bltz\ta0,80000010 <loop>", "blt\ta0,zero,80000010 <loop>"),
+    (0x00051863, "bnez\ta0,80000010 <loop>", "bne\ta0,zero,80000010 <loop>"),
     (0xFFF10503, "lb\ta0,-1(sp)", "lb\ta0,-1(sp)"),
     (0xFEA11E23, "sh\ta0,-4(sp)", "sh\ta0,-4(sp)"),
     (0xC0002573, "rdcycle\ta0", "csrrs\ta0,cycle,zero"),

@@ -57,6 +57,22 @@ def test_gain_converges_to_the_riccati_closed_form(a, q, r):
     assert kf.K[0, 0] == pytest.approx(P / (P + r), rel=1e-9)
 
 
+def test_joseph_form_keeps_an_ill_conditioned_covariance_symmetric():
+    # A vague prior (P0 = 1e8 I) and a precise sensor (R = 1e-6): K H is within 1e-14 of
+    # the identity on position. A covariance is symmetric; the Joseph form
+    # (I - KH) P (I - KH)^T + K R K^T keeps it so to rounding (here below 1e-18 of its
+    # size), while the short form (I - KH) P, equal in exact arithmetic, loses about
+    # 4e-6 of it in the second update.
+    model = LinearModel([[1.0, 1.0], [0.0, 1.0]], [[1.0, 0.0]])
+    kf = KalmanFilter(model, 1e-4 * np.eye(2), [[1e-6]], [0.0, 0.0], 1e8 * np.eye(2))
+    rng = np.random.default_rng(0)
+    for k in range(5):
+        kf.predict()
+        kf.update([k + 1e-3 * rng.standard_normal()])
+        assert np.abs(kf.P - kf.P.T).max() <= 1e-12 * np.abs(kf.P).max(), f"step {k}"
+        assert np.linalg.eigvalsh(kf.P).min() > 0
+
+
 def test_missed_frame_is_predict_only():
     kf = scalar_filter()
     kf.predict()
