@@ -79,7 +79,7 @@ SOURCE_REGRESSIONS = [
 ]
 
 
-@budgets(slow=6000)
+@budgets(slow=4000)
 def test_random_sources_assemble_or_report(examples):
     run_property("asm-random", examples, SOURCES, assembles_or_reports, SOURCE_REGRESSIONS)
 

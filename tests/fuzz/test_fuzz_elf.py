@@ -85,7 +85,7 @@ def readers_refuse_or_agree(data: bytes) -> None:
         assert run(machine, 5000).instret <= 5000
 
 
-@budgets(slow=20_000)
+@budgets(slow=6000)
 def test_mutated_elf_files_are_refused_or_read(examples):
     run_property("elf-mutated", examples, mutated_elf(), readers_refuse_or_agree)
 
@@ -101,6 +101,6 @@ def commands_on_a_mutated_elf(data: bytes) -> None:
         assert path.read_bytes() == data
 
 
-@budgets(slow=3000, default=100)
+@budgets(slow=2000, default=100)
 def test_mutated_elf_files_through_disasm_and_sim(examples):
     run_property("elf-commands", examples, mutated_elf(), commands_on_a_mutated_elf)

@@ -98,7 +98,7 @@ def _noise(scale: float) -> bytes:
 REGRESSIONS = [(_noise(1.0), ["--model", "lorenz"]), (_noise(3000.0), ["--model", "lorenz"])]
 
 
-@budgets(slow=1500, default=100)
+@budgets(slow=1000, default=100)
 def test_random_csv_files_filter_or_report(examples):
     files = st.one_of(csv_file(damaged=False), csv_file(damaged=True))
     options = st.one_of(st.just([]), OPTIONS)

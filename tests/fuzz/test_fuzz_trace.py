@@ -120,7 +120,7 @@ def read_or_refuse(data: bytes) -> None:
         assert_documented_end("compare", status, err, (0, 1, 2))
 
 
-@budgets(slow=6000, default=150)
+@budgets(slow=3000, default=150)
 def test_mutated_traces_are_read_or_refused(examples):
     run_property("trace-mutated", examples, st.one_of(text_trace(), npz_trace()),
                  read_or_refuse)

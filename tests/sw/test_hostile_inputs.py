@@ -66,8 +66,10 @@ def test_the_robustness_table_names_only_tests_that_exist():
 
 
 def _test_names_elsewhere() -> set[str]:
+    tests = Path(__file__).resolve().parents[1]
     found = set()
-    for path in (Path(__file__).parent / "test_cli.py", Path(__file__).parent / "test_asm_errors.py"):
+    for path in (tests / "sw" / "test_cli.py", tests / "sw" / "test_files.py",
+                 tests / "hw" / "test_soc_sim_cli.py"):
         found |= set(re.findall(r"^def (test_\w+)", path.read_text(), re.M))
     return found
 
