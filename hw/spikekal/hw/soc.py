@@ -10,7 +10,7 @@ outside RAM is a bus error. These rules are the ISS's (``spikekal.iss.machine``)
 from amaranth import Module
 from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
-from amaranth.lib.wiring import Out
+from amaranth.lib.wiring import In, Out
 
 from spikekal.errors import UserError
 from spikekal.hw.core.core import Core
@@ -63,14 +63,9 @@ class SoC(wiring.Component):
     ``console_valid``/``trace_valid`` pulse in the cycle the store retires.
     ``cycles`` counts clock cycles from reset (the engine's clock when it does not
     sample every cycle; the core's own counter can be written by the program).
+    ``reset_pc`` is the first instruction's address, ``entry`` unless driven: a
+    compiled model (Verilator) drives it, so one build serves every program.
     """
-
-    retire: Out(Retirement)
-    cycles: Out(64)
-    console_valid: Out(1)
-    console_data: Out(8)
-    trace_valid: Out(1)
-    trace_data: Out(32)
 
     def __init__(self, entry: int = RAM_BASE, segments=(), *, ram_size: int = DEFAULT_RAM_SIZE,
                  nfu: NFUConfig | None = None):
@@ -78,9 +73,17 @@ class SoC(wiring.Component):
         self.entry = entry
         self.ram_size = ram_size
         self.init = ram_words(segments, ram_size)
-        self.core = Core(memory_map(ram_size), reset_pc=entry, nfu=nfu is not None)
+        super().__init__({
+            "reset_pc": In(32, init=entry),
+            "retire": Out(Retirement),
+            "cycles": Out(64),
+            "console_valid": Out(1),
+            "console_data": Out(8),
+            "trace_valid": Out(1),
+            "trace_data": Out(32),
+        })
+        self.core = Core(memory_map(ram_size), reset_pc=self.reset_pc, nfu=nfu is not None)
         self.nfu = NFU(nfu) if nfu is not None else None
-        super().__init__()
 
     def elaborate(self, platform):
         m = Module()

@@ -9,7 +9,7 @@ data access. Memory/writeback (``Writeback``): load alignment, register write,
 retirement record. This module holds the pipeline registers and the wiring;
 docs/core.md has the diagram, hazards and the cycle model.
 """
-from amaranth import Module, Mux, Signal
+from amaranth import Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import Out
 
@@ -34,7 +34,8 @@ class Core(wiring.Component):
     """RV32IM core with counters, an NFU port and a retirement port.
 
     ``memory_map`` says which accesses are legal (a fault halts in execute);
-    ``reset_pc`` is the first instruction; with ``nfu=False`` the table's NFU rows
+    ``reset_pc`` is the first instruction: a constant, or a value the SoC drives (so one
+    compiled model serves every entry point); with ``nfu=False`` the table's NFU rows
     decode as illegal instructions and the NFU port stays idle.
     """
 
@@ -44,8 +45,8 @@ class Core(wiring.Component):
     retire: Out(Retirement)
     halted: Out(1)
 
-    def __init__(self, memory_map: MemoryMap, *, reset_pc: int, nfu: bool = False):
-        if reset_pc & 3:
+    def __init__(self, memory_map: MemoryMap, *, reset_pc: int | Value, nfu: bool = False):
+        if isinstance(reset_pc, int) and reset_pc & 3:
             raise ValueError(f"reset pc {reset_pc:#x} is not 4-byte aligned")
         self.memory_map = memory_map
         self.reset_pc = reset_pc
