@@ -16,5 +16,6 @@ packages = [name for root in ("sw", "hw", "firmware")
 setup(
     packages=sorted(set(packages)),
     package_dir=PACKAGE_DIR,
-    package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"]},
+    package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"],
+                  "spikekal.hw.verilator": ["*.cpp"]},
 )

@@ -3,8 +3,9 @@
 The program's console output goes to stdout as it is written; a summary goes to
 stderr; the exit status is the program's exit code or the status of the halt reason
 (docs/iss.md, "Outcomes and exit statuses"). Engines are looked up in ``ENGINES``:
-``iss`` (the instruction-set simulator) and ``pysim`` (the RTL SoC under Amaranth's
-simulator, docs/core.md), imported only when chosen so the ISS never loads amaranth.
+``iss`` (the instruction-set simulator), ``pysim`` (the RTL SoC under Amaranth's
+simulator, docs/core.md) and ``verilator`` (the same SoC compiled by Verilator),
+imported only when chosen so the ISS never loads amaranth.
 """
 from __future__ import annotations
 
@@ -14,13 +15,15 @@ from pathlib import Path
 
 from spikekal.errors import UserError
 
-HELP = "run a program on the ISS or the RTL (--engine pysim); exit status = program exit code"
+HELP = ("run a program on the ISS or the RTL (--engine pysim or verilator); "
+        "exit status = program exit code")
 
 # engine name -> "module:function"; the function is (args, entry, segments, console,
 # trace) -> (Outcome, host trace words).
-ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:simulate"}
+ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:simulate",
+           "verilator": "spikekal.sim:run_verilator"}
 # engines that simulate the RTL and so can write a waveform (--vcd)
-RTL_ENGINES = ("pysim",)
+RTL_ENGINES = ("pysim", "verilator")
 
 _SUFFIXES = {"k": 1 << 10, "m": 1 << 20}
 
@@ -56,7 +59,8 @@ def add_arguments(parser) -> None:
                              "(ISS: timing-model cycles, equal to the core's)")
     parser.add_argument("--vcd", metavar="FILE",
                         help="write a waveform of the run (VCD, opens in GTKWave); "
-                             "RTL engines only (--engine pysim)")
+                             "RTL engines only (--engine pysim or verilator; FST if FILE ends in .fst "
+                             "with verilator)")
     parser.add_argument("--ram-size", type=str, default=str(DEFAULT_RAM_SIZE), metavar="SIZE",
                         help=f"RAM bytes at 0x80000000 (default {DEFAULT_RAM_SIZE}; 256K, 1M...)")
     parser.add_argument("--lanes", type=int, default=None,
@@ -93,6 +97,15 @@ def run_iss(args, entry, segments, console, trace):
     machine = Machine(parse_size(args.ram_size), nfu=make_nfu(args.lanes), console=console)
     machine.load(entry, segments)
     return run(machine, args.max_insns, trace, args.max_cycles), machine.host_trace
+
+
+def run_verilator(args, entry, segments, console, trace):
+    """The ``verilator`` engine: the SoC compiled by Verilator (``spikekal.hw.verilator``)."""
+    from spikekal.hw.verilator.model import simulate
+
+    return simulate(entry, segments, console, trace, ram_size=parse_size(args.ram_size),
+                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
+                    max_cycles=args.max_cycles, waveform=args.vcd)
 
 
 def _engine(name: str):

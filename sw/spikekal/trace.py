@@ -72,6 +72,16 @@ class TraceWriter:
             if len(self.rows) >= _CHUNK:
                 self._pack()
 
+    def extend(self, records: np.ndarray, text: str) -> None:
+        """Append many rows at once: ``records`` (``TRACE_DTYPE``) and their text lines
+        (``format_row`` of each, newline-terminated), from an engine that made both."""
+        if self.text is not None:
+            self.text.write(text)
+        if self.npz is not None:
+            if self.rows:
+                self._pack()
+            self.chunks.append(records)
+
     def _pack(self) -> None:
         self.chunks.append(np.array(self.rows, dtype=TRACE_DTYPE))
         self.rows = []
