@@ -12,10 +12,12 @@ import statistics
 
 from spikekal.errors import UserError
 
-HELP = "measure simulation speed of a target (iss, nfu, pysim): min/median/max over repetitions"
+HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator): "
+        "min/median/max over repetitions")
 
 TARGETS = {"iss": "spikekal.iss.bench:bench_iss", "nfu": "spikekal.bench:bench_nfu",
-           "pysim": "spikekal.hw.pysim_bench:bench_pysim"}
+           "pysim": "spikekal.hw.pysim_bench:bench_pysim",
+           "verilator": "spikekal.hw.verilator.bench:bench_verilator"}
 
 
 def add_arguments(parser) -> None:
@@ -24,6 +26,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--insns", type=int, default=1_000_000,  # iss only (pysim: fixed loop)
                         help="instructions per ALU-loop repetition, roughly (default 1000000); "
                              "the NFU loop runs a tenth of that")
+    parser.add_argument("--build", action="store_true",
+                        help="verilator only: also time a build of each model from nothing")
 
 
 def bench_nfu(args):
