@@ -58,9 +58,9 @@ def add_arguments(parser) -> None:
                         help="stop at the first instruction starting at or after cycle N "
                              "(ISS: timing-model cycles, equal to the core's)")
     parser.add_argument("--vcd", metavar="FILE",
-                        help="write a waveform of the run (VCD, opens in GTKWave); "
-                             "RTL engines only (--engine pysim or verilator; FST if FILE ends in .fst "
-                             "with verilator)")
+                        help="write a waveform of the run (VCD, opens in GTKWave; FST if FILE "
+                             "ends in .fst, verilator only); RTL engines only (--engine pysim "
+                             "or verilator)")
     parser.add_argument("--ram-size", type=str, default=str(DEFAULT_RAM_SIZE), metavar="SIZE",
                         help=f"RAM bytes at 0x80000000 (default {DEFAULT_RAM_SIZE}; 256K, 1M...)")
     parser.add_argument("--lanes", type=int, default=None,

@@ -35,6 +35,12 @@ def memory_map(ram_size: int) -> MemoryMap:
 
 def ram_words(segments, ram_size: int) -> list[int]:
     """The RAM's initial 32-bit words from ``(addr, bytes)`` segments (must fit the RAM)."""
+    image = ram_image(segments, ram_size)
+    return [int.from_bytes(image[i:i + 4], "little") for i in range(0, ram_size, 4)]
+
+
+def ram_image(segments, ram_size: int) -> bytearray:
+    """The RAM's initial bytes from ``(addr, bytes)`` segments (must fit the RAM)."""
     if ram_size <= 0 or ram_size % 4:
         raise UserError(f"RAM size {ram_size}: must be a positive multiple of 4 bytes")
     image = bytearray(ram_size)
@@ -44,7 +50,7 @@ def ram_words(segments, ram_size: int) -> list[int]:
             raise UserError(f"segment at {addr:#010x} ({len(data)} bytes) does not fit the "
                             f"RAM [{RAM_BASE:#010x}, {RAM_BASE + ram_size:#010x})")
         image[offset:offset + len(data)] = data
-    return [int.from_bytes(image[i:i + 4], "little") for i in range(0, ram_size, 4)]
+    return image
 
 
 def check_entry(entry: int, ram_size: int) -> None:

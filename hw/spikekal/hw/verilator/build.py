@@ -17,6 +17,7 @@ import fcntl
 import hashlib
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -36,6 +37,9 @@ VERILATOR_FLAGS = ("--cc", "-O3", "--x-assign", "fast", "--x-initial", "fast", "
                    "-Wno-fatal", "-Wno-lint", "-Wno-style")
 CXX_FLAGS = ("-std=c++17", "-fPIC", "-fvisibility=hidden", "-DVL_TIME_CONTEXT", "-w")
 OPT_FAST, OPT_SLOW = "-O2", "-O1"   # the model's per-cycle code, its set-up code
+FST_LIBRARIES = ("-llz4", "-lz")    # Verilator's FST writer compresses with both
+FST_HINT = ("FST waveforms need the lz4 and zlib headers (on Debian: apt-get install "
+            "liblz4-dev zlib1g-dev); a .vcd waveform needs neither")
 
 
 @dataclass(frozen=True)
@@ -62,10 +66,11 @@ def cache_dir() -> Path:
     return Path(base) / "verilator"
 
 
-def model_library(config: ModelConfig, progress=sys.stderr) -> Path:
+def model_library(config: ModelConfig, progress=None) -> Path:
     """The compiled model of ``config``, built first if the cache has none; the build
-    prints a progress line and its time on ``progress``."""
-    verilator, (cxx, cxx_version) = tools.verilator(), tools.compiler()
+    prints a progress line and its time on ``progress`` (default: stderr)."""
+    progress = sys.stderr if progress is None else progress
+    verilator, cxx = tools.verilator(), tools.compiler()
     cache = cache_dir()
     _make_dir(cache)
     inputs = {
@@ -78,7 +83,7 @@ def model_library(config: ModelConfig, progress=sys.stderr) -> Path:
     for name, text in sorted(inputs.items()):
         digest.update(name.encode() + b"\0" + text.encode() + b"\0")
     flags = (*VERILATOR_FLAGS, *WAVEFORMS[config.waveform], *CXX_FLAGS, OPT_FAST, OPT_SLOW)
-    digest.update("\0".join((*flags, verilator.version, cxx_version)).encode())
+    digest.update("\0".join((*flags, verilator.version, cxx[1])).encode())
     key = digest.hexdigest()[:32]
     library = cache / f"model-{key}.so"
     if library.exists():
@@ -90,7 +95,12 @@ def model_library(config: ModelConfig, progress=sys.stderr) -> Path:
               file=progress, flush=True)
         start = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=cache, prefix="build-") as work:
-            built = _build(Path(work), inputs, config, verilator, cxx)
+            try:
+                built = _build(Path(work), inputs, config, verilator, cxx, cache)
+            except UserError as exc:
+                if config.waveform != "fst":
+                    raise
+                raise UserError(f"{exc}\n{FST_HINT}") from None
             os.replace(built, library)
         print(f"spikekal: model built in {time.perf_counter() - start:.1f} s ({library})",
               file=progress, flush=True)
@@ -106,11 +116,14 @@ def verilog(config: ModelConfig, cache: Path) -> str:
     text = export.soc_verilog(config.ram_size, config.nfu)
     _make_dir(path.parent)
     _write_atomic(path, text)
+    for stale in path.parent.glob(f"*-{tag}.v"):   # made from sources since changed
+        if stale != path:
+            stale.unlink(missing_ok=True)
     return text
 
 
 def _build(work: Path, inputs: dict, config: ModelConfig, verilator: tools.Verilator,
-           cxx: str) -> Path:
+           cxx: tuple[str, str], cache: Path) -> Path:
     """Verilate and compile in ``work``; the path of the library made there."""
     for name, text in inputs.items():
         (work / name).write_text(text)
@@ -122,28 +135,57 @@ def _build(work: Path, inputs: dict, config: ModelConfig, verilator: tools.Veril
     include = verilator.root / "include"
     defines = [f"-D{name}={' '.join(value) or 0}" for name, value in lists.items()
                if name.startswith("VM_TRACE")]
-    common = [cxx, *CXX_FLAGS, "-DVERILATOR=1", "-DVM_COVERAGE=0", "-DVM_SC=0", "-DVM_TIMING=0",
-              *defines, f"-I{obj}", f"-I{include}", f"-I{include / 'vltstd'}"]
+    command = [cxx[0], *CXX_FLAGS, "-DVERILATOR=1", "-DVM_COVERAGE=0", "-DVM_SC=0",
+               "-DVM_TIMING=0", *defines, f"-I{include}", f"-I{include / 'vltstd'}"]
+    runtime = _runtime(cache, [include / f"{name}.cpp" for name in
+                               lists.get("VM_GLOBAL_FAST", []) + lists.get("VM_GLOBAL_SLOW", [])],
+                       [*command, OPT_FAST], f"{verilator.version}\0{cxx[1]}")
+    command.append(f"-I{obj}")
     if config.waveform:
-        common.append(f"-DSK_WAVEFORM={1 if config.waveform == 'vcd' else 2}")
+        command.append(f"-DSK_WAVEFORM={1 if config.waveform == 'vcd' else 2}")
     units = [(obj / f"{name}.cpp", OPT_FAST) for name in
              lists.get("VM_CLASSES_FAST", []) + lists.get("VM_SUPPORT_FAST", [])]
     units += [(obj / f"{name}.cpp", OPT_SLOW) for name in
               lists.get("VM_CLASSES_SLOW", []) + lists.get("VM_SUPPORT_SLOW", [])]
-    units += [(include / f"{name}.cpp", OPT_FAST) for name in
-              lists.get("VM_GLOBAL_FAST", []) + lists.get("VM_GLOBAL_SLOW", [])]
     units.append((work / "harness.cpp", OPT_FAST))
+    objects = _compile(work, [(source, [*command, opt]) for source, opt in units])
+    library = work / "model.so"
+    _run([cxx[0], "-shared", "-pthread", "-o", str(library), *map(str, objects + runtime),
+          "-latomic", *(FST_LIBRARIES if config.waveform == "fst" else ())], work, None,
+         "the linker")
+    return library
+
+
+def _runtime(cache: Path, sources: list[Path], command: list[str], versions: str) -> list[Path]:
+    """Verilator's runtime library compiled with ``command``, kept in the cache (it is
+    the same for every model of one Verilator, compiler and flag set)."""
+    key = hashlib.sha256("\0".join([*command, *map(str, sources), versions]).encode())
+    folder = cache / f"runtime-{key.hexdigest()[:32]}"
+    objects = [folder / f"{source.stem}.o" for source in sources]
+    with _lock(cache / f"{folder.name}.lock"):
+        if not folder.exists():
+            work = Path(tempfile.mkdtemp(dir=cache, prefix="build-"))
+            try:
+                built = _compile(work, [(source, command) for source in sources])
+                for made, final in zip(built, objects):
+                    made.rename(work / final.name)
+                os.rename(work, folder)
+            except BaseException:
+                shutil.rmtree(work, ignore_errors=True)
+                raise
+    return objects
+
+
+def _compile(work: Path, units: list[tuple[Path, list[str]]]) -> list[Path]:
+    """Compile each (source, command) to an object in ``work``, two at a time."""
     objects = [work / f"{index}-{source.stem}.o" for index, (source, _) in enumerate(units)]
     with ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1))) as pool:
-        jobs = [pool.submit(_run, [*common, opt, "-c", str(source), "-o", str(out)], work,
-                            None, f"the C++ compiler on {source.name}")
-                for (source, opt), out in zip(units, objects)]
+        jobs = [pool.submit(_run, [*command, "-c", str(source), "-o", str(out)], work, None,
+                            f"the C++ compiler on {source.name}")
+                for (source, command), out in zip(units, objects)]
         for job in jobs:
             job.result()
-    library = work / "model.so"
-    _run([cxx, "-shared", "-pthread", "-o", str(library), *map(str, objects), "-latomic"],
-         work, None, "the linker")
-    return library
+    return objects
 
 
 def _make_lists(path: Path) -> dict[str, list[str]]:

@@ -79,7 +79,7 @@ def view_header(ram_size: int) -> str:
     lines += [
         "}  // namespace retire",
         f"constexpr unsigned RETIRE_WORDS = {words(Retirement.size)};",
-        f"static_assert(retire::valid.offset == 0 && retire::valid.width == 1);",
+        "static_assert(retire::valid.offset == 0 && retire::valid.width == 1);",
         f"constexpr unsigned HALT_NONE = {Halt.NONE.value};",
         f"constexpr unsigned PIPELINE_FILL = {PIPELINE_FILL};",
         f"constexpr unsigned RAM_WORDS = {ram_size // 4};",

@@ -12,7 +12,6 @@ both RTL engines report runs with one piece of code.
 from __future__ import annotations
 
 import ctypes
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 from spikekal.errors import UserError
 from spikekal.hw.core.layouts import Retirement
 from spikekal.hw.pysim_engine import PysimRun, Retired, outcome
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, ram_words
+from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
 from spikekal.iss import DEFAULT_MAX_INSNS
@@ -52,7 +51,7 @@ class _Status(ctypes.Structure):
 class Model:
     """A compiled model of one configuration, loaded into this process."""
 
-    def __init__(self, config: ModelConfig, progress=sys.stderr):
+    def __init__(self, config: ModelConfig, progress=None):
         self.config = config
         lib = ctypes.CDLL(str(model_library(config, progress)))
         lib.sk_create.restype = ctypes.c_void_p
@@ -72,7 +71,7 @@ class Model:
 _MODELS: dict[ModelConfig, Model] = {}
 
 
-def model(config: ModelConfig, progress=sys.stderr) -> Model:
+def model(config: ModelConfig, progress=None) -> Model:
     """The loaded model of ``config`` (built and loaded once per process)."""
     if config not in _MODELS:
         _MODELS[config] = Model(config, progress)
@@ -101,7 +100,7 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
                 nfu: NFUConfig | None = NFUConfig(), lanes: int | None = None,
                 max_insns: int = DEFAULT_MAX_INSNS, max_cycles: int | None = None,
                 trace: bool = False, sink=None, console=None, waveform: str | None = None,
-                progress=sys.stderr) -> VerilatorRun:
+                progress=None) -> VerilatorRun:
     """Run the image ``(entry, segments)`` (``spikekal.elf.load_image`` gives them) on
     the SoC with ``ram_size`` bytes of RAM and the NFU ``nfu`` (None: none; ``lanes``
     replaces its LANES), under the ISS's limits: stop before the first instruction
@@ -118,7 +117,8 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
     if entry & 3:   # the core cannot be reset there (as the pysim engine)
         return VerilatorRun(Outcome("misaligned-fetch", entry, 0, 0, addr=entry,
                                     detail="pc not 4-byte aligned"), b"", [], 0)
-    image = np.asarray(ram_words(segments, ram_size), dtype=np.uint32)
+    check_entry(entry, ram_size)
+    image = np.frombuffer(ram_image(segments, ram_size), dtype="<u4")
     wave = _waveform_format(waveform)
     lib = model(ModelConfig(ram_size, nfu, wave), progress).lib
     want = (WANT_ROWS if trace or sink else 0) | (WANT_TEXT if sink else 0)
