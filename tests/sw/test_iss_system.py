@@ -301,3 +301,16 @@ def test_bad_ram_size_is_a_user_error():
     for size in (0, 6, (1 << 31) + 4):
         with pytest.raises(UserError, match="RAM size"):
             Machine(ram_size=size)
+
+
+def test_the_outcome_table_of_docs_iss_lists_every_reason_with_its_status():
+    """docs/iss.md's "Outcomes and exit statuses" table is derived from ``Reason``."""
+    import re
+    from pathlib import Path
+
+    from spikekal.iss.outcome import Reason
+
+    text = (Path(__file__).parents[2] / "docs" / "iss.md").read_text()
+    rows = dict(re.findall(r"^\| `([a-z-]+)` \| (\d+|code & 0xFF) \|", text, re.M))
+    assert rows == {reason.value: str(reason.status) if reason.status is not None
+                    else "code & 0xFF" for reason in Reason}

@@ -39,6 +39,10 @@ OP_CUSTOM1 = 0b0101011
 
 FORMATS = ("R", "I", "S", "B", "U", "J")
 
+# The exit convention of ``ecall`` (Linux's exit system call number): a7 = ECALL_EXIT
+# ends the run with exit code a0; any other a7 halts with the ``ecall`` reason.
+ECALL_EXIT = 93
+
 
 @dataclass(frozen=True)
 class Instr:
@@ -163,7 +167,7 @@ RV32I = [
     Instr("fence", "I", OP_MISC_MEM, 0b000, operands=("pred", "succ"), unit="fence",
           summary="order memory accesses (a no-op on this in-order machine)"),
     Instr("ecall", "I", OP_SYSTEM, 0b000, funct12=0x000, unit="system",
-          summary="environment call: a7 = 93 exits with code a0, anything else halts"),
+          summary=f"environment call: a7 = {ECALL_EXIT} exits with code a0, anything else halts"),
     Instr("ebreak", "I", OP_SYSTEM, 0b000, funct12=0x001, unit="system",
           summary="breakpoint: halts the run"),
 ]

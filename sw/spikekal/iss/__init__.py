@@ -4,9 +4,9 @@
 ``TimingModel`` predicts cycles. See docs/iss.md.
 """
 from spikekal.iss.machine import DEFAULT_RAM_SIZE, HOST_BASE, RAM_BASE, Machine
-from spikekal.iss.outcome import REASONS, STATUS, Halt, Outcome
+from spikekal.iss.outcome import STATUS, Cause, Halt, Illegal, Outcome, Reason
 from spikekal.iss.run import DEFAULT_MAX_INSNS, run
 from spikekal.iss.timing import DEFAULT_TIMING, TimingModel
 
 __all__ = ["DEFAULT_MAX_INSNS", "DEFAULT_RAM_SIZE", "DEFAULT_TIMING", "HOST_BASE", "RAM_BASE",
-           "REASONS", "STATUS", "Halt", "Machine", "Outcome", "TimingModel", "run"]
+           "STATUS", "Cause", "Halt", "Illegal", "Machine", "Outcome", "Reason", "TimingModel", "run"]

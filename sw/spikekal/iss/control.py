@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from spikekal.isa.encoding import imm_b, imm_i, imm_j
 from spikekal.iss.machine import MASK32, SINK
-from spikekal.iss.outcome import Halt
+from spikekal.iss.outcome import Cause, Halt
 
 SIGN = 0x8000_0000
 M = MASK32
@@ -17,7 +17,7 @@ M = MASK32
 
 def _misaligned(target):
     """The halt of a jump or taken branch to ``target``, which is not 4-byte aligned."""
-    return Halt("misaligned-fetch", addr=target, detail="target not 4-byte aligned")
+    return Halt(Cause.MISALIGNED_FETCH, addr=target)
 
 
 def _branch(condition, specialise):

@@ -11,7 +11,7 @@ import sys
 
 from spikekal.errors import UserError
 from spikekal.isa.table import CSRS
-from spikekal.iss.outcome import Halt
+from spikekal.iss.outcome import Cause, Halt
 from spikekal.iss.timing import DEFAULT_TIMING, TimingModel
 from spikekal.memory_map import (DEFAULT_RAM_SIZE, HOST_BASE, HOST_CONSOLE,  # noqa: F401
                                  HOST_EXIT, HOST_TRACE, RAM_BASE)
@@ -102,8 +102,8 @@ class Machine:
     def load_slow(self, addr: int, size: int) -> int:
         """A load the translated code could not do in RAM: misaligned or outside RAM."""
         if addr & (size - 1):
-            raise Halt("misaligned-access", addr=addr, detail=f"{size}-byte load")
-        raise Halt("bus-error", addr=addr, detail=f"{size}-byte load")
+            raise Halt(Cause.MISALIGNED_LOAD, addr=addr, size=size)
+        raise Halt(Cause.BUS_ERROR_LOAD, addr=addr, size=size)
 
     def store_slow(self, addr: int, size: int, value: int) -> None:
         """A store outside RAM (the host device) or misaligned.
@@ -113,16 +113,16 @@ class Machine:
         word to ``host_trace``. Anything else is a bus error.
         """
         if addr & (size - 1):
-            raise Halt("misaligned-access", addr=addr, detail=f"{size}-byte store")
+            raise Halt(Cause.MISALIGNED_STORE, addr=addr, size=size)
         if addr == HOST_CONSOLE:
             self.console(value & 0xFF)
             return
         if size == 4 and addr == HOST_EXIT:
-            raise Halt("exit", code=value & MASK32, addr=addr, retired=True)
+            raise Halt(Cause.EXIT, code=value & MASK32, addr=addr, retired=True)
         if size == 4 and addr == HOST_TRACE:
             self.host_trace.append(value & MASK32)
             return
-        raise Halt("bus-error", addr=addr, detail=f"{size}-byte store")
+        raise Halt(Cause.BUS_ERROR_STORE, addr=addr, size=size)
 
     # -- counters (Zicsr/Zicntr) -----------------------------------------------------------
     def cycles_before(self, instret: int) -> int:

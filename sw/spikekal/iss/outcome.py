@@ -1,42 +1,118 @@
-"""How a run ends: the halt reasons, their exit statuses and the report line.
+"""How a run ends: the halt reasons and causes, their exit statuses and texts, the report line.
 
-Shared by every engine (the ISS and the pysim RTL engine), so that the same
-program gives the same outcome, status and message whichever engine ran it.
+Shared by every engine (the ISS and the RTL engines), so that the same program gives
+the same outcome, status and message whichever engine ran it. ``Reason`` is what a
+report says (and the exit status); ``Cause`` is the finer code an instruction halts
+with, naming its reason and the detail text: the ISS raises ``Halt(cause, ...)``,
+the core's retirement record carries the cause's number (``hw.core.layouts.Halt`` is
+built from ``Cause``), and both turn it into the same ``Outcome``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum, StrEnum
 
-# reason -> (process exit status, human description). ``exit`` uses the program's code.
-REASONS = {
-    "exit": (None, "program exit"),
-    "ecall": (117, "environment call other than exit (a7 != 93)"),
-    "ebreak": (118, "breakpoint (ebreak)"),
-    "illegal": (119, "illegal instruction"),
-    "misaligned-fetch": (120, "instruction address misaligned (jump or branch target)"),
-    "misaligned-access": (121, "load/store address misaligned"),
-    "bus-error": (122, "bus error (access outside RAM and host device)"),
-    "limit": (124, "run limit reached"),
-}
+from spikekal.isa.table import ECALL_EXIT
 
-STATUS = {reason: status for reason, (status, _) in REASONS.items() if status is not None}
+
+class Reason(StrEnum):
+    """Why a run ended: the value is the name reports use; ``status`` the process exit
+    status (None for ``exit``: the program's code), ``text`` the human description."""
+
+    def __new__(cls, value: str, status: int | None, text: str):
+        member = str.__new__(cls, value)
+        member._value_ = value
+        member.status = status
+        member.text = text
+        return member
+
+    EXIT = "exit", None, "program exit"
+    ECALL = "ecall", 117, f"environment call other than exit (a7 != {ECALL_EXIT})"
+    EBREAK = "ebreak", 118, "breakpoint (ebreak)"
+    ILLEGAL = "illegal", 119, "illegal instruction"
+    MISALIGNED_FETCH = ("misaligned-fetch", 120,
+                        "instruction address misaligned (jump or branch target)")
+    MISALIGNED_ACCESS = "misaligned-access", 121, "load/store address misaligned"
+    BUS_ERROR = "bus-error", 122, "bus error (access outside RAM and host device)"
+    LIMIT = "limit", 124, "run limit reached"
+
+
+STATUS = {reason.value: reason.status for reason in Reason if reason.status is not None}
+
+
+class Illegal(IntEnum):
+    """Why an instruction is illegal (the retirement record's ``illegal``), with the
+    detail text, a format string over ``csr`` (the CSR number)."""
+
+    def __new__(cls, number: int, detail: str):
+        member = int.__new__(cls, number)
+        member._value_ = number
+        member.detail = detail
+        return member
+
+    NO_ROW = 0, ""                               # no table row matches the word
+    NO_NFU = 1, "no NFU attached to this machine"
+    CSR_MISSING = 2, "CSR {csr:#05x} not implemented"
+    CSR_READ_ONLY = 3, "write to read-only CSR {csr:#05x}"
+
+
+class Cause(IntEnum):
+    """What an instruction halts with: its number (the retirement record's ``halt``), its
+    ``reason`` and its ``detail`` text, a format string over ``value`` (a7) and ``size``
+    (bytes of a load or store); ILLEGAL's text is its ``Illegal``'s. NONE: the
+    instruction does not halt. EXIT and ECALL_EXIT end the run with the program's code;
+    every other cause is a trap (the instruction has no effect). MISALIGNED_PC is an
+    entry point no core can start at (the engines report it without running).
+    """
+
+    def __new__(cls, number: int, reason: Reason | None, detail: str = ""):
+        member = int.__new__(cls, number)
+        member._value_ = number
+        member.reason = reason
+        member.detail = detail
+        return member
+
+    NONE = 0, None
+    EXIT = 1, Reason.EXIT                       # the word store to the host exit register
+    ECALL_EXIT = 2, Reason.EXIT                 # ecall with a7 = ECALL_EXIT, code in a0
+    ECALL = 3, Reason.ECALL, "a7 = {value}"
+    EBREAK = 4, Reason.EBREAK
+    ILLEGAL = 5, Reason.ILLEGAL
+    MISALIGNED_FETCH = 6, Reason.MISALIGNED_FETCH, "target not 4-byte aligned"
+    MISALIGNED_LOAD = 7, Reason.MISALIGNED_ACCESS, "{size}-byte load"
+    MISALIGNED_STORE = 8, Reason.MISALIGNED_ACCESS, "{size}-byte store"
+    BUS_ERROR_FETCH = 9, Reason.BUS_ERROR, "instruction fetch outside RAM"
+    BUS_ERROR_LOAD = 10, Reason.BUS_ERROR, "{size}-byte load"
+    BUS_ERROR_STORE = 11, Reason.BUS_ERROR, "{size}-byte store"
+    MISALIGNED_PC = 12, Reason.MISALIGNED_FETCH, "pc not 4-byte aligned"
+
+    def describe(self, value: int = 0, size: int = 0, illegal: Illegal = Illegal.NO_ROW,
+                 csr: int = 0) -> str:
+        """The detail text of this cause for these operands."""
+        if self == Cause.ILLEGAL:
+            return illegal.detail.format(csr=csr)
+        return self.detail.format(value=value, size=size)
 
 
 class Halt(Exception):
-    """Raised by an executing instruction to end the run; carries reason and detail.
+    """Raised by an executing instruction to end the run: its ``Cause`` and the values
+    the outcome reports.
 
     ``addr`` is the faulting data or target address where there is one, ``code``
-    the program's exit code for ``exit``; ``retired`` says the raising instruction
-    completed (the exit store). The run loop turns it into an ``Outcome``.
+    the program's exit code for an exit; ``retired`` says the raising instruction
+    completed (the exit store); ``value``, ``size``, ``illegal`` and ``csr`` fill the
+    cause's detail text. The run loop turns it into an ``Outcome``.
     """
 
-    def __init__(self, reason: str, code: int | None = None, addr: int | None = None,
-                 detail: str = "", retired: bool = False):
-        super().__init__(reason)
-        self.reason = reason
+    def __init__(self, cause: Cause, code: int | None = None, addr: int | None = None,
+                 retired: bool = False, value: int = 0, size: int = 0,
+                 illegal: Illegal = Illegal.NO_ROW, csr: int = 0):
+        super().__init__(cause.name)
+        self.cause = cause
+        self.reason = cause.reason
         self.code = code
         self.addr = addr
-        self.detail = detail
+        self.detail = cause.describe(value, size, illegal, csr)
         self.retired = retired
 
 
@@ -44,13 +120,14 @@ class Halt(Exception):
 class Outcome:
     """The end of a run: why, where, and the counters at that point.
 
-    ``pc`` is the instruction that halted (it did not retire; for ``exit`` through the
-    host device it is the store, which did retire; for ``limit`` the next one to run);
-    ``word`` its instruction word when it could be fetched; ``instret`` the number of
-    retired instructions; ``cycles`` the timing model's (or the RTL's) cycle count.
+    ``reason`` is a ``Reason`` (equal to its name as a string); ``pc`` is the
+    instruction that halted (it did not retire; for ``exit`` through the host device
+    it is the store, which did retire; for ``limit`` the next one to run); ``word``
+    its instruction word when it could be fetched; ``instret`` the number of retired
+    instructions; ``cycles`` the timing model's (or the RTL's) cycle count.
     """
 
-    reason: str
+    reason: Reason
     pc: int
     instret: int
     cycles: int
@@ -62,7 +139,7 @@ class Outcome:
     @property
     def status(self) -> int:
         """The process exit status: the program's code (low 8 bits) or the reason's."""
-        if self.reason == "exit":
+        if self.reason == Reason.EXIT:
             return self.code & 0xFF
         return STATUS[self.reason]
 
@@ -71,10 +148,10 @@ class Outcome:
 
         ``disassemble(word, pc) -> str`` renders the instruction when given.
         """
-        if self.reason == "exit":
+        if self.reason == Reason.EXIT:
             return (f"exit code {self.code} ({self.code & 0xFFFFFFFF:#x}) after "
                     f"{self.instret} instructions, {self.cycles} cycles")
-        text = f"{REASONS[self.reason][1]} at pc {self.pc:#010x}"
+        text = f"{Reason(self.reason).text} at pc {self.pc:#010x}"
         if self.word is not None:
             shown = disassemble(self.word, self.pc) if disassemble else ""
             text += f": {self.word:#010x}" + (f" ({shown})" if shown else "")

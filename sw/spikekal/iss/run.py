@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from spikekal.isa.encoding import imm_i, imm_s
 from spikekal.iss.machine import MASK32
-from spikekal.iss.outcome import Halt, Outcome
+from spikekal.iss.outcome import Halt, Outcome, Reason
 from spikekal.iss.system import NeedsInstret
 from spikekal.iss.translate import translate
 
@@ -38,13 +38,13 @@ def run(m, max_insns: int = DEFAULT_MAX_INSNS, trace=None, max_cycles: int | Non
 def _outcome(m, halt: Halt, pc: int, instret: int) -> Outcome:
     m.pc, m.instret = pc, instret
     return Outcome(halt.reason, pc, instret, m.cycles_before(instret), code=halt.code,
-                   word=m.fetch(pc), addr=None if halt.reason == "exit" else halt.addr,
+                   word=m.fetch(pc), addr=None if halt.reason == Reason.EXIT else halt.addr,
                    detail=halt.detail)
 
 
 def _limit(m, pc: int, instret: int, detail: str) -> Outcome:
     m.pc, m.instret = pc, instret
-    return Outcome("limit", pc, instret, m.cycles_before(instret), word=m.fetch(pc),
+    return Outcome(Reason.LIMIT, pc, instret, m.cycles_before(instret), word=m.fetch(pc),
                    detail=detail)
 
 

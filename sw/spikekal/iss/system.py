@@ -8,7 +8,8 @@ definition of their semantics and latency.
 from __future__ import annotations
 
 from spikekal.iss.machine import COUNTER_CSRS, MASK32, SINK, WRITABLE_CSRS
-from spikekal.iss.outcome import Halt
+from spikekal.isa.table import ECALL_EXIT
+from spikekal.iss.outcome import Cause, Halt, Illegal
 
 M = MASK32
 
@@ -22,10 +23,10 @@ class NeedsInstret(Exception):
         self.finish = finish
 
 
-def illegal(detail: str = ""):
-    """A closure that halts with an illegal-instruction outcome."""
+def illegal(why: Illegal = Illegal.NO_ROW, csr: int = 0):
+    """A closure that halts with an illegal instruction (``why``; ``csr``: its CSR number)."""
     def illegal_instruction():
-        raise Halt("illegal", detail=detail)
+        raise Halt(Cause.ILLEGAL, illegal=why, csr=csr)
     return illegal_instruction
 
 
@@ -40,9 +41,9 @@ def _csr(m, instr, word, pc):
     immediate, kind = instr.funct3 & 4, instr.funct3 & 3  # kind 1 write, 2 set, 3 clear
     writes = kind == 1 or source != 0
     if csr not in COUNTER_CSRS:
-        return illegal(f"CSR {csr:#05x} not implemented")
+        return illegal(Illegal.CSR_MISSING, csr)
     if writes and csr not in WRITABLE_CSRS:
-        return illegal(f"write to read-only CSR {csr:#05x}")
+        return illegal(Illegal.CSR_READ_ONLY, csr)
 
     def finish(instret):
         old = m.read_counter(csr, instret)
@@ -63,15 +64,15 @@ def _ecall(m, instr, word, pc):
     R = m.regs
 
     def ecall():
-        if R[17] == 93:
-            raise Halt("exit", code=R[10])
-        raise Halt("ecall", detail=f"a7 = {R[17]}")
+        if R[17] == ECALL_EXIT:
+            raise Halt(Cause.ECALL_EXIT, code=R[10])
+        raise Halt(Cause.ECALL, value=R[17])
     return ecall
 
 
 def _ebreak(m, instr, word, pc):
     def ebreak():
-        raise Halt("ebreak")
+        raise Halt(Cause.EBREAK)
     return ebreak
 
 
@@ -86,7 +87,7 @@ def _fence(m, instr, word, pc):
 def nfu_factory(m, instr, word, pc):
     """An NFU instruction through the golden model; its cost comes from the latency."""
     if m.nfu is None:
-        return illegal("no NFU attached to this machine")
+        return illegal(Illegal.NO_NFU)
     R, d, a, b, n = m.regs, (word >> 7 & 0x1F) or SINK, word >> 15 & 0x1F, word >> 20 & 0x1F, pc + 4
     execute, stall, nfu_extra = m.nfu.execute, m.stall, m.timing.nfu_extra
 

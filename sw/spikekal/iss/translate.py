@@ -9,7 +9,7 @@ from __future__ import annotations
 from spikekal.isa.table import INSTRUCTIONS, decode
 from spikekal.iss import alu, control, memops, system
 from spikekal.iss.machine import RAM_BASE
-from spikekal.iss.outcome import Halt
+from spikekal.iss.outcome import Cause, Halt
 
 FACTORIES = {**alu.FACTORIES, **memops.FACTORIES, **control.FACTORIES, **system.FACTORIES}
 
@@ -22,9 +22,9 @@ def missing_factories() -> list[str]:
 def _fetch_fault(pc: int):
     """A closure for a pc that cannot be fetched: misaligned or outside RAM."""
     if pc & 3:
-        halt = Halt("misaligned-fetch", addr=pc, detail="pc not 4-byte aligned")
+        halt = Halt(Cause.MISALIGNED_PC, addr=pc)
     else:
-        halt = Halt("bus-error", addr=pc, detail="instruction fetch outside RAM")
+        halt = Halt(Cause.BUS_ERROR_FETCH, addr=pc)
 
     def fetch_fault():
         raise halt
