@@ -18,7 +18,7 @@ HELP = "run a program on the ISS or the RTL (--engine pysim); exit status = prog
 
 # engine name -> "module:function"; the function is (args, entry, segments, console,
 # trace) -> (Outcome, host trace words).
-ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:simulate"}
+ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.sim:run_pysim"}
 # engines that simulate the RTL and so can write a waveform (--vcd)
 RTL_ENGINES = ("pysim",)
 
@@ -93,6 +93,15 @@ def run_iss(args, entry, segments, console, trace):
     machine = Machine(parse_size(args.ram_size), nfu=make_nfu(args.lanes), console=console)
     machine.load(entry, segments)
     return run(machine, args.max_insns, trace, args.max_cycles), machine.host_trace
+
+
+def run_pysim(args, entry, segments, console, trace):
+    """The ``pysim`` engine: the RTL SoC under Amaranth's simulator, with the ISS's limits."""
+    from spikekal.hw.pysim_engine import simulate
+
+    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
+                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
+                    max_cycles=args.max_cycles, vcd=args.vcd, console=console, trace=trace)
 
 
 def _engine(name: str):

@@ -13,13 +13,14 @@ from random_programs import random_program
 from spikekal.errors import UserError
 from spikekal.hw.core.divider import EXTRA_CYCLES as DIVIDE_EXTRA
 from spikekal.hw.core.layouts import Halt
-from spikekal.hw.pysim_engine import OUTCOME_REASONS, run, trace_row
+from spikekal.hw.core.retirement import trace_row
+from spikekal.hw.pysim_engine import run
 from spikekal.hw.soc import RAM_BASE, SoC, check_entry, ram_words
-from spikekal.iss import DEFAULT_TIMING, Machine, TimingModel
+from spikekal.iss import DEFAULT_TIMING, Cause, Machine, TimingModel
 from spikekal.iss import run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU as GoldenNFU
-from spikekal.sim import run_iss
+from spikekal.sim import run_iss, run_pysim
 PRINT_AFTER = """
     li t5, 0x10000000
     li t4, 0x21
@@ -241,7 +242,7 @@ def test_commit_trace_equals_the_iss(name):
         assert rtl_row == tuple(iss_row), f"first divergence at instruction {index}"
     assert len(rtl_rows) == len(rows)
     halt = result.halt
-    assert OUTCOME_REASONS[halt.halt] == outcome.reason
+    assert Cause(halt.halt.value).reason == outcome.reason
     assert halt.pc == outcome.pc and result.instret == outcome.instret
     if outcome.reason == "exit":
         assert halt.halt_value == outcome.code
@@ -292,25 +293,23 @@ ENGINE_CASES = {
 def test_sim_engine_outcome_console_and_trace_equal_the_iss(name):
     from argparse import Namespace
 
-    from spikekal.hw.pysim_engine import simulate
-
     source, options = ENGINE_CASES[name]
     options = dict(options)
     entry_offset = options.pop("entry_offset", 0)
     args = Namespace(**{"ram_size": str(TEST_RAM), "lanes": None, "max_cycles": None,
-                        "max_insns": 10**6, **options})
+                        "max_insns": 10**6, "vcd": None, **options})
     entry, segments = image(source)
     entry += entry_offset
     runs = {}
-    for engine in (run_iss, simulate):
+    for engine in (run_iss, run_pysim):
         console, rows = bytearray(), []
         outcome, host_trace = engine(args, entry, segments, console.append, rows)
         runs[engine] = (outcome, bytes(console), host_trace, [tuple(r) for r in rows])
-    for got, want in zip(runs[simulate], runs[run_iss]):
+    for got, want in zip(runs[run_pysim], runs[run_iss]):
         assert got == want
     # without a commit trace the engine sleeps through quiet cycles: the same outcome
     console = bytearray()
-    outcome, host_trace = simulate(args, entry, segments, console.append, None)
+    outcome, host_trace = run_pysim(args, entry, segments, console.append, None)
     assert (outcome, bytes(console), host_trace) == runs[run_iss][:3]
 
 

@@ -7,7 +7,8 @@ import pytest
 from core_asm import EXIT, run_asm
 from spikekal import compare
 from spikekal.errors import UserError
-from spikekal.hw.pysim_engine import outcome, trace_row
+from spikekal.hw.core.retirement import trace_row
+from spikekal.hw.pysim_engine import outcome
 from spikekal.trace import TraceWriter
 from test_soc import iss_trace
 

@@ -8,7 +8,8 @@ import pytest
 from conftest import require_tool
 from spikekal import firmware_gen
 from spikekal.elf import load_image
-from spikekal.hw.pysim_engine import outcome, run, trace_row
+from spikekal.hw.core.retirement import trace_row
+from spikekal.hw.pysim_engine import outcome, run
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE, SoC
 from spikekal.iss import Machine
 from spikekal.iss import run as iss_run

@@ -17,7 +17,8 @@ import time
 
 from spikekal.asm import assemble
 from spikekal.hw.core.layouts import Halt
-from spikekal.hw.pysim_engine import outcome, run, trace_row
+from spikekal.hw.core.retirement import trace_row
+from spikekal.hw.pysim_engine import outcome, run
 from spikekal.hw.soc import RAM_BASE, SoC
 from spikekal.nfu.config import NFUConfig
 

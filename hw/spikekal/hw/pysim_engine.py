@@ -1,62 +1,30 @@
 """Run the SoC under Amaranth's simulator: retirements, console, trace and the halt.
 
 One async testbench samples the SoC's outputs (the retirement record as one
-integer, decoded only when valid) until an instruction halts the run or a limit is
-reached: every cycle when it must see every record (a commit trace), else only the
-cycles with a console or trace write or a halt, sleeping through the rest.
-``trace_row`` turns records into commit-trace rows, ``outcome`` the end of the run
-into the ISS's ``Outcome``; ``simulate`` is the ``spikekal sim --engine pysim``
-entry point.
+integer, split into fields only when valid) until an instruction halts the run or a
+limit is reached: every cycle when it must see every record (a commit trace), else
+only the cycles with a console or trace write or a halt, sleeping through the rest.
+``outcome`` turns the end of the run into the ISS's ``Outcome`` (the record's
+meaning is in ``spikekal.hw.core.retirement``, shared with every RTL engine);
+``simulate`` runs a program with explicit limits, for ``spikekal sim --engine pysim``.
 """
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 from amaranth.sim import Simulator
 
 from spikekal.errors import UserError
-from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
-from spikekal.isa.table import CSRS, decode
-from spikekal.iss.outcome import Outcome
+from spikekal.hw.core.retirement import (HALT_MASK, HALT_OFFSET, TRAP_BIT, Retired,
+                                         start_cycle, trace_row)
+from spikekal.hw.core.retirement import outcome as record_outcome
 from spikekal.hw.soc import SoC
-from spikekal.trace import MEM_LOAD, MEM_NONE, MEM_STORE
+from spikekal.iss.outcome import Cause, Outcome
+from spikekal.nfu.config import NFUConfig
 
 CLOCK_PERIOD = 1e-6
-_FIELDS = [(name, Retirement[name].offset, (1 << Retirement[name].width) - 1)
-           for name in Retirement.members]
-_HALT_OFFSET = Retirement["halt"].offset
-_HALT_MASK = (1 << Retirement["halt"].width) - 1
-_TRAP_OFFSET = Retirement["trap"].offset
-
-
-@dataclass(frozen=True)
-class Retired:
-    """One retirement-port record (fields of ``layouts.Retirement``; ``halt`` a ``Halt``)."""
-
-    order: int
-    pc: int
-    insn: int
-    trap: int
-    halt: Halt
-    halt_value: int
-    rd_addr: int
-    rd_wdata: int
-    mem_addr: int
-    mem_rmask: int
-    mem_wmask: int
-    mem_rdata: int
-    mem_wdata: int
-    unit_wait: int
-    cycle: int          # the cycle in which it retired (memory/writeback stage)
-
-    @classmethod
-    def from_raw(cls, raw: int, cycle: int) -> "Retired":
-        """Decode the retirement port's bits sampled in ``cycle``."""
-        values = {name: raw >> offset & mask for name, offset, mask in _FIELDS}
-        del values["valid"]
-        values["halt"] = Halt(values["halt"])
-        return cls(**values, cycle=cycle)
 
 
 @dataclass
@@ -111,7 +79,7 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
             _, _, raw, console_valid, byte, trace_valid, word = await ctx.tick().sample(
                 *watched)
             if raw & 1:
-                halt = raw >> _HALT_OFFSET & _HALT_MASK
+                halt = raw >> HALT_OFFSET & HALT_MASK
                 if keep_retired or halt or stop is not None:
                     record = Retired.from_raw(raw, cycle)
                     if stop is not None and stop(record):
@@ -119,7 +87,7 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
                         break
                     if keep_retired or halt:
                         result.retired.append(record)
-                result.instret += not raw >> _TRAP_OFFSET & 1
+                result.instret += not raw >> TRAP_BIT & 1
             if console_valid:
                 result.console.append(byte)
                 if console is not None:
@@ -167,111 +135,30 @@ async def _quiet(ctx, soc: SoC, cycles: int) -> int:
     return ctx.get(soc.cycles)
 
 
-# The outcome reason (``spikekal.iss.outcome.REASONS``) of each halt.
-OUTCOME_REASONS = {
-    Halt.EXIT: "exit", Halt.ECALL_EXIT: "exit", Halt.ECALL: "ecall", Halt.EBREAK: "ebreak",
-    Halt.ILLEGAL: "illegal", Halt.MISALIGNED_FETCH: "misaligned-fetch",
-    Halt.MISALIGNED_LOAD: "misaligned-access", Halt.MISALIGNED_STORE: "misaligned-access",
-    Halt.BUS_ERROR_FETCH: "bus-error", Halt.BUS_ERROR_LOAD: "bus-error",
-    Halt.BUS_ERROR_STORE: "bus-error",
-}
-
-def start_cycle(record: Retired) -> int:
-    """Cycles before the instruction (its cycle CSR read), the ISS's ``cycle``."""
-    return record.cycle - 1 - PIPELINE_FILL - record.unit_wait
-
-
-def trace_row(record: Retired) -> tuple:
-    """The commit-trace row (``spikekal.trace.ROW_FIELDS``) of a retired, non-trapping record.
-
-    ``cycle`` is the ISS convention, cycles before the instruction (what its cycle CSR
-    read returns): it retired in cycle c, so it left execute in c - 1, where the
-    counter reads c - 1 - PIPELINE_FILL, after waiting ``unit_wait`` cycles on its
-    unit. An NFU instruction's latency is that wait: accepted in its first execute
-    cycle, its result comes ``latency`` cycles later (docs/hardware.md).
-    """
-    if record.mem_wmask:
-        mem, mask, data = MEM_STORE, record.mem_wmask, record.mem_wdata
-    elif record.mem_rmask:
-        mem, mask, data = MEM_LOAD, record.mem_rmask, 0
-    else:
-        mem, mask, data = MEM_NONE, 0, 0
-    row = decode(record.insn)
-    nfu = int(row is not None and row.unit == "nfu")
-    return (record.pc, record.insn, record.rd_addr, record.rd_wdata, mem,
-            record.mem_addr if mem else 0, bin(mask).count("1"), data, nfu,
-            record.unit_wait if nfu else 0,
-            start_cycle(record))
-
-
 def outcome(result: PysimRun, max_cycles: int | None = None) -> Outcome:
-    """The run's ``Outcome``, as the ISS reports it (docs/iss.md; cycles: cycles before
-    the next instruction, i.e. before the halting one unless it retired)."""
+    """The run's ``Outcome``, as the ISS reports it (``retirement.outcome``)."""
     record = result.halt or result.stopped
     if record is None:
         raise RuntimeError(f"the run ended after {result.cycles} cycles without an outcome")
-    cycles = start_cycle(record)
-    if result.halt is None:
-        detail = (f"limit of {max_cycles} cycles" if max_cycles is not None
-                  and cycles >= max_cycles else f"limit of {result.instret} instructions")
-        return Outcome("limit", record.pc, result.instret, cycles, word=record.insn,
-                       detail=detail)
-    halt, value = record.halt, record.halt_value
-    reason = OUTCOME_REASONS[halt]
-    word = None if halt == Halt.BUS_ERROR_FETCH else record.insn
-    if reason == "exit":
-        return Outcome(reason, record.pc, result.instret, cycles + (not record.trap),
-                       code=value, word=word)
-    addr = value if halt in _ADDRESS_HALTS else None
-    return Outcome(reason, record.pc, result.instret, cycles, word=word, addr=addr,
-                   detail=_detail(record))
+    return record_outcome(record, result.instret, halted=result.halt is not None,
+                          max_cycles=max_cycles)
 
 
-_ADDRESS_HALTS = (Halt.MISALIGNED_FETCH, Halt.MISALIGNED_LOAD, Halt.MISALIGNED_STORE,
-                  Halt.BUS_ERROR_FETCH, Halt.BUS_ERROR_LOAD, Halt.BUS_ERROR_STORE)
+def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None,
+             max_insns: int, max_cycles: int | None = None, vcd: str | None = None,
+             console=None, trace=None) -> tuple[Outcome, list[int]]:
+    """Run a program image on the SoC: (Outcome, host trace words).
 
-
-def _detail(record: Retired) -> str:
-    """The ISS's detail text for a trap (spikekal.iss: machine, system, translate)."""
-    halt, insn = record.halt, record.insn
-    if halt == Halt.ECALL:
-        return f"a7 = {record.halt_value}"
-    if halt == Halt.MISALIGNED_FETCH:
-        return "target not 4-byte aligned"
-    if halt == Halt.BUS_ERROR_FETCH:
-        return "instruction fetch outside RAM"
-    if halt in (Halt.MISALIGNED_LOAD, Halt.BUS_ERROR_LOAD):
-        return f"{1 << (insn >> 12 & 3)}-byte load"
-    if halt in (Halt.MISALIGNED_STORE, Halt.BUS_ERROR_STORE):
-        return f"{1 << (insn >> 12 & 3)}-byte store"
-    if halt == Halt.ILLEGAL:
-        row = decode(insn)
-        if row is not None and row.unit == "csr":
-            csr = insn >> 20
-            if csr not in CSRS.values():
-                return f"CSR {csr:#05x} not implemented"
-            return f"write to read-only CSR {csr:#05x}"
-        if row is not None and row.unit == "nfu":
-            return "no NFU attached to this machine"
-    return ""
-
-
-def simulate(args, entry, segments, console, trace):
-    """The ``pysim`` engine of ``spikekal sim`` (``spikekal.sim.ENGINES`` interface).
-
-    Same limits as the ISS: stops before the first instruction that would start at
-    or after ``--max-cycles``, or after ``--max-insns`` instructions; ``--vcd FILE``
-    (when the command line has it) writes a waveform; a misaligned entry point is
-    the ISS's ``misaligned-fetch`` outcome. Returns (Outcome, host trace).
+    ``segments`` are ``(addr, bytes)``; ``nfu`` the NFU's configuration (None: no
+    NFU). Same limits as the ISS: stops before the first instruction that would start
+    at or after ``max_cycles``, or after ``max_insns`` instructions. ``vcd`` is a file
+    to write a waveform to; ``console(byte)`` sees each console byte as it is
+    written; ``trace.append(row)`` each commit-trace row. A misaligned entry point is
+    the ISS's outcome for it.
     """
-    from spikekal.sim import make_nfu, parse_size
-
     if entry & 3:  # the core cannot even be reset there; the ISS's outcome for it
-        return Outcome("misaligned-fetch", entry, 0, 0, addr=entry,
-                       detail="pc not 4-byte aligned"), []
-    ram_size = parse_size(args.ram_size)
-    golden = make_nfu(args.lanes)
-    max_cycles, max_insns = args.max_cycles, args.max_insns
+        cause = Cause.MISALIGNED_PC
+        return Outcome(cause.reason, entry, 0, 0, addr=entry, detail=cause.describe()), []
 
     def stop(record: Retired) -> bool:
         # order = instructions before this one (none of them trapped: a trap halts)
@@ -287,18 +174,16 @@ def simulate(args, entry, segments, console, trace):
         left = max_insns - instret
         return left if max_cycles is None else min(left, max_cycles - cycle)
 
-    with _open_vcd(getattr(args, "vcd", None)) as vcd:
-        soc = SoC(entry, segments, ram_size=ram_size, nfu=golden.config)
-        result = run(soc, 1 << 62, vcd=vcd, keep_retired=False, console=console, stop=stop,
+    with _open_vcd(vcd) as vcd_file:
+        soc = SoC(entry, segments, ram_size=ram_size, nfu=nfu)
+        result = run(soc, 1 << 62, vcd=vcd_file, keep_retired=False, console=console, stop=stop,
                      horizon=None if trace is not None else horizon)
     return outcome(result, max_cycles), result.trace
 
 
 def _open_vcd(path: str | None):
-    """The waveform file to write (a null context without ``--vcd``); UserError if it
-    cannot be created, before any simulation."""
-    from contextlib import nullcontext
-
+    """The waveform file to write (a null context without one); UserError if it cannot
+    be created, before any simulation."""
     if path is None:
         return nullcontext()
     try:

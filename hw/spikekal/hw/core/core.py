@@ -4,19 +4,20 @@ Fetch: the instruction port is addressed with the next pc, so the word for ``pc_
 is on the port during the fetch cycle; ``Decoder`` decodes it and its source
 registers are read (synchronous, write-transparent register file) into execute,
 which keeps them while it stalls (plus the one write it may miss, ``late``).
-Execute (``Execute``): forwarding, hazards, datapath, divider, NFU port, halts, the
-data access. Memory/writeback (``Writeback``): load alignment, register write,
-retirement record. This module holds the pipeline registers and the wiring;
-docs/core.md has the diagram, hazards and the cycle model.
+Execute (``Execute``): forwarding, hazards, datapath, divider, counters, NFU port,
+halts, the data access. Memory/writeback (``writeback_stage``): load alignment,
+register write, retirement record. This module holds the pipeline registers between
+the stages and the wiring (execute's ports joined to the core's with
+``wiring.connect``); docs/core.md has the diagram, hazards and the cycle model.
 """
 from amaranth import Module, Mux, Signal
 from amaranth.lib import wiring
-from amaranth.lib.wiring import Out
+from amaranth.lib.wiring import Out, connect, flipped
 
 from spikekal.isa.table import BY_NAME
 from spikekal.hw.core.decoder import Decoder
 from spikekal.hw.core.execute import Execute
-from spikekal.hw.core.layouts import DataBus, ExecuteOut, FetchBus, NfuPort, Retirement
+from spikekal.hw.core.layouts import DataBus, ExecuteOut, FetchBus, NFUPort, Retirement
 from spikekal.hw.core.pma import MemoryMap
 from spikekal.hw.core.writeback import writeback_stage
 
@@ -40,7 +41,7 @@ class Core(wiring.Component):
 
     ibus: Out(FetchBus())
     dbus: Out(DataBus())
-    nfu: Out(NfuPort())
+    nfu: Out(NFUPort())
     retire: Out(Retirement)
     halted: Out(1)
 
@@ -98,54 +99,15 @@ class Core(wiring.Component):
         with m.If(ex.halting):
             m.d.sync += self.halted.eq(1)
 
-        # ---- execute: data port, NFU port, counters -----------------------------------
-        rg.d.comb += [
-            self.dbus.addr.eq(ex.mem_addr),
-            self.dbus.en.eq(ex.mem_en),
-            self.dbus.write.eq(ex.mem_write),
-            self.dbus.wmask.eq(ex.mem_wmask),
-            self.dbus.wdata.eq(ex.mem_wdata),
-            self.nfu.valid.eq(ex.nfu_valid),
-            self.nfu.insn.eq(ex.nfu_insn),
-            self.nfu.rs1.eq(ex.nfu_rs1),
-            self.nfu.rs2.eq(ex.nfu_rs2),
-            self.nfu.tag.eq(ex.nfu_insn[7:12]),
-        ]
-        fg.d.comb += [
-            ex.nfu_ready.eq(self.nfu.ready),
-            ex.nfu_result_valid.eq(self.nfu.result_valid),
-            ex.nfu_result.eq(self.nfu.result),
-            ex.nfu_result_write.eq(self.nfu.result_write),
-        ]
-        with m.If(self.nfu.valid & self.nfu.ready):
-            m.d.sync += ex.nfu_issued.eq(1)
-        with m.Elif(ex.fire):
-            m.d.sync += ex.nfu_issued.eq(0)
-
-        new, high = ex.csr_new, ex.csr_high
-        cycle, instret = ex.cycle, ex.instret
-        with m.If(ex.csr_write & ex.csr_cycle):
-            m.d.sync += cycle.eq(Mux(high, new.as_unsigned() << 32 | cycle[:32],
-                                     cycle[32:] << 32 | new))
-        with m.Else():
-            m.d.sync += cycle.eq(cycle + 1)
-        with m.If(ex.csr_write & ~ex.csr_cycle):
-            m.d.sync += instret.eq(Mux(high, new.as_unsigned() << 32 | instret[:32],
-                                       instret[32:] << 32 | new))
-        with m.Elif(ex.retiring):
-            m.d.sync += instret.eq(instret + 1)
+        # ---- execute's ports are the core's ----------------------------------------------
+        connect(rg, flipped(self.dbus), ex.dbus)
+        connect(rg, flipped(self.nfu), ex.nfu)
 
         # ---- execute -> memory/writeback ------------------------------------------------
         fwd = ex.fwd
-        unit_wait = Signal(16)
-        with m.If(ex.fire):
-            m.d.sync += unit_wait.eq(0)
-        with m.Elif(ex.unit_waiting & (unit_wait != 0xFFFF)):
-            m.d.sync += unit_wait.eq(unit_wait + 1)
         with m.If(ex.fire):
             m.d.sync += [
                 xm.eq(ex.out),
-                xm.unit_wait.eq(unit_wait),
                 fwd.rd_write.eq(ex.out.rd_write),
                 fwd.is_load.eq(ex.out.is_load),
                 fwd.rd.eq(ex.out.rd),

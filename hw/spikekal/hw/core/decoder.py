@@ -3,7 +3,7 @@
 Each table row becomes one ``Case`` of a switch on the instruction word (its fixed
 bits from ``match``/``mask``, the rest don't-care) that drives a constant ``Decoded``
 payload derived from the row's ``unit``, ``fmt`` and ``operands``, and the row's
-immediate. Only the ALU's
+immediate (in a core without an NFU the NFU rows decode as ILLEGAL with ``nfu`` set). Only the ALU's
 operation is looked up by mnemonic (``ALU_OPS``): it is semantics, not encoding.
 A second switch on bits 31:20 recognises the table's counter CSRs (``CSRS``), so
 execute only selects the counter.
@@ -34,9 +34,12 @@ def pattern(instr: Instr) -> str:
                    for bit in range(31, -1, -1))
 
 
-def decoded_fields(instr: Instr) -> dict:
-    """The ``Decoded`` payload of one row, from its unit, format and operand list."""
+def decoded_fields(instr: Instr, nfu: bool = True) -> dict:
+    """The ``Decoded`` payload of one row, from its unit, format and operand list
+    (an NFU row is ILLEGAL unless the core has an NFU)."""
     ops = instr.operands
+    if instr.unit == "nfu" and not nfu:
+        return {"unit": Unit.ILLEGAL, "imm": ImmFormat.NONE, "nfu": 1}
     unit = UNITS[instr.unit]
     fmt = instr.fmt
     imm = {"I": ImmFormat.I, "S": ImmFormat.S, "B": ImmFormat.B, "U": ImmFormat.U,
@@ -60,6 +63,7 @@ def decoded_fields(instr: Instr) -> dict:
         "rd_write": int("rd" in ops),
         "is_jalr": int(instr.name == "jalr"),
         "is_ecall": int(instr.name == "ecall"),
+        "nfu": int(unit == Unit.NFU),
     }
 
 
@@ -72,11 +76,6 @@ def counter_csrs():
             raise ValueError(f"CSR {name}: the core implements only the cycle/instret counters")
         rows.append((number, base, name.endswith("h")))
     return rows
-
-
-def rows(nfu: bool):
-    """The table rows this core decodes: all of them, the NFU ones only with an NFU."""
-    return [row for row in INSTRUCTIONS if nfu or row.unit != "nfu"]
 
 
 def immediate(insn, fmt: ImmFormat):
@@ -102,14 +101,14 @@ class Decoder(wiring.Component):
     imm: Out(32)
 
     def __init__(self, *, nfu: bool = False):
-        self._rows = rows(nfu)
+        self._nfu = nfu
         super().__init__()
 
     def elaborate(self, platform):
         m = Module()
         with m.Switch(self.insn):
-            for row in self._rows:
-                fields = decoded_fields(row)
+            for row in INSTRUCTIONS:
+                fields = decoded_fields(row, self._nfu)
                 with m.Case(pattern(row)):
                     m.d.comb += [self.dec.eq(Decoded.const(fields)),
                                  self.imm.eq(immediate(self.insn, fields["imm"]))]

@@ -1,11 +1,12 @@
 """The execute stage: operands with forwarding, hazards, datapath, CSRs, halts, data access.
 
 Its inputs are pipeline registers (``fx`` from fetch, ``fwd``/``late`` from
-memory/writeback, the counters) and the register file's read data. The logic is
-three modules of expressions (``alu``, ``trap`` build the trees), each reading only
-the previous one's struct signal, because Amaranth's simulator re-runs a module
-whenever a signal it reads changes: one level per module, one run per cycle.
-It owns the register file (read in fetch, written by writeback) and the divider.
+memory/writeback) and the register file's read data. The logic is three modules of
+expressions (``alu``, ``trap`` build the trees), each reading only the previous one's
+struct signal, because Amaranth's simulator re-runs a module whenever a signal it
+reads changes: one level per module, one run per cycle. It owns the register file
+(read in fetch, written by writeback), the divider, the cycle and instret counters,
+the NFU issue state and the unit-wait count, and it drives the data and NFU ports.
 """
 from amaranth import Module, Mux, Signal
 from amaranth.lib import data, wiring
@@ -14,10 +15,10 @@ from amaranth.lib.wiring import In, Out
 
 from spikekal.hw.core.alu import alu, branch_taken, multiply, select
 from spikekal.hw.core.divider import Divider
-from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, ExecuteOut, FetchOut, Forward,
-                                      Halt, Unit)
+from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, DataBus, ExecuteOut, FetchOut,
+                                      Forward, Halt, NFUPort, Unit)
 from spikekal.hw.core.pma import MemoryMap
-from spikekal.hw.core.trap import decide_halt
+from spikekal.hw.core.trap import decide_halt, why_illegal
 from spikekal.hw.flat import flat
 
 # Level 1 -> level 2 of the execute stage (see ``Execute.elaborate``).
@@ -52,53 +53,34 @@ Datapath = data.StructLayout({
 class Execute(wiring.Component):
     """Execute stage: decides this cycle's stall, result, redirect, halt and data access.
 
-    ``out`` is the payload memory/writeback receives when ``fire``. ``csr_write``
-    replaces the counter selected by ``csr_cycle``/``csr_high`` with ``csr_new``.
-    ``unit_waiting``: stalled on its own unit (divider, NFU), not on a load.
-    ``nfu_*``: the NFU port's request (zero unless an NFU instruction is in execute).
-    The register file's ports are attributes: ``rf_read`` (two, synchronous,
-    transparent to ``rf_write``) for fetch, ``rf_write`` for writeback.
+    ``out`` is the payload memory/writeback receives when ``fire``. ``dbus`` issues
+    the data access (its ``rdata`` is read by memory/writeback, a cycle later), ``nfu``
+    the NFU request (zero unless an NFU instruction is in execute). The register
+    file's ports are attributes: ``rf_read`` (two, synchronous, transparent to
+    ``rf_write``) for fetch, ``rf_write`` for writeback. ``cycle`` and ``instret`` are
+    the counter registers (a CSR write replaces one half of either).
     """
 
     fx: In(FetchOut)
     fwd: In(Forward)
     late: In(Forward)
-    cycle: In(64, init=-PIPELINE_FILL & (1 << 64) - 1)
-    instret: In(64)
-    nfu_issued: In(1)
-    nfu_ready: In(1)
-    nfu_result_valid: In(1)
-    nfu_result: In(32)
-    nfu_result_write: In(1)
 
+    dbus: Out(DataBus())
+    nfu: Out(NFUPort())
     out: Out(ExecuteOut)
     stall: Out(1)
     fire: Out(1)
     next_pc: Out(32)
-    unit_waiting: Out(1)
     redirect: Out(1)
-    target: Out(32)
     halting: Out(1)
-    retiring: Out(1)
-    csr_write: Out(1)
-    csr_cycle: Out(1)
-    csr_high: Out(1)
-    csr_new: Out(32)
-    mem_en: Out(1)
-    mem_write: Out(1)
-    mem_addr: Out(32)
-    mem_wmask: Out(4)
-    mem_wdata: Out(32)
-    nfu_valid: Out(1)
-    nfu_insn: Out(32)
-    nfu_rs1: Out(32)
-    nfu_rs2: Out(32)
 
     def __init__(self, memory_map: MemoryMap):
         self._map = memory_map
         self.regs = Memory(shape=32, depth=32, init=[])
         self.rf_write = self.regs.write_port()
         self.rf_read = [self.regs.read_port(transparent_for=(self.rf_write,)) for _ in range(2)]
+        self.cycle = Signal(64, init=-PIPELINE_FILL & (1 << 64) - 1)
+        self.instret = Signal(64)
         super().__init__()
 
     def elaborate(self, platform):
@@ -113,6 +95,9 @@ class Execute(wiring.Component):
         m.submodules.commit = cm = Module()
         o = Signal(Operands)
         d = Signal(Datapath)
+        nfu = self.nfu
+        nfu_issued = Signal()        # the NFU accepted the instruction in execute
+        unit_wait = Signal(16)       # cycles it has waited on its unit so far (saturating)
 
         # ---- level 1: operands with forwarding, hazards, counter and unit reads ------
         # fields are read through ``flat`` (one slice each, see spikekal.hw.flat)
@@ -130,7 +115,7 @@ class Execute(wiring.Component):
         hazard = fwd.is_load & fwd.rd_write & ((rs1_used & (fwd.rd == fx.rs1))
                                                | (rs2_used & (fwd.rd == fx.rs2)))
         div_wait = (unit == Unit.DIV) & ~divider.done
-        nfu_wait = (unit == Unit.NFU) & ~(self.nfu_issued & self.nfu_result_valid)
+        nfu_wait = (unit == Unit.NFU) & ~(nfu_issued & nfu.result_valid)
         stalls = fx.valid & (hazard | div_wait | nfu_wait)
         counter = Mux(dec.csr_cycle, self.cycle, self.instret)
         old = Mux(dec.csr_high, counter[32:], counter[:32])
@@ -142,9 +127,9 @@ class Execute(wiring.Component):
             o.stall.eq(stalls),
             o.fire.eq(fx.valid & ~stalls),
             o.side.eq(select(unit, {Unit.CSR: old, Unit.DIV: divider.result,
-                                    Unit.NFU: self.nfu_result})),
-            o.nfu_write.eq(self.nfu_result_write),
-            o.nfu_issued.eq(self.nfu_issued),
+                                    Unit.NFU: nfu.result})),
+            o.nfu_write.eq(nfu.result_write),
+            o.nfu_issued.eq(nfu_issued),
         ]
 
         # ---- level 2: datapath ----------------------------------------------------------
@@ -203,31 +188,29 @@ class Execute(wiring.Component):
         store_value = Mux(size == 0, rs2[:8], Mux(size == 1, rs2[:16], rs2))
         mem_ok = (is_load | is_store) & ~trap
         is_nfu = x.valid & (unit == Unit.NFU)
-        out = self.out
+        nfu_insn = Mux(is_nfu, insn, 0)
+        retiring = fire & ~trap
+        csr_write = fire & (unit == Unit.CSR) & d.csr_writes & ~trap
+        unit_waiting = o.stall & ~o.load_use      # on its own unit (divider, NFU), not a load
+        out, dbus = self.out, self.dbus
         cm.d.comb += [
             # the NFU sees an instruction only while one is in execute (saves toggling)
-            self.nfu_insn.eq(Mux(is_nfu, insn, 0)),
-            self.nfu_rs1.eq(Mux(is_nfu, rs1, 0)),
-            self.nfu_rs2.eq(Mux(is_nfu, rs2, 0)),
+            nfu.insn.eq(nfu_insn),
+            nfu.rs1.eq(Mux(is_nfu, rs1, 0)),
+            nfu.rs2.eq(Mux(is_nfu, rs2, 0)),
+            nfu.tag.eq(nfu_insn[7:12]),
+            nfu.valid.eq(is_nfu & ~o.load_use & ~o.nfu_issued),
             self.stall.eq(o.stall),
             self.fire.eq(fire),
-            self.unit_waiting.eq(o.stall & ~o.load_use),
             self.redirect.eq(fire & d.redirect & ~trap),
-            self.target.eq(d.target),
             self.next_pc.eq(Mux(fire & d.redirect & ~trap, d.target, (x.fetch_pc + 4)[:32])),
             self.halting.eq(fire & (trap | d.exit)),
-            self.retiring.eq(fire & ~trap),
-            self.csr_write.eq(fire & (unit == Unit.CSR) & d.csr_writes & ~trap),
-            self.csr_cycle.eq(dec.csr_cycle),
-            self.csr_high.eq(dec.csr_high),
-            self.csr_new.eq(d.csr_new),
-            self.mem_en.eq(fire & mem_ok),
-            self.mem_write.eq(is_store),
-            self.mem_addr.eq(addr),
-            self.mem_wmask.eq((bytes_mask << addr[:2])[:4]),
-            self.mem_wdata.eq(Mux(size == 0, rs2[:8].replicate(4),
-                                  Mux(size == 1, rs2[:16].replicate(2), rs2))),
-            self.nfu_valid.eq(is_nfu & ~o.load_use & ~o.nfu_issued),
+            dbus.en.eq(fire & mem_ok),
+            dbus.write.eq(is_store),
+            dbus.addr.eq(addr),
+            dbus.wmask.eq((bytes_mask << addr[:2])[:4]),
+            dbus.wdata.eq(Mux(size == 0, rs2[:8].replicate(4),
+                              Mux(size == 1, rs2[:16].replicate(2), rs2))),
             out.valid.eq(1),
             out.pc.eq(x.pc),
             out.insn.eq(insn),
@@ -240,7 +223,32 @@ class Execute(wiring.Component):
             out.mem_rmask.eq(Mux(mem_ok & is_load, bytes_mask, 0)),
             out.mem_wmask.eq(Mux(mem_ok & is_store, bytes_mask, 0)),
             out.mem_wdata.eq(Mux(mem_ok & is_store, store_value, 0)),
+            out.mem_size.eq(Mux(is_load | is_store, size, 0)),
+            out.nfu.eq(dec.nfu),
+            out.illegal.eq(why_illegal(dec, dec.csr_known)),
             out.halt.eq(d.halt),
             out.halt_value.eq(d.halt_value),
+            out.unit_wait.eq(unit_wait),
         ]
+
+        # ---- state: NFU issue, unit wait, counters ----------------------------------------
+        with m.If(nfu.valid & nfu.ready):
+            m.d.sync += nfu_issued.eq(1)
+        with m.Elif(fire):
+            m.d.sync += nfu_issued.eq(0)
+        with m.If(fire):
+            m.d.sync += unit_wait.eq(0)
+        with m.Elif(unit_waiting & (unit_wait != 0xFFFF)):
+            m.d.sync += unit_wait.eq(unit_wait + 1)
+        new, high, cycle, instret = d.csr_new, dec.csr_high, self.cycle, self.instret
+        with m.If(csr_write & dec.csr_cycle):
+            m.d.sync += cycle.eq(Mux(high, new.as_unsigned() << 32 | cycle[:32],
+                                     cycle[32:] << 32 | new))
+        with m.Else():
+            m.d.sync += cycle.eq(cycle + 1)
+        with m.If(csr_write & ~dec.csr_cycle):
+            m.d.sync += instret.eq(Mux(high, new.as_unsigned() << 32 | instret[:32],
+                                       instret[32:] << 32 | new))
+        with m.Elif(retiring):
+            m.d.sync += instret.eq(instret + 1)
         return m

@@ -3,8 +3,12 @@
 Everything that crosses a stage boundary or the core's edge is declared here, so a
 reader finds the pipeline's vocabulary in one place (docs/core.md explains it).
 """
+import types
+
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.wiring import In, Out
+
+from spikekal.iss.outcome import Cause
 
 
 # Cycles from reset to the first instruction's execute cycle (fetch address, fetch).
@@ -65,26 +69,18 @@ class ASel(enum.Enum, shape=2):
     ZERO = 2
 
 
-class Halt(enum.Enum, shape=4):
-    """Why the run ends at this instruction (NONE: it does not end the run).
+def _halt_body(namespace):
+    namespace["__module__"] = __name__
+    namespace["__doc__"] = """Why the run ends at this instruction (NONE: it does not end the run).
 
-    EXIT is the exit store to the host device (it retires); every other reason is a
-    trap: the instruction has no architectural effect. ECALL_EXIT is ``ecall`` with
-    a7 = 93 (code in a0).
+    The members and numbers of ``spikekal.iss.outcome.Cause``, which names each one's
+    reason and detail text. EXIT is the exit store to the host device (it retires);
+    every other cause but NONE is a trap: the instruction has no architectural effect.
     """
+    namespace.update({cause.name: cause.value for cause in Cause})
 
-    NONE = 0
-    EXIT = 1
-    ECALL_EXIT = 2
-    ECALL = 3
-    EBREAK = 4
-    ILLEGAL = 5
-    MISALIGNED_FETCH = 6
-    MISALIGNED_LOAD = 7
-    MISALIGNED_STORE = 8
-    BUS_ERROR_FETCH = 9
-    BUS_ERROR_LOAD = 10
-    BUS_ERROR_STORE = 11
+
+Halt = types.new_class("Halt", (enum.Enum,), {"shape": 4}, _halt_body)
 
 
 # What the decoder derives from the table row matching an instruction word.
@@ -99,6 +95,7 @@ Decoded = data.StructLayout({
     "rd_write": 1,
     "is_jalr": 1,
     "is_ecall": 1,
+    "nfu": 1,         # an NFU row of the table (decoded as ILLEGAL in a core without one)
     # the CSR number (bits 31:20, decoded for every word): a counter of the table,
     # which one (cycle, else instret) and which half (high: bits 63:32)
     "csr_known": 1,
@@ -142,17 +139,25 @@ ExecuteOut = data.StructLayout({
     "mem_rmask": 4,
     "mem_wmask": 4,
     "mem_wdata": 32,
+    "mem_size": 2,    # log2 of a load's or store's access bytes (also when it traps)
+    "nfu": 1,         # an NFU row of the table
+    "illegal": 2,     # why it is illegal (an ``Illegal``), when halt is ILLEGAL
     "halt": Halt,
     "halt_value": 32,
     "unit_wait": 16,  # cycles execute waited on its own unit (divider, NFU)
 })
 
-# One retired (or trapping) instruction, in the spirit of RVFI. Memory data are
-# aligned to ``mem_addr`` (byte i of the data is at mem_addr + i); masks say which
-# bytes are valid. ``halt_value``: the exit code (EXIT, ECALL_EXIT), a7 (ECALL), the
-# faulting address (MISALIGNED_*, BUS_ERROR_*), the instruction word (ILLEGAL), else 0. ``unit_wait``: cycles the
-# instruction waited in execute for its own unit (the divider's or NFU's latency; 0
-# for single-cycle instructions; load-use stalls are not counted), saturating.
+# One retired (or trapping) instruction, in the spirit of RVFI; everything an engine
+# reports about it is here, so no engine decodes the word again
+# (``spikekal.hw.core.retirement`` reads it). Memory data are aligned to ``mem_addr``
+# (byte i of the data is at mem_addr + i); masks say which bytes are valid.
+# ``halt`` is a ``Cause`` number; ``halt_value``: the exit code (EXIT, ECALL_EXIT), a7
+# (ECALL), the faulting address (MISALIGNED_*, BUS_ERROR_*), the instruction word
+# (ILLEGAL), else 0. ``mem_size``: log2 of the bytes of a load or store (also when it
+# traps; 0 for other instructions). ``nfu``: an NFU instruction. ``illegal``: why an
+# ILLEGAL instruction is illegal (an ``iss.outcome.Illegal``). ``unit_wait``: cycles the instruction waited in execute for its own
+# unit (the divider's or NFU's latency; 0 for single-cycle instructions; load-use
+# stalls are not counted), saturating.
 Retirement = data.StructLayout({
     "valid": 1,
     "order": 64,
@@ -168,6 +173,9 @@ Retirement = data.StructLayout({
     "mem_wmask": 4,
     "mem_rdata": 32,
     "mem_wdata": 32,
+    "mem_size": 2,
+    "nfu": 1,
+    "illegal": 2,
     "unit_wait": 16,
 })
 
@@ -201,13 +209,15 @@ class DataBus(wiring.Signature):
         })
 
 
-class NfuPort(wiring.Signature):
-    """Core side of the NFU issue/result handshake (core is the initiator).
+class NFUPort(wiring.Signature):
+    """The NFU issue/result handshake, seen from the core (the initiator; the NFU has it
+    flipped).
 
     Issue: the core holds ``valid`` with the instruction word, operand values and
     destination tag until ``ready``. Result: the NFU raises ``result_valid`` for one
-    cycle (at the earliest in the cycle after acceptance) with ``result_tag``,
-    ``result`` and ``result_write`` (rd is written). The core stalls in between.
+    cycle, ``latency`` cycles after acceptance (at the earliest in the next cycle),
+    with ``result_tag``, ``result`` and ``result_write`` (rd is written). The core
+    stalls in between.
     """
 
     def __init__(self):

@@ -1,15 +1,16 @@
 """The execute stage's halt decision: every trap and the exit store, in priority order.
 
-Priority: fetch bus error, illegal instruction (no table row, or a CSR that is not a
-counter, or a read-only one written), ebreak, ecall (exit when a7 = 93), misaligned
-jump or branch target, misaligned load/store, load/store bus error, exit store. All
-are known in execute, so a halt is precise: nothing younger has any effect.
+Priority: fetch bus error, illegal instruction (no table row, an NFU row without an
+NFU, a CSR that is not a counter, or a read-only one written), ebreak, ecall (exit
+when a7 = ``ECALL_EXIT``), misaligned jump or branch target, misaligned load/store,
+load/store bus error, exit store. All are known in execute, so a halt is precise:
+nothing younger has any effect. The causes and their texts are ``iss.outcome.Cause``.
 """
 from amaranth import Mux
 
 from spikekal.hw.core.layouts import Halt, Unit
-
-ECALL_EXIT_NUMBER = 93  # a7 value of the exit system call
+from spikekal.isa.table import ECALL_EXIT
+from spikekal.iss.outcome import Illegal
 
 
 def _conditions(memory_map, fx, addr, target, redirect, csr_known, csr_writes):
@@ -51,7 +52,7 @@ def decide_halt(m, memory_map, fx, rs1, rs2, addr, target, redirect, csr_known, 
         (c["fetch"], Halt.BUS_ERROR_FETCH, fx.pc),
         (c["illegal"], Halt.ILLEGAL, insn),
         (c["system"] & ~dec.is_ecall, Halt.EBREAK, 0),
-        (dec.is_ecall & (rs1 == ECALL_EXIT_NUMBER), Halt.ECALL_EXIT, rs2),
+        (dec.is_ecall & (rs1 == ECALL_EXIT), Halt.ECALL_EXIT, rs2),
         (dec.is_ecall, Halt.ECALL, rs1),
         (c["target"], Halt.MISALIGNED_FETCH, target),
         (c["misaligned"], Mux(is_load, Halt.MISALIGNED_LOAD, Halt.MISALIGNED_STORE), addr),
@@ -62,3 +63,11 @@ def decide_halt(m, memory_map, fx, rs1, rs2, addr, target, redirect, csr_known, 
             m.d.comb += [halt.eq(why), value.eq(val), trap.eq(1)]
     with m.Elif(memory_map.is_exit(addr, is_store, insn[12:14])):
         m.d.comb += [halt.eq(Halt.EXIT), value.eq(rs2)]
+
+
+def why_illegal(dec, csr_known):
+    """The ``Illegal`` code of the instruction decoded as ``dec``, for when it halts as
+    ILLEGAL: an NFU row without an NFU, a CSR access (to a CSR that is not a counter,
+    or a write to a read-only one) or a word no table row matches."""
+    csr = Mux(csr_known, Illegal.CSR_READ_ONLY, Illegal.CSR_MISSING)
+    return Mux(dec.nfu, Illegal.NO_NFU, Mux(dec.unit == Unit.CSR, csr, Illegal.NO_ROW))

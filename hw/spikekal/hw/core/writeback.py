@@ -41,6 +41,9 @@ def writeback_stage(xm, rdata, rf_write, retire) -> Module:
         retire.mem_wmask.eq(xm.mem_wmask),
         retire.mem_rdata.eq(Mux(xm.is_load, raw, 0)),
         retire.mem_wdata.eq(xm.mem_wdata),
+        retire.mem_size.eq(xm.mem_size),
+        retire.nfu.eq(xm.nfu),
+        retire.illegal.eq(xm.illegal),
         retire.unit_wait.eq(xm.unit_wait),
     ]
     m.d.sync += order.eq(order + xm.valid)

@@ -11,7 +11,9 @@ reading memories in the step's cycle and computing/writing in the next.
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.memory import Memory
-from amaranth.lib.wiring import In, Out
+from amaranth.lib.wiring import In
+
+from spikekal.hw.core.layouts import NFUPort
 
 from spikekal.hw.nfu.arith import leak, min_max, rshr
 from spikekal.hw.nfu.banks import neuron_rows
@@ -24,22 +26,6 @@ from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STAT
 
 V, I, TR, DEC, BIAS, SPK, CNT = range(len(NEURON_FIELDS))
 W, E = range(len(SYNAPSE_FIELDS))
-
-
-class NFUPort(wiring.Signature):
-    """Issue/result handshake, seen from the core (the initiator); the NFU has it flipped.
-
-    Issue: ``valid`` with the instruction word, operand values and destination tag,
-    taken when ``ready``. Result: ``result_valid`` for one cycle, ``latency`` cycles
-    after acceptance, with ``result_tag``, ``result`` and ``result_write`` (rd written).
-    """
-
-    def __init__(self):
-        super().__init__({
-            "valid": Out(1), "insn": Out(32), "rs1": Out(32), "rs2": Out(32), "tag": Out(5),
-            "ready": In(1), "result_valid": In(1), "result_tag": In(5), "result": In(32),
-            "result_write": In(1),
-        })
 
 
 class Phase(enum.Enum, shape=2):
