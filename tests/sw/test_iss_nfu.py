@@ -57,9 +57,9 @@ def test_nfu_program_matches_the_golden_model():
 def _nfu_extra_cycles(lanes: int) -> int:
     """Stall cycles of network_program's NFU operations from the latency formulas."""
     single = latency.SINGLE
-    ops = [single["cfgw"]] * 6 + [single["set"], single["inject"], latency.tick(lanes, 8),
-                                  latency.prop(lanes, 4, 1), single["get"], single["get"],
-                                  single["get"]]
+    ops = [single["cfgw"]] * 6 + [single["set_n"], single["inject"], latency.tick(lanes, 8),
+                                  latency.prop(lanes, 4, 1), single["get_n"], single["get_n"],
+                                  single["get_n"]]
     return sum(op - 1 for op in ops)
 
 

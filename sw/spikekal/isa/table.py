@@ -21,6 +21,7 @@ Operand names used in ``operands``:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 # Major opcodes (inst[6:0]).
 OP_LUI = 0b0110111
@@ -216,36 +217,65 @@ CSRS = {
 # ``extra["latency"]`` is the cycle formula in LANES and the operation's effective
 # counts: n (neurons in range), pre / post (layer counts after clipping), spikes
 # (set bits of the mask inside the layer). ``spikekal.nfu.latency`` computes it.
-
-NEURON_FIELDS = ("v", "i", "tr", "dec", "bias", "spk", "cnt")
-SYNAPSE_FIELDS = ("w", "e")
-
-_FIELD_TEXT = {
-    "v": "membrane potential V", "i": "synaptic current I", "tr": "STDP trace",
-    "dec": "decoder trace", "bias": "injected (direct) current", "spk": "spike flag",
-    "cnt": "spike count", "w": "weight", "e": "eligibility",
-}
+# ``extra["op"]`` is the operation the row performs (``NFU_OPS``): the gateware's
+# decoder, the golden model and the latency model dispatch on it, not on the name.
 
 
-def _nfu(name, fmt, opcode, f3, f7, operands, summary, latency, **extra):
+@dataclass(frozen=True)
+class Field:
+    """One field of a neuron or synapse: its name (the mnemonic's suffix), width (the
+    ``NFUConfig`` attribute holding it, or a fixed number of bits), signedness, meaning."""
+
+    name: str
+    bits: str | int
+    signed: bool
+    text: str
+
+
+# The neuron and synapse fields, in their field-id order (funct7 of the access rows):
+# the golden model's ranges, the gateware's shapes and the index constants derive
+# from these (``NFUConfig.field_range``, ``NeuronField``, ``SynapseField``).
+NEURON_SCHEMA = (
+    Field("v", "v_bits", True, "membrane potential V"),
+    Field("i", "i_bits", True, "synaptic current I"),
+    Field("tr", "trace_bits", False, "STDP trace"),
+    Field("dec", "dec_bits", False, "decoder trace"),
+    Field("bias", "bias_bits", True, "injected (direct) current"),
+    Field("spk", 1, False, "spike flag"),
+    Field("cnt", "cnt_bits", False, "spike count"),
+)
+SYNAPSE_SCHEMA = (
+    Field("w", "w_bits", True, "weight"),
+    Field("e", "e_bits", True, "eligibility"),
+)
+NEURON_FIELDS = tuple(f.name for f in NEURON_SCHEMA)
+SYNAPSE_FIELDS = tuple(f.name for f in SYNAPSE_SCHEMA)
+NeuronField = IntEnum("NeuronField", [(f.name.upper(), k) for k, f in enumerate(NEURON_SCHEMA)])
+SynapseField = IntEnum("SynapseField", [(f.name.upper(), k) for k, f in enumerate(SYNAPSE_SCHEMA)])
+
+
+def _nfu(name, fmt, opcode, f3, f7, operands, summary, latency, op, **extra):
     return Instr(name, fmt, opcode, f3, f7, operands=operands, unit="nfu", extension="Xnfu",
-                 summary=summary, extra={"latency": latency, **extra})
+                 summary=summary, extra={"latency": latency, "op": op, **extra})
 
 
 def _nfu_op(name, f7, operands, summary, latency):
-    return _nfu(name, "R", OP_CUSTOM0, 0b000, f7, operands, summary, latency, group="compute")
+    return _nfu(name, "R", OP_CUSTOM0, 0b000, f7, operands, summary, latency,
+                op=name.removeprefix("nfu."), group="compute")
 
 
 def _nfu_fields():
     rows = []
-    for f3, kind, names, index in ((0, "neuron", NEURON_FIELDS, "neuron rs1"),
-                                   (2, "synapse", SYNAPSE_FIELDS, "synapse rs1")):
-        for fid, fname in enumerate(names):
-            text = _FIELD_TEXT[fname]
-            rows.append(_nfu(f"nfu.get.{fname}", "R", OP_CUSTOM1, f3, fid, ("rd", "rs1"),
-                             f"rd = {text} of {index}", "2", group=kind, field=fname))
-            rows.append(_nfu(f"nfu.set.{fname}", "R", OP_CUSTOM1, f3 + 1, fid, ("rs1", "rs2"),
-                             f"{text} of {index} = saturate(rs2)", "1", group=kind, field=fname))
+    for f3, kind, schema, index in ((0, "neuron", NEURON_SCHEMA, "neuron rs1"),
+                                    (2, "synapse", SYNAPSE_SCHEMA, "synapse rs1")):
+        suffix = kind[0]
+        for fid, f in enumerate(schema):
+            rows.append(_nfu(f"nfu.get.{f.name}", "R", OP_CUSTOM1, f3, fid, ("rd", "rs1"),
+                             f"rd = {f.text} of {index}", "2", op=f"get_{suffix}",
+                             group=kind, field=f.name))
+            rows.append(_nfu(f"nfu.set.{f.name}", "R", OP_CUSTOM1, f3 + 1, fid, ("rs1", "rs2"),
+                             f"{f.text} of {index} = saturate(rs2)", "1", op=f"set_{suffix}",
+                             group=kind, field=f.name))
     return rows
 
 
@@ -269,10 +299,14 @@ NFU: list[Instr] = [
             "1 + ceil(n/LANES)"),
     *_nfu_fields(),
     _nfu("nfu.cfgr", "I", OP_CUSTOM1, 0b100, None, ("rd", "imm"),
-         "rd = configuration register imm", "1", group="config"),
+         "rd = configuration register imm", "1", op="cfgr", group="config"),
     _nfu("nfu.cfgw", "I", OP_CUSTOM1, 0b101, None, ("rs1", "imm"),
-         "configuration register imm = saturate(rs1)", "1", group="config"),
+         "configuration register imm = saturate(rs1)", "1", op="cfgw", group="config"),
 ]
+
+# The NFU operations, in the order of their first row: tick .. clear, get_n / set_n
+# (neuron field access), get_s / set_s (synapse field access), cfgr, cfgw.
+NFU_OPS = tuple(dict.fromkeys(row.extra["op"] for row in NFU))
 
 
 

@@ -8,8 +8,16 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from spikekal.errors import UserError
+from spikekal.isa.table import NEURON_SCHEMA, SYNAPSE_SCHEMA, Field, NeuronField, SynapseField
 
 MASK_BITS = 32  # spike masks travel in one 32-bit register
+
+# Row indices of the neuron and synapse fields (``table.NEURON_SCHEMA`` order), bound
+# by name so that every model and the gateware share them (plain ints: NumPy indexes
+# faster with them than with enum members).
+V, I, TR, DEC, BIAS, SPK, CNT = (int(NeuronField[name]) for name in (
+    "V", "I", "TR", "DEC", "BIAS", "SPK", "CNT"))
+W, E = (int(SynapseField[name]) for name in ("W", "E"))
 
 # field -> (minimum, maximum, extra rule or None, meaning)
 _RANGES = {
@@ -76,12 +84,19 @@ class NFUConfig:
         """(min, max) of an unsigned field of ``bits`` bits."""
         return 0, (1 << bits) - 1
 
+    def field_bits(self, f: Field) -> int:
+        """The width of field ``f`` in this configuration."""
+        return f.bits if isinstance(f.bits, int) else getattr(self, f.bits)
+
+    def field_range(self, f: Field) -> tuple[int, int]:
+        """(min, max) of field ``f``: its width read as signed or unsigned."""
+        bits = self.field_bits(f)
+        return self.signed_range(bits) if f.signed else self.unsigned_range(bits)
+
     def neuron_field_ranges(self) -> list[tuple[int, int]]:
         """(min, max) per neuron field, in the order of ``table.NEURON_FIELDS``."""
-        s, u = self.signed_range, self.unsigned_range
-        return [s(self.v_bits), s(self.i_bits), u(self.trace_bits), u(self.dec_bits),
-                s(self.bias_bits), (0, 1), u(self.cnt_bits)]
+        return [self.field_range(f) for f in NEURON_SCHEMA]
 
     def synapse_field_ranges(self) -> list[tuple[int, int]]:
         """(min, max) per synapse field, in the order of ``table.SYNAPSE_FIELDS``."""
-        return [self.signed_range(self.w_bits), self.signed_range(self.e_bits)]
+        return [self.field_range(f) for f in SYNAPSE_SCHEMA]

@@ -16,16 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from spikekal.isa.encoding import imm_i
-from spikekal.isa.table import NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS, Instr
+from spikekal.isa.table import (NEURON_FIELDS, NEURON_SCHEMA, NFU as NFU_ROWS, SYNAPSE_FIELDS,
+                                Instr)
 from spikekal.nfu import latency
 from spikekal.nfu.arith import WORD, clamp, leak_inplace, rshr, sext32
-from spikekal.nfu.config import MASK_BITS, NFUConfig
-# the field rows (V .. CNT, W, E) are defined with the plans and exported from here as well
-from spikekal.nfu.plans import BIAS, CNT, DEC, E, I, SELECTORS_MAX, SPK, TR, V, W, Plans  # noqa: F401
+# the field rows (V .. CNT, W, E) are exported from here as well, for the models' users
+from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig,  # noqa: F401
+                                 V, W)
+from spikekal.nfu.plans import SELECTORS_MAX, Plans
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_BITS, STATUS_CFG,
                                     STATUS_LAYER, STATUS_RANGE, index_of, register_map)
 
-SIGNED_NEURON = (True, True, False, False, True, False, False)
+SIGNED_NEURON = tuple(f.signed for f in NEURON_SCHEMA)
 
 R = {name: index_of(name) for name in (
     "STATUS", "IN_SHIFT", "V_REST")}
@@ -136,21 +138,21 @@ class NFU:
     def latency_of(self, instr: Instr, rs1_value: int, rs2_value: int) -> int:
         """The cycles ``execute`` will report for these operands in the current state, without
         executing (for latency checks of an implementation before it runs the operation)."""
-        name, lanes = instr.name, self.lanes
+        op, lanes = instr.extra["op"], self.lanes
         rs1, rs2 = rs1_value & WORD, rs2_value & WORD
-        if name == "nfu.tick":
+        if op == "tick":
             return latency.tick(lanes, self.span_count(rs1, rs2, MASK_BITS))
-        if name == "nfu.clear":
+        if op == "clear":
             return latency.clear(lanes, self.span_count(rs1, rs2, self.config.neurons))
-        if name == "nfu.reward":
+        if op == "reward":
             _, _, pre, _, post, _ = self.layer_clip(rs1 & 0xFF)
             return latency.reward(lanes, pre if rs1 >> 8 < post else 0)
-        if name in ("nfu.prop", "nfu.elig"):
+        if op in ("prop", "elig"):
             _, _, pre, _, post, _ = self.layer_clip(rs1)
-            if name == "nfu.elig":
+            if op == "elig":
                 return latency.elig(lanes, pre, post)
             return latency.prop(lanes, post, (rs2 & ((1 << pre) - 1)).bit_count())
-        return latency.cycles(name, lanes)
+        return latency.SINGLE[op]
 
     # ---- compute operations ----------------------------------------------------
     def tick(self, base: int, count: int):
@@ -296,8 +298,8 @@ class NFU:
         neuron &= WORD
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
-            return 0, latency.SINGLE["get"]
-        return int(self.state.neurons[field, neuron]) & WORD, latency.SINGLE["get"]
+            return 0, latency.SINGLE["get_n"]
+        return int(self.state.neurons[field, neuron]) & WORD, latency.SINGLE["get_n"]
 
     def set_neuron(self, field: int, neuron: int, value: int):
         """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field), saturated."""
@@ -308,17 +310,17 @@ class NFU:
             value = sext32(value) if SIGNED_NEURON[field] else value & WORD
             self.state.neurons[field, neuron] = clamp(value, self.neuron_lo[field],
                                                       self.neuron_hi[field])
-        return None, latency.SINGLE["set"]
+        return None, latency.SINGLE["set_n"]
 
     def get_synapse(self, field: int, index: int):
         """rd = field of synapse ``index`` = row * syn_cols + col (0 and RANGE if beyond)."""
         index &= WORD
         if index >= self.config.synapses:
             self._flag(STATUS_RANGE)
-            return 0, latency.SINGLE["get"]
+            return 0, latency.SINGLE["get_s"]
         value = self.state.synapses[field, index >> self._col_bits,
                                     index & (self.config.syn_cols - 1)]
-        return int(value) & WORD, latency.SINGLE["get"]
+        return int(value) & WORD, latency.SINGLE["get_s"]
 
     def set_synapse(self, field: int, index: int, value: int):
         """Field of synapse ``index`` = sext32(value) saturated to the field width."""
@@ -329,7 +331,7 @@ class NFU:
             self.state.synapses[field, index >> self._col_bits,
                                 index & (self.config.syn_cols - 1)] = clamp(
                 sext32(value), self.synapse_lo[field], self.synapse_hi[field])
-        return None, latency.SINGLE["set"]
+        return None, latency.SINGLE["set_s"]
 
     def cfg_read(self, index: int):
         """rd = configuration register ``index`` (0 and STATUS.CFG if there is none)."""
@@ -360,31 +362,30 @@ class NFU:
 
     # ---- instruction interface -------------------------------------------------
     def _build_handlers(self):
-        """name -> handler(word, rs1, rs2) for every NFU row of the ISA table."""
-        handlers = {
-            "nfu.tick": lambda w, a, b: self.tick(a, b),
-            "nfu.prop": lambda w, a, b: self.prop(a, b),
-            "nfu.elig": lambda w, a, b: self.elig(a),
-            "nfu.reward": lambda w, a, b: self.reward(a, b),
-            "nfu.inject": lambda w, a, b: self.inject(a, b),
-            "nfu.clear": lambda w, a, b: self.clear(a, b),
-            "nfu.cfgr": lambda w, a, b: self.cfg_read(imm_i(w)),
-            "nfu.cfgw": lambda w, a, b: self.cfg_write(imm_i(w), a),
-        }
-        for row in NFU_ROWS:
-            if row.extra["group"] in ("neuron", "synapse"):
-                handlers[row.name] = self._field_handler(row)
-        return handlers
+        """name -> handler(word, rs1, rs2) for every NFU row of the ISA table, from its op."""
+        return {row.name: self._handler(row) for row in NFU_ROWS}
 
-    def _field_handler(self, row: Instr):
-        neuron = row.extra["group"] == "neuron"
-        names = NEURON_FIELDS if neuron else SYNAPSE_FIELDS
-        field = names.index(row.extra["field"])
-        if row.name.startswith("nfu.get."):
-            get = self.get_neuron if neuron else self.get_synapse
-            return lambda w, a, b: get(field, a)
-        put = self.set_neuron if neuron else self.set_synapse
-        return lambda w, a, b: put(field, a, b)
+    def _handler(self, row: Instr):
+        """The handler of one row: its operation (``extra["op"]``) with its field bound."""
+        op = row.extra["op"]
+        if op in ("get_n", "set_n", "get_s", "set_s"):
+            names = NEURON_FIELDS if op.endswith("_n") else SYNAPSE_FIELDS
+            field = names.index(row.extra["field"])
+            access = {"get_n": self.get_neuron, "set_n": self.set_neuron,
+                      "get_s": self.get_synapse, "set_s": self.set_synapse}[op]
+            if op.startswith("get"):
+                return lambda w, a, b: access(field, a)
+            return lambda w, a, b: access(field, a, b)
+        return {
+            "tick": lambda w, a, b: self.tick(a, b),
+            "prop": lambda w, a, b: self.prop(a, b),
+            "elig": lambda w, a, b: self.elig(a),
+            "reward": lambda w, a, b: self.reward(a, b),
+            "inject": lambda w, a, b: self.inject(a, b),
+            "clear": lambda w, a, b: self.clear(a, b),
+            "cfgr": lambda w, a, b: self.cfg_read(imm_i(w)),
+            "cfgw": lambda w, a, b: self.cfg_write(imm_i(w), a),
+        }[op]
 
     def execute(self, instr: Instr, word: int, rs1_value: int, rs2_value: int):
         """Execute one decoded NFU instruction: (rd value as uint32 or None, latency cycles)."""

@@ -7,7 +7,7 @@ and ``post`` counts, and ``spikes`` (mask bits inside the layer).
 """
 from __future__ import annotations
 
-from spikekal.isa.table import NFU
+from spikekal.isa.table import BY_NAME
 
 
 def ceil_div(a: int, b: int) -> int:
@@ -35,13 +35,17 @@ def clear(lanes: int, n: int) -> int:
     return 1 + ceil_div(n, lanes)
 
 
-SINGLE = {"get": 2, "set": 1, "inject": 1, "cfgr": 1, "cfgw": 1}
+# the operations (``table.NFU_OPS``) of fixed latency
+SINGLE = {"get_n": 2, "set_n": 1, "get_s": 2, "set_s": 1, "inject": 1, "cfgr": 1, "cfgw": 1}
 
 
 def cycles(name: str, lanes: int, n: int = 0, pre: int = 0, post: int = 0,
            spikes: int = 0) -> int:
     """Latency of NFU instruction ``name`` (e.g. 'nfu.prop') with these effective counts."""
-    op = name.split(".")[1]
+    row = BY_NAME.get(name)
+    if row is None or row.unit != "nfu":
+        raise KeyError(name)
+    op = row.extra["op"]
     if op == "tick":
         return tick(lanes, n)
     if op == "prop":
@@ -52,6 +56,4 @@ def cycles(name: str, lanes: int, n: int = 0, pre: int = 0, post: int = 0,
         return reward(lanes, pre)
     if op == "clear":
         return clear(lanes, n)
-    if op in SINGLE and name in {i.name for i in NFU}:
-        return SINGLE[op]
-    raise KeyError(name)
+    return SINGLE[op]

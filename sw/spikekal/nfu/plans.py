@@ -13,13 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
+from spikekal.isa.table import NEURON_FIELDS
 from spikekal.nfu import latency
-from spikekal.nfu.config import MASK_BITS
+from spikekal.nfu.config import BIAS, DEC, CNT, MASK_BITS, SPK, TR, E, I, V, W
 from spikekal.nfu.registers import STATUS_RANGE, index_of
-
-V, I, TR, DEC, BIAS, SPK, CNT = range(len(NEURON_FIELDS))  # field rows of the state arrays
-W, E = range(len(SYNAPSE_FIELDS))
 REG = {name: index_of(name) for name in (
     "K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "V_TH", "V_RESET", "V_REST",
     "A_TR", "A_DEC", "A_PLUS", "A_MINUS", "E_SHIFT", "LR_SHIFT", "W_MIN", "W_MAX")}

@@ -99,9 +99,12 @@ class Core(wiring.Component):
         with m.If(ex.halting):
             m.d.sync += self.halted.eq(1)
 
-        # ---- execute's ports are the core's ----------------------------------------------
-        connect(rg, flipped(self.dbus), ex.dbus)
-        connect(rg, flipped(self.nfu), ex.nfu)
+        # ---- execute's ports are the core's (each in its own module: both directions
+        # settle at different times, and pysim re-runs a module when any input changes)
+        m.submodules.data_port = data_port = Module()
+        m.submodules.nfu_port = nfu_port = Module()
+        connect(data_port, flipped(self.dbus), ex.dbus)
+        connect(nfu_port, flipped(self.nfu), ex.nfu)
 
         # ---- execute -> memory/writeback ------------------------------------------------
         fwd = ex.fwd

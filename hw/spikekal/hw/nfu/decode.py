@@ -1,48 +1,36 @@
-"""The NFU's internal operation code and its decoder, derived from the ISA table's NFU rows."""
+"""The NFU's internal operation code and its decoder, derived from the ISA table's NFU rows.
+
+``Op`` has one member per operation key (``table.NFU_OPS``, the rows' ``extra["op"]``),
+numbered in table order; field-access operations carry the field number separately.
+"""
 from __future__ import annotations
+
+import types
 
 from amaranth import Module
 from amaranth.lib import enum
 
-from spikekal.isa.table import NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS
+from spikekal.hw.core.decoder import pattern
+from spikekal.isa.table import NEURON_FIELDS, NFU as NFU_ROWS, NFU_OPS, SYNAPSE_FIELDS
 
 
-class Op(enum.Enum, shape=4):
-    """What the unit is doing; field-access ops carry the field number separately."""
-
-    TICK = 0
-    PROP = 1
-    ELIG = 2
-    REWARD = 3
-    INJECT = 4
-    CLEAR = 5
-    GET_N = 6
-    SET_N = 7
-    GET_S = 8
-    SET_S = 9
-    CFGR = 10
-    CFGW = 11
+def _op_body(namespace):
+    namespace["__module__"] = __name__
+    namespace["__doc__"] = "What the unit is doing: one member per ``table.NFU_OPS`` key."
+    namespace.update({op.upper(): code for code, op in enumerate(NFU_OPS)})
 
 
-_COMPUTE = {"nfu.tick": Op.TICK, "nfu.prop": Op.PROP, "nfu.elig": Op.ELIG,
-            "nfu.reward": Op.REWARD, "nfu.inject": Op.INJECT, "nfu.clear": Op.CLEAR,
-            "nfu.cfgr": Op.CFGR, "nfu.cfgw": Op.CFGW}
+Op = types.new_class("Op", (enum.Enum,), {"shape": 4}, _op_body)
 
 
 def row_op(row) -> tuple[Op, int]:
     """(operation, field number) of one NFU table row."""
-    if row.name in _COMPUTE:
-        return _COMPUTE[row.name], 0
-    getter = row.name.startswith("nfu.get.")
-    if row.extra["group"] == "neuron":
-        return (Op.GET_N if getter else Op.SET_N), NEURON_FIELDS.index(row.extra["field"])
-    return (Op.GET_S if getter else Op.SET_S), SYNAPSE_FIELDS.index(row.extra["field"])
-
-
-def pattern(row) -> str:
-    """The row's fixed bits as an Amaranth case pattern (MSB first, '-' = don't care)."""
-    return "".join(("1" if row.match >> b & 1 else "0") if row.mask >> b & 1 else "-"
-                   for b in range(31, -1, -1))
+    op = row.extra["op"]
+    if op in ("get_n", "set_n"):
+        return Op[op.upper()], NEURON_FIELDS.index(row.extra["field"])
+    if op in ("get_s", "set_s"):
+        return Op[op.upper()], SYNAPSE_FIELDS.index(row.extra["field"])
+    return Op[op.upper()], 0
 
 
 def decode_into(m: Module, insn, op, field) -> None:

@@ -38,7 +38,7 @@ def tick_cycles(lanes: int, input_spikes: int) -> int:
 
 def step_overhead_cycles(lanes: int, training: bool) -> int:
     """NFU cycles of a filter step outside its ticks: injects, decoder reads, rewards."""
-    cycles = INPUTS * latency.SINGLE["inject"] + OUTPUTS * latency.SINGLE["get"]
+    cycles = INPUTS * latency.SINGLE["inject"] + OUTPUTS * latency.SINGLE["get_n"]
     if training:
         cycles += OUTPUTS * latency.reward(lanes, INPUTS)
     return cycles

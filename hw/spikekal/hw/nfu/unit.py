@@ -19,13 +19,12 @@ from spikekal.hw.nfu.arith import leak, min_max, rshr
 from spikekal.hw.nfu.banks import neuron_rows
 from spikekal.hw.nfu.decode import Op, decode_into
 from spikekal.hw.nfu.rows import PackedRow
-from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
-from spikekal.nfu.config import MASK_BITS, NFUConfig
+from spikekal.isa.table import NEURON_FIELDS, NEURON_SCHEMA, SYNAPSE_FIELDS, SYNAPSE_SCHEMA
+from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig, V,
+                                 W)
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STATUS_CFG,
                                     STATUS_LAYER, STATUS_RANGE, index_of, register_map)
 
-V, I, TR, DEC, BIAS, SPK, CNT = range(len(NEURON_FIELDS))
-W, E = range(len(SYNAPSE_FIELDS))
 
 
 class Phase(enum.Enum, shape=2):
@@ -63,6 +62,12 @@ def _or(values):
     return result
 
 
+def _field_shape(config, f):
+    """Storage shape of a neuron or synapse field (``table.Field``) in ``config``."""
+    bits = config.field_bits(f)
+    return signed(bits) if f.signed else unsigned(bits)
+
+
 def _reg_shape(reg):
     """Storage shape of a configuration register from its value range."""
     if reg.lo < 0:
@@ -88,13 +93,11 @@ class NFU(wiring.Component):
         L = c.lanes
         self.registers = register_map(c)
         n_ranges = c.neuron_field_ranges()
-        n_shapes = [signed(c.v_bits), signed(c.i_bits), unsigned(c.trace_bits),
-                    unsigned(c.dec_bits), signed(c.bias_bits), unsigned(1),
-                    unsigned(c.cnt_bits)]
+        n_shapes = [_field_shape(c, f) for f in NEURON_SCHEMA]
         self.neuron_ranges = n_ranges
         self.neuron_row = PackedRow(n_shapes)
         self.pre_row = PackedRow([n_shapes[TR], n_shapes[SPK]])
-        self.syn_row = PackedRow([signed(c.w_bits), signed(c.e_bits)])
+        self.syn_row = PackedRow([_field_shape(c, f) for f in SYNAPSE_SCHEMA])
         rows = neuron_rows(c.neurons, L)
         self.neuron_mem = [Memory(shape=self.neuron_row.width, depth=rows, init=[])
                            for _ in range(L)]
