@@ -11,35 +11,20 @@ reading memories in the step's cycle and computing/writing in the next.
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.memory import Memory
-from amaranth.lib.wiring import In, Out
+from amaranth.lib.wiring import In
+
+from spikekal.hw.core.layouts import NFUPort
 
 from spikekal.hw.nfu.arith import leak, min_max, rshr
 from spikekal.hw.nfu.banks import neuron_rows
 from spikekal.hw.nfu.decode import Op, decode_into
 from spikekal.hw.nfu.rows import PackedRow
-from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
-from spikekal.nfu.config import MASK_BITS, NFUConfig
+from spikekal.isa.table import NEURON_FIELDS, NEURON_SCHEMA, SYNAPSE_FIELDS, SYNAPSE_SCHEMA
+from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig, V,
+                                 W)
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STATUS_CFG,
                                     STATUS_LAYER, STATUS_RANGE, index_of, register_map)
 
-V, I, TR, DEC, BIAS, SPK, CNT = range(len(NEURON_FIELDS))
-W, E = range(len(SYNAPSE_FIELDS))
-
-
-class NFUPort(wiring.Signature):
-    """Issue/result handshake, seen from the core (the initiator); the NFU has it flipped.
-
-    Issue: ``valid`` with the instruction word, operand values and destination tag,
-    taken when ``ready``. Result: ``result_valid`` for one cycle, ``latency`` cycles
-    after acceptance, with ``result_tag``, ``result`` and ``result_write`` (rd written).
-    """
-
-    def __init__(self):
-        super().__init__({
-            "valid": Out(1), "insn": Out(32), "rs1": Out(32), "rs2": Out(32), "tag": Out(5),
-            "ready": In(1), "result_valid": In(1), "result_tag": In(5), "result": In(32),
-            "result_write": In(1),
-        })
 
 
 class Phase(enum.Enum, shape=2):
@@ -77,6 +62,12 @@ def _or(values):
     return result
 
 
+def _field_shape(config, f):
+    """Storage shape of a neuron or synapse field (``table.Field``) in ``config``."""
+    bits = config.field_bits(f)
+    return signed(bits) if f.signed else unsigned(bits)
+
+
 def _reg_shape(reg):
     """Storage shape of a configuration register from its value range."""
     if reg.lo < 0:
@@ -102,13 +93,11 @@ class NFU(wiring.Component):
         L = c.lanes
         self.registers = register_map(c)
         n_ranges = c.neuron_field_ranges()
-        n_shapes = [signed(c.v_bits), signed(c.i_bits), unsigned(c.trace_bits),
-                    unsigned(c.dec_bits), signed(c.bias_bits), unsigned(1),
-                    unsigned(c.cnt_bits)]
+        n_shapes = [_field_shape(c, f) for f in NEURON_SCHEMA]
         self.neuron_ranges = n_ranges
         self.neuron_row = PackedRow(n_shapes)
         self.pre_row = PackedRow([n_shapes[TR], n_shapes[SPK]])
-        self.syn_row = PackedRow([signed(c.w_bits), signed(c.e_bits)])
+        self.syn_row = PackedRow([_field_shape(c, f) for f in SYNAPSE_SCHEMA])
         rows = neuron_rows(c.neurons, L)
         self.neuron_mem = [Memory(shape=self.neuron_row.width, depth=rows, init=[])
                            for _ in range(L)]
