@@ -20,7 +20,7 @@ HELP = ("run a program on the ISS or the RTL (--engine pysim or verilator); "
 
 # engine name -> "module:function"; the function is (args, entry, segments, console,
 # trace) -> (Outcome, host trace words).
-ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:simulate",
+ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.sim:run_pysim",
            "verilator": "spikekal.sim:run_verilator"}
 # engines that simulate the RTL and so can write a waveform (--vcd)
 RTL_ENGINES = ("pysim", "verilator")
@@ -99,13 +99,22 @@ def run_iss(args, entry, segments, console, trace):
     return run(machine, args.max_insns, trace, args.max_cycles), machine.host_trace
 
 
+def run_pysim(args, entry, segments, console, trace):
+    """The ``pysim`` engine: the RTL SoC under Amaranth's simulator, with the ISS's limits."""
+    from spikekal.hw.pysim_engine import simulate
+
+    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
+                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
+                    max_cycles=args.max_cycles, vcd=args.vcd, console=console, trace=trace)
+
+
 def run_verilator(args, entry, segments, console, trace):
     """The ``verilator`` engine: the SoC compiled by Verilator (``spikekal.hw.verilator``)."""
     from spikekal.hw.verilator.model import simulate
 
-    return simulate(entry, segments, console, trace, ram_size=parse_size(args.ram_size),
+    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
                     nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
-                    max_cycles=args.max_cycles, waveform=args.vcd)
+                    max_cycles=args.max_cycles, vcd=args.vcd, console=console, trace=trace)
 
 
 def _engine(name: str):

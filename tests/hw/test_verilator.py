@@ -15,9 +15,9 @@ from isa_suite import SUITE_FILE
 from random_programs import random_program
 from spikekal.cli import main
 from spikekal.elf import load_image
-from spikekal.hw.pysim_engine import OUTCOME_REASONS
+from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome as pysim_outcome
-from spikekal.hw.pysim_engine import trace_row
+from spikekal.iss import Cause
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from spikekal.sim import run_iss, run_verilator
@@ -65,7 +65,7 @@ def test_each_halt_reason_equals_the_iss(name):
     iss = on_iss(entry, segments)
     assert_same_run(on_verilator(entry, segments), iss, name)
     # with 256 KiB of RAM "past-ram-end" (past the 16 KiB test RAM) is an ordinary load
-    assert iss[1].reason == ("exit" if name == "past-ram-end" else OUTCOME_REASONS[halt])
+    assert iss[1].reason == ("exit" if name == "past-ram-end" else Cause(halt.value).reason)
 
 
 @pytest.mark.parametrize("name", ENGINE_CASES)

@@ -8,8 +8,8 @@ under a hash of the package's Python sources and the Amaranth versions.
 
 ``view_header`` is ``soc_view.h``, generated from the Python sources that define
 each fact: the retirement record's fields (``layouts.Retirement``), the halt that
-means "none" (``layouts.Halt``), the commit-trace row (``spikekal.trace``), the NFU
-instruction patterns (``spikekal.isa.table``), the pipeline fill, the RAM.
+means "none" (``layouts.Halt``), the commit-trace row (``spikekal.trace``), the
+pipeline fill, the RAM.
 """
 from __future__ import annotations
 
@@ -56,7 +56,6 @@ def config_file() -> str:
 def view_header(ram_size: int) -> str:
     """``soc_view.h``: the harness's view of the SoC, generated from the Python sources."""
     from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
-    from spikekal.isa.table import INSTRUCTIONS
     from spikekal.trace import MEM_LOAD, MEM_NONE, MEM_STORE, ROW_FIELDS, TRACE_DTYPE
 
     prefix = f"V{TOP}"
@@ -99,13 +98,9 @@ def view_header(ram_size: int) -> str:
         "};",
         "#pragma pack(pop)",
         f"static_assert(sizeof(Row) == {TRACE_DTYPE.itemsize});",
-        "struct Pattern { uint32_t mask, match; };",
-        "// the NFU rows of spikekal.isa.table",
-        "constexpr Pattern NFU_PATTERNS[] = {",
+        "}  // namespace sk",
+        "",
     ]
-    patterns = sorted({(row.mask, row.match) for row in INSTRUCTIONS if row.unit == "nfu"})
-    lines += [f"    {{{mask:#010x}u, {match:#010x}u}}," for mask, match in patterns]
-    lines += ["};", "}  // namespace sk", ""]
     return "\n".join(lines)
 
 

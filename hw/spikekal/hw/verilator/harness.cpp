@@ -4,7 +4,7 @@
 // turns the halting record into the outcome (spikekal.hw.verilator.model).
 //
 // soc_view.h is generated from the Python sources (export.py): the retirement record's
-// field offsets, the commit-trace row layout, the NFU instruction patterns, the RAM.
+// field offsets, the commit-trace row layout, the RAM.
 // Every cycle mirrors spikekal.hw.pysim_engine.run: sample the outputs during the
 // cycle, then the clock edge that ends it.
 #include <cstdint>
@@ -41,12 +41,6 @@ inline uint64_t bits(const uint32_t* words, sk::Field f) {
         got += take;
     }
     return value;
-}
-
-bool is_nfu(uint32_t insn) {
-    for (const sk::Pattern& p : sk::NFU_PATTERNS)
-        if ((insn & p.mask) == p.match) return true;
-    return false;
 }
 
 // The Spike --log-commits line of a row (spikekal.trace.format_row).
@@ -196,7 +190,7 @@ __attribute__((visibility("default"))) int sk_run(Sim* sim, uint64_t budget, uin
                     r.mem_size = __builtin_popcount(wmask ? wmask : rmask);
                     r.mem_data = wmask ? bits(raw, sk::retire::mem_wdata) : 0;
                 }
-                r.nfu = is_nfu(r.insn);
+                r.nfu = bits(raw, sk::retire::nfu);
                 r.nfu_latency = r.nfu ? wait : 0;
                 r.cycle = start;
                 if (want & WANT_ROWS) sim->rows.push_back(r);

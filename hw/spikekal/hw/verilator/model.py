@@ -6,8 +6,8 @@ point, runs it in chunks of cycles (so console lines appear as they are written 
 Ctrl-C is seen between chunks) and drains its buffers after each: console bytes, host
 trace words, commit-trace rows in ``spikekal.trace.TRACE_DTYPE`` layout and their
 Spike text lines, both made in C++. The halting (or stopped) retirement record comes
-back raw and becomes the ISS's ``Outcome`` through the pysim engine's ``outcome``, so
-both RTL engines report runs with one piece of code.
+back raw and becomes the ISS's ``Outcome`` through ``spikekal.hw.core.retirement``,
+as in the pysim engine: both RTL engines report a run with one piece of code.
 """
 from __future__ import annotations
 
@@ -20,12 +20,12 @@ import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.hw.core.layouts import Retirement
-from spikekal.hw.pysim_engine import PysimRun, Retired, outcome
+from spikekal.hw.core.retirement import Retired, outcome
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
 from spikekal.iss import DEFAULT_MAX_INSNS
-from spikekal.iss.outcome import Outcome
+from spikekal.iss.outcome import Cause, Outcome
 from spikekal.nfu.config import NFUConfig
 from spikekal.trace import TRACE_DTYPE, TraceWriter
 
@@ -115,8 +115,9 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
     if nfu is not None and lanes is not None:
         nfu = replace(nfu, lanes=lanes)
     if entry & 3:   # the core cannot be reset there (as the pysim engine)
-        return VerilatorRun(Outcome("misaligned-fetch", entry, 0, 0, addr=entry,
-                                    detail="pc not 4-byte aligned"), b"", [], 0)
+        cause = Cause.MISALIGNED_PC
+        return VerilatorRun(Outcome(cause.reason, entry, 0, 0, addr=entry,
+                                    detail=cause.describe()), b"", [], 0)
     check_entry(entry, ram_size)
     image = np.frombuffer(ram_image(segments, ram_size), dtype="<u4")
     wave = _waveform_format(waveform)
@@ -155,11 +156,9 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
         lib.sk_destroy(sim)
     record = Retired.from_raw(int.from_bytes(bytes(status.record), "little"),
                               status.record_cycle)
-    ended = PysimRun(cycles=status.cycle, halt=record if state == HALTED else None,
-                     instret=status.instret, stopped=record if state == STOPPED else None)
+    ended = outcome(record, status.instret, halted=state == HALTED, max_cycles=max_cycles)
     records = (np.concatenate(chunks) if chunks else np.zeros(0, TRACE_DTYPE)) if trace else None
-    return VerilatorRun(outcome(ended, max_cycles), bytes(console_bytes), host_trace,
-                        status.cycle, records, seconds)
+    return VerilatorRun(ended, bytes(console_bytes), host_trace, status.cycle, records, seconds)
 
 
 def _waveform_format(path: str | None) -> str | None:
@@ -173,15 +172,16 @@ def _waveform_format(path: str | None) -> str | None:
     return "fst" if Path(path).suffix.lower() == ".fst" else "vcd"
 
 
-def simulate(entry, segments, console, trace, *, ram_size: int, nfu: NFUConfig | None,
-             max_insns: int, max_cycles: int | None, waveform: str | None = None):
-    """The ``verilator`` engine of ``spikekal sim`` (the ``spikekal.sim.ENGINES``
-    interface, with the options as parameters): (Outcome, host trace). A
-    ``TraceWriter`` gets the rows and lines in chunks, any other ``trace`` one row
-    tuple per instruction through ``append``."""
+def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None, max_insns: int,
+             max_cycles: int | None = None, vcd: str | None = None, console=None,
+             trace=None) -> tuple[Outcome, list[int]]:
+    """Run a program image as ``spikekal sim --engine verilator`` does: (Outcome, host
+    trace words), with the parameters of ``pysim_engine.simulate``. A ``TraceWriter``
+    gets the rows and lines in chunks, any other ``trace`` one row tuple per
+    instruction through ``append``."""
     writer = isinstance(trace, TraceWriter)
     result = run_program(entry, segments, ram_size=ram_size, nfu=nfu, max_insns=max_insns,
-                         max_cycles=max_cycles, console=console, waveform=waveform,
+                         max_cycles=max_cycles, console=console, waveform=vcd,
                          trace=trace is not None and not writer,
                          sink=trace.extend if writer else None)
     if result.records is not None:
