@@ -87,7 +87,7 @@ def test_summary_gives_cycles_and_cpi_of_the_core_model(capfd, hello_elf):
 
 def test_vcd_needs_an_rtl_engine(capfd, hello_elf, tmp_path):
     status, _, err = sim(capfd, hello_elf, "--vcd", tmp_path / "x.vcd")
-    assert status == 2 and "--vcd needs an RTL engine (--engine pysim)" in err
+    assert status == 2 and "--vcd needs an RTL engine (--engine pysim or verilator)" in err
     assert not (tmp_path / "x.vcd").exists()
 
 
