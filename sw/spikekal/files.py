@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 from spikekal.errors import UserError
 
 STDIO = "-"
+# Temporary outputs are named ``.spikekal-XXXXXXXX-NAME`` next to the file they become.
+TEMP_PREFIX = ".spikekal-"
 # Inputs are read whole; a larger one (or an endless device such as /dev/zero) is refused.
 # 64 MiB is past any program, source or CSV the tools can use (traces have their own).
 DEFAULT_READ_LIMIT = 64 << 20
@@ -174,7 +176,8 @@ def silence_stdout() -> None:
 
 @dataclass
 class Output:
-    """One output of a command: write into ``file``; ``Outputs`` puts it in place."""
+    """One output of a command: write into ``file`` (or, for a tool that opens files
+    itself, to the path ``name``); ``Outputs`` puts it in place."""
 
     flag: str
     path: str
@@ -182,6 +185,7 @@ class Output:
     temp: str | None = None        # temporary file renamed to ``target`` on commit
     target: str | None = None
     keep_on_interrupt: bool = False
+    name: str | None = None
 
     @property
     def label(self) -> str:
@@ -225,14 +229,19 @@ class Outputs:
             self.discard()
 
     def add(self, flag: str, path, mode: str = "w", *, newline: str | None = None,
-            keep_on_interrupt: bool = False) -> Output:
+            keep_on_interrupt: bool = False, by_name: bool = False) -> Output:
         """Check the output ``path`` of option ``flag`` and open where it will be written
-        (``mode`` ``"w"`` for text, ``"wb"`` for bytes)."""
+        (``mode`` ``"w"`` for text, ``"wb"`` for bytes). With ``by_name`` nothing is
+        opened: a tool that opens files itself writes to ``Output.name`` (a temporary
+        file whose name ends like ``path``, so a tool that goes by the extension can)."""
         path = str(path)
         label = f"{flag} {path}" if flag else path
         if path == STDIO:
             if any(o.path == STDIO for o in self.items):
                 raise UserError(f"{label}: only one output can go to standard output")
+            if by_name:
+                return self._keep(Output(flag, path, None, name="/dev/stdout",
+                                         keep_on_interrupt=keep_on_interrupt))
             stream = sys.stdout if "b" not in mode else sys.stdout.buffer
             return self._keep(Output(flag, path, _Guarded(stream, "standard output", True),
                                      keep_on_interrupt=keep_on_interrupt))
@@ -247,6 +256,9 @@ class Outputs:
         if st is not None and stat.S_ISDIR(st.st_mode):
             raise UserError(f"{label}: is a directory, not a file")
         if st is not None and not stat.S_ISREG(st.st_mode):  # a device or FIFO: no rename
+            if by_name:
+                return self._keep(Output(flag, path, None, name=target,
+                                         keep_on_interrupt=keep_on_interrupt))
             try:
                 file = open(target, mode, newline=newline)
             except OSError as exc:
@@ -259,11 +271,15 @@ class Outputs:
         if not os.path.isdir(folder):
             raise UserError(f"{label}: directory {os.path.dirname(path) or '.'} does not exist")
         try:
-            fd, temp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(target)}.",
-                                        suffix=".tmp")
+            fd, temp = tempfile.mkstemp(dir=folder, prefix=TEMP_PREFIX,
+                                        suffix=f"-{os.path.basename(target)}")
         except OSError as exc:
             raise UserError(f"{label}: cannot write in directory "
                             f"{os.path.dirname(path) or '.'}: {_reason(exc)}") from None
+        if by_name:
+            os.close(fd)
+            return self._keep(Output(flag, path, None, temp, target, keep_on_interrupt,
+                                     name=temp))
         file = os.fdopen(fd, mode, newline=newline)
         return self._keep(Output(flag, path, _Guarded(file, label), temp, target,
                                  keep_on_interrupt))
@@ -311,9 +327,9 @@ class Outputs:
 
     def _finish(self, o: Output) -> None:
         """Flush an output to its file (and to the disk, for one about to be renamed)."""
-        raw = o.file._file
+        raw = o.file._file if o.file is not None else None
         try:
-            if not raw.closed:       # a writer may have closed it (Amaranth's VCD writer does)
+            if raw is not None and not raw.closed:  # a writer may have closed it
                 o.file.flush()
                 if o.temp is not None:
                     os.fsync(raw.fileno())
@@ -332,7 +348,7 @@ class Outputs:
 
     @staticmethod
     def _remove(o: Output) -> None:
-        raw = o.file._file
+        raw = o.file._file if o.file is not None else None
         if o.path != STDIO and not getattr(raw, "closed", True):
             try:
                 raw.close()
@@ -361,7 +377,7 @@ def check_folder(flag: str, path) -> None:
         raise UserError(f"{label}: exists and is not a directory")
     try:
         os.makedirs(path, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=path, prefix=".spikekal-check.", suffix=".tmp")
+        fd, probe = tempfile.mkstemp(dir=path, prefix=TEMP_PREFIX, suffix="-check")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

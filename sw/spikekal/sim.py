@@ -3,8 +3,9 @@
 The program's console output goes to stdout as it is written; a summary goes to
 stderr; the exit status is the program's exit code or the status of the halt reason
 (docs/iss.md, "Outcomes and exit statuses"). Engines are looked up in ``ENGINES``:
-``iss`` (the instruction-set simulator) and ``pysim`` (the RTL SoC under Amaranth's
-simulator, docs/core.md), imported only when chosen so the ISS never loads amaranth.
+``iss`` (the instruction-set simulator), ``pysim`` (the RTL SoC under Amaranth's
+simulator, docs/core.md) and ``verilator`` (the same SoC compiled by Verilator),
+imported only when chosen so the ISS never loads amaranth.
 """
 from __future__ import annotations
 
@@ -14,13 +15,15 @@ import sys
 from spikekal.errors import UserError
 from spikekal.memory_map import parse_ram_size
 
-HELP = "run a program on the ISS or the RTL (--engine pysim); exit status = program exit code"
+HELP = ("run a program on the ISS or the RTL (--engine pysim or verilator); "
+        "exit status = program exit code")
 
 # engine name -> "module:function"; the function is (args, entry, segments, console,
 # trace) -> (Outcome, host trace words).
-ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.hw.pysim_engine:simulate"}
+ENGINES = {"iss": "spikekal.sim:run_iss", "pysim": "spikekal.sim:run_pysim",
+           "verilator": "spikekal.sim:run_verilator"}
 # engines that simulate the RTL and so can write a waveform (--vcd)
-RTL_ENGINES = ("pysim",)
+RTL_ENGINES = ("pysim", "verilator")
 
 # A RAM size is parsed the same way by every command (``spikekal asm --ram-size`` too).
 parse_size = parse_ram_size
@@ -47,10 +50,12 @@ def add_arguments(parser) -> None:
                         help="stop at the first instruction starting at or after cycle N "
                              "(ISS: timing-model cycles, equal to the core's)")
     parser.add_argument("--vcd", metavar="FILE",
-                        help="write a waveform of the run (VCD, opens in GTKWave); "
-                             "RTL engines only (--engine pysim)")
-    parser.add_argument("--ram-size", type=str, default=f"{DEFAULT_RAM_SIZE // 1024}K", metavar="SIZE",
-                        help="RAM size at 0x80000000: bytes, 0x hex, or K/M/G (default 256K)")
+                        help="write a waveform of the run (VCD, opens in GTKWave; FST if FILE "
+                             "ends in .fst, verilator only); RTL engines only (--engine pysim "
+                             "or verilator)")
+    parser.add_argument("--ram-size", type=str, default=f"{DEFAULT_RAM_SIZE // 1024}K",
+                        metavar="SIZE", help="RAM size at 0x80000000: bytes, 0x hex, or K/M/G "
+                                             "(default 256K)")
     parser.add_argument("--lanes", type=int, default=None,
                         help="NFU LANES (1, 2, 4, 8): changes NFU latencies, not results")
     parser.add_argument("--host-trace", metavar="FILE",
@@ -87,6 +92,26 @@ def run_iss(args, entry, segments, console, trace):
     return run(machine, args.max_insns, trace, args.max_cycles), machine.host_trace
 
 
+def run_pysim(args, entry, segments, console, trace):
+    """The ``pysim`` engine: the RTL SoC under Amaranth's simulator, with the ISS's limits
+    and a default cycle limit (``DEFAULT_MAX_CYCLES``: an endless loop ends in minutes)."""
+    from spikekal.hw.pysim_engine import DEFAULT_MAX_CYCLES, simulate
+
+    max_cycles = DEFAULT_MAX_CYCLES if args.max_cycles is None else args.max_cycles
+    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
+                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
+                    max_cycles=max_cycles, vcd=args.vcd, console=console, trace=trace)
+
+
+def run_verilator(args, entry, segments, console, trace):
+    """The ``verilator`` engine: the SoC compiled by Verilator (``spikekal.hw.verilator``)."""
+    from spikekal.hw.verilator.model import simulate
+
+    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
+                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
+                    max_cycles=args.max_cycles, vcd=args.vcd, console=console, trace=trace)
+
+
 def _engine(name: str):
     module_name, function = ENGINES[name].split(":")
     return getattr(importlib.import_module(module_name), function)
@@ -94,12 +119,13 @@ def _engine(name: str):
 
 def _plan_outputs(args, outputs):
     """Check every output before the run (``spikekal.files``): the trace writer and the
-    host-trace file; ``args.vcd`` becomes the open waveform file. The traces and the
-    waveform are kept when the run is interrupted, with what it did so far."""
+    host-trace file; ``args.vcd`` becomes the temporary file the engine writes the
+    waveform to. The traces and the waveform are kept when the run is interrupted,
+    with what it did so far."""
     from spikekal.trace import TraceWriter
 
-    if args.vcd is not None:         # the engine writes into the open file
-        args.vcd = outputs.add("--vcd", args.vcd, "w", keep_on_interrupt=True).file
+    if args.vcd is not None:         # the engine opens it itself (Verilator's harness does)
+        args.vcd = outputs.add("--vcd", args.vcd, keep_on_interrupt=True, by_name=True).name
     host = (outputs.add("--host-trace", args.host_trace, "w").file
             if args.host_trace is not None else None)
     if args.trace is None:

@@ -49,14 +49,15 @@ def format_row(row) -> str:
 
 
 class TraceWriter:
-    """Collects commit rows (``append``) into a text file and/or an ``.npz`` file.
+    """Collects commit rows (``append``, or ``extend`` with many) into a text file and/or
+    an ``.npz`` file.
 
     ``text``/``npz`` are open files (``spikekal.files.Outputs`` gives them) or paths,
     written through an ``Outputs`` of the writer's own, so they appear whole at
-    ``close`` or not at all. Rows are packed into NumPy chunks, and each chunk's text
-    lines are written from the same rows, so both forms always hold the same records,
-    also when a run is interrupted between two appends. ``close(outcome, host_trace)``
-    finishes both.
+    ``close`` or not at all. Rows are packed into NumPy chunks, each written to both
+    forms before it counts as done; ``close`` keeps the done rows only (cutting the
+    text back to them), so both forms hold the same records also when a run is
+    interrupted in the middle of a chunk. ``close(outcome, host_trace)`` finishes both.
     """
 
     def __init__(self, text=None, npz=None):
@@ -67,6 +68,8 @@ class TraceWriter:
         self.npz = self._file("--trace npz", npz, "wb")
         self.rows: list[tuple] = []
         self.chunks: list[np.ndarray] = []
+        self.done = 0           # rows in both forms
+        self.text_done = 0      # characters of text those rows take
 
     def _file(self, flag, where, mode):
         if where is None or hasattr(where, "write"):
@@ -78,27 +81,56 @@ class TraceWriter:
         if len(self.rows) >= _CHUNK:
             self._pack()
 
+    def extend(self, records: np.ndarray, text: str) -> None:
+        """Append many rows at once: ``records`` (``TRACE_DTYPE``) and their text lines
+        (``format_row`` of each, newline-terminated), from an engine that made both."""
+        self._pack()
+        self._write(records, text)
+
     def _pack(self) -> None:
-        if self.text is not None and self.rows:
-            self.text.write("".join(format_row(row) + "\n" for row in self.rows))
-        if self.npz is not None:
-            self.chunks.append(np.array(self.rows, dtype=TRACE_DTYPE))
-        self.rows = []
+        if self.rows:
+            rows, self.rows = self.rows, []
+            self._write(np.array(rows, dtype=TRACE_DTYPE),
+                        "".join(format_row(row) + "\n" for row in rows)
+                        if self.text is not None else "")
+
+    def _write(self, records: np.ndarray, text: str) -> None:
+        self.chunks.append(records)
+        if self.text is not None:
+            self.text.write(text)
+        self.done += len(records)
+        self.text_done += len(text)
 
     def records(self) -> np.ndarray:
-        """Every row appended so far as one structured array (npz output only)."""
+        """Every row appended so far as one structured array."""
         self._pack()
-        return np.concatenate(self.chunks)
+        return np.concatenate(self.chunks or [np.zeros(0, dtype=TRACE_DTYPE)])[:self.done]
 
     def close(self, outcome=None, host_trace=()) -> None:
         """Write what is left; ``outcome`` None records a run without one (interrupted)."""
-        self._pack()
+        records = self.records()
+        if self.text is not None and _own_file(self.text):   # text is ASCII: chars = bytes
+            self.text.flush()
+            self.text.truncate(self.text_done)
         if self.npz is not None:
             meta = json.dumps(asdict(outcome)) if outcome is not None else ""
-            np.savez_compressed(self.npz, records=np.concatenate(self.chunks),
-                                outcome=np.array(meta),
+            np.savez_compressed(self.npz, records=records, outcome=np.array(meta),
                                 host_trace=np.array(host_trace, dtype="<u4"))
         self.outputs.commit()
+
+
+def _own_file(file) -> bool:
+    """Whether ``file`` is a file of the trace's own that may be cut back: seekable, and
+    not standard output (which also carries the program's console output)."""
+    import os
+
+    try:
+        if not file.seekable():
+            return False
+        mine, stdout = os.fstat(file.fileno()), os.fstat(1)
+    except (OSError, ValueError, AttributeError):
+        return False
+    return (mine.st_dev, mine.st_ino) != (stdout.st_dev, stdout.st_ino)
 
 
 @dataclass

@@ -16,6 +16,7 @@ from fuzzing import assert_documented_end, budgets, cli, run_property
 from spikekal.asm import assemble
 from spikekal.cli import COMMANDS, build_parser
 from spikekal.elf import elf_bytes
+from spikekal.files import TEMP_PREFIX
 
 STATUSES = {"asm": (0, 1, 2), "sim": range(256), "compare": (0, 1, 2)}
 SOURCE = "_start: li a0, 3\nli a7, 93\necall\n"
@@ -138,7 +139,7 @@ def ends_as_documented(argv) -> None:
             os.chdir(cwd)
         assert_documented_end(argv[0], status, err, STATUSES.get(argv[0], (0, 2)))
         after = _snapshot(root)
-        assert not [name for name in after if name.endswith(".tmp")], after.keys()
+        assert not [name for name in after if Path(name).name.startswith(TEMP_PREFIX)], after
         failed = status == 2 or (argv[0] == "asm" and status == 1)
         named = set(argv) | {f"{word}.npz" for word in argv}   # --trace FILE writes FILE.npz
         for name, data in after.items():
