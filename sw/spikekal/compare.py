@@ -55,8 +55,9 @@ def first_divergence(a, b) -> Divergence | None:
             if a.outcome.get(key) != b.outcome.get(key):
                 return Divergence(n, f"outcome.{key}", a.outcome.get(key), b.outcome.get(key))
     if a.host_trace is not None and b.host_trace is not None:
-        if list(a.host_trace) != list(b.host_trace):
-            return Divergence(n, "host_trace", list(a.host_trace), list(b.host_trace))
+        words_a, words_b = [int(w) for w in a.host_trace], [int(w) for w in b.host_trace]
+        if words_a != words_b:
+            return Divergence(n, "host_trace", words_a, words_b)
     return None
 
 

@@ -1,7 +1,7 @@
 """The files a command reads and writes: clear errors, and outputs that never destroy data.
 
-Inputs: ``read_bytes``/``read_text`` name the path in every error (missing, a folder,
-unreadable, too large, not UTF-8 at line:col); ``-`` is standard input.
+Inputs: ``read_bytes``/``read_text`` name the path in every error (missing, a
+directory, unreadable, too large, not UTF-8 at line:col); ``-`` is standard input.
 
 Outputs go through ``Outputs``, which every command uses the same way::
 
@@ -12,15 +12,18 @@ Outputs go through ``Outputs``, which every command uses the same way::
     # leaving the block renames every output into place; an exception removes them
 
 ``add`` checks an output at once: ``-`` is standard output (for one output only);
-otherwise its folder must take a new file (a temporary file is created there now,
-so the check is real, for root too), it must not be a folder, nor the same file as
-an input or another output by identity (device and inode, so hard and symbolic
-links count). The command writes into the temporary file; on success every
-temporary is completed first, then all are renamed over their targets, so a failure
-leaves an existing file as it was and never a partial one. A target that is not a
-regular file (``/dev/null``, a FIFO) is written directly, since a rename would
-replace the device itself. Write errors (a full disk) become a ``UserError`` naming
-the path.
+otherwise its directory must take a new file (a temporary file is created there
+now, so the check is real, for root too), it must not be a directory or a read-only
+file, nor the same file as an input or another output by identity (device and
+inode, so hard and symbolic links count). The command writes into the temporary
+file (or, with ``by_name``, a tool writes to its name); on success every temporary
+is completed first, then all are renamed over their targets, so a failure leaves an
+existing file as it was and never a partial one; after Ctrl-C only the outputs added
+with ``keep_on_interrupt`` are kept. A target that is not a regular file
+(``/dev/null``, a FIFO) is written directly, since a rename would replace the device
+itself. Write errors (a full disk) become a ``UserError`` naming the path.
+``write_file`` writes one file so; ``check_folder`` checks a directory of results
+before a long command starts.
 """
 from __future__ import annotations
 

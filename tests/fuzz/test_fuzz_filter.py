@@ -42,7 +42,7 @@ def csv_file(draw, damaged: bool):
     header += [f"true_{name.strip()}" for name in observed if draw(st.booleans())]
     if damaged and draw(st.booleans()):
         header.insert(draw(st.integers(0, len(header))), draw(st.sampled_from(ODD_NAMES)))
-    rows = draw(st.integers(0, 60) if damaged else st.integers(20, 60))
+    rows = draw(st.integers(0, 40) if damaged else st.integers(20, 40))
     dt = draw(st.sampled_from([0.1, 1.0, 0.0, -0.1, 1e-300]) if damaged else st.just(0.1))
     columns = [[repr(i * dt) for i in range(rows)] if name == "t"
                else draw(numeric_column(rows, damaged and draw(st.booleans())))

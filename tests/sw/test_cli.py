@@ -50,8 +50,10 @@ def test_a_bug_is_one_line_with_its_place_and_status_70(monkeypatch, capsys):
 
 
 def test_ctrl_c_while_the_commands_are_imported_is_status_130():
-    # a real SIGINT, delivered while the dispatcher imports and builds the parser
-    code = ("import os, signal, sys\nimport spikekal.cli as cli\nbuild = cli.build_parser\n"
+    # a real SIGINT, delivered while the dispatcher imports and builds the parser (Python's
+    # handler is set first: a child of a background job starts with SIGINT ignored)
+    code = ("import os, signal, sys\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "import spikekal.cli as cli\nbuild = cli.build_parser\n"
             "def interrupted():\n    os.kill(os.getpid(), signal.SIGINT)\n    return build()\n"
             "cli.build_parser = interrupted\nsys.exit(cli.main(['sim', 'x.elf']))\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -93,3 +95,14 @@ def test_a_closed_pipe_ends_quietly(listing_source):
     proc.stdout.close()
     assert proc.wait(timeout=60) == 0
     assert proc.stderr.read() == b""
+
+
+def test_every_argument_of_every_command_has_help():
+    import argparse
+
+    from spikekal.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [f"{name} {action.dest}" for name, parser in sub.choices.items()
+               for action in parser._actions if not action.help]
+    assert missing == []

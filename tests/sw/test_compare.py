@@ -1,6 +1,8 @@
 """``spikekal compare`` through the command line on ISS traces: agreement, the first
 divergence (index, pc, field, both values, context rows), lengths, and text against
 ``.npz`` of the same run."""
+import json
+
 import numpy as np
 import pytest
 
@@ -133,3 +135,58 @@ def test_each_row_field_is_compared(capfd, traces, tmp_path, field, index, value
     assert status == 1
     assert err.splitlines()[0].startswith(
         f"traces differ at instruction {index} (pc 0x{RAM_BASE + 4 * index:08x}), field {field}: ")
+
+
+def edited_part(path, out, key, value):
+    """A copy of the ``.npz`` trace at ``path`` with part ``key`` replaced."""
+    with np.load(path) as data:
+        parts = {name: data[name].copy() for name in data.files}
+    parts[key] = value
+    np.savez_compressed(out, **parts)
+    return out
+
+
+def test_outcomes_are_compared_key_by_key(capfd, traces, tmp_path):
+    _, npz, _ = traces
+    with np.load(npz) as data:
+        outcome = json.loads(str(data["outcome"]))
+    assert (outcome["reason"], outcome["code"]) == ("exit", 0)
+    other = edited_part(npz, tmp_path / "code.npz", "outcome",
+                        np.array(json.dumps(dict(outcome, code=1))))
+    status, _, err = compare(capfd, npz, other)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in outcome.code: {npz} 0, {other} 1")
+    # a key only one outcome has differs too (it is None in the other)
+    extra = edited_part(npz, tmp_path / "extra.npz", "outcome",
+                        np.array(json.dumps(dict(outcome, note="x"))))
+    status, _, err = compare(capfd, npz, extra)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in outcome.note: {npz} None, {extra} x")
+
+
+def test_host_traces_are_compared(capfd, traces, tmp_path):
+    _, npz, _ = traces
+    other = edited_part(npz, tmp_path / "host.npz", "host_trace", np.array([7], dtype="<u4"))
+    status, _, err = compare(capfd, npz, other)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in host_trace: {npz} [], {other} [7]")
+
+
+def test_context_rows_start_at_the_first_instruction(capfd, traces, tmp_path):
+    _, npz, _ = traces
+
+    def change(records):
+        records["rd_value"][1] ^= 1
+    changed = edited_npz(npz, tmp_path / "early.npz", change)
+    status, _, err = compare(capfd, npz, changed, "--context", 5)
+    lines = err.splitlines()
+    assert status == 1 and len(lines) == 1 + 1 + 2       # only row 0 comes before row 1
+    assert lines[1].split()[0] == "0" and lines[2].split()[:2] == ["1", "A"]
+    status, _, err = compare(capfd, npz, changed, "--context", 0)
+    assert status == 1 and len(err.splitlines()) == 3     # the message and rows A and B
+
+
+def test_negative_context_is_a_usage_error(capfd, traces):
+    _, npz, _ = traces
+    assert compare(capfd, npz, npz, "--context", -1) == (
+        2, "", "spikekal compare: error: --context -1: must be 0 or more\n")
