@@ -17,9 +17,9 @@ from spikekal.memory_map import RAM_BASE
 CORPUS = sorted((Path(__file__).resolve().parents[1] / "sw" / "corpus").glob("*.s"))
 RAM = 64 << 10
 
-WORDS = sorted(FORMS) + sorted(HANDLERS) + [".endr", ".endm", ".rept", ".macro", ".irp"]
+WORDS = sorted(FORMS) + sorted(HANDLERS) + [".endr", ".endm", ".rept", ".macro", ".irp", "M"]
 REGISTERS = ["zero", "ra", "sp", "a0", "a1", "t0", "s1", "x31", "x32", "fp", "q9"]
-SYMBOLS = ["x", "y", "_start", "loop", ".", "__stack_top", ".Lz", "1b", "1f", "\\a", "\\@"]
+SYMBOLS = ["x", "y", "_start", "loop", ".", "__stack_top", ".Lz", "1b", "1f", "\\a", "\\@", "M a"]
 NUMBERS = st.one_of(
     st.integers(-20, 300).map(str),
     st.integers(-(1 << 70), 1 << 70).map(str),
@@ -76,6 +76,7 @@ SOURCE_REGRESSIONS = [
     "li a0, " + "(" * 2000 + "1" + ")" * 2000,
     "li a0, 0x10000000000000002a",
     ".macro M a\nM \\a\\a\n.endm\nM x",
+    ".macro M\n.byte 1\n.endm\nM",   # the end-of-file padding after an expansion crashed
 ]
 
 

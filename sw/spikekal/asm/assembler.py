@@ -193,12 +193,15 @@ class Assembler:
             raise SourceError(col, f"{what} nested more than {limits.MAX_NESTING} deep")
 
     def run_nested(self, statements: list[Statement]) -> None:
-        """Assemble the statements of a block or an expansion, one level deeper."""
+        """Assemble the statements of a block or an expansion, one level deeper; then the
+        statement that opened it is the current one again."""
+        opener = self.stmt
         self.depth += 1
         try:
             self.run_statements(statements)
         finally:
             self.depth -= 1
+        self.stmt = opener  # not on a LimitReached: that is reported where it happened
 
     def iterate(self, statements: list[Statement], i: int, end: int) -> None:
         """``.irp NAME, values...`` / ``.irpc NAME, chars`` ... ``.endr``: the body once per
