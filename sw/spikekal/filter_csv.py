@@ -50,12 +50,11 @@ MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
 def run(args) -> int:
     from spikekal.files import Outputs
 
-    for flag, low in (("q", 0.0), ("r", None)):
-        value = getattr(args, flag)
-        if value is not None and (not math.isfinite(value) or value < 0
-                                  or (low is None and value == 0)):
-            bound = ">= 0" if low is not None else "> 0 (the filters need some observation noise)"
-            raise UserError(f"--{flag} must be a finite noise level {bound}, got {value}")
+    if args.q is not None and not (math.isfinite(args.q) and args.q >= 0):
+        raise UserError(f"--q must be a finite noise level >= 0, got {args.q}")
+    if args.r is not None and not (math.isfinite(args.r) and args.r > 0):
+        raise UserError(f"--r must be a finite noise level > 0 (the filters need some "
+                        f"observation noise), got {args.r}")
     with Outputs(inputs=[args.file]) as outputs:
         out = (outputs.add("--out", args.out, "w", newline="")
                if args.out is not None else None)

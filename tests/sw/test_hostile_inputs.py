@@ -139,6 +139,19 @@ def test_filter_states_its_column_limit_before_any_work(tmp_path, capfd):
                                      "8 (Spike-Kal's network has at most 16 states, two per column)")
 
 
+def test_the_column_limit_is_the_networks_state_limit():
+    from spikekal.config import NetworkConfig
+    from spikekal.errors import UserError
+    from spikekal.filter_csv import MAX_CV_COLUMNS
+
+    def config(columns):
+        n, m = 2 * columns, columns
+        return NetworkConfig(n_state=n, n_obs=m, input_shift=(0,) * (n + m))
+    config(MAX_CV_COLUMNS)
+    with pytest.raises(UserError, match="n_state"):
+        config(MAX_CV_COLUMNS + 1)
+
+
 # ---- outputs that destroy inputs --------------------------------------------------------
 
 def test_filter_out_is_not_the_input(tmp_path, capfd):
