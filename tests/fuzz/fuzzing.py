@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import re
 import resource
 import sys
@@ -20,8 +21,14 @@ import zlib
 
 import pytest
 from hypothesis import HealthCheck, settings
+from hypothesis.configuration import set_hypothesis_home_dir
 
 from spikekal.cli import main
+
+# Hypothesis keeps working files even without an example database: in the user's
+# cache folder, not in the tree.
+set_hypothesis_home_dir(os.path.join(os.environ.get("XDG_CACHE_HOME")
+                                     or os.path.expanduser("~/.cache"), "spikekal", "hypothesis"))
 
 DEFAULT, SOAK = 200, 20_000
 # Every example must end within these, whatever it holds.
