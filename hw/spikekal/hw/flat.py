@@ -11,7 +11,8 @@ from amaranth.lib import data
 
 
 class FlatView:
-    """Read-only fields of a struct ``layout`` at bit ``offset`` of signal ``root``."""
+    """Read-only fields of a struct ``layout`` at bit ``offset`` of signal ``root``
+    (``view.name``; the elements of an array layout as ``view[index]``)."""
 
     def __init__(self, layout: data.Layout, root: Value, offset: int):
         self._layout, self._root, self._offset = layout, root, offset
@@ -23,6 +24,15 @@ class FlatView:
             field = self._layout[name]
         except KeyError:
             raise AttributeError(f"{self._layout!r} has no field {name!r}") from None
+        return self._read(field)
+
+    def __getitem__(self, index: int):
+        if not isinstance(self._layout, data.ArrayLayout):
+            raise TypeError(f"{self._layout!r} is not an array layout")
+        return self._read(self._layout[index])
+
+    def _read(self, field):
+        """The value of ``field`` (a ``data.Field`` of the layout): one slice of the root."""
         start = self._offset + field.offset
         shape = field.shape
         if isinstance(shape, data.Layout):
