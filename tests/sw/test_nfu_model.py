@@ -17,7 +17,7 @@ from spikekal.isa.table import NFU as ROWS
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU
 from spikekal.nfu.reference import M32, Reference
-from spikekal.nfu.registers import register_map
+from spikekal.nfu.registers import index_of, register_map
 
 
 CONFIGS = [NFUConfig(neurons=40, syn_rows=36, syn_cols=8, layers=3),
@@ -39,12 +39,20 @@ def _operand(rng, c):
 
 
 def _program(seed, c, length):
-    """A seeded random instruction sequence: setup writes, then mixed operations."""
+    """A seeded random instruction sequence: setup writes, then mixed operations.
+
+    RESET_MODE starts as seed % 2 and flips halfway, so every seed runs both spike
+    resets; it draws nothing from ``rng``, so the rest of each program is as it was
+    before the register existed.
+    """
     rng = random.Random(seed)
     regs = register_map(c)
+    mode = index_of("RESET_MODE")
     out = []
     for index, reg in regs.items():
-        if reg.kind == "rw":
+        if index == mode:
+            out.append(("nfu.cfgw", seed % 2, 0, index))
+        elif reg.kind == "rw":
             if reg.name.endswith(("_BASE", "_COUNT")):
                 value = rng.randrange(0, 24)
             else:
@@ -60,8 +68,10 @@ def _program(seed, c, length):
         out.append(("nfu.inject", rng.randrange(c.neurons), rng.randrange(-500, 3000) & M32, 0))
     names = [r.name for r in ROWS]
     weights = [12 if n in ("nfu.tick", "nfu.prop", "nfu.elig", "nfu.reward") else 1 for n in names]
-    indices = list(regs) + [-1, 5, 2047, 37]
-    for _ in range(length):
+    indices = [i for i in regs if i != mode] + [-1, 5, 2047, 37]
+    for step in range(length):
+        if step == length // 2:
+            out.append(("nfu.cfgw", 1 - seed % 2, 0, mode))
         name = rng.choices(names, weights)[0]
         rs1, rs2 = _operand(rng, c), _operand(rng, c)
         if name == "nfu.reward" and rng.random() < 0.7:

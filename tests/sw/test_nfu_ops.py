@@ -72,6 +72,36 @@ def test_tick_saturates_both_bounds():
     assert neuron(nfu, 2)[2:4] == [65535, 65535] and neuron(nfu, 2)[6] == 65535
 
 
+def test_tick_reset_by_subtraction_hand_vector(ticker):
+    """RESET_MODE 1: a spiking V' loses V_TH - V_RESET = 110 instead of becoming V_RESET."""
+    ticker.configure(RESET_MODE=1)
+    put(ticker, 3, v=132, i=0, bias=0)      # V' = 5 + leak(127,2)=95 + 0 = 100: at threshold
+    mask, _ = ticker.tick(1, 3)
+    assert mask == 0b110
+    assert neuron(ticker, 1) == [45, 10, 4, 5, 10, 0, 3]          # below threshold: as mode 0
+    # V' = 123 as in mode 0, minus 110; traces, count and flag exactly as mode 0
+    assert neuron(ticker, 2) == [13, 10, 54, 35, 10, 1, 4]
+    assert neuron(ticker, 3)[0] == -10                             # exactly V_TH -> V_RESET
+
+
+def test_tick_reset_by_subtraction_saturates_above():
+    """The subtraction saturates to the V range: V' is clamped first, then V' - (V_TH -
+    V_RESET); the result is at least V_RESET, so only the upper bound can bind."""
+    nfu = NFU()                                   # K_V = K_I = 0: V' = V_REST + bias
+    nfu.configure(RESET_MODE=1, V_TH=0, V_RESET=VMAX - 5)
+    put(nfu, 0, bias=10)                          # 10 - (0 - (VMAX - 5)) = VMAX + 5 -> VMAX
+    put(nfu, 1, bias=0)                           # at threshold: V_RESET
+    assert nfu.tick(0, 2)[0] == 0b11
+    assert nfu.state.neurons[V, :2].tolist() == [VMAX, VMAX - 5]
+    nfu.configure(V_REST=VMAX, V_TH=VMAX - 100, V_RESET=VMAX - 200)
+    put(nfu, 2, bias=VMAX)                        # V_REST + bias = 2 VMAX, V' = VMAX
+    assert nfu.tick(2, 1)[0] == 1
+    assert nfu.state.neurons[V, 2] == VMAX - 100  # VMAX - 100, not sat(2 VMAX - 100)
+    nfu.configure(RESET_MODE=0)
+    assert nfu.tick(2, 1)[0] == 1
+    assert nfu.state.neurons[V, 2] == VMAX - 200  # mode 0: V_RESET
+
+
 def test_tick_threshold_at_minimum_fires_everything():
     nfu = NFU()
     nfu.configure(V_TH=VMIN)

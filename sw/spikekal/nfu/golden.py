@@ -159,8 +159,9 @@ class NFU:
         """Advance neurons base .. base+count-1 (at most 32) one tick; rd = spike mask (bit k: base+k).
 
         Per neuron: I' = leak(I, K_I); V' = sat(V_REST + leak(V - V_REST, K_V)
-        + rshr(I' + bias, K_IV)); spike = V' >= V_TH, then V' = V_RESET;
-        tr, dec: leak then + A_TR / A_DEC on a spike (saturating); cnt += spike (saturating).
+        + rshr(I' + bias, K_IV)); spike = V' >= V_TH, then V' = V_RESET (RESET_MODE 0)
+        or sat(V' - (V_TH - V_RESET)) (RESET_MODE 1); tr, dec: leak then + A_TR / A_DEC
+        on a spike (saturating); cnt += spike (saturating).
         """
         p = self._plans.tick(self, base & WORD, count & WORD)
         if p.flag:
@@ -180,13 +181,20 @@ class NFU:
             drive += p.vrest_c
         v += drive
         # sat_v: V' above the V maximum is >= V_TH (a register within the V range), so it
-        # fires and is replaced by V_RESET; only the lower bound can survive to be stored
+        # fires; replaced by V_RESET, only the lower bound can survive to be stored, so
+        # the upper one is applied only when a spike subtracts (RESET_MODE 1)
         np.maximum(v, p.vlo, out=v)
         np.greater_equal(v, p.vth, out=p.fired)
         np.copyto(p.spk, p.fired)
         mask = int(p.pow2.dot(p.spk))
         if mask:
-            np.putmask(v, p.fired, p.vreset)
+            if p.subtract:
+                np.minimum(v, p.vhi, out=v)
+                np.subtract(v, p.vstep, out=p.reduced)
+                np.clip(p.reduced, p.vlo, p.vhi, out=p.reduced)
+                np.putmask(v, p.fired, p.reduced)
+            else:
+                np.putmask(v, p.fired, p.vreset)
             np.multiply(p.step_amp, p.spk, out=p.step)   # tr += A_TR, dec += A_DEC, cnt += 1
             p.tail += p.step
             np.minimum(p.tail, p.tail_hi, out=p.tail)

@@ -19,7 +19,8 @@ from spikekal.nfu.config import BIAS, DEC, CNT, MASK_BITS, SPK, TR, E, I, V, W
 from spikekal.nfu.registers import STATUS_RANGE, index_of
 REG = {name: index_of(name) for name in (
     "K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "V_TH", "V_RESET", "V_REST",
-    "A_TR", "A_DEC", "A_PLUS", "A_MINUS", "E_SHIFT", "LR_SHIFT", "W_MIN", "W_MAX")}
+    "A_TR", "A_DEC", "A_PLUS", "A_MINUS", "E_SHIFT", "LR_SHIFT", "W_MIN", "W_MAX",
+    "RESET_MODE")}
 SELECTORS_MAX = 4096  # cached mask -> 0/1 row selectors per layer, for nfu.prop
 PLANS_MAX = 256       # cached plans per kind (random operands must not grow the cache)
 
@@ -71,6 +72,11 @@ class TickPlan:
         self.kiv_c, self.half = const(self.kiv), const((1 << self.kiv) >> 1)
         self.vrest_c, self.vlo = const(self.vrest), const(lo[V])
         self.vth, self.vreset = const(cfg[REG["V_TH"]]), const(cfg[REG["V_RESET"]])
+        # RESET_MODE 1 (subtraction): a spiking V' is reduced by V_TH - V_RESET, saturated
+        self.subtract = cfg[REG["RESET_MODE"]] == 1
+        self.vhi = const(hi[V])
+        self.vstep = const(cfg[REG["V_TH"]] - cfg[REG["V_RESET"]])
+        self.reduced = np.empty(n, dtype=np.int64)
 
 
 class LayerPlan:

@@ -90,7 +90,8 @@ class Reference:
     # ---- the operations -------------------------------------------------------------
     def tick(self, base: int, count: int):
         """Each neuron: I leaks, V leaks towards V_REST and gains (I + bias) >> K_IV,
-        saturated; V >= V_TH spikes (V = V_RESET, traces and count step up)."""
+        saturated; V >= V_TH spikes (traces and count step up) and V becomes V_RESET
+        (RESET_MODE 0) or V - (V_TH - V_RESET), saturated (RESET_MODE 1)."""
         n = self.span(base, count, MASK_BITS)
         mask = 0
         for k in range(n):
@@ -101,7 +102,11 @@ class Reference:
             v = self.sat("v", v)
             spike = v >= self.r("V_TH")
             self.n["i"][j] = i1
-            self.n["v"][j] = self.r("V_RESET") if spike else v
+            if spike and self.r("RESET_MODE"):
+                v = self.sat("v", v - (self.r("V_TH") - self.r("V_RESET")))
+            elif spike:
+                v = self.r("V_RESET")
+            self.n["v"][j] = v
             self.n["tr"][j] = self.sat("tr", leak(self.n["tr"][j], self.r("K_TR"))
                                        + spike * self.r("A_TR"))
             self.n["dec"][j] = self.sat("dec", leak(self.n["dec"][j], self.r("K_DEC"))

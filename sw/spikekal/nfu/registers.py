@@ -67,7 +67,10 @@ _SCALARS = (
     ("LR_SHIFT", 25, "shift", "zero", "learning-rate shift: w += (R * e) >> LR_SHIFT"),
     ("W_MIN", 26, "w", "wmin", "lower weight bound of nfu.reward"),
     ("W_MAX", 27, "w", "wmax", "upper weight bound of nfu.reward"),
+    ("RESET_MODE", 28, "mode", "zero",
+     "spike reset: 0 V = V_RESET; 1 V = sat_v(V - (V_TH - V_RESET)) (subtraction)"),
 )
+SCALAR_NAMES = tuple(name for name, *_ in _SCALARS)  # the registers every NFU has, in order
 
 
 def register_map(config: NFUConfig) -> dict[int, Register]:
@@ -79,6 +82,7 @@ def register_map(config: NFUConfig) -> dict[int, Register]:
         "status": (0, STATUS_BITS), "ro": (0, 0xFFFF), "decay": (0, DECAY_SHIFT_MAX),
         "shift": (0, SHIFT_MAX), "v": (vmin, vmax), "trace": u(config.trace_bits),
         "dec": u(config.dec_bits), "amp": u(config.amp_bits), "w": (wmin, wmax),
+        "mode": (0, 1),
     }
     resets = {"zero": 0, "vmax": vmax, "wmin": wmin, "wmax": wmax,
               "neurons": config.neurons, "syn_rows": config.syn_rows,
