@@ -8,7 +8,7 @@ import pytest
 from spikekal.hw.nfu.testbench import (Divergence, RandomOps, op, run_differential,
                                        run_gateware, suite_configs)
 from spikekal.nfu.golden import NFU as GoldenNFU
-from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE
+from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
 DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES
@@ -93,3 +93,17 @@ def test_full_read_of_the_final_state_matches_golden(lanes):
     for operation in ops:
         golden.execute(operation.instr, operation.word, operation.rs1, operation.rs2)
     assert final == golden.state
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_random_sequences_fire_in_both_reset_modes(which):
+    """The generator sets RESET_MODE and changes it: spiking ticks run under both resets."""
+    config = suite_configs(4)[which]
+    golden = GoldenNFU(config)
+    mode = index_of("RESET_MODE")
+    seen = collections.Counter()
+    for operation in RandomOps(config, 100 * which + 4).sequence(DEFAULT_OPS):
+        value, _ = golden.execute(operation.instr, operation.word, operation.rs1, operation.rs2)
+        if operation.instr.name == "nfu.tick" and value:
+            seen[golden.state.cfg[mode]] += 1
+    assert seen[0] >= 5 and seen[1] >= 5, seen

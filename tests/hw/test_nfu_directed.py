@@ -106,6 +106,26 @@ def test_saturation_at_both_bounds(lanes):
 
 
 @pytest.mark.parametrize("lanes", LANES)
+def test_reset_by_subtraction_and_its_saturation(lanes):
+    """RESET_MODE 1 on the gateware: V' - (V_TH - V_RESET), V_RESET at threshold, the upper
+    clamp (V' clamped first), and mode 0 again (K_V = K_I = 0: V' = V_REST + bias)."""
+    v = lambda n: op("nfu.get.v", rs1=n, rd=5)
+    steps = no_check([cfgw("RESET_MODE", 1), cfgw("V_TH", 100), cfgw("V_RESET", -10),
+                      op("nfu.inject", rs1=0, rs2=123), op("nfu.inject", rs1=1, rs2=100),
+                      op("nfu.inject", rs1=2, rs2=99)])
+    steps += [(op("nfu.tick", rs1=0, rs2=3, rd=5), 0b011), (v(0), 13), (v(1), -10), (v(2), 99)]
+    steps += no_check([cfgw("V_REST", VMAX), cfgw("V_TH", VMAX - 100), cfgw("V_RESET", VMAX - 200),
+                       op("nfu.inject", rs1=3, rs2=VMAX)])
+    steps += [(op("nfu.tick", rs1=3, rs2=1, rd=5), 1), (v(3), VMAX - 100)]
+    steps += [(cfgw("RESET_MODE", 0), None), (op("nfu.tick", rs1=3, rs2=1, rd=5), 1),
+              (v(3), VMAX - 200)]
+    steps += [(cfgw("RESET_MODE", 2), None),
+              (op("nfu.cfgr", imm=index_of("RESET_MODE"), rd=5), 1),   # clamped to 0..1
+              (op("nfu.cfgr", imm=0, rd=5), 2)]                        # STATUS.CFG
+    run_steps(small(lanes), steps)
+
+
+@pytest.mark.parametrize("lanes", LANES)
 def test_decay_and_rounding_small_and_large(lanes):
     config = small(lanes)
     values = [1, -1, 3, -3, VMAX, VMIN, 2, -2]

@@ -303,12 +303,17 @@ class RandomOps:
         regs = [reg for reg in self.registers.values()
                 if reg.index < LAYER_BASE or r.random() < 0.1]
         reg = self._pick(regs)
+        # switch the spike reset often enough that ticks fire under both modes
+        if reg.name != "RESET_MODE" and r.random() < 0.1:
+            reg = self.registers[_index("RESET_MODE")]
         if reg.kind == "w1c":
             return op("nfu.cfgw", rs1=self._pick([1, 2, 4, 7, r.getrandbits(32)]), imm=reg.index)
         if reg.name.startswith("K_") and r.random() < 0.8:
             value = r.randint(0, 15)          # keep decays and threshold realistic mostly
         elif reg.name == "V_TH" and r.random() < 0.7:
             value = r.randint(1, reg.hi // 64)
+        elif reg.name == "RESET_MODE" and r.random() < 0.9:
+            value = r.randint(0, 1)
         else:
             value = self.value(reg.lo, reg.hi)
         return op("nfu.cfgw", rs1=value, imm=reg.index)
@@ -329,7 +334,8 @@ class RandomOps:
                             ("A_DEC", r.randint(1, (1 << c.dec_bits) // 4)),
                             ("A_PLUS", r.randint(1, (1 << c.amp_bits) - 1)),
                             ("A_MINUS", r.randint(1, (1 << c.amp_bits) - 1)),
-                            ("E_SHIFT", r.randint(0, 8)), ("LR_SHIFT", r.randint(0, 10))):
+                            ("E_SHIFT", r.randint(0, 8)), ("LR_SHIFT", r.randint(0, 10)),
+                            ("RESET_MODE", r.randint(0, 1))):
             ops.append(op("nfu.cfgw", rs1=value, imm=_index(name)))
         wmin, wmax = c.signed_range(c.w_bits)
         for _ in range(min(12, c.synapses)):

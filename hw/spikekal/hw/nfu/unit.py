@@ -295,7 +295,7 @@ class _Builder:
         descriptor, in their own module: they change only when an operation is accepted."""
         c, o, m = self.c, self.o, self.m
         N, cb = c.neurons, self.count_bits
-        m.submodules.ranges = rm = Module()
+        m.submodules.ranges = self.ranges_module = rm = Module()
         limit = Mux(o.op == Op.TICK, MASK_BITS, N)
         span_n = Signal(cb)
         with rm.If(o.rs1 < N):
@@ -519,11 +519,14 @@ class _Builder:
     # ---- lane tick ----------------------------------------------------------------------
     def lane_tick(self) -> _Tick:
         """Per lane, the tick of the neuron whose row arrived: leak, drive, threshold,
-        reset, traces and count; and the step's bits of the spike mask."""
+        reset (to V_RESET, or by subtraction with RESET_MODE 1), traces and count; and
+        the step's bits of the spike mask."""
         nfu, m, p, o, cfg = self.nfu, self.m, self.p, self.o, self.cfg
         L = self.lanes
         lo = [lo for lo, _ in nfu.neuron_ranges]
         hi = [hi for _, hi in nfu.neuron_ranges]
+        # what a spike subtracts in RESET_MODE 1; it changes only with a cfgw
+        reset_step = _wire(self.ranges_module, cfg["V_TH"] - cfg["V_RESET"], "reset_step")
         self.lane_syn = []
         tick_modules = []
         for b in range(L):
@@ -541,8 +544,10 @@ class _Builder:
             spike = _wire(tk, v_new >= cfg["V_TH"], f"spike{b}")
             tr_new = leak(tr, cfg["K_TR"])
             dc_new = leak(dc, cfg["K_DEC"])
+            v_reset = Mux(cfg["RESET_MODE"], min_max(v_new - reset_step, lo[V], hi[V]),
+                          cfg["V_RESET"])
             outputs = {
-                V: Mux(spike, cfg["V_RESET"], v_new), I: cur_new,
+                V: Mux(spike, v_reset, v_new), I: cur_new,
                 TR: Mux(spike, min_max(tr_new + cfg["A_TR"], 0, hi[TR]), tr_new),
                 DEC: Mux(spike, min_max(dc_new + cfg["A_DEC"], 0, hi[DEC]), dc_new),
                 SPK: spike, CNT: Mux(spike, min_max(cnt + 1, 0, hi[CNT]), cnt)}
