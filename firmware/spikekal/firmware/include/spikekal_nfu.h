@@ -149,4 +149,43 @@
 #define NFU_CFGW(rs1, imm) \
     __asm__ volatile (".insn i 0x2b, 5, x0, %0, %1" : : "r"((uint32_t)(rs1)), "i"(imm))
 
+/* Configuration register indices (the imm of NFU_CFGR / NFU_CFGW; docs/isa.md).
+   Layer l's descriptor field k is at NFU_CFG_LAYER_BASE + l * NFU_CFG_LAYER_STRIDE
+   + k. */
+#define NFU_CFG_STATUS 0
+#define NFU_CFG_NEURONS 1
+#define NFU_CFG_SYN_ROWS 2
+#define NFU_CFG_SYN_COLS 3
+#define NFU_CFG_LAYERS 4
+#define NFU_CFG_K_V 8
+#define NFU_CFG_K_I 9
+#define NFU_CFG_K_IV 10
+#define NFU_CFG_K_TR 11
+#define NFU_CFG_K_DEC 12
+#define NFU_CFG_K_E 13
+#define NFU_CFG_V_TH 16
+#define NFU_CFG_V_RESET 17
+#define NFU_CFG_V_REST 18
+#define NFU_CFG_IN_SHIFT 19
+#define NFU_CFG_A_TR 20
+#define NFU_CFG_A_DEC 21
+#define NFU_CFG_A_PLUS 22
+#define NFU_CFG_A_MINUS 23
+#define NFU_CFG_E_SHIFT 24
+#define NFU_CFG_LR_SHIFT 25
+#define NFU_CFG_W_MIN 26
+#define NFU_CFG_W_MAX 27
+#define NFU_CFG_RESET_MODE 28
+#define NFU_CFG_LAYER_BASE 32
+#define NFU_CFG_LAYER_STRIDE 8
+#define NFU_CFG_LAYER_PRE_BASE 0
+#define NFU_CFG_LAYER_PRE_COUNT 1
+#define NFU_CFG_LAYER_POST_BASE 2
+#define NFU_CFG_LAYER_POST_COUNT 3
+#define NFU_CFG_LAYER_W_BASE 4
+/* STATUS bits (sticky; writing a 1 to STATUS clears the bit). */
+#define NFU_STATUS_RANGE 1
+#define NFU_STATUS_CFG 2
+#define NFU_STATUS_LAYER 4
+
 #endif /* SPIKEKAL_NFU_H */
