@@ -181,7 +181,9 @@ class _Builder:
     through ``flat`` ones (one slice per field): ``operation`` (the accepted
     instruction), ``step`` (the position of the running operation), ``span`` (the
     ranges SETUP resolved) and ``pipe`` (what the step issued last cycle needs when
-    its data arrive).
+    its data arrive). A builder returns what the next ones need as a small record
+    (``_Ranges``, ``_Issue``, ``_Tick``), or, for values many later builders read,
+    sets attributes its docstring names ("Provides ...").
     """
 
     def __init__(self, nfu: NFU):
@@ -257,7 +259,7 @@ class _Builder:
 
     # ---- memory ports -------------------------------------------------------------------
     def memory_ports(self):
-        """A read and a write port on each bank's three memories."""
+        """A read and a write port on each bank's three memories. Provides ``ports``."""
         nfu, m = self.nfu, self.m
         self.ports = ports = _Ports([], [], [], [], [], [])
         for b in range(self.lanes):
@@ -270,7 +272,8 @@ class _Builder:
                 writes.append(mem.write_port(granularity=1))
 
     def decoder(self):
-        """The operation and field of the offered instruction; ready while idle."""
+        """The operation and field of the offered instruction; ready while idle.
+        Provides ``dec_op``, ``dec_field``."""
         m = self.m
         self.dec_op = Signal(Op)
         self.dec_field = Signal(3)
@@ -280,7 +283,8 @@ class _Builder:
 
     def base_addresses(self):
         """The neuron row each bank addresses (port A, and the writes of single ops and
-        clear): the range base (rs1, or a layer's post base for prop/elig) plus the group."""
+        clear): the range base (rs1, or a layer's post base for prop/elig) plus the group.
+        Provides ``base_row``, ``base_bank`` (the bank of the base neuron), ``neuron_addr``."""
         o, L, lb = self.o, self.lanes, self.lane_bits
         base = Mux((o.op == Op.PROP) | (o.op == Op.ELIG), self.r.post_base, o.rs1)
         self.base_row = base >> lb
@@ -292,7 +296,8 @@ class _Builder:
     # ---- ranges -------------------------------------------------------------------------
     def ranges(self) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
-        descriptor, in their own module: they change only when an operation is accepted."""
+        descriptor, in their own module: they change only when an operation is accepted.
+        Provides ``ranges_module`` (for other values that change only with the registers)."""
         c, o, m = self.c, self.o, self.m
         N, cb = c.neurons, self.count_bits
         m.submodules.ranges = self.ranges_module = rm = Module()
@@ -372,7 +377,8 @@ class _Builder:
     def configuration_access(self):
         """nfu.cfgr / nfu.cfgw in SETUP, and the STATUS update with this cycle's flags.
 
-        One clamp serves every register: the index selects its bounds and signedness."""
+        One clamp serves every register: the index selects its bounds and signedness.
+        Provides ``cfg_value`` (what a cfgr reads)."""
         nfu, o, m = self.nfu, self.o, self.m
         m.submodules.cfg_clamp = cm = Module()
         c_lo, c_hi, c_signed = Signal(signed(33)), Signal(signed(33)), Signal()
@@ -412,7 +418,8 @@ class _Builder:
     # ---- issue --------------------------------------------------------------------------
     def issue(self) -> _Issue:
         """RUN with a step left: issue the step (its reads), advance the step state and
-        latch in ``pipe`` what the step's data will need in the next cycle."""
+        latch in ``pipe`` what the step's data will need in the next cycle. Provides
+        ``pre_now`` (the pre neuron of an elig step)."""
         o, s, r, m = self.o, self.s, self.r, self.m
         L, lb = self.lanes, self.lane_bits
         step, pipe = self.step, self.pipe
@@ -490,7 +497,10 @@ class _Builder:
 
     def read_addresses(self, issue: _Issue):
         """Port A / port B / synapse read addresses. An idle unit reads nothing (an
-        operation's first read is in SETUP), which spares pysim the reads while idle."""
+        operation's first read is in SETUP), which spares pysim the reads while idle.
+        Provides the get/set synapse address (``synapse_bank``, ``synapse_single``), the
+        fields read per bank (``neuron_data``, ``synapse_data``, ``pre_data``: field ->
+        bank -> value) and ``processing`` (the data of an issued step are here)."""
         c, o, m, ports = self.c, self.o, self.m, self.ports
         L, lb = self.lanes, self.lane_bits
         reading = _wire(m, self.phase != Phase.IDLE, "reading")
@@ -520,7 +530,8 @@ class _Builder:
     def lane_tick(self) -> _Tick:
         """Per lane, the tick of the neuron whose row arrived: leak, drive, threshold,
         reset (to V_RESET, or by subtraction with RESET_MODE 1), traces and count; and
-        the step's bits of the spike mask."""
+        the step's bits of the spike mask. Provides ``lane_syn`` (the lanes' synapse
+        modules)."""
         nfu, m, p, o, cfg = self.nfu, self.m, self.p, self.o, self.cfg
         L = self.lanes
         lo = [lo for lo, _ in nfu.neuron_ranges]
@@ -566,7 +577,9 @@ class _Builder:
     # ---- neuron writes ------------------------------------------------------------------
     def neuron_writes(self, tick: _Tick, issue: _Issue):
         """The neuron-row writes of set, inject, clear, tick and prop, and the presynaptic
-        copy of the trace and spike fields; prop's per-lane current accumulation."""
+        copy of the trace and spike fields; prop's per-lane current accumulation.
+        Provides ``set_value`` (the clamped value of a set), ``strobes`` (the module of
+        the write strobes), ``w_set_s``, ``w_elig``, ``w_reward`` and ``field_hot``."""
         c, nfu, m, o, p, cfg = self.c, self.nfu, self.m, self.o, self.p, self.cfg
         N, L = c.neurons, self.lanes
         lo = [lo for lo, _ in nfu.neuron_ranges]
@@ -681,7 +694,8 @@ class _Builder:
 
     # ---- results ------------------------------------------------------------------------
     def results(self, ranges: _Ranges, tick: _Tick, issue: _Issue):
-        """The result of a tick (mask), get (field), cfgr (register) and when it is done."""
+        """The result of a tick (mask), get (field), cfgr (register) and when it is done.
+        Provides ``done``."""
         c, m, o, r, port = self.c, self.m, self.o, self.r, self.port
         span = self.span
         with m.If(self.in_setup):
