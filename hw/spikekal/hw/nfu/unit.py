@@ -114,6 +114,7 @@ class NFU(wiring.Component):
         b = _Builder(self)
         b.memory_ports()
         b.decoder()
+        b.base_addresses()
         ranges = b.ranges()
         b.setup(ranges)
         b.configuration_access()
@@ -196,7 +197,7 @@ class _Builder:
         self.col_addr_bits = _log2(c.syn_cols // L)   # synapse-bank addresses per row
         self.count_bits = max(c.neurons, c.syn_rows, MASK_BITS).bit_length() + 1
         cb = self.count_bits
-        self.phase = Signal(Phase)
+        self.phase = Signal(Phase, name="phase")
         self.in_setup = self.phase == Phase.SETUP
         self.in_run = self.phase == Phase.RUN
         # Registers that change together are fields of one signal (pysim updates each
@@ -229,15 +230,11 @@ class _Builder:
                     if reg.kind != "ro" and index < LAYER_BASE}
         self.layer_regs = [[nfu.cfg[LAYER_BASE + LAYER_STRIDE * layer + k]
                             for k in range(len(LAYER_FIELDS))] for layer in range(c.layers)]
-        # per-bank addressing and write-port control, one module per bank
-        self.bank_mods = []
-        for b in range(L):
-            self.m.submodules[f"bank{b}"] = bank_mod = Module()
-            self.bank_mods.append(bank_mod)
         # the flags SETUP raises and the STATUS bits a cfgw clears
-        self.set_range, self.set_cfg, self.set_layer = Signal(), Signal(), Signal()
-        self.status_clear = Signal(3)
-        self.base_addresses()
+        self.set_range = Signal(name="set_range")
+        self.set_cfg = Signal(name="set_cfg")
+        self.set_layer = Signal(name="set_layer")
+        self.status_clear = Signal(3, name="status_clear")
 
     # ---- helpers ----------------------------------------------------------------------
     def lane_of(self, b, rot):
@@ -275,8 +272,8 @@ class _Builder:
         """The operation and field of the offered instruction; ready while idle.
         Provides ``dec_op``, ``dec_field``."""
         m = self.m
-        self.dec_op = Signal(Op)
-        self.dec_field = Signal(3)
+        self.dec_op = Signal(Op, name="dec_op")
+        self.dec_field = Signal(3, name="dec_field")
         m.submodules.decode = decoder = Module()
         decode_into(decoder, self.port.insn, self.dec_op, self.dec_field)
         m.d.comb += self.port.ready.eq(self.phase == Phase.IDLE)
@@ -284,8 +281,13 @@ class _Builder:
     def base_addresses(self):
         """The neuron row each bank addresses (port A, and the writes of single ops and
         clear): the range base (rs1, or a layer's post base for prop/elig) plus the group.
-        Provides ``base_row``, ``base_bank`` (the bank of the base neuron), ``neuron_addr``."""
+        Provides ``bank_mods`` (per bank, the module of its addressing and write-port
+        control), ``base_row``, ``base_bank`` (the bank of the base neuron), ``neuron_addr``."""
         o, L, lb = self.o, self.lanes, self.lane_bits
+        self.bank_mods = []
+        for b in range(L):
+            self.m.submodules[f"bank{b}"] = bank_mod = Module()
+            self.bank_mods.append(bank_mod)
         base = Mux((o.op == Op.PROP) | (o.op == Op.ELIG), self.r.post_base, o.rs1)
         self.base_row = base >> lb
         self.base_bank = base[:lb] if L > 1 else Const(0, 1)
@@ -390,7 +392,7 @@ class _Builder:
         c_in = _wire(cm, Mux(c_signed, o.rs1.as_signed(), o.rs1), "cfg_in")
         c_clamped = _wire(cm, min_max(c_in, c_lo, c_hi), "cfg_clamped")
         c_changed = _wire(cm, c_clamped != c_in, "cfg_changed")
-        self.cfg_value = Signal(32)
+        self.cfg_value = Signal(32, name="cfg_value")
         with m.If(self.in_setup & ((o.op == Op.CFGR) | (o.op == Op.CFGW))):
             with m.Switch(o.imm):
                 for index, reg in nfu.registers.items():
@@ -714,7 +716,7 @@ class _Builder:
                 with m.Case(f):
                     m.d.comb += get_s.eq(self.pick(self.synapse_data[f], 0, r.get_bank))
         single = self.is_op(Op.SET_N, Op.SET_S, Op.INJECT, Op.CFGR, Op.CFGW)
-        self.done = done = Signal()
+        self.done = done = Signal(name="done")
         m.d.comb += done.eq(
             (self.in_setup & (single | ((o.op == Op.CLEAR) & (ranges.span_n == 0))))
             | (self.in_run & Mux(o.op == Op.CLEAR, issue.last_issue, ~self.s.more)))
