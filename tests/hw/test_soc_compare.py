@@ -7,7 +7,8 @@ import pytest
 from core_asm import EXIT, run_asm
 from spikekal import compare
 from spikekal.errors import UserError
-from spikekal.hw.pysim_engine import outcome, trace_row
+from spikekal.hw.core.retirement import trace_row
+from spikekal.hw.pysim_engine import outcome
 from spikekal.trace import TraceWriter
 from test_soc import iss_trace
 
@@ -30,7 +31,7 @@ def runs():
 
 
 def write(path, rows, result_outcome=None, text=False):
-    writer = TraceWriter(text_path=path) if text else TraceWriter(npz_path=path)
+    writer = TraceWriter(text=path) if text else TraceWriter(npz=path)
     for row in rows:
         writer.append(row)
     writer.close(result_outcome, [])

@@ -1,6 +1,8 @@
 """``spikekal compare`` through the command line on ISS traces: agreement, the first
 divergence (index, pc, field, both values, context rows), lengths, and text against
 ``.npz`` of the same run."""
+import json
+
 import numpy as np
 import pytest
 
@@ -27,7 +29,7 @@ def traces(tmp_path_factory):
     program = tmp / "prog.bin"
     program.write_bytes(straight_line().image())
     for name in ("a", "b"):
-        assert main(["sim", str(program), "--trace", str(tmp / f"{name}.trace")]) == 0
+        assert main(["sim", "--raw", str(program), "--trace", str(tmp / f"{name}.trace")]) == 0
     return tmp / "a.trace", tmp / "a.trace.npz", tmp / "b.trace.npz"
 
 
@@ -111,3 +113,80 @@ def test_cycles_are_compared_between_npz_traces_only(capfd, traces, tmp_path):
     assert status == 1 and err.startswith(
         f"traces differ at instruction 3 (pc 0x{RAM_BASE + 12:08x}), field cycle: ")
     assert compare(capfd, text, shifted)[0] == 0     # text traces carry no cycles
+
+
+# Every field of a commit row (docs/iss.md, "Commit trace"), listed here rather than taken
+# from COMPARED_FIELDS, so that a field dropped from the comparison fails this test.
+ROW_EDITS = [("pc", 4, 0x8000_0100), ("insn", 4, 0x00B2_A023), ("rd", 5, 8),
+             ("rd_value", 5, 0x1234_5679), ("mem", 4, 1), ("mem_addr", 4, DATA + 4),
+             ("mem_size", 4, 2), ("mem_data", 4, 0x1234_5600), ("nfu", 6, 1),
+             ("nfu_latency", 6, 3)]
+
+
+@pytest.mark.parametrize("field, index, value", ROW_EDITS, ids=[e[0] for e in ROW_EDITS])
+def test_each_row_field_is_compared(capfd, traces, tmp_path, field, index, value):
+    _, npz, _ = traces
+
+    def change(records):
+        assert records[field][index] != value
+        records[field][index] = value
+    changed = edited_npz(npz, tmp_path / "changed.npz", change)
+    status, _, err = compare(capfd, npz, changed)
+    assert status == 1
+    assert err.splitlines()[0].startswith(
+        f"traces differ at instruction {index} (pc 0x{RAM_BASE + 4 * index:08x}), field {field}: ")
+
+
+def edited_part(path, out, key, value):
+    """A copy of the ``.npz`` trace at ``path`` with part ``key`` replaced."""
+    with np.load(path) as data:
+        parts = {name: data[name].copy() for name in data.files}
+    parts[key] = value
+    np.savez_compressed(out, **parts)
+    return out
+
+
+def test_outcomes_are_compared_key_by_key(capfd, traces, tmp_path):
+    _, npz, _ = traces
+    with np.load(npz) as data:
+        outcome = json.loads(str(data["outcome"]))
+    assert (outcome["reason"], outcome["code"]) == ("exit", 0)
+    other = edited_part(npz, tmp_path / "code.npz", "outcome",
+                        np.array(json.dumps(dict(outcome, code=1))))
+    status, _, err = compare(capfd, npz, other)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in outcome.code: {npz} 0, {other} 1")
+    # a key only one outcome has differs too (it is None in the other)
+    extra = edited_part(npz, tmp_path / "extra.npz", "outcome",
+                        np.array(json.dumps(dict(outcome, note="x"))))
+    status, _, err = compare(capfd, npz, extra)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in outcome.note: {npz} None, {extra} x")
+
+
+def test_host_traces_are_compared(capfd, traces, tmp_path):
+    _, npz, _ = traces
+    other = edited_part(npz, tmp_path / "host.npz", "host_trace", np.array([7], dtype="<u4"))
+    status, _, err = compare(capfd, npz, other)
+    assert (status, err.splitlines()[0]) == (1, f"traces agree on 12 instructions, then differ "
+                                                f"in host_trace: {npz} [], {other} [7]")
+
+
+def test_context_rows_start_at_the_first_instruction(capfd, traces, tmp_path):
+    _, npz, _ = traces
+
+    def change(records):
+        records["rd_value"][1] ^= 1
+    changed = edited_npz(npz, tmp_path / "early.npz", change)
+    status, _, err = compare(capfd, npz, changed, "--context", 5)
+    lines = err.splitlines()
+    assert status == 1 and len(lines) == 1 + 1 + 2       # only row 0 comes before row 1
+    assert lines[1].split()[0] == "0" and lines[2].split()[:2] == ["1", "A"]
+    status, _, err = compare(capfd, npz, changed, "--context", 0)
+    assert status == 1 and len(err.splitlines()) == 3     # the message and rows A and B
+
+
+def test_negative_context_is_a_usage_error(capfd, traces):
+    _, npz, _ = traces
+    assert compare(capfd, npz, npz, "--context", -1) == (
+        2, "", "spikekal compare: error: --context -1: must be 0 or more\n")
