@@ -81,10 +81,10 @@ def _run_methods(scenario) -> dict:
     on are left empty; the KF diverging is an error, since Spike-Kal learns from it.
     NumPy's overflow warnings are not shown: the check says it once."""
     from spikekal.filters.base import run as run_filter
-    from spikekal.filters.spikekal import steady_gain
+    from spikekal.filters.structure import steady_gain
     from spikekal.methods import methods_for
 
-    with np.errstate(all="ignore"):      # Spike-Kal scales its inputs by this gain
+    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
         if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
             raise UserError("the filters' steady-state Kalman gain diverges on this data "
                             "(the model linearised at the first observation, dt "

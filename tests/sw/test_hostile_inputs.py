@@ -146,7 +146,7 @@ def test_the_column_limit_is_the_networks_state_limit():
 
     def config(columns):
         n, m = 2 * columns, columns
-        return NetworkConfig(n_state=n, n_obs=m, input_shift=(0,) * (n + m))
+        return NetworkConfig(n_state=n, n_obs=m)
     config(MAX_CV_COLUMNS)
     with pytest.raises(UserError, match="n_state"):
         config(MAX_CV_COLUMNS + 1)

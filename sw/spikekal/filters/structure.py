@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 ZERO_TOLERANCE = 1e-12
+RANGE_LIMIT = 1e9                   # an input range beyond this is a model that diverged
 
 
 def steady_gain(scenario, iterations: int = 500):
@@ -89,11 +90,15 @@ def input_range(scenario, components, margin: float = 1.0) -> tuple[float, ...]:
     if not components:
         return ()
     x = np.array(scenario.x0, dtype=float)
-    peak = np.zeros(len(components))
-    for _ in range(scenario.T):
-        x = scenario.model.f(x)
-        peak = np.maximum(peak, np.abs(x[list(components)]))
-    return tuple(float(margin * max(p, 1e-9)) for p in peak)
+    peak = np.abs(x[list(components)])
+    with np.errstate(all="ignore"):
+        for _ in range(scenario.T):
+            x = scenario.model.f(x)
+            seen = np.abs(x[list(components)])
+            if not np.all(np.isfinite(x)) or seen.max() > RANGE_LIMIT:
+                break                       # a model that diverges on this data: its range so far
+            peak = np.maximum(peak, seen)
+    return tuple(float(margin * p) if p > 0 else 1.0 for p in peak)
 
 
 def derive(scenario) -> dict:
