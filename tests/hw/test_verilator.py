@@ -21,7 +21,7 @@ from spikekal.iss import Cause
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from spikekal.sim import run_iss, run_verilator
-from spikekal.trace import TRACE_DTYPE
+from spikekal.trace import TRACE_DTYPE, format_row
 from test_soc import ENGINE_CASES, HALTS, NFU_PROGRAM, PRINT_AFTER, PROGRAMS
 from test_soc_firmware import build
 from verilator_runs import assert_same_run, on_iss, on_verilator, require_verilator
@@ -110,3 +110,15 @@ def test_verilator_equals_pysim(name):
     entry, segments = image(source)
     assert_same_run(on_verilator(entry, segments), pysim, name)
     assert result.halt is not None and TEST_RAM < DEFAULT_RAM_SIZE
+
+
+def test_text_trace_lines_are_the_spike_format_of_the_iss_rows():
+    from spikekal.hw.verilator.model import run_program
+
+    for seed in range(7400, 7405):
+        entry, segments = image(random_program(seed, 300, True))
+        rows, outcome, _, _ = on_iss(entry, segments)
+        chunks = []
+        result = run_program(entry, segments, sink=lambda records, text: chunks.append(text))
+        assert result.outcome == outcome
+        assert "".join(chunks) == "".join(format_row(tuple(r)) + "\n" for r in rows), seed

@@ -8,7 +8,6 @@
 // Every cycle mirrors spikekal.hw.pysim_engine.run: sample the outputs during the
 // cycle, then the clock edge that ends it.
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -43,20 +42,54 @@ inline uint64_t bits(const uint32_t* words, sk::Field f) {
     return value;
 }
 
+// Text output without printf (which cost a third of a traced run).
+struct Line {
+    char text[96];
+    int n = 0;
+    void put(const char* s) { while (*s) text[n++] = *s++; }
+    void hex(uint32_t value, int digits) {  // 0x and at least ``digits`` hex digits
+        while (digits < 8 && value >> (4 * digits)) digits++;
+        text[n++] = '0';
+        text[n++] = 'x';
+        for (int i = digits - 1; i >= 0; i--) text[n++] = "0123456789abcdef"[(value >> (4 * i)) & 15];
+    }
+    void dec(uint32_t value) {
+        char digits[10];
+        int k = 0;
+        do digits[k++] = char('0' + value % 10); while (value /= 10);
+        while (k) text[n++] = digits[--k];
+    }
+};
+
 // The Spike --log-commits line of a row (spikekal.trace.format_row).
 void format_row(std::string& out, const sk::Row& r) {
-    char line[96];
-    int n = snprintf(line, sizeof line, "core   0: 3 0x%08x (0x%08x)", r.pc, r.insn);
-    if (r.rd) n += snprintf(line + n, sizeof line - n, " x%-2u 0x%08x", r.rd, r.rd_value);
-    if (r.mem == sk::MEM_LOAD) {
-        n += snprintf(line + n, sizeof line - n, " mem 0x%08x", r.mem_addr);
-    } else if (r.mem == sk::MEM_STORE) {
-        n += snprintf(line + n, sizeof line - n, " mem 0x%08x 0x%0*x", r.mem_addr,
-                      2 * r.mem_size, r.mem_data);
+    Line line;
+    line.put("core   0: 3 ");
+    line.hex(r.pc, 8);
+    line.put(" (");
+    line.hex(r.insn, 8);
+    line.put(")");
+    if (r.rd) {
+        line.put(" x");
+        line.dec(r.rd);
+        if (r.rd < 10) line.put(" ");  // the register number is left-aligned in 2 columns
+        line.put(" ");
+        line.hex(r.rd_value, 8);
     }
-    if (r.nfu) n += snprintf(line + n, sizeof line - n, " nfu %u", r.nfu_latency);
-    line[n++] = '\n';
-    out.append(line, n);
+    if (r.mem == sk::MEM_LOAD || r.mem == sk::MEM_STORE) {
+        line.put(" mem ");
+        line.hex(r.mem_addr, 8);
+    }
+    if (r.mem == sk::MEM_STORE) {
+        line.put(" ");
+        line.hex(r.mem_data, 2 * r.mem_size);
+    }
+    if (r.nfu) {
+        line.put(" nfu ");
+        line.dec(r.nfu_latency);
+    }
+    line.text[line.n++] = '\n';
+    out.append(line.text, line.n);
 }
 
 }  // namespace
