@@ -33,8 +33,10 @@ from spikekal.hw.verilator import export, tools
 from spikekal.nfu.config import NFUConfig
 
 WAVEFORMS = {None: (), "vcd": ("--trace",), "fst": ("--trace-fst",)}
+# --output-split-cfuncs: functions of at most 3,000 statements; the one function of a
+# LANES 8 model otherwise takes the compiler 4x longer, and runs no faster
 VERILATOR_FLAGS = ("--cc", "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert",
-                   "-Wno-fatal", "-Wno-lint", "-Wno-style")
+                   "--output-split-cfuncs", "3000", "-Wno-fatal", "-Wno-lint", "-Wno-style")
 CXX_FLAGS = ("-std=c++17", "-fPIC", "-fvisibility=hidden", "-DVL_TIME_CONTEXT", "-w")
 OPT_FAST, OPT_SLOW = "-O2", "-O1"   # the model's per-cycle code, its set-up code
 FST_LIBRARIES = ("-llz4", "-lz")    # Verilator's FST writer compresses with both
