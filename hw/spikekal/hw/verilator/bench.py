@@ -28,8 +28,8 @@ BENCH_ITERATIONS = 400_000   # about 4M cycles: 1-4 s per run
 
 def measure(iterations: int = BENCH_ITERATIONS, nfu: NFUConfig | None = None,
             traced: bool = False) -> dict:
-    """Run the loop once; simulated cycles, instructions, CPI and cycles per second
-    (wall time of the simulated cycles; the model built and loaded beforehand)."""
+    """Run the loop once; simulated cycles, instructions, CPI and cycles per wall and
+    per CPU second of the simulated cycles (the model built and loaded beforehand)."""
     program = assemble([("bench.s", LOOP.format(iterations=iterations))], text_base=RAM_BASE)
     segments = [(s.addr, bytes(s.data)) for s in program.sections if s.data]
     lines = []
@@ -47,7 +47,8 @@ def measure(iterations: int = BENCH_ITERATIONS, nfu: NFUConfig | None = None,
                            "expected")
     return {"cycles": result.cycles, "instructions": outcome.instret,
             "cpi": outcome.cycles / outcome.instret,
-            "cycles_per_s": result.cycles / result.seconds}
+            "cycles_per_s": result.cycles / result.seconds,
+            "cycles_per_cpu_s": result.cycles / result.cpu_seconds}
 
 
 WORKLOADS = (("SoC loop", None, False), ("SoC + NFU loop", NFUConfig(), False),
@@ -72,21 +73,22 @@ def build_seconds(nfu: NFUConfig | None) -> float:
 
 
 def bench_verilator(args):
-    """``spikekal bench verilator``: simulated cycles per second of each workload, one
-    sample per repetition (the repetitions interleaved, so a slow stretch of a shared
-    machine spreads over all of them), the loop's CPI, and with ``--build`` the build
-    time of each model (the ``spikekal.bench.TARGETS`` interface)."""
+    """``spikekal bench verilator``: simulated cycles per wall and per CPU second of each
+    workload, one sample per repetition (the workloads interleaved, so a slow stretch
+    of a shared machine spreads over all of them), the loop's CPI, and with ``--build``
+    the build time of each model (the ``spikekal.bench.TARGETS`` interface)."""
     for _, nfu, _ in WORKLOADS:   # build (or find) and load the models first
         measure(10, nfu)
-    samples = {name: [] for name, _, _ in WORKLOADS}
-    cpi = []
+    runs = {name: [] for name, _, _ in WORKLOADS}
     for _ in range(args.repeat):
         for name, nfu, traced in WORKLOADS:
-            run = measure(BENCH_ITERATIONS, nfu, traced)
-            samples[name].append(run["cycles_per_s"])
-        cpi.append(run["cpi"])
-    results = [(name, "cycles/s", values) for name, values in samples.items()]
-    results.append(("loop CPI", "cycles/instruction", cpi))
+            runs[name].append(measure(BENCH_ITERATIONS, nfu, traced))
+    results = []
+    for name, samples in runs.items():
+        results.append((name, "cycles/s", [run["cycles_per_s"] for run in samples]))
+        results.append((f"{name}, CPU time", "cycles/CPU-s",
+                        [run["cycles_per_cpu_s"] for run in samples]))
+    results.append(("loop CPI", "cycles/instruction", [run["cpi"] for run in samples]))
     if getattr(args, "build", False):
         for label, nfu in (("build, SoC", None), ("build, SoC + NFU", NFUConfig())):
             results.append((label, "s", [build_seconds(nfu)]))

@@ -85,7 +85,7 @@ class VerilatorRun:
     ``cycles`` counts simulated clock cycles (pipeline fill and the halting
     retirement included, as ``PysimRun.cycles``); ``records`` is the commit trace
     (``TRACE_DTYPE``) when it was asked for; ``seconds`` the wall time of the
-    simulated cycles alone.
+    simulated cycles alone, ``cpu_seconds`` the process time of the same.
     """
 
     outcome: Outcome
@@ -94,6 +94,7 @@ class VerilatorRun:
     cycles: int
     records: np.ndarray | None = None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
 
 
 def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
@@ -127,7 +128,7 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
     chunks, console_bytes = [], bytearray()
     sim = lib.sk_create(image.ctypes.data_as(ctypes.POINTER(ctypes.c_uint32)), entry,
                         waveform.encode() if waveform else None)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     try:
         state = RUNNING
         while state == RUNNING:
@@ -149,6 +150,7 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
                     sink(rows, ctypes.string_at(status.text, status.text_len).decode())
             lib.sk_clear(sim)
         seconds = time.perf_counter() - start
+        cpu_seconds = time.process_time() - cpu_start
         host_trace = np.ctypeslib.as_array(
             ctypes.cast(status.host_trace, ctypes.POINTER(ctypes.c_uint32)),
             (status.host_trace_len,)).tolist() if status.host_trace_len else []
@@ -158,7 +160,8 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
                               status.record_cycle)
     ended = outcome(record, status.instret, halted=state == HALTED, max_cycles=max_cycles)
     records = (np.concatenate(chunks) if chunks else np.zeros(0, TRACE_DTYPE)) if trace else None
-    return VerilatorRun(ended, bytes(console_bytes), host_trace, status.cycle, records, seconds)
+    return VerilatorRun(ended, bytes(console_bytes), host_trace, status.cycle, records, seconds,
+                        cpu_seconds)
 
 
 def _waveform_format(path: str | None) -> str | None:
