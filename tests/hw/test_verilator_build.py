@@ -2,6 +2,7 @@
 build step is replaced by one that writes a marker, so these tests need no Verilator."""
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -133,3 +134,12 @@ def test_verilator_version_parsing():
 def test_nfu_config_names_the_model():
     assert build.ModelConfig(256 * 1024, NFUConfig(lanes=4), "fst").describe() == \
         "SoC with NFU LANES 4, 256 KiB RAM, FST waveform"
+
+
+def test_sources_key_covers_the_gateware_and_the_isa_table():
+    import spikekal.hw.soc
+    import spikekal.isa.table
+
+    hashed = {path.resolve() for _, path in export.source_files()}
+    for module in (spikekal.hw.soc, spikekal.isa.table, export):
+        assert Path(module.__file__).resolve() in hashed

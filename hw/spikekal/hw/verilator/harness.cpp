@@ -162,11 +162,10 @@ __attribute__((visibility("default"))) Sim* sk_create(const uint32_t* words, uin
 #endif
     SK_MODEL& top = *sim->top;
     top.clk = 0;
-    top.rst = 0;
-    top.reset_pc = entry;
-    top.eval();  // runs the initial blocks (the RAM's zero fill), then the image goes in
+    top.eval();  // runs the initial blocks (the RAM's zero fill), then the program goes in
     auto& ram = SK_RAM(top.rootp);
     for (unsigned i = 0; i < sk::RAM_WORDS; i++) ram[i] = words[i];
+    SK_ENTRY(top.rootp) = entry;
     top.eval();
     sim->dump();
     return sim;
