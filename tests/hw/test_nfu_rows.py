@@ -1,4 +1,6 @@
 """PackedRow: field placement, packing, bit enables and decoding, on hand-worked rows."""
+import re
+
 from amaranth import Const, Module, signed, unsigned
 from amaranth.sim import Simulator
 
@@ -17,24 +19,39 @@ def test_pack_truncates_each_field_to_its_width():
     assert Const.cast(ROW.pack([Const(0, 4), Const(13, 4), Const(0, 1)])).value == 0b101 << 4
 
 
-def evaluate(*values):
-    """The simulator's values of constant expressions (``Mux`` does not fold)."""
+def evaluate(*values, module=None):
+    """The simulator's values of expressions (of signals that ``module`` drives)."""
     got = []
 
     async def read(ctx):
         got.extend(ctx.get(v) for v in values)
 
-    sim = Simulator(Module())
+    sim = Simulator(module or Module())
     sim.add_testbench(read)
     sim.run()
     return got
 
 
 def test_enable_spreads_one_bit_over_its_field():
-    on_off_on = ROW.enable([Const(1, 1), Const(0, 1), Const(1, 1)])
-    off_on_off = ROW.enable([Const(0, 1), Const(1, 1), Const(0, 1)])
+    m = Module()
+    on_off_on = ROW.enable(m, [Const(1, 1), Const(0, 1), Const(1, 1)])
+    off_on_off = ROW.enable(m, [Const(0, 1), Const(1, 1), Const(0, 1)])
     assert len(on_off_on) == ROW.width
-    assert evaluate(on_off_on, off_on_off) == [0b1000_1111, 0b0111_0000]
+    assert evaluate(on_off_on, off_on_off, module=m) == [0b1000_1111, 0b0111_0000]
+
+
+def test_a_field_is_written_as_one_slice_in_verilog():
+    # one enable per field, not per bit: Verilator then tests 3 enables, not 8
+    from amaranth.back import verilog
+    from amaranth.lib.memory import Memory
+
+    m = Module()
+    m.submodules.mem = mem = Memory(shape=ROW.width, depth=4, init=[])
+    write = mem.write_port(granularity=1)
+    m.d.comb += write.en.eq(ROW.enable(m, [write.addr[0], write.addr[1], ~write.addr[0]]))
+    text = verilog.convert(m, ports=[write.addr, write.data], emit_src=False)
+    written = re.findall(r"mem\[[^]]+\]\[(\d+):(\d+)\] <=", text)
+    assert sorted(written) == [("3", "0"), ("6", "4"), ("7", "7")]
 
 
 def test_decode_sign_extends_signed_fields():

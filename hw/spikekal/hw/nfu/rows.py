@@ -8,7 +8,7 @@ side by side, unpadded; the write port has one enable bit per data bit
 """
 from __future__ import annotations
 
-from amaranth import Cat, Const, Mux, Shape, Value
+from amaranth import Cat, Shape, Signal, Value
 
 
 class PackedRow:
@@ -36,13 +36,16 @@ class PackedRow:
         """The row value holding ``values`` (one per field, truncated to the field's width)."""
         return Cat(*[Value.cast(value)[:shape.width] for value, shape in zip(values, self.shapes)])
 
-    def enable(self, enables) -> Value:
+    def enable(self, module, enables) -> Value:
         """The write port's bit enables for one enable per field.
 
-        A ``Mux`` to all ones, not ``en.replicate(width)``: pysim would evaluate a
-        replicated expression once per bit (it has no common subexpressions)."""
-        return Cat(*[Mux(en, Const((1 << shape.width) - 1, shape.width), Const(0, shape.width))
-                     for en, shape in zip(enables, self.shapes)])
+        The field enables are one signal, driven in ``module`` (comb), each bit
+        replicated over its field: replicating an expression would make pysim evaluate
+        it once per bit, and repeating one bit lets Yosys write a field as one slice,
+        so Verilator tests one enable per field, not one per bit."""
+        fields = Signal(len(self.shapes), name="field_en")
+        module.d.comb += fields.eq(Cat(*enables))
+        return Cat(*[fields[k].replicate(shape.width) for k, shape in enumerate(self.shapes)])
 
     def decode(self, word: int) -> list[int]:
         """The field values of a row read from the simulator (an unsigned integer)."""

@@ -487,9 +487,9 @@ class NFU(wiring.Component):
             # tick and prop write from the pipeline registers, every other write in SETUP
             # or at issue (no two kinds in one cycle, so the fields share one address)
             addr = Mux(w_tick | w_prop, nrow_p[b], naddr[b])
-            bk.d.comb += [wr_n[b].en.eq(self.neuron_row.enable(enables)), wr_n[b].addr.eq(addr),
+            bk.d.comb += [wr_n[b].en.eq(self.neuron_row.enable(bk, enables)), wr_n[b].addr.eq(addr),
                           wr_n[b].data.eq(self.neuron_row.pack(values)),
-                          wr_pre[b].en.eq(self.pre_row.enable([enables[TR], enables[SPK]])),
+                          wr_pre[b].en.eq(self.pre_row.enable(bk, [enables[TR], enables[SPK]])),
                           wr_pre[b].addr.eq(addr),
                           wr_pre[b].data.eq(self.pre_row.pack([values[TR], values[SPK]]))]
 
@@ -521,7 +521,7 @@ class NFU(wiring.Component):
             w_en = (set_here & field_hot[W]) | (w_reward & act_p[b])
             e_en = (set_here & field_hot[E]) | (w_elig & act_p[b])
             bk.d.comb += [
-                wr_s[b].en.eq(self.syn_row.enable([w_en, e_en])),
+                wr_s[b].en.eq(self.syn_row.enable(bk, [w_en, e_en])),
                 wr_s[b].addr.eq(Mux(w_reward | w_elig, saddr_p[b], s_addr)),
                 wr_s[b].data.eq(self.syn_row.pack([Mux(w_reward, w_new, set_value),
                                                    Mux(w_elig, e_new, set_value)])),
