@@ -107,7 +107,7 @@ def test_missing_verilator_is_one_clear_error(monkeypatch, tmp_path, capsys):
     program = tmp_path / "p.bin"
     program.write_bytes(bytes(8))
     try:
-        status = main(["sim", str(program), "--engine", "verilator", "--ram-size", "4K"])
+        status = main(["sim", "--raw", str(program), "--engine", "verilator", "--ram-size", "4K"])
     finally:
         tools.verilator.cache_clear()
     err = capsys.readouterr().err

@@ -25,6 +25,9 @@ from spikekal.iss.outcome import Cause, Outcome
 from spikekal.nfu.config import NFUConfig
 
 CLOCK_PERIOD = 1e-6
+# ``spikekal sim --engine pysim`` stops here unless --max-cycles says otherwise: about
+# three minutes at the engine's 5,000 cycles/s (docs/hardware.md), not days.
+DEFAULT_MAX_CYCLES = 1_000_000
 
 
 @dataclass
