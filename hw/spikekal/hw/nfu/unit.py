@@ -647,9 +647,9 @@ class _Builder:
             # or at issue (no two kinds in one cycle, so the fields share one address)
             addr = Mux(w_tick | w_prop, p.neuron_row[b], self.neuron_addr[b])
             write, pre_write = self.ports.neuron_write[b], self.ports.pre_write[b]
-            bk.d.comb += [write.en.eq(nfu.neuron_row.enable(enables)), write.addr.eq(addr),
+            bk.d.comb += [write.en.eq(nfu.neuron_row.enable(bk, enables)), write.addr.eq(addr),
                           write.data.eq(nfu.neuron_row.pack(values)),
-                          pre_write.en.eq(nfu.pre_row.enable([enables[TR], enables[SPK]])),
+                          pre_write.en.eq(nfu.pre_row.enable(bk, [enables[TR], enables[SPK]])),
                           pre_write.addr.eq(addr),
                           pre_write.data.eq(nfu.pre_row.pack([values[TR], values[SPK]]))]
 
@@ -688,7 +688,7 @@ class _Builder:
             e_en = (set_here & self.field_hot[E]) | (self.w_elig & p.active[b])
             write = self.ports.synapse_write[b]
             bk.d.comb += [
-                write.en.eq(nfu.syn_row.enable([w_en, e_en])),
+                write.en.eq(nfu.syn_row.enable(bk, [w_en, e_en])),
                 write.addr.eq(Mux(self.w_reward | self.w_elig, p.synapse_addr[b], s_addr)),
                 write.data.eq(nfu.syn_row.pack([Mux(self.w_reward, w_new, self.set_value),
                                                 Mux(self.w_elig, e_new, self.set_value)])),
