@@ -1,12 +1,28 @@
-"""Shared pytest configuration: external tools are looked up once here."""
-import shutil
+"""Shared fixtures: the external tools a test needs, looked up once per session.
 
+Each skips the tests that request it when its tool is missing, saying which
+(.ci/run installs them all).
+"""
 import pytest
 
+from tests.support.gnu import Binutils, Gcc
 
-def require_tool(name: str) -> str:
-    """Path of an external tool, or skip the test saying which tool is missing."""
-    path = shutil.which(name)
-    if path is None:
-        pytest.skip(f"{name} not installed (.ci/run installs it)")
-    return path
+
+@pytest.fixture(scope="session")
+def binutils() -> Binutils:
+    """The RISC-V GNU binutils (as, ld, objcopy, objdump, readelf, addr2line)."""
+    return Binutils.require()
+
+
+@pytest.fixture(scope="session")
+def gcc() -> Gcc:
+    """The RISC-V GCC."""
+    return Gcc.require()
+
+
+@pytest.fixture(scope="session")
+def verilator() -> None:
+    """Verilator 5 and a C++ compiler, for the Verilator engine."""
+    from tests.support.verilator_runs import require_verilator  # imports the gateware
+
+    require_verilator()

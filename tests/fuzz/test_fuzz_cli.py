@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 from hypothesis import strategies as st
 
-from fuzzing import assert_documented_end, budgets, cli, run_property
 from spikekal.asm import assemble
 from spikekal.cli import COMMANDS, build_parser
 from spikekal.elf import elf_bytes
 from spikekal.files import TEMP_PREFIX
+from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 STATUSES = {"asm": (0, 1, 2), "sim": range(256), "compare": (0, 1, 2)}
 SOURCE = "_start: li a0, 3\nli a7, 93\necall\n"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-from fuzzing import assert_documented_end, budgets, cli, run_property
+from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 OBSERVED = ["x", "y", "X1", "pos", "\u00fc", " z "]
 ODD_NAMES = ["", " ", "t", "x", "a,b", "true_", "true_q"]

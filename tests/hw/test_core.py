@@ -7,20 +7,16 @@ cost model in docs/core.md.
 import pytest
 from amaranth.sim import Simulator
 
-from core_asm import EXIT, final_registers, retire_cycles, run_asm
-from isa_suite import muldiv_reference
 from spikekal.hw.core.decoder import UNITS, Decoder
 from spikekal.hw.core.divider import EXTRA_CYCLES
 from spikekal.hw.core.layouts import Unit
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import INSTRUCTIONS, REGISTERS as R
+from tests.support.bits import M32, signed32
+from tests.support.core_asm import EXIT, final_registers, retire_cycles, run_asm
+from tests.support.isa_suite import muldiv_reference
 
-M32 = 0xFFFF_FFFF
 INT_MIN = 0x8000_0000
-
-
-def signed(x):
-    return x - (1 << 32) if x & INT_MIN else x
 
 
 def test_decoder_follows_the_table():
@@ -93,10 +89,10 @@ def test_alu_results_match_the_specification():
     regs = final_registers(result)
     expected = {
         "a0": (a + b) & M32, "a1": (a - b) & M32, "a2": (a << (b & 31)) & M32,
-        "a3": int(signed(b) < signed(a)), "a4": int(b < a), "a5": a ^ b,
-        "a6": b >> (a & 31), "a7": (signed(b) >> (a & 31)) & M32, "t0": a | b, "t1": a & b,
+        "a3": int(signed32(b) < signed32(a)), "a4": int(b < a), "a5": a ^ b,
+        "a6": b >> (a & 31), "a7": (signed32(b) >> (a & 31)) & M32, "t0": a | b, "t1": a & b,
         "t2": (b - 2048) & M32, "t3": 1, "t4": int(b < ((-6) & M32)), "t5": a ^ M32,
-        "s2": (signed(b) >> 1) & M32, "s3": 1, "s4": (a << 4) & M32, "s5": 0xABCDE000,
+        "s2": (signed32(b) >> 1) & M32, "s3": 1, "s4": (a << 4) & M32, "s5": 0xABCDE000,
         "s7": a & 0xF0, "s8": a | 0xFFFF_FFF0,
     }
     assert {name: regs.get(R[name]) for name in expected} == expected
@@ -230,7 +226,7 @@ def test_byte_and_halfword_loads_and_stores():
 BRANCH_CASES = [(a, b) for a in (0, 1, -1, INT_MIN, 0x7FFF_FFFF) for b in (0, 1, -1, INT_MIN)]
 CONDITIONS = {
     "beq": lambda a, b: a == b, "bne": lambda a, b: a != b,
-    "blt": lambda a, b: signed(a) < signed(b), "bge": lambda a, b: signed(a) >= signed(b),
+    "blt": lambda a, b: signed32(a) < signed32(b), "bge": lambda a, b: signed32(a) >= signed32(b),
     "bltu": lambda a, b: a < b, "bgeu": lambda a, b: a >= b,
 }
 

@@ -4,13 +4,13 @@ from argparse import Namespace
 
 import pytest
 
-from core_asm import EXIT, run_asm
 from spikekal import compare
 from spikekal.errors import UserError
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome
 from spikekal.trace import TraceWriter
-from test_soc import iss_trace
+from tests.support.core_asm import EXIT, run_asm
+from tests.support.soc_cases import iss_trace
 
 PROGRAM = """
     li a0, 5

@@ -1,36 +1,18 @@
 """GCC-built C firmware (firmware/spikekal/firmware/examples, crt0 + link.ld) on the SoC: the commit trace,
 console output and outcome equal the ISS's (with its default timing model)."""
-import subprocess
-from pathlib import Path
-
 import pytest
 
-from conftest import require_tool
-from spikekal import firmware_gen
 from spikekal.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome, run
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE, SoC
-from spikekal.iss import Machine
-from spikekal.iss import run as iss_run
+from spikekal.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU as GoldenNFU
 
-FIRMWARE = Path(firmware_gen.include_dir()).parent
-CFLAGS = ["-march=rv32im", "-mabi=ilp32", "-O2", "-nostdlib", "-ffreestanding"]
 
-
-def build(tmp_path: Path, name: str) -> Path:
-    gcc = require_tool("riscv64-unknown-elf-gcc")
-    elf = tmp_path / f"{name}.elf"
-    subprocess.run([gcc, *CFLAGS, "-I", str(FIRMWARE / "include"), "-T",
-                    str(FIRMWARE / "link.ld"), str(FIRMWARE / "crt0.S"),
-                    str(FIRMWARE / "examples" / f"{name}.c"), "-o", str(elf)], check=True)
-    return elf
-
-
-def check_example(tmp_path, name: str):
-    entry, segments = load_image(build(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
+def check_example(gcc, tmp_path, name: str):
+    entry, segments = load_image(gcc.example(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
     console, rows = bytearray(), []
     machine = Machine(DEFAULT_RAM_SIZE, nfu=GoldenNFU(NFUConfig()), console=console.append)
     machine.load(entry, segments)
@@ -46,11 +28,11 @@ def check_example(tmp_path, name: str):
 
 
 @pytest.mark.parametrize("name", ["matrix", "nfu_demo"])
-def test_c_example_matches_the_iss(tmp_path, name):
-    assert check_example(tmp_path, name).reason == "exit"
+def test_c_example_matches_the_iss(gcc, tmp_path, name):
+    assert check_example(gcc, tmp_path, name).reason == "exit"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sort", "crc32"])
-def test_long_c_example_matches_the_iss(tmp_path, name):
-    assert check_example(tmp_path, name).reason == "exit"
+def test_long_c_example_matches_the_iss(gcc, tmp_path, name):
+    assert check_example(gcc, tmp_path, name).reason == "exit"

@@ -6,14 +6,13 @@ from pathlib import Path
 
 import pytest
 
-from core_asm import EXIT
 from spikekal.asm import assemble
 from spikekal.cli import main
 from spikekal.elf import write_elf
 from spikekal.hw.core.layouts import PIPELINE_FILL
 from spikekal.iss.outcome import STATUS
 from spikekal.trace import read_trace
-from test_soc_firmware import build
+from tests.support.core_asm import EXIT
 
 HELLO = (Path(__file__).resolve().parents[1] / "programs" / "hello.s").read_text()
 PRINT_OK = "li t1, 0x10000000\nli t2, 'o'\nsb t2, 0(t1)\nli t2, 'k'\nsb t2, 0(t1)\n"
@@ -57,8 +56,8 @@ def test_assembled_program_same_output_summary_status_and_trace(capfd, tmp_path)
     assert "exit code 42 (0x2a) after 72 instructions, " in err and ", CPI " in err
 
 
-def test_c_firmware_example_same_on_both_engines(capfd, tmp_path):
-    status, out, _ = both_engines(capfd, tmp_path, build(tmp_path, "nfu_demo"))
+def test_c_firmware_example_same_on_both_engines(capfd, gcc, tmp_path):
+    status, out, _ = both_engines(capfd, tmp_path, gcc.example(tmp_path, "nfu_demo"))
     assert status == 0 and out
 
 

@@ -10,26 +10,28 @@ from argparse import Namespace
 import numpy as np
 import pytest
 
-from core_asm import EXIT, TEST_RAM, image, run_asm
-from isa_suite import SUITE_FILE
-from random_programs import random_program
 from spikekal.cli import main
 from spikekal.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome as pysim_outcome
-from spikekal.iss import Cause
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.iss import Cause
 from spikekal.nfu.config import NFUConfig
 from spikekal.sim import run_iss, run_verilator
 from spikekal.trace import TRACE_DTYPE, format_row
-from test_soc import ENGINE_CASES, HALTS, NFU_PROGRAM, PRINT_AFTER, PROGRAMS
-from test_soc_firmware import build
-from verilator_runs import assert_same_run, on_iss, on_verilator, require_verilator
+from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm
+from tests.support.isa_suite import SUITE_FILE
+from tests.support.random_programs import random_program
+from tests.support.soc_cases import (
+    ENGINE_CASES,
+    HALTS,
+    NFU_PROGRAM,
+    PRINT_AFTER,
+    PROGRAMS,
+)
+from tests.support.verilator_runs import assert_same_run, on_iss, on_verilator
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _tools():
-    require_verilator()
+pytestmark = pytest.mark.usefixtures("verilator")
 
 
 def test_isa_suite_through_the_cli_equals_the_iss(tmp_path, capfd):
@@ -51,8 +53,8 @@ def test_isa_suite_through_the_cli_equals_the_iss(tmp_path, capfd):
 
 
 @pytest.mark.parametrize("name", ["matrix", "nfu_demo"])
-def test_c_example_equals_the_iss(tmp_path, name):
-    entry, segments = load_image(build(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
+def test_c_example_equals_the_iss(gcc, tmp_path, name):
+    entry, segments = load_image(gcc.example(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
     iss = on_iss(entry, segments)
     assert iss[1].reason == "exit" and iss[2]
     assert_same_run(on_verilator(entry, segments), iss, name)

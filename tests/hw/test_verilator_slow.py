@@ -15,21 +15,15 @@ from pathlib import Path
 
 import pytest
 
-from core_asm import image
-from random_programs import Generator, random_program
 from spikekal.elf import load_image
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
-from test_soc_firmware import build
-from verilator_runs import assert_same_run, iss_runs, on_iss, on_verilator, require_verilator
+from tests.support.core_asm import image
+from tests.support.random_programs import Generator, random_program
+from tests.support.verilator_runs import assert_same_run, iss_runs, on_iss, on_verilator
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("verilator")]
 NFU_RAM = 64 * 1024     # the LANES models: a smaller RAM emits faster; programs fit
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _tools():
-    require_verilator()
 
 
 def rv32im_program(seed: int):
@@ -95,8 +89,8 @@ def test_100000_random_nfu_operations_equal_the_iss(lanes):
 
 
 @pytest.mark.parametrize("name", ["sort", "crc32"])
-def test_long_c_example_equals_the_iss(tmp_path, name):
-    entry, segments = load_image(build(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
+def test_long_c_example_equals_the_iss(gcc, tmp_path, name):
+    entry, segments = load_image(gcc.example(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
     iss = on_iss(entry, segments)
     assert iss[1].reason == "exit" and iss[2]
     assert_same_run(on_verilator(entry, segments), iss, name)

@@ -9,47 +9,18 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import require_tool
 
 from spikekal.asm import assemble
 from spikekal.asm.output import raw_binary
 from spikekal.elf import read_elf, write_elf
 
-LINK_LD = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld"
-GAS_FLAGS = ["-march=rv32im_zicsr", "-mabi=ilp32", "-mno-relax"]
 
-
-def gnu_link(sources: list[tuple[str, str]], tmp: Path) -> Path:
-    """Assemble each source with GNU as and link them with firmware/spikekal/firmware/link.ld."""
-    gas = require_tool("riscv64-unknown-elf-as")
-    ld = require_tool("riscv64-unknown-elf-ld")
-    objects = []
-    for name, text in sources:
-        src = tmp / name
-        src.write_text(text)
-        obj = src.with_suffix(".o")
-        subprocess.run([gas, *GAS_FLAGS, "-o", str(obj), str(src)], check=True,
-                       capture_output=True)
-        objects.append(str(obj))
-    elf = tmp / "gnu.elf"
-    subprocess.run([ld, "-m", "elf32lriscv", "-T", str(LINK_LD), "-o", str(elf), *objects],
-                   check=True, capture_output=True)
-    return elf
-
-
-def gnu_binary(elf: Path) -> bytes:
-    objcopy = require_tool("riscv64-unknown-elf-objcopy")
-    out = elf.with_suffix(".bin")
-    subprocess.run([objcopy, "-O", "binary", str(elf), str(out)], check=True)
-    return out.read_bytes()
-
-
-def assert_same_as_gnu(sources, tmp_path):
-    elf = gnu_link(sources, tmp_path)
+def assert_same_as_gnu(binutils, sources, tmp_path):
+    elf = binutils.link(sources, tmp_path, "gnu.elf")
     ours = assemble(sources)
     theirs = {s.name: (s.addr, s.size, s.kind) for s in read_elf(elf).sections if s.size}
     assert {s.name: (s.addr, s.size, s.kind) for s in ours.sections if s.size} == theirs
-    expected = gnu_binary(elf)
+    expected = binutils.binary(elf)
     got = raw_binary(ours)
     first = next((i for i, (a, b) in enumerate(zip(expected, got)) if a != b), None)
     assert got == expected, f"first difference at byte {first}, lengths {len(got)} / " \
@@ -147,8 +118,8 @@ scratch: .zero 64
 """
 
 
-def test_program_equals_gnu(tmp_path):
-    ours = assert_same_as_gnu([("prog.s", PROGRAM)], tmp_path)
+def test_program_equals_gnu(binutils, tmp_path):
+    ours = assert_same_as_gnu(binutils, [("prog.s", PROGRAM)], tmp_path)
     assert ours.entry == 0x8000_0000
 
 
@@ -182,11 +153,11 @@ ALIGNMENT = r"""
 """
 
 
-def test_alignment_quirks_equal_gnu(tmp_path):
-    assert_same_as_gnu([("align.s", ALIGNMENT)], tmp_path)
+def test_alignment_quirks_equal_gnu(binutils, tmp_path):
+    assert_same_as_gnu(binutils, [("align.s", ALIGNMENT)], tmp_path)
 
 
-def test_li_values_equal_gnu(tmp_path):
+def test_li_values_equal_gnu(binutils, tmp_path):
     rng = random.Random(20261213)
     edges = [0, 1, -1, 2047, 2048, -2048, -2049, 0x7FF, 0x800, 0xFFF, 0x1000, 0x7FFFF800,
              0x7FFFFFFF, 0x80000000, 0x80000800, 0xFFFFF7FF, 0xFFFFF800, 0xFFFFFFFF,
@@ -195,7 +166,7 @@ def test_li_values_equal_gnu(tmp_path):
     values += [rng.randrange(-4096, 4096) << rng.randrange(0, 20) for _ in range(100)]
     values = [v for v in values if -(1 << 31) <= v < (1 << 32)]
     text = "".join(f"    li x{1 + i % 31}, {v}\n" for i, v in enumerate(values))
-    assert_same_as_gnu([("li.s", text)], tmp_path)
+    assert_same_as_gnu(binutils, [("li.s", text)], tmp_path)
 
 
 EXPRESSIONS = r"""
@@ -209,30 +180,29 @@ e:
 """
 
 
-def test_expressions_equal_gnu(tmp_path):
-    assert_same_as_gnu([("expr.s", EXPRESSIONS)], tmp_path)
+def test_expressions_equal_gnu(binutils, tmp_path):
+    assert_same_as_gnu(binutils, [("expr.s", EXPRESSIONS)], tmp_path)
 
 
-def test_two_files_equal_gnu(tmp_path):
+def test_two_files_equal_gnu(binutils, tmp_path):
     a = ".globl f, shared\nf: addi a0, a0, 1\nret\nlocal: .byte 1\n.data\nshared: .word f\n"
     b = (".globl _start\n_start: call f\nla a1, shared\nlw a2, shared\nlocal: j local\n"
          ".data\n.word local\n.section .rodata\n.asciz \"b\"\n")
-    assert_same_as_gnu([("a.s", a), ("b.s", b)], tmp_path)
+    assert_same_as_gnu(binutils, [("a.s", a), ("b.s", b)], tmp_path)
 
 
-def test_numeric_labels_and_insn_equal_gnu(tmp_path):
+def test_numeric_labels_and_insn_equal_gnu(binutils, tmp_path):
     text = ("1: j 1f\n1: j 1b\n2: bnez a0, 1b\n1: j 2b\n10: beq a0, a1, 10b\n"
             ".insn r CUSTOM_0, 0, 5, a0, a1, a2\n.insn r 0x2b, 7, 0x7f, t0, t1, t2\n"
             ".insn i CUSTOM_1, 4, a0, a1, -1\n.insn i LOAD, 2, a0, 8(sp)\n"
             ".insn s STORE, 1, a0, -4(sp)\n.insn b BRANCH, 1, a0, a1, 1b\n"
             ".insn u LUI, a0, 0xfffff\n.insn j JAL, x0, 10b\n.insn sb BRANCH, 0, a0, a0, .\n"
             ".insn uj JAL, ra, .\n")
-    assert_same_as_gnu([("labels.s", text)], tmp_path)
+    assert_same_as_gnu(binutils, [("labels.s", text)], tmp_path)
 
 
-def test_gnu_tools_read_our_elf(tmp_path):
-    objdump = require_tool("riscv64-unknown-elf-objdump")
-    readelf = require_tool("riscv64-unknown-elf-readelf")
+def test_gnu_tools_read_our_elf(binutils, tmp_path):
+    objdump, readelf = binutils.objdump, binutils.readelf
     program = assemble([("prog.s", PROGRAM)])
     elf = tmp_path / "ours.elf"
     write_elf(elf, program.entry, program.sections, program.symbols)
@@ -249,14 +219,14 @@ def test_gnu_tools_read_our_elf(tmp_path):
 
 
 @pytest.mark.parametrize("flag", ["--bin", "--hex"])
-def test_cli_images_match_gnu(tmp_path, flag):
+def test_cli_images_match_gnu(binutils, tmp_path, flag):
     from spikekal.cli import main
 
     src = tmp_path / "prog.s"
     src.write_text(PROGRAM)
     out = tmp_path / "out"
     assert main(["asm", str(src), flag, str(out)]) == 0
-    expected = gnu_binary(gnu_link([("prog.s", PROGRAM)], tmp_path))
+    expected = binutils.binary(binutils.link([("prog.s", PROGRAM)], tmp_path, "gnu.elf"))
     if flag == "--bin":
         assert out.read_bytes() == expected
     else:
@@ -291,8 +261,8 @@ SECTION_CASES = {
 
 
 @pytest.mark.parametrize("name", SECTION_CASES)
-def test_section_rules_equal_gnu(name, tmp_path):
-    assert_same_as_gnu([(f"{name}.s", SECTION_CASES[name])], tmp_path)
+def test_section_rules_equal_gnu(binutils, name, tmp_path):
+    assert_same_as_gnu(binutils, [(f"{name}.s", SECTION_CASES[name])], tmp_path)
 
 
 WEAK_AND_BLOCKS = """
@@ -326,11 +296,11 @@ STRONG = ".globl handler\nhandler: li a0, 7\nret\n"
 
 
 @pytest.mark.parametrize("files", [["w.s"], ["w.s", "strong.s"], ["strong.s", "w.s"]])
-def test_weak_sections_stack_rept_org_equal_gnu(files, tmp_path):
+def test_weak_sections_stack_rept_org_equal_gnu(binutils, files, tmp_path):
     """A strong definition beats .weak in either file order, an undefined weak is 0;
     .pushsection/.popsection/.previous, nested .rept and .org."""
     texts = {"w.s": WEAK_AND_BLOCKS, "strong.s": STRONG}
-    ours = assert_same_as_gnu([(f, texts[f]) for f in files], tmp_path)
+    ours = assert_same_as_gnu(binutils, [(f, texts[f]) for f in files], tmp_path)
     handlers = [s.binding for s in ours.symbols if s.name == "handler"]
     assert handlers == (["weak"] if files == ["w.s"] else ["global"])
 
@@ -339,20 +309,19 @@ FIRMWARE = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
 
 
 @pytest.mark.parametrize("example", sorted(p.stem for p in (FIRMWARE / "examples").glob("*.c")))
-def test_gcc_output_of_the_firmware_examples_equals_gnu(example, tmp_path):
+def test_gcc_output_of_the_firmware_examples_equals_gnu(binutils, gcc, example, tmp_path):
     """GCC -O2 -S output (with crt0 preprocessed): the directives and pseudo-instructions a
     compiler writes (.attribute, .option nopic, .section ... "aMS", sgt, ...)."""
-    gcc = require_tool("riscv64-unknown-elf-gcc")
     flags = ["-march=rv32im_zicsr", "-mabi=ilp32", "-O2", "-ffreestanding",
              f"-I{FIRMWARE / 'include'}"]
     crt0, c_asm = tmp_path / "crt0.s", tmp_path / f"{example}.s"
-    subprocess.run([gcc, *flags, "-E", str(FIRMWARE / "crt0.S"), "-o", str(crt0)], check=True)
-    subprocess.run([gcc, *flags, "-S", str(FIRMWARE / "examples" / f"{example}.c"), "-o",
+    subprocess.run([gcc.path, *flags, "-E", str(FIRMWARE / "crt0.S"), "-o", str(crt0)], check=True)
+    subprocess.run([gcc.path, *flags, "-S", str(FIRMWARE / "examples" / f"{example}.c"), "-o",
                     str(c_asm)], check=True)
     sources = [("crt0.s", crt0.read_text()), (f"{example}.s", c_asm.read_text())]
     build = tmp_path / "gnu"
     build.mkdir()
-    ours = assert_same_as_gnu(sources, build)
+    ours = assert_same_as_gnu(binutils, sources, build)
     assert any(s.name == "main" and s.kind == "func" for s in ours.symbols)
 
 
@@ -442,11 +411,11 @@ M
 """
 
 
-def test_macros_and_conditionals_equal_gnu(tmp_path):
+def test_macros_and_conditionals_equal_gnu(binutils, tmp_path):
     r"""Parameters with defaults and :req, \@ (expansions so far, nested ones included),
     \(), nested .if/.elseif/.else, .ifXX comparisons, .rept inside a macro, .irp/.irpc
     (also nested in .rept and in a macro whose \@ the .irp body uses)."""
-    assert_same_as_gnu([("macros.s", MACROS_AND_CONDITIONALS)], tmp_path)
+    assert_same_as_gnu(binutils, [("macros.s", MACROS_AND_CONDITIONALS)], tmp_path)
 
 
 def random_program(seed: int, lines: int = 300) -> str:
@@ -515,12 +484,12 @@ def random_program(seed: int, lines: int = 300) -> str:
 
 
 @pytest.mark.parametrize("seed", range(1, 6))
-def test_random_programs_equal_gnu(seed, tmp_path):
+def test_random_programs_equal_gnu(binutils, seed, tmp_path):
     """Differential test against GNU on generated programs (seed in the test id)."""
-    assert_same_as_gnu([(f"random{seed}.s", random_program(seed))], tmp_path)
+    assert_same_as_gnu(binutils, [(f"random{seed}.s", random_program(seed))], tmp_path)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(100, 300))
-def test_many_random_programs_equal_gnu(seed, tmp_path):
-    assert_same_as_gnu([(f"random{seed}.s", random_program(seed, 1500))], tmp_path)
+def test_many_random_programs_equal_gnu(binutils, seed, tmp_path):
+    assert_same_as_gnu(binutils, [(f"random{seed}.s", random_program(seed, 1500))], tmp_path)

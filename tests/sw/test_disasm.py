@@ -3,7 +3,6 @@ table row printable, NFU rows by name, the CLI and its refusals."""
 import subprocess
 
 import pytest
-from conftest import require_tool
 
 from spikekal.cli import main
 from spikekal.disasm import disassemble_file, disassemble_word
@@ -121,8 +120,8 @@ def test_file_output_layout(tmp_path):
         "80000004:\t0000006f          \tj\t80000004 <_start+0x4>\n")
 
 
-def test_matches_objdump_on_our_elf(tmp_path):
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_matches_objdump_on_our_elf(binutils, tmp_path):
+    objdump = binutils.objdump
     path = _elf(tmp_path)
     for flags, aliases in (([], True), (["-M", "no-aliases"], False)):
         gnu = subprocess.run([objdump, "-d", *flags, str(path)], capture_output=True, text=True,
@@ -143,8 +142,8 @@ LAYOUTS = {  # sections starting without a symbol, and labels in a second sectio
 
 
 @pytest.mark.parametrize("layout", sorted(LAYOUTS))
-def test_section_start_labels_match_objdump(tmp_path, layout):
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_section_start_labels_match_objdump(binutils, tmp_path, layout):
+    objdump = binutils.objdump
     sections, symbols = LAYOUTS[layout]
     path = tmp_path / "l.elf"
     write_elf(path, PC, sections, symbols)

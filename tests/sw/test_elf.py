@@ -4,7 +4,6 @@ import struct
 import subprocess
 
 import pytest
-from conftest import require_tool
 
 from spikekal.elf import Section, Symbol, load_image, read_elf, write_elf
 from spikekal.errors import UserError
@@ -37,9 +36,9 @@ def test_round_trip(tmp_path):
     assert load_image(path, RAM, 1 << 18) == (RAM + 4, image.segments)
 
 
-def test_readelf_and_objdump_read_our_file(tmp_path):
-    readelf = require_tool("riscv64-unknown-elf-readelf")
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_readelf_and_objdump_read_our_file(binutils, tmp_path):
+    readelf = binutils.readelf
+    objdump = binutils.objdump
     path = tmp_path / "a.elf"
     _sample(path)
     out = subprocess.run([readelf, "-a", "-W", str(path)], capture_output=True, text=True,
@@ -59,9 +58,9 @@ def test_readelf_and_objdump_read_our_file(tmp_path):
     assert "ecall" in dis and "j\t8000000c <loop>" in dis
 
 
-def test_reads_gnu_linked_elf(tmp_path):
-    gas = require_tool("riscv64-unknown-elf-as")
-    ld = require_tool("riscv64-unknown-elf-ld")
+def test_reads_gnu_linked_elf(binutils, tmp_path):
+    gas = binutils.gas
+    ld = binutils.ld
     src = tmp_path / "g.s"
     src.write_text(".globl _start\n.text\n_start: lui a0, 0x12345\n  addi a0, a0, 0x678\n"
                    "1: j 1b\n.data\nmsg: .word 0xcafef00d\n.bss\nbuf: .zero 32\n")

@@ -8,14 +8,14 @@ import zlib
 from pathlib import Path
 
 import pytest
-from conftest import require_tool
 
 from spikekal import firmware_gen
 from spikekal.asm import assemble
 from spikekal.disasm import source_text
 from spikekal.elf import read_elf
-from test_gnu_crosscheck import assert_matches_objdump
 from spikekal.iss.machine import DEFAULT_RAM_SIZE, RAM_BASE
+from tests.support.bits import signed32
+from tests.support.gnu import assert_matches_objdump
 
 FIRMWARE = Path(firmware_gen.include_dir()).parent
 CFLAGS = ["-march=rv32im", "-mabi=ilp32", "-O2", "-Wall", "-Wextra", "-Werror", "-nostdlib",
@@ -39,12 +39,9 @@ def test_link_script_matches_memory_map():
     assert m and int(m.group(1), 16) == RAM_BASE and int(m.group(2)) * 1024 == DEFAULT_RAM_SIZE
 
 
-def build(tmp_path: Path, source: Path, stem: str) -> Path:
-    gcc = require_tool("riscv64-unknown-elf-gcc")
+def build(gcc, tmp_path: Path, source: Path, stem: str) -> Path:
     elf = tmp_path / f"{stem}.elf"
-    result = subprocess.run([gcc, *CFLAGS, "-I", str(FIRMWARE / "include"), "-T",
-                             str(FIRMWARE / "link.ld"), str(FIRMWARE / "crt0.S"), str(source),
-                             "-o", str(elf)], capture_output=True, text=True)
+    result = subprocess.run(gcc.command(source, elf, CFLAGS), capture_output=True, text=True)
     assert result.returncode == 0 and not result.stderr, result.stderr
     return elf
 
@@ -54,25 +51,20 @@ def simulate(elf: Path, *options: str) -> subprocess.CompletedProcess:
                            str(elf)], capture_output=True, text=True, timeout=120)
 
 
-def run_example(tmp_path, name) -> tuple[str, int]:
-    elf = build(tmp_path, FIRMWARE / "examples" / f"{name}.c", name)
+def run_example(gcc, tmp_path, name) -> tuple[str, int]:
+    elf = build(gcc, tmp_path, FIRMWARE / "examples" / f"{name}.c", name)
     result = simulate(elf)
     return result.stdout, result.returncode
-
-
-def _int32(x: int) -> int:
-    x &= 0xFFFFFFFF
-    return x - (1 << 32) if x >> 31 else x
 
 
 def expected_sort() -> str:
     state, values = 12345, []
     for _ in range(64):
         state = (state * 1664525 + 1013904223) & 0xFFFFFFFF
-        values.append(_int32(state) >> 8)
+        values.append(signed32(state) >> 8)
     values.sort()
     rows = [" ".join(str(v) for v in values[k:k + 8]) for k in range(0, 64, 8)]
-    return "\n".join(rows) + f"\nsum {_int32(sum(values))}\n"
+    return "\n".join(rows) + f"\nsum {signed32(sum(values))}\n"
 
 
 def expected_crc32() -> str:
@@ -99,8 +91,8 @@ def expected_matrix() -> str:
 
 @pytest.mark.parametrize("name, expected", [("sort", expected_sort), ("crc32", expected_crc32),
                                             ("matrix", expected_matrix)])
-def test_example_prints_expected_output(tmp_path, name, expected):
-    out, status = run_example(tmp_path, name)
+def test_example_prints_expected_output(gcc, tmp_path, name, expected):
+    out, status = run_example(gcc, tmp_path, name)
     assert out == expected()
     assert status == 0
 
@@ -109,8 +101,8 @@ def test_crc32_check_value_is_the_published_one():
     assert expected_crc32().startswith('crc32("123456789") = cbf43926')
 
 
-def test_nfu_macros_give_hand_worked_results(tmp_path):
-    out, status = run_example(tmp_path, "nfu_demo")
+def test_nfu_macros_give_hand_worked_results(gcc, tmp_path):
+    out, status = run_example(gcc, tmp_path, "nfu_demo")
     # LIF neuron 0 with K_V = 1, bias 60, V_TH 100: V = 60, 60 - 30 + 60 = 90,
     # 90 - 45 + 60 = 105 -> spike and reset; neuron 1 (bias 200) spikes every tick.
     assert out == ("cfgr V_TH = 100\nsaturated V = 8388607\ncleared V = 0\n"
@@ -124,13 +116,13 @@ EXAMPLES = ("sort", "crc32", "matrix", "nfu_demo")
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_gcc_output_disassembles_as_objdump_and_reassembles(tmp_path, name):
+def test_gcc_output_disassembles_as_objdump_and_reassembles(binutils, gcc, tmp_path, name):
     """Real compiler output: our disassembly equals objdump's (both styles), and our
     assembler turns our --asm source back into the same sections."""
-    elf = build(tmp_path, FIRMWARE / "examples" / f"{name}.c", name)
+    elf = build(gcc, tmp_path, FIRMWARE / "examples" / f"{name}.c", name)
     original = [(s.name, s.addr, s.size, s.data) for s in read_elf(elf).sections]
     for aliases in (True, False):
-        assert_matches_objdump(elf, aliases)
+        assert_matches_objdump(binutils, elf, aliases)
         again = assemble([(f"{name}.s", source_text(elf, aliases))])
         assert [(s.name, s.addr, s.size, s.data) for s in again.sections] == original
 
@@ -161,16 +153,14 @@ int main(void)
 """
 
 
-def test_crt0_clears_bss_sets_stack_and_exits_with_main_result(tmp_path):
+def test_crt0_clears_bss_sets_stack_and_exits_with_main_result(binutils, gcc, tmp_path):
     source = tmp_path / "probe.c"
     source.write_text(CRT0_PROBE)
-    objcopy = require_tool("riscv64-unknown-elf-objcopy")
-    elf = build(tmp_path, source, "probe")
+    elf = build(gcc, tmp_path, source, "probe")
     # The ELF loader zeroes .bss itself; a raw image with 0xff over .bss shows crt0 clears it.
     raw = tmp_path / "probe.bin"
-    subprocess.run([objcopy, "-O", "binary", str(elf), str(raw)], check=True)
+    image = binutils.binary(elf)
     bss = next(s for s in read_elf(elf).sections if s.name == ".bss")
-    image = raw.read_bytes()
     assert bss.addr - RAM_BASE >= len(image) and bss.size >= 1200
     raw.write_bytes(image + b"\xff" * (bss.addr + bss.size - RAM_BASE - len(image)))
     for program, options in ((elf, ()), (raw, ("--raw",))):

@@ -10,18 +10,15 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import require_tool
 
 from spikekal.asm import assemble
-from spikekal.disasm import disassemble_file, disassemble_word, source_text
+from spikekal.disasm import disassemble_word, source_text
 from spikekal.elf import Section, read_elf, write_elf
-from spikekal.isa.table import BY_NAME, INSTRUCTIONS, decode, insn_form
+from spikekal.isa.table import BY_NAME, INSTRUCTIONS, insn_form
+from tests.support.gnu import assert_matches_objdump
 
 CORPUS_DIR = Path(__file__).parent / "corpus"
 CORPUS = sorted(CORPUS_DIR.glob("*.s"))
-LINK_LD = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld"
-# binutils 2.40 wants Zicsr named explicitly; the instructions are the same.
-MARCH = ["-march=rv32im_zicsr", "-mabi=ilp32", "-mno-relax"]
 
 # The pseudo-instructions and directives issue 3 requires the corpus to cover.
 PSEUDOS = ("li la mv not neg nop j jr jal jalr call tail ret beqz bnez blez bgez bltz bgtz "
@@ -48,24 +45,9 @@ def gnu_source(text: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def gnu_build(text: str, tmp: Path, stem: str) -> Path:
-    """Assemble and link ``text`` with GNU binutils; returns the ELF path."""
-    gas = require_tool("riscv64-unknown-elf-as")
-    ld = require_tool("riscv64-unknown-elf-ld")
-    src, obj, elf = tmp / f"{stem}.s", tmp / f"{stem}.o", tmp / f"{stem}.elf"
-    src.write_text(gnu_source(text))
-    subprocess.run([gas, *MARCH, "-g", "-o", str(obj), str(src)], check=True,
-                   capture_output=True)
-    subprocess.run([ld, "-m", "elf32lriscv", "-T", str(LINK_LD), "-o", str(elf), str(obj)],
-                   check=True, capture_output=True)
-    return elf
-
-
-def objcopy_binary(elf: Path) -> bytes:
-    objcopy = require_tool("riscv64-unknown-elf-objcopy")
-    out = elf.with_suffix(".bin")
-    subprocess.run([objcopy, "-O", "binary", str(elf), str(out)], check=True)
-    return out.read_bytes()
+def gnu_build(binutils, text: str, tmp: Path, stem: str) -> Path:
+    """Assemble (with line tables) and link ``text`` with GNU binutils; returns the ELF path."""
+    return binutils.link([(f"{stem}.s", gnu_source(text))], tmp, f"{stem}.elf", debug=True)
 
 
 def flat_image(sections: list[Section]) -> bytes:
@@ -81,15 +63,14 @@ def flat_image(sections: list[Section]) -> bytes:
     return bytes(image)
 
 
-def source_line(elf: Path, addr: int) -> str:
+def source_line(binutils, elf: Path, addr: int) -> str:
     """``file:line`` of the GNU-assembled address (from the DWARF line table)."""
-    addr2line = require_tool("riscv64-unknown-elf-addr2line")
-    out = subprocess.run([addr2line, "-e", str(elf), f"{addr:#x}"], capture_output=True,
+    out = subprocess.run([binutils.addr2line, "-e", str(elf), f"{addr:#x}"], capture_output=True,
                          text=True).stdout.strip()
     return out.replace(str(elf.parent) + "/", "")
 
 
-def describe_differences(gnu_sections, our_sections, gnu_elf) -> list[str]:
+def describe_differences(binutils, gnu_sections, our_sections, gnu_elf) -> list[str]:
     """One line per differing section layout or word: source line, address, both words."""
     problems = []
     ours = {s.name: s for s in our_sections}
@@ -109,7 +90,7 @@ def describe_differences(gnu_sections, our_sections, gnu_elf) -> list[str]:
                 addr = g.addr + off
                 gv, ov = int.from_bytes(gw, "little"), int.from_bytes(ow, "little")
                 problems.append(
-                    f"{source_line(gnu_elf, addr)}: {g.name}+{off:#x} ({addr:#x}): expected "
+                    f"{source_line(binutils, gnu_elf, addr)}: {g.name}+{off:#x} ({addr:#x}): expected "
                     f"{gv:08x} ({disassemble_word(gv, addr)}), got {ov:08x} "
                     f"({disassemble_word(ov, o.addr + off)})")
     for name in set(ours) - {g.name for g in gnu_sections}:
@@ -123,51 +104,29 @@ def assemble_ours(path: Path):
 
 
 @pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
-def test_bytes_equal_gnu(src, tmp_path):
-    gnu_elf = gnu_build(src.read_text(), tmp_path, src.stem)
+def test_bytes_equal_gnu(binutils, src, tmp_path):
+    gnu_elf = gnu_build(binutils, src.read_text(), tmp_path, src.stem)
     program = assemble_ours(src)
     gnu_sections = read_elf(gnu_elf).sections
-    problems = describe_differences(gnu_sections, program.sections, gnu_elf)
+    problems = describe_differences(binutils, gnu_sections, program.sections, gnu_elf)
     assert not problems, "\n".join(problems[:20])
-    assert flat_image(program.sections) == objcopy_binary(gnu_elf)
-
-
-def _objdump(elf: Path, aliases: bool) -> str:
-    objdump = require_tool("riscv64-unknown-elf-objdump")
-    flags = [] if aliases else ["-M", "no-aliases"]
-    return subprocess.run([objdump, "-d", *flags, str(elf)], capture_output=True, text=True,
-                          check=True).stdout
-
-
-def assert_matches_objdump(elf: Path, aliases: bool) -> None:
-    """Our disassembly of ``elf`` equals objdump's, whitespace aside, except that objdump's
-    ``.4byte 0x...`` for an NFU word is our mnemonic for it."""
-    theirs = [" ".join(line.split()) for line in _objdump(elf, aliases).splitlines()]
-    ours = [" ".join(line.split()) for line in disassemble_file(elf, aliases).splitlines()]
-    assert len(ours) == len(theirs)
-    for t, o in zip(theirs, ours):
-        if t == o:
-            continue
-        m = re.match(r"^([0-9a-f]+): ([0-9a-f]{8}) \.4byte 0x[0-9a-f]+$", t)
-        assert m, f"objdump: {t!r}\nours:    {o!r}"
-        instr = decode(int(m.group(2), 16))
-        assert instr is not None and instr.unit == "nfu", f"objdump: {t!r}\nours: {o!r}"
-        assert o.startswith(f"{m.group(1)}: {m.group(2)} {instr.name}")
+    assert flat_image(program.sections) == binutils.binary(gnu_elf)
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])
 @pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
-def test_disassembly_matches_objdump(src, aliases, tmp_path):
-    assert_matches_objdump(gnu_build(src.read_text(), tmp_path, src.stem), aliases)
+def test_disassembly_matches_objdump(binutils, src, aliases, tmp_path):
+    assert_matches_objdump(binutils, gnu_build(binutils, src.read_text(), tmp_path, src.stem),
+                           aliases)
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])
 @pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
-def test_gnu_reassembles_our_disassembly(src, aliases, tmp_path):
+def test_gnu_reassembles_our_disassembly(binutils, src, aliases, tmp_path):
     """disasm --asm of GNU's ELF, assembled again by GNU, gives GNU's bytes."""
-    elf = gnu_build(src.read_text(), tmp_path, src.stem)
-    again = gnu_build(source_text(elf, aliases), tmp_path, src.stem + ".again")
-    assert objcopy_binary(again) == objcopy_binary(elf)
+    elf = gnu_build(binutils, src.read_text(), tmp_path, src.stem)
+    again = gnu_build(binutils, source_text(elf, aliases), tmp_path, src.stem + ".again")
+    assert binutils.binary(again) == binutils.binary(elf)
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])

@@ -4,11 +4,18 @@ import re
 import subprocess
 
 import pytest
-from conftest import require_tool
 
 from spikekal.isa.encoding import encode, fields
-from spikekal.isa.table import (INSTRUCTIONS, NEURON_FIELDS, NFU, OP_CUSTOM0, OP_CUSTOM1,
-                                SYNAPSE_FIELDS, decode, insn_form)
+from spikekal.isa.table import (
+    INSTRUCTIONS,
+    NEURON_FIELDS,
+    NFU,
+    OP_CUSTOM0,
+    OP_CUSTOM1,
+    SYNAPSE_FIELDS,
+    decode,
+    insn_form,
+)
 
 BASE = [r for r in INSTRUCTIONS if r.unit != "nfu"]
 
@@ -79,9 +86,9 @@ def _concrete(row, imm):
     return line, word
 
 
-def test_gnu_insn_forms_assemble_to_our_words(tmp_path):
-    asm = require_tool("riscv64-unknown-elf-as")
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_gnu_insn_forms_assemble_to_our_words(binutils, tmp_path):
+    asm = binutils.gas
+    objdump = binutils.objdump
     cases = [_concrete(r, imm) for r in NFU for imm in ((37, -5, 2047) if r.fmt == "I" else (0,))]
     src = tmp_path / "nfu.s"
     src.write_text(".text\n" + "".join(line + "\n" for line, _ in cases))

@@ -3,12 +3,9 @@ directly from the specification's definitions (signed values as Python ints)."""
 import random
 
 from spikekal.iss.builder import Builder, execute
+from tests.support.bits import signed32
 
 W = 1 << 32
-
-
-def signed(v):
-    return v - W if v >= W // 2 else v
 
 
 def trunc_div(x, y):
@@ -21,20 +18,20 @@ REFERENCE = {
     "add": lambda a, b: a + b,
     "sub": lambda a, b: a - b,
     "sll": lambda a, b: a << (b % 32),
-    "slt": lambda a, b: int(signed(a) < signed(b)),
+    "slt": lambda a, b: int(signed32(a) < signed32(b)),
     "sltu": lambda a, b: int(a < b),
     "xor": lambda a, b: a ^ b,
     "srl": lambda a, b: a >> (b % 32),
-    "sra": lambda a, b: signed(a) >> (b % 32),
+    "sra": lambda a, b: signed32(a) >> (b % 32),
     "or": lambda a, b: a | b,
     "and": lambda a, b: a & b,
     "mul": lambda a, b: a * b,
-    "mulh": lambda a, b: (signed(a) * signed(b)) >> 32,
-    "mulhsu": lambda a, b: (signed(a) * b) >> 32,
+    "mulh": lambda a, b: (signed32(a) * signed32(b)) >> 32,
+    "mulhsu": lambda a, b: (signed32(a) * b) >> 32,
     "mulhu": lambda a, b: (a * b) >> 32,
-    "div": lambda a, b: -1 if b == 0 else trunc_div(signed(a), signed(b)),
+    "div": lambda a, b: -1 if b == 0 else trunc_div(signed32(a), signed32(b)),
     "divu": lambda a, b: W - 1 if b == 0 else a // b,
-    "rem": lambda a, b: a if b == 0 else signed(a) - trunc_div(signed(a), signed(b)) * signed(b),
+    "rem": lambda a, b: a if b == 0 else signed32(a) - trunc_div(signed32(a), signed32(b)) * signed32(b),
     "remu": lambda a, b: a if b == 0 else a % b,
 }
 
@@ -64,14 +61,14 @@ def test_random_register_operations_match_the_reference():
 
 IMMEDIATE = {  # imm is the sign-extended 12-bit value (shift amounts 0..31)
     "addi": lambda a, k: a + k,
-    "slti": lambda a, k: int(signed(a) < k),
+    "slti": lambda a, k: int(signed32(a) < k),
     "sltiu": lambda a, k: int(a < k % W),
     "xori": lambda a, k: a ^ (k % W),
     "ori": lambda a, k: a | (k % W),
     "andi": lambda a, k: a & (k % W),
     "slli": lambda a, k: a << k,
     "srli": lambda a, k: a >> k,
-    "srai": lambda a, k: signed(a) >> k,
+    "srai": lambda a, k: signed32(a) >> k,
 }
 
 

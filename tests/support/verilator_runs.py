@@ -13,8 +13,7 @@ import pytest
 from spikekal.compare import first_divergence
 from spikekal.errors import UserError
 from spikekal.hw.soc import DEFAULT_RAM_SIZE
-from spikekal.iss import Machine
-from spikekal.iss import run as iss_run
+from spikekal.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.trace import TRACE_DTYPE, Trace

@@ -1,0 +1,1 @@
+"""Fuzz targets: every command on hostile input ends as documented (docs/robustness.md)."""

@@ -1,0 +1,1 @@
+"""Tests of the software: ISA table, assembler, ISS, golden NFU, filters, commands."""
