@@ -1,11 +1,53 @@
 """Adaptive KF: it recovers the observation noise and moves the Q scale towards the truth."""
+import math
+
 import numpy as np
 import pytest
 
-from spikekal.filters.adaptive import make_adaptive
+from spikekal.filters.adaptive import AdaptiveKalmanFilter, make_adaptive
 from spikekal.filters.base import run
 from spikekal.filters.kalman import make_kf
 from spikekal.scenarios import make
+from spikekal.scenarios.models import LinearModel
+
+
+def scalar(**options):
+    """F = H = 1, Q = 1, R = 2, x0 = 0, P0 = 4, forgetting weight 1/10."""
+    return AdaptiveKalmanFilter(LinearModel([[1.0]], [[1.0]]), [[1.0]], [[2.0]], [0.0],
+                                [[4.0]], window=10.0, **options)
+
+
+def test_two_steps_by_hand():
+    f = scalar(q_rate=0.5)
+    assert f.c0[0] == 6.0                     # E[e^2] starts at P0 + R
+    f.predict()                               # P = 5
+    f.update([3.0])                           # e = 3: c0 = 0.9 * 6 + 0.1 * 9 = 6.3
+    assert f.c0[0] == pytest.approx(6.3) and f.q_scale == 1.0    # no lag-1 pair yet
+    assert f.R[0, 0] == pytest.approx(1.3)    # c0 - H P H^T = 6.3 - 5
+    x1, p1 = 15 / 6.3, 5 * 1.3 / 6.3          # the KF update with that R
+    assert f.x[0] == pytest.approx(x1) and f.P[0, 0] == pytest.approx(p1)
+    f.predict()                               # Q = 1 * Q_shape: P = p1 + 1
+    f.update([x1 + 2.0])                      # e = 2: c0 = 0.9 * 6.3 + 0.1 * 4 = 6.07
+    assert f.c0[0] == pytest.approx(6.07)
+    assert f.c1[0] == pytest.approx(0.6)      # 0.9 * 0 + 0.1 * 2 * 3
+    assert f.q_scale == pytest.approx(math.exp(0.5 * 0.6 / 6.07))
+    assert f.R[0, 0] == pytest.approx(6.07 - (p1 + 1.0))
+    f.predict()
+    assert f.Q[0, 0] == pytest.approx(f.q_scale)   # Q keeps its shape, times the scale
+
+
+def test_r_has_a_floor_and_the_q_scale_its_limits():
+    f = scalar(r_floor=0.5)                   # R never below 0.5 * 2
+    f.predict()
+    f.update([0.0])                           # c0 - H P H^T = 5.4 - 5 = 0.4: the floor
+    assert f.R[0, 0] == 1.0
+    for second, limit in ((2.0, 1.5), (-2.0, 0.5)):   # lag-1 correlation of either sign
+        f = scalar(q_rate=100.0, q_limits=(0.5, 1.5))
+        f.predict()
+        f.update([3.0])
+        f.predict()
+        f.update([f.x[0] + second])
+        assert f.q_scale == limit
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

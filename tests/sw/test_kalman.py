@@ -1,11 +1,12 @@
 """KF/EKF against hand-worked steps, the closed-form steady-state gain, finite differences
 and a fine reference integration of the Lorenz system."""
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from spikekal.filters.base import run
+from spikekal.filters.base import missing, run
 from spikekal.filters.kalman import KalmanFilter, OracleKalmanFilter, make_oracle
 from spikekal.scenarios import make
 from spikekal.scenarios.models import LinearModel, LorenzModel, lorenz_flow
@@ -71,6 +72,58 @@ def test_joseph_form_keeps_an_ill_conditioned_covariance_symmetric():
         kf.update([k + 1e-3 * rng.standard_normal()])
         assert np.abs(kf.P - kf.P.T).max() <= 1e-12 * np.abs(kf.P).max(), f"step {k}"
         assert np.linalg.eigvalsh(kf.P).min() > 0
+
+
+def test_two_observations_with_different_noise_by_hand():
+    # F = H = I, Q = 0, P0 = I, R = diag(1, 3): prior P = I, S = diag(2, 4), so
+    # K = P S^-1 = diag(1/2, 1/4), x = K z, posterior P = diag(1/2, 3/4)
+    model = LinearModel(np.eye(2), np.eye(2))
+    kf = KalmanFilter(model, np.zeros((2, 2)), np.diag([1.0, 3.0]), [0.0, 0.0], np.eye(2))
+    kf.predict()
+    kf.update([2.0, 4.0])
+    np.testing.assert_allclose(kf.K, np.diag([0.5, 0.25]))
+    np.testing.assert_allclose(kf.x, [1.0, 1.0])
+    np.testing.assert_allclose(kf.P, np.diag([0.5, 0.75]))
+
+
+def test_oracle_uses_the_true_noise_of_each_step_in_turn():
+    model = LinearModel([[1.0]], [[1.0]])
+    Q_true = [np.array([[q]]) for q in (1.0, 2.0, 3.0)]
+    R_true = [np.array([[r]]) for r in (10.0, 20.0, 30.0)]
+    oracle = OracleKalmanFilter(model, Q_true, R_true, [0.0], [[1.0]])
+    seen = []
+    for _ in range(4):                        # past the schedule the last step's noise stays
+        oracle.predict()
+        seen.append((oracle.Q[0, 0], oracle.R[0, 0]))
+        oracle.update([0.0])
+    assert seen == [(1.0, 10.0), (2.0, 20.0), (3.0, 30.0), (3.0, 30.0)]
+    # the first step's prior variance is P0 + Q_true[0]
+    first = OracleKalmanFilter(model, Q_true, R_true, [0.0], [[1.0]])
+    first.predict()
+    assert first.P[0, 0] == 2.0
+
+
+def test_missing_frames_are_none_or_any_nan():
+    assert missing(None) and missing([1.0, math.nan]) and missing(np.array([math.nan]))
+    assert not missing([1.0, 2.0]) and not missing(np.zeros(1))
+
+
+def test_run_records_each_steps_estimate_and_gain():
+    class Counting:
+        """A stand-in filter whose state and gain are the number of steps so far."""
+
+        def __init__(self):
+            self.x, self.K = np.zeros(1), np.zeros((1, 1))
+
+        def predict(self):
+            self.x = self.x + 1
+
+        def update(self, z):
+            self.K = self.x.reshape(1, 1) * 10
+
+    scenario = SimpleNamespace(T=3, n=1, m=1, obs=np.zeros((3, 1)))
+    est, gains = run(Counting(), scenario)
+    assert est[:, 0].tolist() == [1.0, 2.0, 3.0] and gains[:, 0, 0].tolist() == [10.0, 20.0, 30.0]
 
 
 def test_missed_frame_is_predict_only():
