@@ -1,8 +1,8 @@
 """Fuzzing the command line: random arguments for every command (taken from the parser, so
 a new command is fuzzed too), over real files, special paths and odd values. Each run
 ends with a documented status and message; a failing run changes no file; no run
-leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, an RTL
-simulation) is replaced by a stub that stops the run as soon as it would begin: what
+leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, a run on
+an RTL engine) is replaced by a stub that stops the run as soon as it would begin: what
 is fuzzed is everything before it (for synth: before the design is elaborated)."""
 import argparse
 import os
@@ -68,7 +68,8 @@ def no_long_work(monkeypatch):
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
     stub = f"{__name__}:_stop"
     monkeypatch.setattr(spikekal.bench, "TARGETS", dict.fromkeys(spikekal.bench.TARGETS, stub))
-    monkeypatch.setitem(spikekal.sim.ENGINES, "pysim", stub)
+    for engine in spikekal.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes
+        monkeypatch.setitem(spikekal.sim.ENGINES, engine, stub)
 
 
 def _arguments() -> dict:
