@@ -67,6 +67,7 @@ def test_changed_rd_value_names_index_pc_field_values_and_context(capfd, traces,
     def change(records):
         records["rd_value"][k] = 0x2468ACF1
     changed = edited_npz(npz, tmp_path / "changed.npz", change)
+    assert len(compare(capfd, npz, changed)[2].splitlines()) == 1 + 3 + 2   # default: 3 rows
     status, out, err = compare(capfd, npz, changed, "--context", 2)
     lines = err.splitlines()
     assert (status, out) == (1, "")
