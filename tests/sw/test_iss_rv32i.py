@@ -146,6 +146,16 @@ def test_negative_offsets_and_word_at_end_of_ram():
     assert m.ram[-4:] == bytes.fromhex("0df0feca")
 
 
+@pytest.mark.parametrize("load", ["lb", "lbu", "lh", "lhu", "lw"])
+def test_halfwords_and_bytes_at_the_end_of_ram_and_past_it(load):
+    size = {"lb": 1, "lbu": 1, "lh": 2, "lhu": 2, "lw": 4}[load]
+    end = RAM_BASE + 0x40000
+    m, outcome = execute(Builder().li("x5", end - size).op(load, "x6", "x5").exit("zero"))
+    assert outcome.reason == "exit"                       # the last one in RAM loads
+    m, outcome = execute(Builder().li("x5", end).op(load, "x6", "x5").exit("zero"))
+    assert (outcome.reason, outcome.addr) == ("bus-error", end)    # the next is outside
+
+
 def _branch(op, a, b):
     """Exit code 1 when ``op x5, x6`` is taken, 2 when not."""
     prog = (Builder().li("x5", a).li("x6", b).op("addi", "a0", imm=1)
@@ -159,7 +169,7 @@ BRANCH_VECTORS = [
     ("bne", 7, 8, True), ("bne", 7, 7, False),
     ("blt", 0xFFFF_FFFF, 1, True), ("blt", 1, 0xFFFF_FFFF, False), ("blt", 3, 3, False),
     ("bge", 3, 3, True), ("bge", 0xFFFF_FFFF, 1, False), ("bge", 0x7FFF_FFFF, 0x8000_0000, True),
-    ("bltu", 1, 0xFFFF_FFFF, True), ("bltu", 0xFFFF_FFFF, 1, False),
+    ("bltu", 1, 0xFFFF_FFFF, True), ("bltu", 0xFFFF_FFFF, 1, False), ("bltu", 4, 4, False),
     ("bgeu", 0xFFFF_FFFF, 1, True), ("bgeu", 1, 0xFFFF_FFFF, False), ("bgeu", 4, 4, True),
 ]
 

@@ -43,6 +43,14 @@ def test_console_accepts_word_stores_and_prints_the_low_byte():
     assert bytes(out) == b"D"
 
 
+@pytest.mark.parametrize("store", ["sb", "sh"])
+def test_console_takes_byte_and_halfword_stores_too(store):
+    out = bytearray()
+    b = Builder().li("x5", HOST_BASE).li("x6", 0x4142_4344).op(store, rs1="x5", rs2="x6")
+    execute(b.exit("zero"), console=out.append)
+    assert bytes(out) == b"D"
+
+
 def test_host_trace_port_collects_words():
     b = Builder().li("x5", HOST_BASE).li("x6", 0xDEAD_BEEF).op("sw", rs1="x5", rs2="x6", imm=8)
     b.op("addi", "x6", imm=7).op("sw", rs1="x5", rs2="x6", imm=8).exit("zero")
@@ -181,6 +189,21 @@ def test_cycle_includes_timing_model_penalties():
     assert m.regs[9] == 14
     assert m.regs[8] == 13 + 5 + 11 + 3 + 2 + 1 + 7
     assert outcome.cycles == outcome.instret + 29
+
+
+@pytest.mark.parametrize("load", ["lb", "lbu", "lh", "lhu", "lw"])
+def test_every_load_width_adds_one_cycle_per_load_use(load):
+    """Three load-use pairs cost three cycles more than the same code whose loads no
+    instruction right after reads (the stalls add up, for every width)."""
+    def program(reader):
+        b = Builder().li("x5", DATA).op("addi", "x8", imm=1)
+        for _ in range(3):
+            b.op(load, "x6", "x5").op("addi", "x7", reader, imm=1)
+        return b.exit("zero")
+    _, dependent = execute(program("x6"))
+    _, independent = execute(program("x8"))
+    assert dependent.instret == independent.instret
+    assert dependent.cycles - independent.cycles == 3
 
 
 def test_load_followed_by_store_of_the_loaded_value_is_a_load_use():
