@@ -82,7 +82,7 @@ def report(a, b, d: Divergence, names: tuple[str, str], context: int) -> str:
                      f"{names[1]} {_value(d.field, d.b)}")
     for index in range(max(0, d.index - context), d.index):
         lines.append(f"  {index:8d}   {format_row(tuple(a.records[index]))}")
-    for label, trace in zip("AB", (a, b)):
+    for label, trace in zip("AB", (a, b), strict=True):
         if d.index < len(trace.records):
             lines.append(f"  {d.index:8d} {label} {format_row(tuple(trace.records[d.index]))}")
     return "\n".join(lines)

@@ -38,7 +38,7 @@ def mul(A: np.ndarray, B: np.ndarray, symmetric: bool = False) -> tuple[np.ndarr
             if symmetric and k < i:
                 C[i, k] = C[k, i]
                 continue
-            for a, b in zip(A[i], B[:, k]):
+            for a, b in zip(A[i], B[:, k], strict=True):
                 if a == ZERO or b == ZERO:
                     continue
                 C[i, k] = max(C[i, k], VAR if VAR in (a, b) else CONST)
@@ -51,7 +51,8 @@ def add(*patterns: np.ndarray) -> np.ndarray:
     """Pattern of a sum (additions are not counted)."""
     out = np.zeros_like(patterns[0])
     for p in patterns:
-        out = np.where((out == ZERO), p, np.where(p == ZERO, out, np.maximum(np.maximum(out, p), CONST)))
+        out = np.where(out == ZERO, p,
+                       np.where(p == ZERO, out, np.maximum(np.maximum(out, p), CONST)))
     return out
 
 
@@ -104,7 +105,7 @@ class KalmanCost:
         H, K = self.H, self.K
         macs = mul(H, variable((self.n, 1)))[1]          # innovation z - H xh
         PHt, a = mul(P, H.T)
-        S, b = mul(H, PHt, symmetric=True)
+        _S, b = mul(H, PHt, symmetric=True)
         inv_macs, divisions = inverse_cost(self.m)
         _, c = mul(PHt * (K != ZERO), variable((self.m, self.m)))   # K = P H^T S^-1
         _, d = mul(K, variable((self.m, 1)))                        # x += K y
@@ -126,12 +127,13 @@ class KalmanCost:
 def spikekal_step(scenario, cfg, training: bool) -> dict:
     """Cost of one observed Spike-Kal step (the teacher's step included while training)."""
     model = scenario.model
-    n, m = scenario.n, scenario.m
+    n, _m = scenario.n, scenario.m
     H = pattern(scenario.H)
     prior = model.prior_cost() if scenario.nonlinear else mul(pattern(model.F), variable((n, 1)))[1]
     macs = prior + mul(H, variable((n, 1)))[1]              # prior, innovation
-    macs += len(cfg.state_inputs)                           # |x_c| scaled (the parity is a sign test;
-                                                            # a_j r_j is a shift, + c_j an add)
+    macs += len(cfg.state_inputs)                           # |x_c| scaled (the parity is a
+                                                            # sign test; a_j r_j is a shift,
+                                                            # + c_j an add)
     macs += len(cfg.gain_elements)                          # posterior x = xh + K e
     layers = 2 if cfg.odd_elements and len(cfg.odd_elements) < cfg.n_outputs else 1
     nfu = len(cfg.state_inputs) + cfg.ticks * (1 + layers * (2 if training else 1)) + cfg.n_outputs
@@ -173,9 +175,10 @@ def adaptation_cost(scenario, cfg, solve: bool) -> int:
         supports.append(Hpsi[:, 0] != ZERO)
     obs = np.array(cfg.adapted_elements) % m
     for j in set(obs.tolist()):
-        block = [s for s, o in zip(supports, obs) if o == j]
+        block = [s for s, o in zip(supports, obs, strict=True) if o == j]
         b = len(block)
-        macs += sum(int((block[p] & block[q]).sum()) for p in range(b) for q in range(p, b))  # Psi Psi^T
+        macs += sum(int((block[p] & block[q]).sum())                 # Psi Psi^T
+                    for p in range(b) for q in range(p, b))
         if solve:
             macs += {1: 0, 2: 2 + 4, 3: 12 + 3 + 9}.get(b, b) + 1   # adjugate, det, ridge
     macs += m                                               # running innovation variance

@@ -173,9 +173,9 @@ def elf_bytes(entry: int, sections: list[Section], symbols: list[Symbol]) -> byt
     shoff = offset
 
     n = len(sections)
-    symtab_idx, strtab_idx, shstrtab_idx = n + 1, n + 2, n + 3
+    _symtab_idx, strtab_idx, shstrtab_idx = n + 1, n + 2, n + 3
     shdrs = [SHDR.pack(0, SHT_NULL, 0, 0, 0, 0, 0, 0, 0, 0)]
-    for s, name in zip(sections, names):
+    for s, name in zip(sections, names, strict=True):
         sh_type = SHT_NOBITS if s.kind == "bss" else SHT_PROGBITS
         shdrs.append(SHDR.pack(name, sh_type, _SECTION_FLAGS[s.kind], s.addr, placed[s.name],
                                s.size, 0, 0, _alignment(s.addr), 0))
@@ -267,7 +267,7 @@ def read_elf(path, raw: bytes | None = None) -> ElfImage:
         shstr = table.bytes("section-name table", shdrs[shstrndx][4], shdrs[shstrndx][5])
     names = [_cstring(shstr, h[0]) for h in shdrs]
     sections = []
-    for name, (_, sh_type, flags, addr, off, size, *_rest) in zip(names, shdrs):
+    for name, (_, sh_type, flags, addr, off, size, *_rest) in zip(names, shdrs, strict=True):
         if not flags & SHF_ALLOC or sh_type == SHT_NULL:
             continue
         if sh_type == SHT_NOBITS:

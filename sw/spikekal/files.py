@@ -27,6 +27,7 @@ before a long command starts.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 import sys
@@ -220,7 +221,7 @@ class Outputs:
     inputs: list = field(default_factory=list)
     items: list[Output] = field(default_factory=list)
 
-    def __enter__(self) -> "Outputs":
+    def __enter__(self) -> Outputs:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -263,7 +264,7 @@ class Outputs:
                 return self._keep(Output(flag, path, None, name=target,
                                          keep_on_interrupt=keep_on_interrupt))
             try:
-                file = open(target, mode, newline=newline)
+                file = open(target, mode, newline=newline)  # noqa: SIM115 - closed by Outputs
             except OSError as exc:
                 raise UserError(f"{label}: cannot write: {_reason(exc)}") from None
             return self._keep(Output(flag, path, _Guarded(file, label),
@@ -353,15 +354,11 @@ class Outputs:
     def _remove(o: Output) -> None:
         raw = o.file._file if o.file is not None else None
         if o.path != STDIO and not getattr(raw, "closed", True):
-            try:
+            with contextlib.suppress(OSError):
                 raw.close()
-            except OSError:
-                pass
         if o.temp is not None:
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(o.temp)
-            except OSError:
-                pass
             o.temp = None
 
 

@@ -6,8 +6,8 @@ An empty observation cell is a missed frame (predict only). Model ``cv`` (defaul
 constant velocity, one position per observation column, velocities estimated;
 model ``lorenz``: one observation column (X1) of the Lorenz system. Unless ``--q``/``--r``
 are given, the CV filters' noise comes from the observations by the method of moments
-of their second differences at several lags (``estimate_cv_noise``); there is no oracle row, since the
-true noise of user data is unknown.
+of their second differences at several lags (``estimate_cv_noise``); there is no oracle
+row, since the true noise of user data is unknown.
 """
 from __future__ import annotations
 
@@ -192,7 +192,7 @@ def build_scenario(path, header: list[str], columns: dict, args):
         raise UserError(f"{path}: {k} observation columns; model cv takes at most "
                         f"{MAX_CV_COLUMNS} (Spike-Kal's network has at most "
                         f"{2 * MAX_CV_COLUMNS} states, two per column)")
-    for name, column in zip(obs_names, obs.T):
+    for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
     dt = _time_step(path, columns["t"], args.dt)
     cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
@@ -200,7 +200,8 @@ def build_scenario(path, header: list[str], columns: dict, args):
     truth, reported = _truth(path, columns, state_names, len(obs))
     if args.model == "lorenz":
         if k != 1:
-            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), got {k}")
+            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
+                            f"got {k}")
         from spikekal.scenarios import lorenz
         model = LorenzModel(dt)
         q = lorenz.DEFAULTS["q"] if args.q is None else args.q
@@ -219,7 +220,8 @@ def build_scenario(path, header: list[str], columns: dict, args):
         span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
         duration = dt * len(obs)
         x0 = np.concatenate([first, np.zeros(k)])
-        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2), (span / duration) ** 2 + 1e-12]))
+        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
+                                     (span / duration) ** 2 + 1e-12]))
     return Scenario(name="csv", state_names=state_names, dt=dt, model=model, Q=Q, R=R,
                     Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
                     reported=reported, burn_in=0, params={"q": float(q), "r": float(r)})
@@ -286,7 +288,7 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
     T = obs.shape[0]
     lags = [L for L in (2 ** k for k in range(16)) if L <= max(1, T // 8)]
     names = names or [f"column {j + 1}" for j in range(obs.shape[1])]
-    for name, y in zip(names, obs.T):
+    for name, y in zip(names, obs.T, strict=True):
         scale = float(np.nanmax(y) - np.nanmin(y))
         if not scale > 0:
             raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
@@ -326,7 +328,8 @@ def write_estimates(file, t, state_names, estimates: dict) -> None:
     """One column per (method, state), ``t`` first when the input had it, into the open
     text ``file``."""
     names = list(estimates)
-    header = ([TIME_COLUMN] if t is not None else []) + [f"{m}:{s}" for m in names for s in state_names]
+    header = (([TIME_COLUMN] if t is not None else [])
+              + [f"{m}:{s}" for m in names for s in state_names])
     T = next(iter(estimates.values()))[1].shape[0]
     writer = csv.writer(file)
     writer.writerow(header)

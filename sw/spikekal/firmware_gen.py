@@ -88,7 +88,8 @@ def machine_header() -> str:
     """Text of spikekal_machine.h: memory map constants (usable from assembly too) and
     counter CSR readers as ``csrrs rd, CSR, x0`` in ``.insn`` form (plain -march=rv32im)."""
     csrrs = BY_NAME["csrrs"]
-    lines = [GENERATED.format(source="spikekal.iss.machine and the CSRs of sw/spikekal/isa/table.py"),
+    source = "spikekal.iss.machine and the CSRs of sw/spikekal/isa/table.py"
+    lines = [GENERATED.format(source=source),
              "/* The machine's memory map and counter CSR readers (docs/firmware.md). */",
              "#ifndef SPIKEKAL_MACHINE_H", "#define SPIKEKAL_MACHINE_H", "",
              f"#define SK_RAM_BASE     {RAM_BASE:#010x}",

@@ -4,13 +4,14 @@
 every method, so rows stay comparable); "final" figures cover the last quarter of the
 run (well after the mid-run change of a ``-step`` scenario).
 
-Convergence time (``convergence_steps``): with e(t) a state's squared error averaged over seeds and L its mean over the last half of
-the run (the final level), the first step t at which the trailing mean of e over the
-last ``window`` steps (fewer at the start) lies within 10 % of L. From a large initial
-error that is the first time the error falls to 1.1 L; for an error that grows (a
-diverging filter) it is when the growth reaches its final level. ``steps_to_level``
-is the first step whose trailing mean is at most 1.1 x a given level (the KF's final
-level); an error that starts below that level counts as there from step 0.
+Convergence time (``convergence_steps``): with e(t) a state's squared error averaged over
+seeds and L its mean over the last half of the run (the final level), the first step t at
+which the trailing mean of e over the last ``window`` steps (fewer at the start) lies
+within 10 % of L. From a large initial error that is the first time the error falls to 1.1
+L; for an error that grows (a diverging filter) it is when the growth reaches its final
+level. ``steps_to_level`` is the first step whose trailing mean is at most 1.1 x a given
+level (the KF's final level); an error that starts below that level counts as there from
+step 0.
 """
 from __future__ import annotations
 
@@ -65,7 +66,8 @@ def _first(mask: np.ndarray) -> np.ndarray:
 
 def convergence_steps(squared_errors: np.ndarray, window: int = CONVERGENCE_WINDOW,
                       margin: float = CONVERGENCE_MARGIN) -> np.ndarray:
-    """Per state (columns of the T x k seed-mean squared error), the convergence step; -1 if never."""
+    """Per state (columns of the T x k seed-mean squared error), the convergence step;
+    -1 if never."""
     e = np.asarray(squared_errors, dtype=float).reshape(len(squared_errors), -1)
     final = e[e.shape[0] // 2:].mean(axis=0)
     return _first(np.abs(_trailing_mean(e, window) - final) <= margin * final)

@@ -34,9 +34,10 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     rows = len(scenario.reported)
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.3 * rows), sharex=True, squeeze=False)
     observed = {int(np.flatnonzero(scenario.H[j])[0]): j for j in range(scenario.m)}
-    for ax, i in zip(axes[:, 0], scenario.reported):
+    for ax, i in zip(axes[:, 0], scenario.reported, strict=True):
         if i in observed:
-            ax.plot(time, scenario.obs[:, observed[i]], ".", ms=1.5, color="0.7", label="observation")
+            ax.plot(time, scenario.obs[:, observed[i]], ".", ms=1.5, color="0.7",
+                    label="observation")
         if scenario.truth is not None:
             ax.plot(time, scenario.truth[:, i], color="k", lw=1.2, label="truth")
         for method in shown:
@@ -86,16 +87,18 @@ def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) ->
     kalman = next(k for k in ("KF", "EKF") if k in traces["gains"])
     oracle = "Oracle " + kalman
     fig, axes = plt.subplots(len(used), 1, figsize=(9, 1.9 * len(used)), sharex=True, squeeze=False)
-    for ax, (i, j) in zip(axes[:, 0], used):
+    for ax, (i, j) in zip(axes[:, 0], used, strict=True):
         ax.plot(time, traces["gains"][oracle][:, i, j], color="k", lw=0.8, label=oracle)
-        ax.plot(time, traces["gains"][kalman][:, i, j], color="0.6", lw=0.8, label=f"teacher ({kalman})")
+        ax.plot(time, traces["gains"][kalman][:, i, j], color="0.6", lw=0.8,
+                label=f"teacher ({kalman})")
         ax.plot(time, gain[:, i, j], lw=1.0, label="Spike-Kal K")
         ax.plot(time, network[:, i, j], lw=0.8, label="from the network")
         ax.plot(time, gain[:, i, j] - network[:, i, j], lw=0.8, label="from the constant")
         ax.set_ylabel(f"K[{scenario.state_names[i]},{j}]", fontsize=8)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: Spike-Kal's gain, the network's and the constant's part (seed {scenario.seed})")
+    fig.suptitle(f"{name}: Spike-Kal's gain, the network's and the constant's part "
+                 f"(seed {scenario.seed})")
     fig.tight_layout()
     path = out / f"{name}-network-share.png"
     fig.savefig(path, dpi=120)

@@ -47,7 +47,7 @@ def csv_file(draw, damaged: bool):
     columns = [[repr(i * dt) for i in range(rows)] if name == "t"
                else draw(numeric_column(rows, damaged and draw(st.booleans())))
                for name in header]
-    table = [header] + [list(row) for row in zip(*columns)]
+    table = [header] + [list(row) for row in zip(*columns, strict=True)]
     for _ in range(draw(st.integers(0, 2)) if damaged else 0):
         if len(table) > 1:
             row = table[draw(st.integers(1, len(table) - 1))]

@@ -4,6 +4,8 @@ Programs are assembled with ``spikekal.asm``; expected values are computed here 
 the specification's definitions (Python integers), expected cycles from the pipeline's
 cost model in docs/core.md.
 """
+from itertools import pairwise
+
 import pytest
 from amaranth.sim import Simulator
 
@@ -152,7 +154,7 @@ def test_load_use_stalls_one_cycle_only_when_the_next_instruction_reads_the_load
         [100, 101, 200, 201, 300, 300, 3]
     first_load = result.retired[2].pc   # after the two-instruction la
     cycles = retire_cycles(result, first_load, 10)
-    gaps = [later - earlier for earlier, later in zip(cycles, cycles[1:])]
+    gaps = [later - earlier for earlier, later in pairwise(cycles)]
     # lw>addi stalls; lw>nop, nop>addi, addi>lw do not; lw>sw(data) stalls; a load
     # to x0 does not make its reader of x0 stall
     assert gaps == [2, 1, 1, 1, 1, 2, 1, 1, 1]
@@ -261,7 +263,7 @@ def test_taken_branches_and_jumps_cost_one_bubble():
     """)
     records = result.retired
     gap = {}
-    for earlier, later in zip(records, records[1:]):
+    for earlier, later in pairwise(records):
         gap.setdefault(earlier.insn & 0x7F, []).append(later.cycle - earlier.cycle)
     assert gap[0b1100011] == [2, 2, 1]        # bne taken, taken, not taken
     assert gap[0b1101111] == [2]              # jal

@@ -61,4 +61,4 @@ def test_flat_refuses_what_is_not_a_struct_signal():
     with pytest.raises(TypeError, match="struct layout"):
         flat(Signal(FetchOut).dec)
     with pytest.raises(AttributeError, match="no field 'nope'"):
-        flat(Signal(FetchOut)).nope
+        flat(Signal(FetchOut)).nope  # noqa: B018 - the access is what raises

@@ -47,7 +47,7 @@ def test_random_sequences_exercise_every_behaviour(which):
     lo_e, hi_e = config.signed_range(config.e_bits)
     for operation in RandomOps(config, 100 * which + 4).sequence(DEFAULT_OPS):
         before = golden.state.copy()
-        value, cycles = golden.execute(operation.instr, operation.word, operation.rs1,
+        value, _cycles = golden.execute(operation.instr, operation.word, operation.rs1,
                                        operation.rs2)
         name = operation.instr.name
         if name == "nfu.tick" and value:

@@ -29,7 +29,7 @@ def run_steps(config, steps):
     """Run (operation, expected rd or None) steps; compare state with golden; check rd values."""
     ops = [s[0] for s in steps]
     results = run_differential(config, ops, seed=f"directed-L{config.lanes}")
-    for k, ((operation, want), (value, _)) in enumerate(zip(steps, results)):
+    for k, ((operation, want), (value, _)) in enumerate(zip(steps, results, strict=True)):
         if want is not None:
             assert value == want & WORD, (k, str(operation), value, want & WORD)
     return results
@@ -37,7 +37,7 @@ def run_steps(config, steps):
 
 def cycles_of(name, steps, results):
     """Cycles of every step running instruction ``name``, in order."""
-    return [c for (o, _), (_, c) in zip(steps, results) if o.instr.name == name]
+    return [c for (o, _), (_, c) in zip(steps, results, strict=True) if o.instr.name == name]
 
 
 def no_check(ops):
@@ -109,7 +109,8 @@ def test_saturation_at_both_bounds(lanes):
 def test_reset_by_subtraction_and_its_saturation(lanes):
     """RESET_MODE 1 on the gateware: V' - (V_TH - V_RESET), V_RESET at threshold, the upper
     clamp (V' clamped first), and mode 0 again (K_V = K_I = 0: V' = V_REST + bias)."""
-    v = lambda n: op("nfu.get.v", rs1=n, rd=5)
+    def v(n):
+        return op("nfu.get.v", rs1=n, rd=5)
     steps = no_check([cfgw("RESET_MODE", 1), cfgw("V_TH", 100), cfgw("V_RESET", -10),
                       op("nfu.inject", rs1=0, rs2=123), op("nfu.inject", rs1=1, rs2=100),
                       op("nfu.inject", rs1=2, rs2=99)])

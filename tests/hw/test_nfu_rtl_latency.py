@@ -40,7 +40,7 @@ def test_latency_formula_over_random_operands(lanes):
     # replay the operations to know the layer descriptors at each operation
     shadow = GoldenNFU(config)
     multi = 0
-    for operation, (_, cycles) in zip(ops, results):
+    for operation, (_, cycles) in zip(ops, results, strict=True):
         n, pre, post, spikes = effective_counts(config, shadow.state.cfg, operation)
         want = latency.cycles(operation.instr.name, lanes, n=n, pre=pre, post=post,
                               spikes=spikes)

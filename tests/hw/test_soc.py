@@ -53,7 +53,7 @@ def test_each_halt_reason_is_precise(name):
     source = body + PRINT_AFTER + EXIT + ".data\ndata: .word 0, 0\n"
     result = run_asm(source)
     halt = result.halt
-    entry, _ = image(source)
+    _entry, _ = image(source)
     labels = {"data": RAM_BASE + _text_size(source), "halt": halt.pc}
     if isinstance(value, str):
         base, offset = value.split("+")
@@ -65,7 +65,7 @@ def test_each_halt_reason_is_precise(name):
 
 def _text_size(source: str) -> int:
     """Size of the text section (data follows it directly)."""
-    entry, segments = image(source)
+    _entry, segments = image(source)
     return segments[1][0] - RAM_BASE
 
 
@@ -117,7 +117,7 @@ def test_commit_trace_equals_the_iss(name):
     rows, outcome, _ = iss_trace(source, nfu)
     result = run_asm(source, max_cycles=20000, nfu=nfu)
     rtl_rows = [trace_row(r) for r in result.retired if not r.trap]
-    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows)):
+    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows, strict=False)):
         assert rtl_row == tuple(iss_row), f"first divergence at instruction {index}"
     assert len(rtl_rows) == len(rows)
     halt = result.halt
@@ -145,7 +145,7 @@ def test_sim_engine_outcome_console_and_trace_equal_the_iss(name):
         console, rows = bytearray(), []
         outcome, host_trace = engine(args, entry, segments, console.append, rows)
         runs[engine] = (outcome, bytes(console), host_trace, [tuple(r) for r in rows])
-    for got, want in zip(runs[run_pysim], runs[run_iss]):
+    for got, want in zip(runs[run_pysim], runs[run_iss], strict=True):
         assert got == want
     # without a commit trace the engine sleeps through quiet cycles: the same outcome
     console = bytearray()
@@ -162,7 +162,7 @@ def check_random_program(seed: int, length: int, nfu: NFUConfig | None = None):
     result = run_asm(source, max_cycles=400_000, nfu=nfu)
     assert (result.console, result.trace) == (console, host_trace), f"seed {seed}"
     rtl_rows = [trace_row(r) for r in result.retired if not r.trap]
-    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows)):
+    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows, strict=False)):
         assert rtl_row == tuple(iss_row), (
             f"seed {seed}: first divergence at instruction {index}, pc {iss_row[0]:#x}")
     assert len(rtl_rows) == len(rows), f"seed {seed}"

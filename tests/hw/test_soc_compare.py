@@ -24,7 +24,7 @@ PROGRAM = """
 
 @pytest.fixture(scope="module")
 def runs():
-    rows, iss_outcome, host = iss_trace(PROGRAM)
+    rows, iss_outcome, _host = iss_trace(PROGRAM)
     result = run_asm(PROGRAM)
     rtl = [trace_row(r) for r in result.retired if not r.trap]
     return [tuple(r) for r in rows], iss_outcome, rtl, outcome(result)

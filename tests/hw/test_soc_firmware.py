@@ -1,5 +1,6 @@
-"""GCC-built C firmware (firmware/spikekal/firmware/examples, crt0 + link.ld) on the SoC: the commit trace,
-console output and outcome equal the ISS's (with its default timing model)."""
+"""GCC-built C firmware (firmware/spikekal/firmware/examples, crt0 + link.ld) on the SoC:
+the commit trace, console output and outcome equal the ISS's (with its default timing
+model)."""
 import pytest
 
 from spikekal.elf import load_image
@@ -19,7 +20,7 @@ def check_example(gcc, tmp_path, name: str):
     iss_outcome = iss_run(machine, trace=rows)
     result = run(SoC(entry, segments, nfu=NFUConfig()), 2_000_000)
     rtl_rows = [trace_row(r) for r in result.retired if not r.trap]
-    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows)):
+    for index, (iss_row, rtl_row) in enumerate(zip(rows, rtl_rows, strict=False)):
         assert rtl_row == tuple(iss_row), f"{name}: first divergence at instruction {index}"
     assert len(rtl_rows) == len(rows)
     assert result.console == console and console

@@ -1,6 +1,7 @@
-"""The self-checking ISA suite (``tests/support/isa_suite.py``, kept as ``firmware/spikekal/firmware/tests/isa_suite.s``):
-the file is the generator's output, the suite covers every table row but ebreak, and
-through the command line it passes on the ISS and the RTL with equal commit traces."""
+"""The self-checking ISA suite (``tests/support/isa_suite.py``, kept as
+``firmware/spikekal/firmware/tests/isa_suite.s``): the file is the generator's output, the
+suite covers every table row but ebreak, and through the command line it passes on the ISS
+and the RTL with equal commit traces."""
 from spikekal.cli import main
 from spikekal.isa.table import INSTRUCTIONS
 from tests.support.isa_suite import SUITE_FILE, covered, suite_file_text
@@ -8,7 +9,8 @@ from tests.support.isa_suite import SUITE_FILE, covered, suite_file_text
 
 def test_committed_suite_is_the_generators_output():
     assert SUITE_FILE.read_text() == suite_file_text(), \
-        "firmware/spikekal/firmware/tests/isa_suite.s is stale: run python -m tests.support.isa_suite"
+        ("firmware/spikekal/firmware/tests/isa_suite.s is stale: "
+         "run python -m tests.support.isa_suite")
 
 
 def test_suite_covers_every_instruction_but_ebreak():

@@ -120,7 +120,7 @@ def test_text_trace_lines_are_the_spike_format_of_the_iss_rows():
     for seed in range(7400, 7405):
         entry, segments = image(random_program(seed, 300, True))
         rows, outcome, _, _ = on_iss(entry, segments)
-        chunks = []
-        result = run_program(entry, segments, sink=lambda records, text: chunks.append(text))
+        chunks: list[str] = []
+        result = run_program(entry, segments, sink=lambda _records, text, c=chunks: c.append(text))
         assert result.outcome == outcome
         assert "".join(chunks) == "".join(format_row(tuple(r)) + "\n" for r in rows), seed

@@ -119,7 +119,7 @@ def test_missing_compiler_is_a_user_error(monkeypatch):
     tools.compiler.cache_clear()
     monkeypatch.setattr(tools.shutil, "which", lambda name: None)
     try:
-        with pytest.raises(UserError, match="needs a C[+][+] compiler"):
+        with pytest.raises(UserError, match=r"needs a C\+\+ compiler"):
             tools.compiler()
     finally:
         tools.compiler.cache_clear()

@@ -113,7 +113,7 @@ def test_vcd_waveform_holds_the_clock_and_the_retirement_port(tmp_path, capfd):
     from spikekal.cli import main
 
     program = tmp_path / "p.bin"
-    entry, segments = image("li a0, 5\nadd a1, a0, a0\nli t0, 0x10000004\nsw a1, 0(t0)\n")
+    _entry, segments = image("li a0, 5\nadd a1, a0, a0\nli t0, 0x10000004\nsw a1, 0(t0)\n")
     program.write_bytes(segments[0][1])
     vcd = tmp_path / "run.vcd"
     status = main(["sim", "--raw", str(program), "--engine", "verilator", "--vcd", str(vcd),

@@ -92,8 +92,8 @@ class Gcc:
 
 def _objdump(binutils: Binutils, elf: Path, aliases: bool) -> str:
     flags = [] if aliases else ["-M", "no-aliases"]
-    return subprocess.run([binutils.objdump, "-d", *flags, str(elf)], capture_output=True, text=True,
-                          check=True).stdout
+    return subprocess.run([binutils.objdump, "-d", *flags, str(elf)], capture_output=True,
+                          text=True, check=True).stdout
 
 
 def assert_matches_objdump(binutils: Binutils, elf: Path, aliases: bool) -> None:
@@ -102,7 +102,7 @@ def assert_matches_objdump(binutils: Binutils, elf: Path, aliases: bool) -> None
     theirs = [" ".join(line.split()) for line in _objdump(binutils, elf, aliases).splitlines()]
     ours = [" ".join(line.split()) for line in disassemble_file(elf, aliases).splitlines()]
     assert len(ours) == len(theirs)
-    for t, o in zip(theirs, ours):
+    for t, o in zip(theirs, ours, strict=True):
         if t == o:
             continue
         m = re.match(r"^([0-9a-f]+): ([0-9a-f]{8}) \.4byte 0x[0-9a-f]+$", t)

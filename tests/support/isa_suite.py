@@ -9,8 +9,9 @@ an NFU result feeds the next instruction, counters are read after stalls.
 ``covered()`` names every table row whose encoding the suite contains (a test
 compares it with the table: every row but ``ebreak``, which halts).
 
-The suite is also kept as a program a user can run, ``firmware/spikekal/firmware/tests/isa_suite.s``
-(``spikekal asm firmware/spikekal/firmware/tests/isa_suite.s -o s.elf && spikekal sim s.elf``), derived
+The suite is also kept as a program a user can run,
+``firmware/spikekal/firmware/tests/isa_suite.s`` (``spikekal asm
+firmware/spikekal/firmware/tests/isa_suite.s -o s.elf && spikekal sim s.elf``), derived
 from this generator: ``python -m tests.support.isa_suite`` rewrites it, and a test checks
 that it is still the generator's output.
 """
@@ -20,7 +21,8 @@ from pathlib import Path
 from spikekal.isa.table import INSTRUCTIONS
 from tests.support.bits import M32, signed32
 
-SUITE_FILE = Path(__file__).resolve().parents[2] / "firmware" / "spikekal" / "firmware" / "tests" / "isa_suite.s"
+SUITE_FILE = (Path(__file__).resolve().parents[2]
+              / "firmware" / "spikekal" / "firmware" / "tests" / "isa_suite.s")
 SUITE_HEADER = """\
 # The self-checking ISA suite: every RV32IM, Zicsr and NFU instruction (but ebreak),
 # each result checked at once against a constant from the RISC-V specification or
@@ -78,7 +80,8 @@ def muldiv_reference(name: str, a: int, b: int) -> int:
 
 
 BRANCHES = {"beq": lambda a, b: a == b, "bne": lambda a, b: a != b,
-            "blt": lambda a, b: signed32(a) < signed32(b), "bge": lambda a, b: signed32(a) >= signed32(b),
+            "blt": lambda a, b: signed32(a) < signed32(b),
+            "bge": lambda a, b: signed32(a) >= signed32(b),
             "bltu": lambda a, b: a & M32 < b & M32, "bgeu": lambda a, b: a & M32 >= b & M32}
 NEURON_RANGES = {"v": (-(1 << 23), (1 << 23) - 1), "i": (-(1 << 23), (1 << 23) - 1),
                  "tr": (0, 65535), "dec": (0, 65535), "bias": (-(1 << 23), (1 << 23) - 1),
@@ -256,7 +259,8 @@ def covered(nfu: bool = True) -> set[str]:
 
 
 def suite_file_text() -> str:
-    """The contents of ``firmware/spikekal/firmware/tests/isa_suite.s``: the header and the suite."""
+    """The contents of ``firmware/spikekal/firmware/tests/isa_suite.s``: the header and the
+    suite."""
     return SUITE_HEADER + isa_suite()
 
 

@@ -104,7 +104,8 @@ class Generator:
         if kind < 0.6:
             count = f"li {COUNT}, {r.randint(0, 16)}"
             if r.random() < 0.8:
-                return [index + str(r.randrange(56)), count, f"nfu.tick {self.reg()}, {SCRATCH}, {COUNT}"]
+                return [index + str(r.randrange(56)), count,
+                        f"nfu.tick {self.reg()}, {SCRATCH}, {COUNT}"]
             return [index + str(r.randrange(56)), count, f"nfu.clear {SCRATCH}, {COUNT}"]
         if kind < 0.75:
             return [f"nfu.cfgw {self.reg(True)}, {r.choice(NFU_CONFIG)}"]
@@ -125,7 +126,8 @@ class Generator:
             kind = r.random()
             if kind < 0.12:
                 skip = self.label()
-                self.lines.append(f"{r.choice(BRANCHES)} {self.reg(True)}, {self.reg(True)}, {skip}")
+                branch = r.choice(BRANCHES)
+                self.lines.append(f"{branch} {self.reg(True)}, {self.reg(True)}, {skip}")
                 for _ in range(r.randint(0, 3)):
                     self.lines.append(self.simple())
                 self.lines.append(f"{skip}:")

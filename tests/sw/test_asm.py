@@ -316,7 +316,7 @@ def test_option_stack_local_binding_and_warnings():
     binding = {s.name: (s.binding, s.section_name) for s in p.symbols}
     assert binding == {"a": ("global", ".text"), "b": ("local", ".text"), "K": ("local", None)}
     assert p.warnings == []
-    with pytest.raises(AsmError, match="t.s:1:9: error: .option pop without a matching"):
+    with pytest.raises(AsmError, match=r"t\.s:1:9: error: \.option pop without a matching"):
         program(".option pop")
 
 
@@ -328,13 +328,15 @@ def test_forward_equ_of_a_label_stays_in_its_section():
 
 
 def test_link_step_defines_what_link_ld_defines():
-    """The link step's provided symbols and section order are those of firmware/spikekal/firmware/link.ld."""
+    """The link step's provided symbols and section order are those of
+    firmware/spikekal/firmware/link.ld."""
     import re
     from pathlib import Path
 
     from spikekal.asm.link import linker_symbols
 
-    script = (Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld").read_text()
+    script = (Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
+              / "link.ld").read_text()
     defined = set(re.findall(r"^\s*(\w+)\s*=", script, re.M))
     assert set(linker_symbols([], 256 * 1024)) == defined
     outputs = re.findall(r"^\s*(\.\w+)\s*(?:\(NOLOAD\))?\s*:", script, re.M)

@@ -1,4 +1,5 @@
-"""Our assembler against GNU as + ld (firmware/spikekal/firmware/link.ld) + objcopy, and GNU tools reading our ELF.
+"""Our assembler against GNU as + ld (firmware/spikekal/firmware/link.ld) + objcopy, and GNU
+tools reading our ELF.
 
 The programs here target what GNU does in non-obvious ways: li expansions, code
 alignment, expression precedence, section layout across files. The corpus-wide
@@ -22,7 +23,7 @@ def assert_same_as_gnu(binutils, sources, tmp_path):
     assert {s.name: (s.addr, s.size, s.kind) for s in ours.sections if s.size} == theirs
     expected = binutils.binary(elf)
     got = raw_binary(ours)
-    first = next((i for i, (a, b) in enumerate(zip(expected, got)) if a != b), None)
+    first = next((i for i, (a, b) in enumerate(zip(expected, got, strict=False)) if a != b), None)
     assert got == expected, f"first difference at byte {first}, lengths {len(got)} / " \
                             f"{len(expected)}"
     return ours

@@ -95,7 +95,7 @@ def test_changed_text_line_is_found_too(capfd, traces, tmp_path):
 
 
 def test_different_lengths(capfd, traces, tmp_path):
-    text, npz, _ = traces
+    text, _npz, _ = traces
     short = tmp_path / "short.trace"
     short.write_text("".join(text.read_text().splitlines(keepends=True)[:-1]))
     status, _, err = compare(capfd, text, short)

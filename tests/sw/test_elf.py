@@ -79,7 +79,7 @@ def test_reads_gnu_linked_elf(binutils, tmp_path):
     syms = {s.name: s for s in image.symbols}
     assert syms["_start"].value == RAM and syms["_start"].binding == "global"
     assert syms["msg"].value == RAM + 0x100 and syms["msg"].section_name == ".data"
-    entry, segments = load_image(tmp_path / "g.elf", RAM, 1 << 18)
+    _entry, segments = load_image(tmp_path / "g.elf", RAM, 1 << 18)
     memory = {addr + i: b for addr, data in segments for i, b in enumerate(data)}
     assert bytes(memory[RAM + i] for i in range(12)) == by_name[".text"].data
     assert bytes(memory[RAM + 0x100 + i] for i in range(4)) == by_name[".data"].data
@@ -128,7 +128,7 @@ def test_raw_binary_loads_at_ram_base(tmp_path):
     assert load_image(raw, RAM, 1 << 18, raw=True) == (RAM, [(RAM, TEXT)])
     with pytest.raises(UserError, match="does not fit"):
         load_image(raw, RAM, 8, raw=True)
-    with pytest.raises(UserError, match="not an ELF file .* give --raw"):
+    with pytest.raises(UserError, match=r"not an ELF file .* give --raw"):
         load_image(raw, RAM, 1 << 18)
     empty = tmp_path / "empty.bin"
     empty.write_bytes(b"")

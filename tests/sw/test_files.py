@@ -131,7 +131,7 @@ def test_a_device_is_written_directly_and_a_full_one_is_an_error_naming_it():
     with Outputs() as outputs:
         outputs.add("-o", "/dev/null", "wb").file.write(b"x" * 100)
     assert os.path.exists("/dev/null") and not os.path.isfile("/dev/null")
-    with pytest.raises(UserError, match="^-o /dev/full: cannot write: No space left on device"):
+    with pytest.raises(UserError, match=r"^-o /dev/full: cannot write: No space left on device"):
         with Outputs() as outputs:
             outputs.add("-o", "/dev/full", "wb").file.write(b"x" * 100)
 

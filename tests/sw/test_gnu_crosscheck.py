@@ -1,9 +1,9 @@
 """Cross-check against GNU binutils on the corpus in tests/sw/corpus/.
 
-For every corpus file: our assembler's bytes equal those of riscv64-unknown-elf-as +
-ld (firmware/spikekal/firmware/link.ld) + objcopy (NFU rows given to GNU in their table ``.insn`` form);
-our disassembly of GNU's ELF equals objdump's (both styles) but for NFU words, which
-objdump cannot name; and asm -> disasm --asm -> asm reproduces the bytes.
+For every corpus file: our assembler's bytes equal those of riscv64-unknown-elf-as + ld
+(firmware/spikekal/firmware/link.ld) + objcopy (NFU rows given to GNU in their table
+``.insn`` form); our disassembly of GNU's ELF equals objdump's (both styles) but for NFU
+words, which objdump cannot name; and asm -> disasm --asm -> asm reproduces the bytes.
 """
 import re
 import subprocess
@@ -38,9 +38,11 @@ def gnu_source(text: str) -> str:
         m = _NFU_LINE.match(line)
         if m and m.group(2) in BY_NAME:
             instr = BY_NAME[m.group(2)]
-            values = dict(zip(instr.operands, (v.strip() for v in m.group(3).split(","))))
+            texts = [v.strip() for v in m.group(3).split(",")]
+            values = dict(zip(instr.operands, texts, strict=True))
             line = m.group(1) + re.sub(r"\b(rd|rs1|rs2|imm)\b",
-                                       lambda t: values.get(t.group(1), "x0"), insn_form(instr))
+                                       lambda t, v=values: v.get(t.group(1), "x0"),
+                                       insn_form(instr))
         out.append(line)
     return "\n".join(out) + "\n"
 
@@ -90,7 +92,8 @@ def describe_differences(binutils, gnu_sections, our_sections, gnu_elf) -> list[
                 addr = g.addr + off
                 gv, ov = int.from_bytes(gw, "little"), int.from_bytes(ow, "little")
                 problems.append(
-                    f"{source_line(binutils, gnu_elf, addr)}: {g.name}+{off:#x} ({addr:#x}): expected "
+                    f"{source_line(binutils, gnu_elf, addr)}: {g.name}+{off:#x} ({addr:#x}): "
+                    f"expected "
                     f"{gv:08x} ({disassemble_word(gv, addr)}), got {ov:08x} "
                     f"({disassemble_word(ov, o.addr + off)})")
     for name in set(ours) - {g.name for g in gnu_sections}:

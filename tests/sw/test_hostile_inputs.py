@@ -122,7 +122,7 @@ def test_a_chain_of_later_defined_symbols_has_a_stated_limit():
     chain = "".join(f".equ s{i}, s{i - 1} + 1\n" for i in range(150, 0, -1))
     with pytest.raises(AsmError) as info:
         assemble([("t.s", ".word s150\n" + chain + ".data\ns0:\n")])
-    assert [d.message for d in info.value.diagnostics if d.severity == "error"][0].endswith(
+    assert next(d.message for d in info.value.diagnostics if d.severity == "error").endswith(
         "is defined through more than 100 symbols that are set later in the file; set them "
         "before they are used")
     ok = "".join(f".equ s{i}, s{i - 1} + 1\n" for i in range(90, 0, -1))
@@ -135,8 +135,9 @@ def test_filter_states_its_column_limit_before_any_work(tmp_path, capfd):
     path.write_text(header + "\n" + "".join(f"{i},{','.join(['1.5'] * 5000)}\n"
                                             for i in range(3)))
     status, _, err = run(capfd, "filter", path)
-    one_error(status, err, "filter", f"{path}: 5000 observation columns; model cv takes at most "
-                                     "8 (Spike-Kal's network has at most 16 states, two per column)")
+    one_error(status, err, "filter", f"{path}: 5000 observation columns; model cv takes at "
+                                     "most 8 (Spike-Kal's network has at most 16 states, two "
+                                     "per column)")
 
 
 def test_the_column_limit_is_the_networks_state_limit():
@@ -236,7 +237,7 @@ def test_unterminated_block_comment_warns_as_gnu_does(tmp_path, capfd):
 def test_sim_refuses_a_non_elf_file_unless_told_raw(tmp_path, capfd):
     src = tmp_path / "loop.s"
     src.write_text(LOOP)
-    status, out, err = run(capfd, "sim", src)
+    status, _out, err = run(capfd, "sim", src)
     one_error(status, err, "sim", f"{src}: not an ELF file (no \\x7fELF magic); give --raw to "
                                   "load it as a raw binary image at 0x80000000")
     status, _, err = run(capfd, "sim", "--raw", src)
@@ -288,8 +289,8 @@ def test_sim_trace_to_a_full_device_is_an_error_naming_it(capfd, loop_elf):
 @pytest.mark.parametrize("make, message", [
     (lambda p, elf: elf, "{b}: an ELF program, not a commit trace (spikekal sim PROGRAM --trace "
                          "FILE writes one)"),
-    (lambda p, elf: _write(p / "rnd", bytes(range(256)) * 4), "{b}:2:118: byte 0x80 is not "
-                                                              "UTF-8 text (save the file as UTF-8)"),
+    (lambda p, elf: _write(p / "rnd", bytes(range(256)) * 4),
+     "{b}:2:118: byte 0x80 is not UTF-8 text (save the file as UTF-8)"),
     (lambda p, elf: _write(p / "cut.npz", b"PK\x03\x04" + bytes(100)), "{b}: not a commit-trace "
                                                                        ".npz ("),
 ])
@@ -309,14 +310,15 @@ def _write(path, data):
 
 @pytest.mark.parametrize("values, options, message", [
     ([3.0] * 200, [], "column 'x' is constant: there is no noise to estimate; give --q and --r"),
-    ([0.5 * i for i in range(200)], [], "column 'x' is a straight line (every second difference "
-                                        "is zero): there is no noise to estimate; give --q and --r"),
+    ([0.5 * i for i in range(200)], [], "column 'x' is a straight line (every second "
+                                        "difference is zero): there is no noise to estimate; "
+                                        "give --q and --r"),
     (noisy(scale=1e-200), [], "column 'x' varies by only "),
     (noisy(scale=1e300), [], "column 'x' reaches "),
 ])
 def test_filter_degenerate_columns_name_the_column(tmp_path, capfd, values, options, message):
     path = trace_csv(tmp_path / "d.csv", values)
-    status, out, err = run(capfd, "filter", path, *options)
+    status, _out, err = run(capfd, "filter", path, *options)
     assert status == 2 and err.count("\n") == 1 and "Traceback" not in err
     assert err.startswith(f"spikekal filter: error: {path}: {message}")
 
@@ -444,7 +446,7 @@ def test_filter_a_model_the_data_does_not_fit_is_one_line(tmp_path, capfd):
 
 def test_filter_a_diverging_method_is_a_warning_and_empty_cells(tmp_path, capfd):
     out_path = tmp_path / "est.csv"
-    status, out, err = run(capfd, "filter", lorenz_noise(tmp_path, 1.0), "--model", "lorenz",
+    status, _out, err = run(capfd, "filter", lorenz_noise(tmp_path, 1.0), "--model", "lorenz",
                            "--out", out_path)
     assert status == 0 and err.splitlines() == [
         f"spikekal filter: warning: {name} diverged at step {step} (non-finite estimate); its "

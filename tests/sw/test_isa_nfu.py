@@ -56,7 +56,8 @@ def test_nfu_words_never_decode_as_base_rows():
 def test_encode_decode_round_trip(row):
     rng = random.Random(row.name)
     for _ in range(20):
-        rd, rs1, rs2, imm = rng.randrange(32), rng.randrange(32), rng.randrange(32), rng.randrange(-2048, 2048)
+        rd, rs1, rs2 = rng.randrange(32), rng.randrange(32), rng.randrange(32)
+        imm = rng.randrange(-2048, 2048)
         word = encode(row, rd, rs1, rs2, imm)
         assert decode(word) is row
         f = fields(word)

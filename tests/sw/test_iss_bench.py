@@ -36,7 +36,8 @@ def test_bench_command_prints_min_median_max(capsys):
     assert main(["bench", "iss", "--repeat", "1", "--insns", "2000"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("spikekal bench iss: 1 repetitions; ")
-    assert len(out) == 4 and all("min" in l and "median" in l and "max" in l for l in out[1:])
+    assert len(out) == 4
+    assert all("min" in line and "median" in line and "max" in line for line in out[1:])
 
 
 def test_bench_rejects_bad_repetitions(capsys):

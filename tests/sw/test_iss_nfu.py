@@ -80,6 +80,6 @@ def test_nfu_issue_overhead_is_per_nfu_instruction():
 
 
 def test_nfu_instruction_without_an_nfu_is_illegal():
-    m, outcome = execute(Builder().op("nfu.tick", "s2", "zero", "s1").exit("zero"))
+    _m, outcome = execute(Builder().op("nfu.tick", "s2", "zero", "s1").exit("zero"))
     assert (outcome.reason, outcome.pc, outcome.instret) == ("illegal", RAM_BASE, 0)
     assert "no NFU" in outcome.detail

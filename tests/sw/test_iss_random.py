@@ -31,7 +31,8 @@ REFERENCE = {
     "mulhu": lambda a, b: (a * b) >> 32,
     "div": lambda a, b: -1 if b == 0 else trunc_div(signed32(a), signed32(b)),
     "divu": lambda a, b: W - 1 if b == 0 else a // b,
-    "rem": lambda a, b: a if b == 0 else signed32(a) - trunc_div(signed32(a), signed32(b)) * signed32(b),
+    "rem": lambda a, b: (a if b == 0 else
+                         signed32(a) - trunc_div(signed32(a), signed32(b)) * signed32(b)),
     "remu": lambda a, b: a if b == 0 else a % b,
 }
 
@@ -45,7 +46,8 @@ def test_random_register_operations_match_the_reference():
     for _ in range(600):
         op = rng.choice(sorted(REFERENCE))
         a = rng.choice(INTERESTING) if rng.random() < 0.3 else rng.getrandbits(32)
-        b = rng.choice(INTERESTING) if rng.random() < 0.3 else rng.getrandbits(rng.choice((5, 16, 32)))
+        b = (rng.choice(INTERESTING) if rng.random() < 0.3
+             else rng.getrandbits(rng.choice((5, 16, 32))))
         cases.append((op, a, b))
     # one program computing every case into x7 and storing it to consecutive words
     prog = Builder().li("x28", 0x8001_0000)

@@ -85,12 +85,13 @@ def test_register_immediate(op, a, imm, expected):
 def test_shift_immediate_with_shamt_bit5_is_illegal():
     # RV32: slli/srli/srai with imm[5] = 1 are reserved encodings.
     word = encode(BY_NAME["slli"], 7, 5, imm=1) | 1 << 25
-    m, outcome = execute(Builder().word(word))
+    _m, outcome = execute(Builder().word(word))
     assert (outcome.reason, outcome.pc, outcome.instret) == ("illegal", RAM_BASE, 0)
 
 
 def test_lui_and_auipc():
-    b = Builder().op("lui", "x5", imm=0xABCDE).op("auipc", "x6", imm=0x1).op("auipc", "x7", imm=0xFFFFF)
+    b = (Builder().op("lui", "x5", imm=0xABCDE).op("auipc", "x6", imm=0x1)
+         .op("auipc", "x7", imm=0xFFFFF))
     m, _ = execute(b.exit("zero"))
     assert m.regs[5] == 0xABCD_E000
     assert m.regs[6] == RAM_BASE + 4 + 0x1000
@@ -150,9 +151,9 @@ def test_negative_offsets_and_word_at_end_of_ram():
 def test_halfwords_and_bytes_at_the_end_of_ram_and_past_it(load):
     size = {"lb": 1, "lbu": 1, "lh": 2, "lhu": 2, "lw": 4}[load]
     end = RAM_BASE + 0x40000
-    m, outcome = execute(Builder().li("x5", end - size).op(load, "x6", "x5").exit("zero"))
+    _m, outcome = execute(Builder().li("x5", end - size).op(load, "x6", "x5").exit("zero"))
     assert outcome.reason == "exit"                       # the last one in RAM loads
-    m, outcome = execute(Builder().li("x5", end).op(load, "x6", "x5").exit("zero"))
+    _m, outcome = execute(Builder().li("x5", end).op(load, "x6", "x5").exit("zero"))
     assert (outcome.reason, outcome.addr) == ("bus-error", end)    # the next is outside
 
 
@@ -235,11 +236,12 @@ def test_misaligned_jump_and_branch_targets_halt_on_the_jump(build, target):
 
 
 def test_untaken_branch_to_misaligned_target_is_harmless():
-    prog = Builder().li("x5", 1).op("beq", rs1="x5", rs2="zero", imm=6).op("addi", "a0", imm=4).exit()
+    prog = (Builder().li("x5", 1).op("beq", rs1="x5", rs2="zero", imm=6)
+            .op("addi", "a0", imm=4).exit())
     assert execute(prog)[1].code == 4
 
 
 def test_fence_is_a_no_op():
     prog = Builder().op("addi", "a0", imm=3).op("fence", imm=0xFF).exit()
-    m, outcome = execute(prog)
+    _m, outcome = execute(prog)
     assert (outcome.reason, outcome.code, outcome.instret) == ("exit", 3, 3)

@@ -29,7 +29,7 @@ def test_console_and_exit_through_the_host_device():
     for ch in b"ok\n":
         b.op("addi", "x6", imm=ch).op("sb", rs1="x5", rs2="x6")
     b.li("x6", 0x1234).op("sw", rs1="x5", rs2="x6", imm=4).op("addi", "a0", imm=1)
-    m, outcome = execute(b, console=out.append)
+    _m, outcome = execute(b, console=out.append)
     assert bytes(out) == b"ok\n"
     assert (outcome.reason, outcome.code, outcome.status) == ("exit", 0x1234, 0x34)
     assert outcome.instret == 2 + 6 + 3  # the exit store retires; nothing after it runs
@@ -38,7 +38,8 @@ def test_console_and_exit_through_the_host_device():
 
 def test_console_accepts_word_stores_and_prints_the_low_byte():
     out = bytearray()
-    b = Builder().li("x5", HOST_BASE).li("x6", 0x4142_4344).op("sw", rs1="x5", rs2="x6").exit("zero")
+    b = (Builder().li("x5", HOST_BASE).li("x6", 0x4142_4344).op("sw", rs1="x5", rs2="x6")
+         .exit("zero"))
     execute(b, console=out.append)
     assert bytes(out) == b"D"
 
@@ -59,7 +60,7 @@ def test_host_trace_port_collects_words():
 
 
 def test_ecall_exit_uses_a0_and_does_not_retire():
-    m, outcome = execute(Builder().li("a0", 0xFFFF_FFFF).exit())
+    _m, outcome = execute(Builder().li("a0", 0xFFFF_FFFF).exit())
     assert (outcome.reason, outcome.code, outcome.status) == ("exit", 0xFFFF_FFFF, 255)
     assert outcome.instret == 3 and outcome.pc == RAM_BASE + 12
 
@@ -78,10 +79,13 @@ def test_ecall_exit_uses_a0_and_does_not_retire():
     (lambda b: b.op("lw", "x6", "zero", imm=0), "bus-error", 0),
     (lambda b: b.li("x5", 0x2000_0000).op("sw", rs1="x5", rs2="x5"), "bus-error", 0x2000_0000),
     (lambda b: b.li("x5", RAM_BASE - 1).op("lb", "x6", "x5"), "bus-error", RAM_BASE - 1),
-    (lambda b: b.li("x5", RAM_BASE + 0x40000).op("lbu", "x6", "x5"), "bus-error", RAM_BASE + 0x40000),
+    (lambda b: b.li("x5", RAM_BASE + 0x40000).op("lbu", "x6", "x5"), "bus-error",
+     RAM_BASE + 0x40000),
     (lambda b: b.li("x5", HOST_BASE).op("lw", "x6", "x5"), "bus-error", HOST_BASE),
-    (lambda b: b.li("x5", HOST_BASE).op("sw", rs1="x5", rs2="x5", imm=12), "bus-error", HOST_BASE + 12),
-    (lambda b: b.li("x5", HOST_BASE).op("sb", rs1="x5", rs2="x5", imm=4), "bus-error", HOST_BASE + 4),
+    (lambda b: b.li("x5", HOST_BASE).op("sw", rs1="x5", rs2="x5", imm=12), "bus-error",
+     HOST_BASE + 12),
+    (lambda b: b.li("x5", HOST_BASE).op("sb", rs1="x5", rs2="x5", imm=4), "bus-error",
+     HOST_BASE + 4),
 ])
 def test_halts(build, reason, addr):
     b = build(Builder())
@@ -107,7 +111,8 @@ def test_fetch_outside_ram_is_a_bus_error_at_the_target():
 
 def test_running_off_the_end_of_ram_is_a_bus_error():
     m = Machine(ram_size=8)
-    m.load(RAM_BASE, [(RAM_BASE, Builder().op("addi", "x5", imm=1).op("addi", "x6", imm=2).image())])
+    image = Builder().op("addi", "x5", imm=1).op("addi", "x6", imm=2).image()
+    m.load(RAM_BASE, [(RAM_BASE, image)])
     outcome = run(m)
     assert (outcome.reason, outcome.pc, outcome.instret) == ("bus-error", RAM_BASE + 8, 2)
 
@@ -257,7 +262,8 @@ def test_writing_a_read_only_counter_is_illegal(name, rs1, imm_form, csr):
 
 
 def test_read_forms_of_read_only_counters_are_legal():
-    b = Builder().op("csrrs", "x6", rs1=0, imm=CSRS["cycle"]).op("csrrci", "x7", rs1=0, imm=CSRS["instret"])
+    b = (Builder().op("csrrs", "x6", rs1=0, imm=CSRS["cycle"])
+         .op("csrrci", "x7", rs1=0, imm=CSRS["instret"]))
     _, outcome = execute(b.exit("zero"))
     assert outcome.reason == "exit"
 

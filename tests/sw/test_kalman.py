@@ -140,7 +140,8 @@ def test_lorenz_jacobian_matches_finite_differences(seed):
     model = LorenzModel(0.01)
     x = np.random.default_rng(seed).uniform([-20, -25, 5], [20, 25, 45])
     h = 1e-6
-    numeric = np.column_stack([(model.f(x + h * e) - model.f(x - h * e)) / (2 * h) for e in np.eye(3)])
+    numeric = np.column_stack([(model.f(x + h * e) - model.f(x - h * e)) / (2 * h)
+                               for e in np.eye(3)])
     np.testing.assert_allclose(model.jacobian(x), numeric, rtol=1e-7, atol=1e-8,
                                err_msg=f"seed {seed}")
 

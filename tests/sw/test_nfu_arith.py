@@ -1,4 +1,5 @@
-"""NFU arithmetic helpers against hand-worked values: decay to zero, rounding shifts, 32-bit views."""
+"""NFU arithmetic helpers against hand-worked values: decay to zero, rounding shifts, 32-bit
+views."""
 import numpy as np
 import pytest
 
@@ -27,7 +28,7 @@ def test_leak_hand_values(x, k, expected):
 
 
 def test_leak_is_truncation_towards_zero_of_exact_decay():
-    for k in range(0, 9):
+    for k in range(9):
         for x in range(-700, 701):
             exact_num = x * ((1 << k) - 1)
             trunc = abs(exact_num) // (1 << k) * (1 if x >= 0 else -1)
@@ -90,7 +91,7 @@ def test_rshr_hand_values(x, k, expected):
 
 def test_rshr_vectorised_equals_scalar():
     x = np.arange(-40, 41)
-    for k in range(0, 6):
+    for k in range(6):
         assert rshr(x, k).tolist() == [rshr(int(v), k) for v in x]
 
 

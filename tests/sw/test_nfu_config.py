@@ -57,7 +57,8 @@ def test_register_map_ranges_follow_widths():
     assert regs[index_of("K_V")].hi == 15 and regs[index_of("LR_SHIFT")].hi == 31
     assert regs[index_of("NEURONS")].kind == "ro" and regs[0].kind == "w1c"
     layer_indices = sorted(i for i in regs if i >= LAYER_BASE)
-    assert layer_indices == [LAYER_BASE + LAYER_STRIDE * l + k for l in range(2) for k in range(5)]
+    assert layer_indices == [LAYER_BASE + LAYER_STRIDE * layer + k
+                             for layer in range(2) for k in range(5)]
     assert index_of("L1_W_BASE") == LAYER_BASE + LAYER_STRIDE + 4
     with pytest.raises(KeyError):
         index_of("NOPE")

@@ -14,7 +14,7 @@ def _eval_formula(formula: str, lanes: int, **counts: int) -> int:
     names = {k: Fraction(v) for k, v in counts.items()}
     names["LANES"] = Fraction(lanes)
     names["ceil"] = lambda q: -(-q.numerator // q.denominator)
-    value = eval(formula, {"__builtins__": {}}, names)  # noqa: S307 - our own table strings
+    value = eval(formula, {"__builtins__": {}}, names)  # our own table strings
     assert Fraction(value).denominator == 1
     return int(value)
 

@@ -160,7 +160,7 @@ def test_prop_empty_mask(layered):
 def test_prop_sums_exactly_then_saturates_once(layered):
     imax = (1 << 23) - 1
     layered.state.neurons[I, 10] = imax - 5
-    layered.state.synapses[W, 2:4, 0] = [10, -10]           # sequential saturation would give imax-10
+    layered.state.synapses[W, 2:4, 0] = [10, -10]  # sequential saturation would give imax-10
     layered.state.neurons[I, 11] = VMIN + 3
     layered.state.synapses[W, 2:5, 1] = -32768
     layered.prop(0, 0b111)
@@ -184,7 +184,8 @@ def test_prop_full_mask_and_maximum_counts():
 def test_prop_bad_layer_and_clipped_layer(layered):
     before = layered.state.copy()
     assert layered.prop(4, 0xFF) == (None, 2)
-    assert status(layered) == STATUS_LAYER and layered.state.neurons.tolist() == before.neurons.tolist()
+    assert status(layered) == STATUS_LAYER
+    assert layered.state.neurons.tolist() == before.neurons.tolist()
     layered.cfg_write(0, 0xFF)
     layered.set_layer(0, 0, 3, 60, 8, 2)                     # post clipped to 64 - 60 = 4
     layered.state.synapses[W, 2, :8] = [2, 3, 4, 5, 6, 7, 8, 9]

@@ -49,7 +49,8 @@ def test_reproduce_writes_exactly_the_schema(tmp_path, capsys):
     assert data["methods"]["KF"]["neurons"] is None
     assert data["methods"]["Spike-Kal"]["neurons"] == 5           # bias neuron and four outputs
     assert data["methods"]["Spike-Kal (decoder only)"]["neurons"] is None
-    assert set(data["cost_per_step"]) == {"KF", "Spike-Kal (teacher phase)", "Spike-Kal (after training)"}
+    assert set(data["cost_per_step"]) == {"KF", "Spike-Kal (teacher phase)",
+                                          "Spike-Kal (after training)"}
     assert set(data["cost_per_step"]["KF"]) == {"macs", "divisions", "nfu"}
     assert data["wins"]["against"] == "Spike-Kal (decoder only)"
     assert list(data["wins"]["seeds_below"]) == ["X", "Y", "Vx", "Vy"]
@@ -73,7 +74,8 @@ def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):
     from spikekal.filters.base import run
     from spikekal.filters.kalman import make_kf
 
-    cli(capsys, "reproduce", "uav", "--seeds", "2", "--steps", "150", "--jobs", "1", "--out", str(tmp_path))
+    cli(capsys, "reproduce", "uav", "--seeds", "2", "--steps", "150", "--jobs", "1",
+        "--out", str(tmp_path))
     data = json.loads((tmp_path / "uav.json").read_text())
     mse = []
     for seed in range(2):
@@ -85,8 +87,8 @@ def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):
 
 
 def test_noise_step_writes_the_step_variant(tmp_path, capsys):
-    status, out, _ = cli(capsys, "reproduce", "linear", "--noise-step", "--seeds", "1", "--steps", "80",
-                         "--jobs", "1", "--out", str(tmp_path))
+    status, out, _ = cli(capsys, "reproduce", "linear", "--noise-step", "--seeds", "1",
+                         "--steps", "80", "--jobs", "1", "--out", str(tmp_path))
     assert status == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["linear-step.json"]
     assert json.loads((tmp_path / "linear-step.json").read_text())["scenario"] == "linear-step"
@@ -127,7 +129,8 @@ def test_plot_writes_the_figures(tmp_path, capsys):
 ])
 def test_bad_arguments(argv, words, capsys, tmp_path):
     argv = [a if a != "x.csv" else str(tmp_path / "x.csv") for a in argv]
-    status, _, err = cli(capsys, *argv, *(["--out", str(tmp_path)] if argv[0] == "reproduce" else []))
+    out_flag = ["--out", str(tmp_path)] if argv[0] == "reproduce" else []
+    status, _, err = cli(capsys, *argv, *out_flag)
     assert_one_line_error(status, err, *words)
 
 

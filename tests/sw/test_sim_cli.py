@@ -71,7 +71,7 @@ def test_console_output_is_unbuffered(tmp_path):
 ])
 def test_halts_report_reason_pc_count_and_instruction(capfd, tmp_path, build, reason, pc, count,
                                                       words):
-    status, out, err = sim(capfd, "--raw", raw(tmp_path, build(Builder())))
+    status, _out, err = sim(capfd, "--raw", raw(tmp_path, build(Builder())))
     assert status == STATUS[reason]
     assert f"at pc 0x{RAM_BASE + pc:08x}" in err
     assert f"after {count} instructions" in err
@@ -145,7 +145,8 @@ def test_trace_format_npz_only(capfd, tmp_path, hello_elf):
 
 
 def test_host_trace_file(capfd, tmp_path):
-    b = Builder().li("x5", HOST_BASE).li("x6", 0xABCD).op("sw", rs1="x5", rs2="x6", imm=8).exit("zero")
+    b = (Builder().li("x5", HOST_BASE).li("x6", 0xABCD).op("sw", rs1="x5", rs2="x6", imm=8)
+         .exit("zero"))
     out = tmp_path / "host.txt"
     status, _, _ = sim(capfd, "--raw", raw(tmp_path, b), "--host-trace", out)
     assert status == 0 and out.read_text() == "0x0000abcd\n"
@@ -174,8 +175,8 @@ def test_lanes_change_cycles_not_results(capfd, tmp_path):
     (["{bad}", "--max-cycles", "-5"], "--max-cycles -5"),
     (["{bad}", "--trace", "/nonexistent/dir/t.log"], "--trace /nonexistent/dir/t.log: directory "
                                                      "/nonexistent/dir does not exist"),
-    (["{bad}", "--host-trace", "/nonexistent/dir/h.txt"], "--host-trace /nonexistent/dir/h.txt: "
-                                                          "directory /nonexistent/dir does not exist"),
+    (["{bad}", "--host-trace", "/nonexistent/dir/h.txt"],
+     "--host-trace /nonexistent/dir/h.txt: directory /nonexistent/dir does not exist"),
 ])
 def test_bad_input_is_one_line_exit_2(capfd, tmp_path, argv, message):
     (tmp_path / "bad").write_bytes(b"\x13\x00\x00\x00")
@@ -186,7 +187,7 @@ def test_bad_input_is_one_line_exit_2(capfd, tmp_path, argv, message):
     (tmp_path / "x86").write_bytes(bytes(elf))
     argv = [a.format(bad=tmp_path / "bad", big=tmp_path / "big", x86=tmp_path / "x86")
             for a in argv]
-    status, out, err = sim(capfd, *argv)
+    status, _out, err = sim(capfd, *argv)
     assert status == 2
     assert err.startswith("spikekal sim: error: ") and message in err and err.count("\n") == 1
     assert "Traceback" not in err

@@ -93,8 +93,8 @@ def test_reward_update_hand_worked_clipped_and_masked():
 
 
 def test_readout_slope_and_decoder_with_parity():
-    np.testing.assert_array_equal(readout_slope(np.array([0.13, 0.08, 0.5, 0.0]), np.array([0, 1, 0, 0], bool)),
-                                  [0.25, 0.25, 0.5, 0.0])
+    slope = readout_slope(np.array([0.13, 0.08, 0.5, 0.0]), np.array([0, 1, 0, 0], bool))
+    np.testing.assert_array_equal(slope, [0.25, 0.25, 0.5, 0.0])
     dec = Decoder(2, k_dec=2, odd=np.array([False, True]))
     dec.a[:] = [0.5, 0.25]
     dec.c[:] = [0.1, 0.0]

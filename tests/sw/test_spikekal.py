@@ -54,7 +54,8 @@ def test_gate_sees_states_within_one_step_hand_worked():
     # a chain x1 <- x2 <- x3 observed through x1: x3 reaches the innovation only in two steps
     F = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 1.0]])
     model = LinearModel(F, np.array([[1.0, 0.0, 0.0]]))
-    np.testing.assert_array_equal(structure.seen_within_one_step(model, np.zeros(3)), [True, True, False])
+    np.testing.assert_array_equal(structure.seen_within_one_step(model, np.zeros(3)),
+                                  [True, True, False])
     assert structure.adapted_elements(model, np.zeros(3), (0, 1, 2), 1) == (0, 1)
 
 
@@ -116,8 +117,10 @@ def test_sensitivities_match_finite_differences(name, K):
         dK = np.zeros(n * m)
         dK[el] = eps
         dK = dK.reshape(n, m)
-        fd = (_prior_after(scenario, K + dK, steps) - _prior_after(scenario, K - dK, steps)) / (2 * eps)
-        np.testing.assert_allclose(psi[el], fd, rtol=1e-4, atol=1e-6, err_msg=f"{name} element {el}")
+        fd = ((_prior_after(scenario, K + dK, steps) - _prior_after(scenario, K - dK, steps))
+              / (2 * eps))
+        np.testing.assert_allclose(psi[el], fd, rtol=1e-4, atol=1e-6,
+                                   err_msg=f"{name} element {el}")
 
 
 # ---- the filter ----------------------------------------------------------------------------

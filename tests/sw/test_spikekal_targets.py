@@ -35,7 +35,7 @@ def mse():
     with ProcessPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(_one, tasks))
     table = {}
-    for (name, _), result in zip(tasks, results):
+    for (name, _), result in zip(tasks, results, strict=True):
         for row, (per_seed, per_step) in result.items():
             entry = table.setdefault(name, {}).setdefault(row, [[], []])
             entry[0].append(per_seed)
@@ -62,7 +62,8 @@ def test_lorenz(mse):
     assert (sk[:2] <= 0.82 * ekf[:2]).all() and sk[2] <= 0.95 * ekf[2], (sk, ekf)
     assert (sk <= 1.15 * oracle).all(), (sk, oracle)
     assert sk[2] <= 0.96 * dec[2], (sk, dec)
-    wins = (mse["lorenz"]["Spike-Kal"][0][:, 2] < mse["lorenz"]["Spike-Kal (decoder only)"][0][:, 2]).sum()
+    lorenz = mse["lorenz"]
+    wins = (lorenz["Spike-Kal"][0][:, 2] < lorenz["Spike-Kal (decoder only)"][0][:, 2]).sum()
     assert wins >= 8, wins
 
 

@@ -76,7 +76,7 @@ def test_text_and_npz_read_back_to_the_same_records(tmp_path):
 
 
 def test_trace_records_the_timing_models_cycles():
-    rows, _, outcome = traced(_sample_program(), nfu=NFU())
+    rows, _, _outcome = traced(_sample_program(), nfu=NFU())
     cycles = [r[-1] for r in rows]
     assert cycles[0] == 0 and cycles == sorted(cycles)
     csr_row = next(r for r in rows if r[1] & 0x7F == 0x73)
@@ -103,10 +103,10 @@ def test_halting_instruction_is_not_traced():
     "core   0: 3 0x80000000 (0x00000297) q7 0x1",
 ])
 def test_malformed_lines_are_user_errors(line):
-    with pytest.raises(UserError, match="t.log:3"):
+    with pytest.raises(UserError, match=r"t\.log:3"):
         parse_line(line, "t.log", 3)
 
 
 def test_unreadable_trace_is_a_user_error(tmp_path):
-    with pytest.raises(UserError, match="cannot read .*missing.log: no such file"):
+    with pytest.raises(UserError, match=r"cannot read .*missing\.log: no such file"):
         read_trace(tmp_path / "missing.log")

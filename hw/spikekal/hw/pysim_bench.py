@@ -64,7 +64,7 @@ def measure(iterations: int = 2000, nfu: NFUConfig | None = None,
     total = time.perf_counter() - start
     expected = LOOP_BODY * iterations + LOOP_SETUP
     if (result.halt is None or result.halt.halt != Halt.EXIT or result.halt.halt_value
-            or result.instret != expected or traced and len(rows) != expected):
+            or result.instret != expected or (traced and len(rows) != expected)):
         raise RuntimeError(f"benchmark loop went wrong: {result.halt}, {result.instret} "
                            f"instructions retired, {expected} expected")
     return {

@@ -3,4 +3,4 @@ from spikekal.asm.assembler import assemble
 from spikekal.asm.diagnostics import AsmError, Diagnostic
 from spikekal.asm.link import Program
 
-__all__ = ["assemble", "AsmError", "Diagnostic", "Program"]
+__all__ = ["AsmError", "Diagnostic", "Program", "assemble"]

@@ -304,7 +304,7 @@ class Assembler:
         try:
             form = match_form(head, forms, ops)
             values = {kind: parse_operand(kind, op, self.scope)
-                      for kind, op in zip(form.kinds, ops)}
+                      for kind, op in zip(form.kinds, ops, strict=True)}
             mops = form.expand(values, self.const)
         except SourceError:
             self.reserve_word()
@@ -472,14 +472,15 @@ def match_form(head: Token, forms: list[Form], ops: list[Operand]) -> Form:
     """The first form whose operand count and shapes fit, or a precise error."""
     same_count = [f for f in forms if len(f.kinds) == len(ops)]
     for form in same_count:
-        if all(form.shape(k) == op.shape for k, op in zip(form.kinds, ops)):
+        if all(form.shape(k) == op.shape for k, op in zip(form.kinds, ops, strict=True)):
             return form
     if not same_count:
         usages = "; ".join(sorted({f.usage for f in forms}))
         raise SourceError(head.col, f"wrong number of operands for '{head.text}': got "
                                     f"{len(ops)}, expected {usages}")
     form = same_count[0]
-    n, kind, op = next((n, kind, op) for n, (kind, op) in enumerate(zip(form.kinds, ops), 1)
+    n, kind, op = next((n, kind, op)
+                       for n, (kind, op) in enumerate(zip(form.kinds, ops, strict=True), 1)
                        if form.shape(kind) != op.shape)
     raise SourceError(op.col, f"operand {n} of '{head.text}' should be "
                               f"{SHAPE_WORDS[form.shape(kind)]} ({kind}), found '{op.text}'")

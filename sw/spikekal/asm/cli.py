@@ -14,7 +14,7 @@ def _address(text: str) -> int:
     try:
         value = int(text, 0)
     except ValueError:
-        raise UserError(f"--text-base {text!r}: expected an address such as 0x80000000")
+        raise UserError(f"--text-base {text!r}: expected an address such as 0x80000000") from None
     if value % 4 or not 0 <= value < 1 << 32:
         raise UserError(f"--text-base {text}: must be a 4-byte aligned 32-bit address")
     return value

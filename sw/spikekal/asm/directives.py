@@ -327,7 +327,7 @@ def _insn_typed(asm, head, first, ops):
     instr = Instr(f".insn {type_tok.text}", fmt, opcode, funct3, funct7, operands=kinds,
                   unit="insn")
     values = {}
-    for kind, op in zip(kinds, rest[n_fixed:]):
+    for kind, op in zip(kinds, rest[n_fixed:], strict=True):
         if SHAPES.get(kind, "expr") != op.shape:
             raise SourceError(op.col, f"operand '{op.text}' of .insn {type_tok.text} should be "
                                       f"{kind}")
@@ -349,11 +349,11 @@ HANDLERS = {
     ".pushsection": _pushsection, ".popsection": _popsection, ".previous": _previous,
     ".org": _org, ".rept": _own_line, ".endr": _own_line, ".macro": _own_line,
     ".irp": _own_line, ".irpc": _own_line,
-    ".endm": _own_line, **{word: _own_line for word in conditionals.WORDS},
+    ".endm": _own_line, **dict.fromkeys(conditionals.WORDS, _own_line),
     ".globl": _globl, ".global": _globl, ".local": _local, ".weak": _weak,
     ".type": _type, ".size": _size,
     ".align": _p2align, ".p2align": _p2align, ".balign": _balign,
-    **{name: _data for name in DATA_WIDTHS},
+    **dict.fromkeys(DATA_WIDTHS, _data),
     ".zero": _space, ".space": _space, ".skip": _space, ".fill": _fill,
     ".ascii": _strings(False), ".asciz": _strings(True), ".string": _strings(True),
     ".equ": _set(True), ".set": _set(True), ".equiv": _set(False),

@@ -8,7 +8,7 @@ once every address is known, then range-checked against ``IMM_RANGES``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
 
 from spikekal.asm import operands
 from spikekal.isa.encoding import IMM_RANGES

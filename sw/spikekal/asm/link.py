@@ -108,7 +108,7 @@ class Program:
 
     @staticmethod
     def build(fix, outputs: list[OutputSection], contents: dict, rows: list,
-              text_base: int) -> "Program":
+              text_base: int) -> Program:
         """Collect sections, symbols, entry and listing once pass 2 (``fix``) is done."""
         sections = []
         section_of = {}
@@ -147,7 +147,7 @@ def _symbols(fix, section_of: dict) -> list[Symbol]:
                 value = fix.symtab.value(scope, name, sym.col, fix.deferred_env)
                 size = 0
                 if name in scope.sizes:
-                    node, dot, stmt = scope.sizes[name]
+                    node, dot, _stmt = scope.sizes[name]
                     size = fix.value(node, fix.env(scope, None, fix.absolute(dot)))
             except SourceError as exc:
                 fix.diags.error_at(sym.stmt, exc.col, exc.message)

@@ -18,7 +18,7 @@ class SymbolDef:
     """Where a symbol was defined and its value ``(number, section key or None)``."""
 
     name: str
-    scope: "FileScope"
+    scope: FileScope
     stmt: object
     col: int
     value: tuple | None = None

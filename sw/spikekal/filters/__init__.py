@@ -1,1 +1,2 @@
-"""Filters: the Kalman baselines, the adaptive KF and the spiking filters (SNN Kalman, Spike-Kal)."""
+"""Filters: the Kalman baselines, the adaptive KF and the spiking filters (SNN Kalman,
+Spike-Kal)."""

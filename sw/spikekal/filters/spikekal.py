@@ -35,7 +35,8 @@ class SpikeKal:
 
     def __init__(self, model, teacher, cfg: NetworkConfig, variant: str = "full"):
         if variant not in VARIANTS:
-            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of "
+                            f"{', '.join(VARIANTS)}")
         self.model, self.teacher, self.cfg, self.variant = model, teacher, cfg, variant
         n, m = cfg.n_state, cfg.n_obs
         self.H = np.asarray(model.H, dtype=float)

@@ -59,7 +59,7 @@ def odd_elements(model, elements) -> tuple[tuple[int, ...], int]:
     H = np.asarray(model.H, dtype=float)
     D = np.empty(H.shape[0])
     for j, row in enumerate(H):
-        signs = {float(s) for s, h in zip(S, row) if h != 0}
+        signs = {float(s) for s, h in zip(S, row, strict=True) if h != 0}
         if len(signs) != 1:
             return (), -1                  # H S is not D H: the flip mixes what is observed
         D[j] = signs.pop()

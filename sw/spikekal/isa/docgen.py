@@ -62,7 +62,7 @@ def field_table(config: NFUConfig = NFUConfig()) -> str:
     rows = []
     for kind, names, ranges in (("neuron", NEURON_FIELDS, config.neuron_field_ranges()),
                                 ("synapse", SYNAPSE_FIELDS, config.synapse_field_ranges())):
-        for fid, (name, (lo, hi)) in enumerate(zip(names, ranges)):
+        for fid, (name, (lo, hi)) in enumerate(zip(names, ranges, strict=True)):
             signed = lo < 0
             width = (hi - lo).bit_length()
             rows.append([kind, f"`{name}`", str(fid), f"{'s' if signed else 'u'}{width}",
@@ -98,7 +98,7 @@ def sections() -> dict[str, str]:
 def render(text: str) -> str:
     """``text`` with every generated section replaced by its current rendering."""
     generated = sections()
-    missing = set(generated) - set(m.group(2) for m in _SECTION.finditer(text))
+    missing = set(generated) - {m.group(2) for m in _SECTION.finditer(text)}
     if missing:
         raise ValueError(f"docs/isa.md lacks generated sections: {sorted(missing)}")
     return _SECTION.sub(lambda m: m.group(1) + generated[m.group(2)] + m.group(4), text)

@@ -9,4 +9,5 @@ from spikekal.iss.run import DEFAULT_MAX_INSNS, run
 from spikekal.iss.timing import DEFAULT_TIMING, TimingModel
 
 __all__ = ["DEFAULT_MAX_INSNS", "DEFAULT_RAM_SIZE", "DEFAULT_TIMING", "HOST_BASE", "RAM_BASE",
-           "STATUS", "Cause", "Halt", "Illegal", "Machine", "Outcome", "Reason", "TimingModel", "run"]
+           "STATUS", "Cause", "Halt", "Illegal", "Machine", "Outcome", "Reason", "TimingModel",
+           "run"]

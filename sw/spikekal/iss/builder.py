@@ -31,7 +31,7 @@ class Builder:
         """Address of the next instruction emitted."""
         return self.base + 4 * len(self.items)
 
-    def label(self, name: str) -> "Builder":
+    def label(self, name: str) -> Builder:
         self.labels[name] = self.pc
         return self
 
@@ -40,19 +40,19 @@ class Builder:
         self.items.append((BY_NAME[name], reg(rd), reg(rs1), reg(rs2), imm, target))
         return self
 
-    def word(self, value: int) -> "Builder":
+    def word(self, value: int) -> Builder:
         """Append a raw 32-bit word (data, or an illegal instruction on purpose)."""
         self.items.append((None, 0, 0, 0, value & 0xFFFF_FFFF, None))
         return self
 
-    def li(self, rd, value: int) -> "Builder":
+    def li(self, rd, value: int) -> Builder:
         """rd = value (any 32-bit value) as lui + addi, as ``li`` expands."""
         value &= 0xFFFF_FFFF
         hi, lo = (value + 0x800) >> 12 & 0xFFFFF, value & 0xFFF
         lo = lo - 0x1000 if lo & 0x800 else lo
         return self.op("lui", rd, imm=hi).op("addi", rd, rd, imm=lo)
 
-    def exit(self, code_reg="a0") -> "Builder":
+    def exit(self, code_reg="a0") -> Builder:
         """ecall with a7 = ECALL_EXIT (93): exit with the value of ``code_reg``."""
         if reg(code_reg) != reg("a0"):
             self.op("addi", "a0", code_reg, imm=0)

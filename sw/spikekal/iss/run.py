@@ -54,7 +54,7 @@ def _run_fast(m, limit: int) -> Outcome:
         n = min(limit - done, CHUNK)
         i = 0
         try:
-            for i in range(n):
+            for i in range(n):  # noqa: B007 - i counts what ran when a closure raises
                 pc = code[pc]()
         except KeyError:
             if pc in code:  # a KeyError from inside an instruction is a bug, not a miss
@@ -122,10 +122,7 @@ def _row(instr, word, pc, regs, m, kind, addr, size, data, cycle):
     """One commit row: pc, insn, rd, rd value, mem kind/addr/size/data, nfu, latency, cycle."""
     rd = word >> 7 & 0x1F
     is_nfu = instr.unit == "nfu"
-    if is_nfu:
-        writes = m.last_nfu[0] is not None
-    else:
-        writes = "rd" in instr.operands
+    writes = m.last_nfu[0] is not None if is_nfu else "rd" in instr.operands
     if not (writes and rd):
         rd = 0
     return (pc, word, rd, regs[rd], kind, addr, size, data, int(is_nfu),

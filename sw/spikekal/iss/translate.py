@@ -21,10 +21,7 @@ def missing_factories() -> list[str]:
 
 def _fetch_fault(pc: int):
     """A closure for a pc that cannot be fetched: misaligned or outside RAM."""
-    if pc & 3:
-        halt = Halt(Cause.MISALIGNED_PC, addr=pc)
-    else:
-        halt = Halt(Cause.BUS_ERROR_FETCH, addr=pc)
+    halt = Halt(Cause.MISALIGNED_PC if pc & 3 else Cause.BUS_ERROR_FETCH, addr=pc)
 
     def fetch_fault():
         raise halt

@@ -57,8 +57,9 @@ def measure(repeat: int = 5) -> list[tuple[str, float]]:
         instr = BY_NAME[name]
         word = encode(instr, 10, 11, 12, imm)
         state = nfu.state.copy()
-        best = min(timeit.repeat(lambda: nfu.execute(instr, word, rs1, rs2), number=ROUND,
-                                 repeat=repeat))
+        def one(instr=instr, word=word, rs1=rs1, rs2=rs2):
+            nfu.execute(instr, word, rs1, rs2)
+        best = min(timeit.repeat(one, number=ROUND, repeat=repeat))
         nfu.state = state
         out.append((name, best / ROUND * 1e6))
     return out

@@ -15,8 +15,8 @@ MASK_BITS = 32  # spike masks travel in one 32-bit register
 # Row indices of the neuron and synapse fields (``table.NEURON_SCHEMA`` order), bound
 # by name so that every model and the gateware share them (plain ints: NumPy indexes
 # faster with them than with enum members).
-V, I, TR, DEC, BIAS, SPK, CNT = (int(NeuronField[name]) for name in (
-    "V", "I", "TR", "DEC", "BIAS", "SPK", "CNT"))
+V, I, TR, DEC, BIAS, SPK, CNT = (  # noqa: E741 - I is the input current
+    int(NeuronField[name]) for name in ("V", "I", "TR", "DEC", "BIAS", "SPK", "CNT"))
 W, E = (int(SynapseField[name]) for name in ("W", "E"))
 
 # field -> (minimum, maximum, extra rule or None, meaning)

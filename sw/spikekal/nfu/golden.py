@@ -47,7 +47,7 @@ class NFUState:
     synapses: np.ndarray
     cfg: list[int]
 
-    def copy(self) -> "NFUState":
+    def copy(self) -> NFUState:
         return NFUState(self.neurons.copy(), self.synapses.copy(), list(self.cfg))
 
     def __eq__(self, other) -> bool:
@@ -103,7 +103,8 @@ class NFU:
 
     # ---- range rules -----------------------------------------------------------
     def span_count(self, base: int, count: int, limit: int) -> int:
-        """How many of neurons base .. base+count-1 are processed: clipped to memory and ``limit``."""
+        """How many of neurons base .. base+count-1 are processed: clipped to memory and
+        ``limit``."""
         avail = self.config.neurons - base
         return min(count, limit, avail) if avail > 0 else 0
 
@@ -156,7 +157,8 @@ class NFU:
 
     # ---- compute operations ----------------------------------------------------
     def tick(self, base: int, count: int):
-        """Advance neurons base .. base+count-1 (at most 32) one tick; rd = spike mask (bit k: base+k).
+        """Advance neurons base .. base+count-1 (at most 32) one tick; rd = spike mask (bit k:
+        base+k).
 
         Per neuron: I' = leak(I, K_I); V' = sat(V_REST + leak(V - V_REST, K_V)
         + rshr(I' + bias, K_IV)); spike = V' >= V_TH, then V' = V_RESET (RESET_MODE 0)
@@ -310,7 +312,8 @@ class NFU:
         return int(self.state.neurons[field, neuron]) & WORD, latency.SINGLE["get_n"]
 
     def set_neuron(self, field: int, neuron: int, value: int):
-        """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field), saturated."""
+        """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field),
+        saturated."""
         neuron &= WORD
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)

@@ -144,7 +144,7 @@ class Plans:
         self.ticks: dict[tuple[int, int], TickPlan] = {}
         self.layers: dict[int, LayerPlan] = {}
 
-    def current(self, state) -> "Plans":
+    def current(self, state) -> Plans:
         """Self, emptied first if ``state`` holds other arrays or any register changed since.
 
         (A change of STATUS alone also empties it: flags change rarely, a whole-list

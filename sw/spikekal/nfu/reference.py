@@ -74,13 +74,13 @@ class Reference:
             self.status |= STATUS_RANGE
         return n
 
-    def layer(self, l: int):
-        """(pre_base, pre, post_base, post, w_base) of layer l, counts clipped; None if
+    def layer(self, number: int):
+        """(pre_base, pre, post_base, post, w_base) of layer ``number``, counts clipped; None if
         there is no such layer (LAYER). RANGE if a count was clipped."""
-        if l >= self.c.layers:
+        if number >= self.c.layers:
             self.status |= STATUS_LAYER
             return None
-        pb, pc, qb, qc, wb = (self.r(f"L{l}_{f}") for f in LAYER_FIELDS)
+        pb, pc, qb, qc, wb = (self.r(f"L{number}_{f}") for f in LAYER_FIELDS)
         pre = max(0, min(pc, MASK_BITS, self.c.neurons - pb, self.c.syn_rows - wb))
         post = max(0, min(qc, self.c.syn_cols, self.c.neurons - qb))
         if pre < pc or post < qc:
@@ -116,20 +116,20 @@ class Reference:
             mask |= spike << k
         return mask, 2 + ceil_div(n, self.c.lanes)
 
-    def prop(self, l: int, mask: int):
+    def prop(self, layer: int, mask: int):
         """Each post neuron's I += the weights of the pre neurons set in ``mask``, summed
         exactly, saturated once."""
-        pb, pre, qb, post, wb = self.layer(l) or (0, 0, 0, 0, 0)
+        _pb, pre, qb, post, wb = self.layer(layer) or (0, 0, 0, 0, 0)
         bits = [i for i in range(pre) if mask >> i & 1]
         for j in range(post):
             total = self.n["i"][qb + j] + sum(self.s["w"][wb + i][j] for i in bits)
             self.n["i"][qb + j] = self.sat("i", total)
         return None, 2 + len(bits) * ceil_div(post, self.c.lanes)
 
-    def elig(self, l: int):
+    def elig(self, layer: int):
         """Each synapse's e leaks, gains the potentiation term when its post neuron spiked
         and loses the depression term when its pre neuron spiked; saturated."""
-        pb, pre, qb, post, wb = self.layer(l) or (0, 0, 0, 0, 0)
+        pb, pre, qb, post, wb = self.layer(layer) or (0, 0, 0, 0, 0)
         es = self.r("E_SHIFT")
         for i in range(pre):
             for j in range(post):
@@ -144,8 +144,8 @@ class Reference:
     def reward(self, target: int, value: int):
         """On post neuron j = target >> 8 of layer target & 0xFF: w += (R * e) >> LR_SHIFT
         for every pre row, R = value saturated to reward_bits, w kept in W_MIN..W_MAX."""
-        l, j = target & 0xFF, target >> 8
-        lay = self.layer(l)
+        layer, j = target & 0xFF, target >> 8
+        lay = self.layer(layer)
         pre = 0
         if lay is not None:
             _, pre, _, post, wb = lay
@@ -200,15 +200,12 @@ class Reference:
 
     def field(self, kind: str, f: str, index: int, value: int):
         """nfu.get.f / nfu.set.f of neuron or synapse ``index`` (0 and RANGE if beyond)."""
-        if f in NEURON_FIELDS:
-            ok, ref = index < self.c.neurons, lambda: (self.n[f], index)
-        else:
-            ok = index < self.c.synapses
-            ref = lambda: (self.s[f][index // self.c.syn_cols], index % self.c.syn_cols)
-        if not ok:
+        neuron = f in NEURON_FIELDS
+        if index >= (self.c.neurons if neuron else self.c.synapses):
             self.status |= STATUS_RANGE
             return (0, 2) if kind == "get" else (None, 1)
-        seq, idx = ref()
+        cols = self.c.syn_cols
+        seq, idx = (self.n[f], index) if neuron else (self.s[f][index // cols], index % cols)
         if kind == "get":
             return seq[idx] & M32, 2
         seq[idx] = self.sat(f, s32(value) if f in self.signed else value)

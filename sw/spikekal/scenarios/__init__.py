@@ -43,7 +43,8 @@ def make(name: str, seed: int, **options) -> Scenario:
                             f"options: {', '.join(sorted(params))}")
         params[key] = _checked(key, value, params[key])
     if name.startswith("uav") and params["step_q"] != 1.0:
-        raise UserError("uav: step_q must be 1 (the uav motion is not generated from Q); use step_r")
+        raise UserError("uav: step_q must be 1 (the uav motion is not generated from Q); "
+                        "use step_r")
     scenario = module.build(np.random.default_rng(seed), params)
     if params["noise_step"]:
         scenario.name += STEP_SUFFIX
@@ -67,7 +68,8 @@ def _checked(key: str, value, default):
     values = value if isinstance(value, (tuple, list)) else (value,)
     allowed = (1, len(default)) if isinstance(default, tuple) else (1,)
     if len(values) not in allowed:
-        raise UserError(f"scenario option {key} takes {' or '.join(map(str, sorted(set(allowed))))} "
+        counts = " or ".join(map(str, sorted(set(allowed))))
+        raise UserError(f"scenario option {key} takes {counts} "
                         f"value(s), got {len(values)}")
     for v in values:
         if not isinstance(v, Real) or isinstance(v, bool) or not np.isfinite(v):
@@ -80,11 +82,12 @@ def _checked(key: str, value, default):
             raise UserError(f"scenario option {key} must be in [0, 1], got {v}")
     if key in ("steps", "substeps", "burn_in"):
         if int(value) != value or (key == "steps" and value < 2):
-            raise UserError(f"scenario option {key} must be an integer{' >= 2' if key == 'steps' else ''}, got {value}")
+            at_least = " >= 2" if key == "steps" else ""
+            raise UserError(f"scenario option {key} must be an integer{at_least}, got {value}")
         return int(value)
     if isinstance(default, tuple):
         return tuple(float(v) for v in values) * (len(default) if len(values) == 1 else 1)
     return float(value)
 
 
-__all__ = ["Scenario", "make", "defaults", "NAMES"]
+__all__ = ["NAMES", "Scenario", "defaults", "make"]

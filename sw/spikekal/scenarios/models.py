@@ -19,7 +19,8 @@ def constant_velocity(dt: float, axes: int = 2) -> np.ndarray:
 
 
 def white_noise_acceleration(dt: float, q) -> np.ndarray:
-    """Process covariance q_i^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis i, state order as above."""
+    """Process covariance q_i^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis i, state order as
+    above."""
     q = np.atleast_1d(np.asarray(q, dtype=float))
     axes = q.size
     Q = np.zeros((2 * axes, 2 * axes))

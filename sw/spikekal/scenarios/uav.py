@@ -1,15 +1,15 @@
 """``uav``: a synthetic stand-in for the paper's UAV tracking data (not public).
 
-A manoeuvring target in image pixels - straight legs, coordinated turns and speed
-changes, each leg a few seconds long, turning back towards the image centre when far
-from it - seen by a detector with Gaussian pixel noise, occasional gross outliers and
-missed frames (NaN rows: predict-only steps). Past 60 % of the way to an image border
-every leg is a turn back towards the centre, so the target stays roughly in the picture. The filters use the constant-velocity
-model, which is not how the target moves, so there is no true Q: the oracle's Q is the
-white-noise-acceleration Q whose per-axis intensity minimises that axis's position MSE
-of a constant-velocity KF on this run's truth (a grid search: the best fixed-noise CV KF
-given that R), and its R is the detector's true error variance (inliers and outliers
-together). It is not a bound for a filter whose gain varies over the run.
+A manoeuvring target in image pixels - straight legs, coordinated turns and speed changes,
+each leg a few seconds long, turning back towards the image centre when far from it - seen
+by a detector with Gaussian pixel noise, occasional gross outliers and missed frames (NaN
+rows: predict-only steps). Past 60 % of the way to an image border every leg is a turn
+back towards the centre, so the target stays roughly in the picture. The filters use the
+constant-velocity model, which is not how the target moves, so there is no true Q: the
+oracle's Q is the white-noise-acceleration Q whose per-axis intensity minimises that
+axis's position MSE of a constant-velocity KF on this run's truth (a grid search: the best
+fixed-noise CV KF given that R), and its R is the detector's true error variance (inliers
+and outliers together). It is not a bound for a filter whose gain varies over the run.
 """
 from __future__ import annotations
 

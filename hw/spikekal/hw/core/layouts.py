@@ -54,7 +54,7 @@ class ImmFormat(enum.Enum, shape=3):
     """Which immediate the instruction carries (its table format)."""
 
     NONE = 0
-    I = 1
+    I = 1  # noqa: E741 - the RISC-V I-type
     S = 2
     B = 3
     U = 4
@@ -155,7 +155,8 @@ ExecuteOut = data.StructLayout({
 # (ECALL), the faulting address (MISALIGNED_*, BUS_ERROR_*), the instruction word
 # (ILLEGAL), else 0. ``mem_size``: log2 of the bytes of a load or store (also when it
 # traps; 0 for other instructions). ``nfu``: an NFU instruction. ``illegal``: why an
-# ILLEGAL instruction is illegal (an ``iss.outcome.Illegal``). ``unit_wait``: cycles the instruction waited in execute for its own
+# ILLEGAL instruction is illegal (an ``iss.outcome.Illegal``). ``unit_wait``: cycles the
+# instruction waited in execute for its own
 # unit (the divider's or NFU's latency; 0 for single-cycle instructions; load-use
 # stalls are not counted), saturating.
 Retirement = data.StructLayout({

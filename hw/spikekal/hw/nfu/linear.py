@@ -103,12 +103,12 @@ def measured_tick_cycles(config: NFUConfig, steps: int = 2, ticks: int = 8, seed
     ops, spikes = workload(config, steps, ticks, seed)
     results = run_differential(config, ops, seed=f"linear-{seed}")
     measured = []
-    for operation, (_, cycles) in zip(ops, results):
+    for operation, (_, cycles) in zip(ops, results, strict=True):
         if operation.instr.name == "nfu.tick":
             measured.append(cycles)
         elif operation.instr.name in ("nfu.prop", "nfu.elig"):
             measured[-1] += cycles
-    return list(zip(spikes, measured))
+    return list(zip(spikes, measured, strict=True))
 
 
 def main(argv=None) -> int:
@@ -127,7 +127,8 @@ def main(argv=None) -> int:
             raise SystemExit(f"LANES {lanes}: simulated cycles {sim} differ from model {model}")
         mean_s = sum(s for s, _ in pairs) / len(pairs)
         per_spike = tick_cycles(lanes, 1) - tick_cycles(lanes, 0)
-        print(f"| {lanes} | {tick_cycles(lanes, 0)} | {per_spike} | {tick_cycles(lanes, 6)} | {len(pairs)} | {mean_s:.2f} | "
+        print(f"| {lanes} | {tick_cycles(lanes, 0)} | {per_spike} | {tick_cycles(lanes, 6)} "
+              f"| {len(pairs)} | {mean_s:.2f} | "
               f"{sum(sim) / len(sim):.2f} | {sum(model) / len(model):.2f} |")
     return 0
 

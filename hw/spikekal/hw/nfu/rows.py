@@ -27,14 +27,15 @@ class PackedRow:
         """The fields of a row value, each with its own shape."""
         word = Value.cast(word)
         fields = []
-        for offset, shape in zip(self.offsets, self.shapes):
+        for offset, shape in zip(self.offsets, self.shapes, strict=True):
             bits = word[offset:offset + shape.width]
             fields.append(bits.as_signed() if shape.signed else bits)
         return fields
 
     def pack(self, values) -> Value:
         """The row value holding ``values`` (one per field, truncated to the field's width)."""
-        return Cat(*[Value.cast(value)[:shape.width] for value, shape in zip(values, self.shapes)])
+        return Cat(*[Value.cast(value)[:shape.width]
+                     for value, shape in zip(values, self.shapes, strict=True)])
 
     def enable(self, module, enables) -> Value:
         """The write port's bit enables for one enable per field.
@@ -50,7 +51,7 @@ class PackedRow:
     def decode(self, word: int) -> list[int]:
         """The field values of a row read from the simulator (an unsigned integer)."""
         values = []
-        for offset, shape in zip(self.offsets, self.shapes):
+        for offset, shape in zip(self.offsets, self.shapes, strict=True):
             value = word >> offset & ((1 << shape.width) - 1)
             if shape.signed and value >> (shape.width - 1):
                 value -= 1 << shape.width

@@ -140,7 +140,7 @@ class Bench:
 
 def first_difference(rtl: NFUState, gold: NFUState) -> str | None:
     """'field[index]: rtl=.. golden=..' for the first differing state element, or None."""
-    for index, (a, b) in enumerate(zip(rtl.cfg, gold.cfg)):
+    for index, (a, b) in enumerate(zip(rtl.cfg, gold.cfg, strict=True)):
         if a != b:
             return f"cfg[{index}]: rtl={a} golden={b}"
     for kind, names, ra, ga in (("neuron", NEURON_FIELDS, rtl.neurons, gold.neurons),
@@ -321,7 +321,7 @@ class RandomOps:
     def initial(self) -> list[Operation]:
         """A configuration prologue that makes neurons fire and learn."""
         c, r = self.c, self.rng
-        vmin, vmax = c.signed_range(c.v_bits)
+        _vmin, vmax = c.signed_range(c.v_bits)
         ops = []
         for layer in range(c.layers):
             ops += self.layer_setup(layer)

@@ -29,7 +29,7 @@ from spikekal.isa.table import NEURON_FIELDS, NEURON_SCHEMA, SYNAPSE_FIELDS, SYN
 from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig, V,
                                  W)
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STATUS_CFG,
-                                    STATUS_LAYER, STATUS_RANGE, index_of, register_map)
+                                    STATUS_LAYER, STATUS_RANGE, register_map)
 
 
 class Phase(enum.Enum, shape=2):
@@ -523,9 +523,12 @@ class _Builder:
                                                   issue.synapse_addr[b])),
                 ports.synapse_read[b].en.eq(reading)]
         nfu = self.nfu
-        self.neuron_data = list(zip(*[nfu.neuron_row.unpack(p.data) for p in ports.neuron_read]))
-        self.synapse_data = list(zip(*[nfu.syn_row.unpack(p.data) for p in ports.synapse_read]))
-        self.pre_data = list(zip(*[nfu.pre_row.unpack(p.data) for p in ports.pre_read]))
+        self.neuron_data = list(zip(*[nfu.neuron_row.unpack(p.data) for p in ports.neuron_read],
+                                  strict=True))
+        self.synapse_data = list(zip(*[nfu.syn_row.unpack(p.data) for p in ports.synapse_read],
+                                  strict=True))
+        self.pre_data = list(zip(*[nfu.pre_row.unpack(p.data) for p in ports.pre_read],
+                                  strict=True))
         self.processing = self.in_run & self.p.valid
 
     # ---- lane tick ----------------------------------------------------------------------
@@ -570,7 +573,8 @@ class _Builder:
         cur_mask = Signal(MASK_BITS)
         new_bits = 0
         for b in range(L):
-            new_bits = new_bits | (spike_bits[b] << (p.group * L + self.lane_of(b, self.base_bank))[:5])
+            lane = self.lane_of(b, self.base_bank)
+            new_bits = new_bits | (spike_bits[b] << (p.group * L + lane)[:5])
         with m.If(self.processing & (o.op == Op.TICK)):
             m.d.comb += cur_mask.eq(new_bits)
             m.d.sync += self.step.mask.eq(self.s.mask | cur_mask)

@@ -42,7 +42,7 @@ def measure(iterations: int = BENCH_ITERATIONS, nfu: NFUConfig | None = None,
     expected = LOOP_BODY * iterations + LOOP_SETUP + (iterations >= 2048)
     outcome = result.outcome
     if (outcome.reason != "exit" or outcome.code or outcome.instret != expected
-            or traced and sum(lines) != expected):
+            or (traced and sum(lines) != expected)):
         raise RuntimeError(f"benchmark loop went wrong: {outcome}, {expected} instructions "
                            "expected")
     return {"cycles": result.cycles, "instructions": outcome.instret,

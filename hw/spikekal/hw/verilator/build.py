@@ -169,7 +169,7 @@ def _runtime(cache: Path, sources: list[Path], command: list[str], versions: str
             work = Path(tempfile.mkdtemp(dir=cache, prefix="build-"))
             try:
                 built = _compile(work, [(source, command) for source in sources])
-                for made, final in zip(built, objects):
+                for made, final in zip(built, objects, strict=True):
                     made.rename(work / final.name)
                 os.rename(work, folder)
             except BaseException:
@@ -184,7 +184,7 @@ def _compile(work: Path, units: list[tuple[Path, list[str]]]) -> list[Path]:
     with ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1))) as pool:
         jobs = [pool.submit(_run, [*command, "-c", str(source), "-o", str(out)], work, None,
                             f"the C++ compiler on {source.name}")
-                for (source, command), out in zip(units, objects)]
+                for (source, command), out in zip(units, objects, strict=True)]
         for job in jobs:
             job.result()
     return objects
