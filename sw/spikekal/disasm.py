@@ -9,6 +9,7 @@ pseudo-instruction aliases and its ``# addr <sym>`` notes after lui/auipc pairs;
 from __future__ import annotations
 
 import bisect
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from spikekal.elf import ELF_MAGIC, Symbol, read_elf
@@ -46,7 +47,7 @@ def _rank(sym: Symbol, section_order: dict) -> tuple:
 class SymbolMap:
     """Address -> ``<sym+off>`` naming exactly as objdump chooses symbols."""
 
-    def __init__(self, symbols: list[Symbol] | None, sections: list[str] = ()):
+    def __init__(self, symbols: list[Symbol] | None, sections: Sequence[str] = ()):
         valid = [s for s in symbols or () if s.name and not s.name.startswith("$")]
         order = {name: i for i, name in enumerate(sections)}
         self.syms = sorted((_Sym(s.value, s.name, s.section_name, _rank(s, order))
@@ -84,10 +85,12 @@ class SymbolMap:
 
     def labels(self, section: str) -> dict[int, str]:
         """Address -> the one label objdump prints there, for symbols of ``section``."""
-        out = {}
+        out: dict[int, str] = {}
         for s in self.syms:
-            if s.section == section:
-                out.setdefault(s.value, self.at(s.value, section).name)
+            if s.section == section and s.value not in out:
+                named = self.at(s.value, section)
+                assert named is not None, "s itself is there"
+                out[s.value] = named.name
         return out
 
 
@@ -124,8 +127,9 @@ class Disassembler:
 
     def _note(self, base: int, offset: int) -> int | None:
         """The address objdump notes for ``offset(base)``, consuming a remembered hi part."""
-        if self.hi[base] is not None:
-            addr = (self.hi[base] if base else 0) + offset
+        hi = self.hi[base]
+        if hi is not None:
+            addr = (hi if base else 0) + offset
             self.hi[base] = None
         elif base == GP and self.symbols.gp is not None:
             addr = self.symbols.gp + offset
@@ -216,9 +220,9 @@ class Disassembler:
                 checks = [(rs2 == 0, with_rs2_zero, rs1), (rs1 == 0, with_rs1_zero, rs2)]
                 if name == "bge":
                     checks.reverse()
-                for hit, mnemonic, reg in checks:
-                    if hit and mnemonic:
-                        return mnemonic, [r(reg), target]
+                for hit, zero_form, reg in checks:
+                    if hit and zero_form:
+                        return zero_form, [r(reg), target]
             return None
         if name == "csrrs" and rs1 == 0:
             if _csr(csr) in RD_PSEUDO_CSRS:

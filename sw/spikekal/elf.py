@@ -52,12 +52,12 @@ class Section:
     addr: int
     data: bytes
     kind: str
-    size: int | None = None
+    size: int = -1                 # -1: len(data)
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"section kind {self.kind!r}: expected one of {KINDS}")
-        if self.size is None:
+        if self.size < 0:
             self.size = len(self.data)
         if self.kind == "bss" and self.data:
             raise ValueError(f"bss section {self.name!r} cannot carry data")

@@ -34,6 +34,7 @@ import sys
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 from spikekal.errors import UserError
 
@@ -185,7 +186,7 @@ class Output:
 
     flag: str
     path: str
-    file: object
+    file: Any                      # a _Guarded stream; None for an output opened by ``name``
     temp: str | None = None        # temporary file renamed to ``target`` on commit
     target: str | None = None
     keep_on_interrupt: bool = False
@@ -321,6 +322,7 @@ class Outputs:
                 self._remove(o)
         for o in chosen:
             if o.temp is not None:
+                assert o.target is not None, "a temporary file has its target"
                 try:
                     os.replace(o.temp, o.target)
                 except OSError as exc:
@@ -340,6 +342,7 @@ class Outputs:
                 if o.path != STDIO:
                     raw.close()
             if o.temp is not None:
+                assert o.target is not None, "a temporary file has its target"
                 os.chmod(o.temp, _new_file_mode(o.target))
         except OSError as exc:
             raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
@@ -353,7 +356,7 @@ class Outputs:
     @staticmethod
     def _remove(o: Output) -> None:
         raw = o.file._file if o.file is not None else None
-        if o.path != STDIO and not getattr(raw, "closed", True):
+        if raw is not None and o.path != STDIO and not raw.closed:
             with contextlib.suppress(OSError):
                 raw.close()
         if o.temp is not None:

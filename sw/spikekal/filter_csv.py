@@ -68,7 +68,7 @@ def run(args) -> int:
         if scenario.truth is not None:
             _print_errors(scenario, estimates, report)
         if out is not None:
-            write_estimates(out.file, rows["t"], scenario.state_names, estimates)
+            write_estimates(out.file, rows.get(TIME_COLUMN), scenario.state_names, estimates)
             print(f"wrote {args.out}", file=report)
         else:
             print("(use --out FILE.csv to save the estimates)", file=report)
@@ -89,7 +89,7 @@ def _run_methods(scenario) -> dict:
             raise UserError("the filters' steady-state Kalman gain diverges on this data "
                             "(the model linearised at the first observation, dt "
                             f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
-    estimates = {}
+    estimates: dict[str, tuple[int | None, np.ndarray]] = {}  # name -> (neurons, estimates)
     for name, factory in methods_for(scenario, ablations=False).items():
         if name not in METHODS:
             continue
@@ -155,9 +155,9 @@ def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
         for c, cell in enumerate(row):
             values[r, c] = _number(path, line, c + 1, header[c], cell.strip())
     columns = {name: values[:, c] for c, name in enumerate(header)}
-    columns["t"] = columns.get(TIME_COLUMN)
-    if columns["t"] is not None and np.isnan(columns["t"]).any():
-        line = data[int(np.flatnonzero(np.isnan(columns["t"]))[0])][0]
+    t = columns.get(TIME_COLUMN)
+    if t is not None and np.isnan(t).any():
+        line = data[int(np.flatnonzero(np.isnan(t))[0])][0]
         raise UserError(f"{path}:{line}:{header.index(TIME_COLUMN) + 1}: empty time cell")
     return header, columns
 
@@ -194,10 +194,11 @@ def build_scenario(path, header: list[str], columns: dict, args):
                         f"{2 * MAX_CV_COLUMNS} states, two per column)")
     for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
-    dt = _time_step(path, columns["t"], args.dt)
+    dt = _time_step(path, columns.get(TIME_COLUMN), args.dt)
     cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
     state_names = ("X1", "X2", "X3") if args.model == "lorenz" else cv_names
     truth, reported = _truth(path, columns, state_names, len(obs))
+    model: LinearModel | LorenzModel
     if args.model == "lorenz":
         if k != 1:
             raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "

@@ -21,7 +21,7 @@ from spikekal.hw.core.retirement import (HALT_MASK, HALT_OFFSET, TRAP_BIT, Retir
                                          start_cycle, trace_row)
 from spikekal.hw.core.retirement import outcome as record_outcome
 from spikekal.hw.soc import SoC
-from spikekal.iss.outcome import Cause, Outcome
+from spikekal.iss.outcome import Outcome, misaligned_entry
 from spikekal.nfu.config import NFUConfig
 
 CLOCK_PERIOD = 1e-6
@@ -160,8 +160,7 @@ def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None,
     the ISS's outcome for it.
     """
     if entry & 3:  # the core cannot even be reset there; the ISS's outcome for it
-        cause = Cause.MISALIGNED_PC
-        return Outcome(cause.reason, entry, 0, 0, addr=entry, detail=cause.describe()), []
+        return misaligned_entry(entry), []
 
     def stop(record: Retired) -> bool:
         # order = instructions before this one (none of them trapped: a trap halts)

@@ -50,7 +50,7 @@ def assemble(sources: list[tuple[str, str]], *, text_base: int = RAM_BASE,
         program = asm.finish(text_base, ram_size)
     except limits.LimitReached as exc:
         asm.diags.error_at(asm.stmt, exc.col, exc.message)
-    order = {name: i for i, (name, _) in enumerate(sources)}
+    order: dict[str | None, int] = {name: i for i, (name, _) in enumerate(sources)}
     asm.diags.items.sort(key=lambda d: (order.get(d.file, len(order)), d.line, d.col))
     if asm.diags.errors:
         raise AsmError(asm.diags.items)
@@ -71,7 +71,9 @@ class Assembler:
     def __init__(self, budget: limits.Budget):
         self.budget = budget
         self.total = 0  # bytes in every section so far
-        self.stmt = None
+        self.stmt: Statement  # the statement being assembled (every limit is met in one)
+        self.cur: SectionBuffer  # the current section and the one before (.previous)
+        self.previous: SectionBuffer
         self.diags = Diagnostics()
         self.symtab = SymbolTable()
         self.buffers: list[SectionBuffer] = []
@@ -105,12 +107,10 @@ class Assembler:
         self.symtab.scopes.append(self.scope)
         self.file_sections: dict[str, SectionBuffer] = {}
         self.option_depth = 0
-        self.cur = None
         for name, kind in ((".text", "text"), (".data", "data"), (".bss", "bss")):
-            self.switch(name, kind)  # GNU's object order: .text, .data, .bss, then others
-        self.switch(".text", "text")
+            self.section(name, kind)  # GNU's object order: .text, .data, .bss, then others
+        self.cur = self.previous = self.file_sections[".text"]
         self.section_stack: list[SectionBuffer] = []
-        self.previous = self.cur
         self.conditions = conditionals.Conditions()
         self.depth = 0  # blocks and expansions being assembled, one inside another
         self.run_statements(statements)
@@ -275,10 +275,9 @@ class Assembler:
         """Record a symbol; a label or ``.equiv`` may not be defined twice."""
         old = self.scope.symbols.get(sym.name)
         if old is not None and (old.is_label or sym.is_label or not redefinable):
-            where = f"{old.stmt.file}:{old.stmt.line}"
             what = "label" if old.is_label else "symbol"
             raise SourceError(sym.col, f"duplicate {what} '{display_name(sym.name)}' "
-                                       f"(first defined at {where})")
+                                       f"(first defined at {old.where})")
         self.scope.symbols[sym.name] = sym
 
     def assign(self, name_tok: Token, tokens: list[Token], redefinable: bool = True) -> None:
@@ -369,16 +368,21 @@ class Assembler:
     def deferred_env(self, sym: SymbolDef) -> expr.Env:
         """A deferred ``.equ`` is evaluated in pass-1 terms even after placement, so a
         symbol defined from a label stays in that label's section."""
+        assert sym.scope is not None and sym.dot is not None, "a deferred .equ has both"
         return self.env1(sym.scope, sym.dot)
 
     # ---- sections -----------------------------------------------------------------
-    def switch(self, name: str, kind: str) -> None:
+    def section(self, name: str, kind: str) -> SectionBuffer:
+        """This file's buffer of section ``name``, made at its first use."""
         buf = self.file_sections.get(name)
         if buf is None:
             buf = SectionBuffer(name, kind, self.scope.index, default_align(name))
             self.file_sections[name] = buf
             self.buffers.append(buf)
-        self.select(buf)
+        return buf
+
+    def switch(self, name: str, kind: str) -> None:
+        self.select(self.section(name, kind))
 
     def select(self, buf: SectionBuffer) -> None:
         """Make ``buf`` current, remembering the one before for ``.previous``."""
@@ -460,10 +464,10 @@ class Assembler:
                 if first is not None:
                     if name in scope.declared_weak:
                         continue  # the earlier definition stays
-                    if name not in first.scope.declared_weak:
+                    if first.scope is None or name not in first.scope.declared_weak:
                         self.diags.error_at(stmt, sym.col,
                                             f"global symbol '{name}' is also defined in "
-                                            f"{first.stmt.file}:{first.stmt.line}")
+                                            f"{first.where}")
                         continue
                 self.symtab.exported[name] = sym  # a strong definition beats a weak one
 

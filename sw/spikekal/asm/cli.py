@@ -46,8 +46,9 @@ def _contents(flag: str, program):
 
     if flag == "-o":
         return elf_bytes(program.entry, program.sections, program.symbols)
-    return {"--bin": output.raw_binary, "--hex": output.readmemh,
-            "--listing": output.listing}[flag](program)
+    if flag == "--bin":
+        return output.raw_binary(program)
+    return output.readmemh(program) if flag == "--hex" else output.listing(program)
 
 
 def _read_sources(names: list[str]) -> list[tuple[str, str]]:

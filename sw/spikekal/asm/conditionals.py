@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 from spikekal.asm import expr
 from spikekal.asm.diagnostics import SourceError
+from spikekal.asm.lexer import Statement
 from spikekal.asm.operands import split_operands
 
 # .ifXX EXPR: assemble when the comparison of EXPR with 0 holds.
@@ -20,7 +21,7 @@ class _Frame:
     parent_active: bool
     active: bool
     taken: bool
-    stmt: object
+    stmt: Statement
     seen_else: bool = False
 
 

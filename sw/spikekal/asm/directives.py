@@ -24,7 +24,7 @@ INSN_OPCODES = {
 }
 
 # .insn TYPE: (format, has funct3, has funct7, operand kinds) per accepted operand count.
-INSN_TYPES = {
+INSN_TYPES: dict[str, tuple[str, bool, bool, dict[int, tuple[str, ...]]]] = {
     "r": ("R", True, True, {3: ("rd", "rs1", "rs2")}),
     "i": ("I", True, False, {3: ("rd", "rs1", "imm"), 2: ("rd", "mem")}),
     "s": ("S", True, False, {2: ("rs2", "mem")}),

@@ -213,8 +213,9 @@ def parse(tokens: list[Token], end_col: int, names) -> object:
         raise SourceError(end_col, "missing expression")
     p = _Parser(tokens, end_col, names)
     node = p.expression()
-    if p.peek() is not None:
-        raise SourceError(p.col(), f"unexpected {p.peek().text!r} in expression")
+    extra = p.peek()
+    if extra is not None:
+        raise SourceError(p.col(), f"unexpected {extra.text!r} in expression")
     return node
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 from spikekal.asm.diagnostics import Diagnostics
 
@@ -19,7 +20,7 @@ class Token:
     kind: str
     text: str
     col: int
-    value: object = None
+    value: Any = None  # num: the int; local: (number, direction "b"/"f"); else None
 
 
 @dataclass
@@ -62,14 +63,14 @@ def unescape(body: str) -> bytes:
             i += 1
             continue
         nxt = body[i + 1]
-        if nxt in "01234567":
-            m = re.match(r"[0-7]{1,3}", body[i + 1:])
-            out.append(int(m.group(), 8) & 0xFF)
-            i += 1 + len(m.group())
-        elif nxt == "x" and re.match(r"[0-9a-fA-F]", body[i + 2:i + 3]):
-            m = re.match(r"[0-9a-fA-F]+", body[i + 2:])
-            out.append(int(m.group(), 16) & 0xFF)
-            i += 2 + len(m.group())
+        octal = re.match(r"[0-7]{1,3}", body[i + 1:])
+        hexadecimal = re.match(r"x([0-9a-fA-F]+)", body[i + 1:])
+        if octal:
+            out.append(int(octal.group(), 8) & 0xFF)
+            i += 1 + len(octal.group())
+        elif hexadecimal:
+            out.append(int(hexadecimal.group(1), 16) & 0xFF)
+            i += 1 + len(hexadecimal.group())
         else:
             out += (bytes([_ESCAPES[nxt]]) if nxt in _ESCAPES
                     else nxt.encode("utf-8", "surrogateescape"))
@@ -126,6 +127,7 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
                 pos += 1
                 continue
             kind = m.lastgroup if m.lastgroup != "numtail" else "num"
+            assert kind is not None, "every alternative of the token pattern is a named group"
             pos = m.end()
             if kind == "space":
                 continue

@@ -101,7 +101,8 @@ def argument_texts(stmt: Statement, tokens: list[Token]) -> list[tuple[str, int]
     """The invocation's arguments as written: comma-separated source text and columns."""
     if not tokens:
         return []
-    args, current = [], []
+    args: list[tuple[str, int]] = []
+    current: list[Token] = []
     for tok in tokens:
         if tok.kind == "op" and tok.text == "," and not _open(current):
             args.append(_text(stmt, current, tok.col))

@@ -36,7 +36,8 @@ class Operand:
     def text(self) -> str:
         """The operand as written (spaces kept only between two words)."""
         out = ""
-        for prev, tok in zip([None] + self.tokens, self.tokens, strict=False):
+        previous: list[Token | None] = [None, *self.tokens]
+        for prev, tok in zip(previous, self.tokens, strict=False):
             wordy = prev is not None and prev.kind != "op" and tok.kind != "op"
             out += (" " if wordy else "") + tok.text
         return out

@@ -35,8 +35,10 @@ def li_sequence(rd: int, value: int) -> list[MachineOp]:
 def long_branch(op: MachineOp) -> list[MachineOp]:
     """GNU's long form of an out-of-range conditional branch: the inverse branch over a
     ``jal x0`` to the target (the inverse row differs in funct3 bit 0)."""
+    funct3 = op.instr.funct3
+    assert funct3 is not None and isinstance(op.imm, Field), "a branch to a symbol"
     inverse = next(i for i in INSTRUCTIONS if i.unit == "branch" and i.opcode == op.instr.opcode
-                   and i.funct3 == op.instr.funct3 ^ 1)
+                   and i.funct3 == funct3 ^ 1)
     return [MachineOp(inverse, 0, op.rs1, op.rs2, 8),
             _op("jal", ZERO, imm=Field(op.imm.node, "jtarget", "pcrel"))]
 

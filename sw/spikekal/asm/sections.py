@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from spikekal.asm.lexer import Statement
+    from spikekal.asm.symbols import FileScope
 
 NOP = (0x00000013).to_bytes(4, "little")  # addi x0, x0, 0
 C_NOP = (0x0001).to_bytes(2, "little")  # GNU pads a 2-byte remainder with c.nop even without C
@@ -67,8 +72,8 @@ class Chunk:
 
     offset: int
     size: int
-    stmt: object
-    scope: object
+    stmt: Statement
+    scope: FileScope
     data: bytes = b""
     ops: list = field(default_factory=list)
     values: list = field(default_factory=list)  # data directives: expression nodes

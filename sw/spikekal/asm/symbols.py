@@ -7,10 +7,15 @@ names ``.L<n>^<k>`` (the k-th definition of ``n:``) as in GNU as.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from spikekal.asm import expr
 from spikekal.asm.diagnostics import SourceError
 from spikekal.asm.limits import MAX_SYMBOL_CHAIN
+
+if TYPE_CHECKING:
+    from spikekal.asm.lexer import Statement
+    from spikekal.asm.macros import Macro
 
 
 @dataclass
@@ -18,13 +23,18 @@ class SymbolDef:
     """Where a symbol was defined and its value ``(number, section key or None)``."""
 
     name: str
-    scope: FileScope
-    stmt: object
+    scope: FileScope | None  # None (and stmt None): a symbol the link step provides
+    stmt: Statement | None
     col: int
     value: tuple | None = None
     node: object = None  # a .equ expression not evaluated yet
     dot: tuple | None = None  # the location counter where that .equ was written
     is_label: bool = False
+
+    @property
+    def where(self) -> str:
+        """``file:line`` of the definition (``the link step`` for a symbol it provides)."""
+        return f"{self.stmt.file}:{self.stmt.line}" if self.stmt else "the link step"
 
 
 def local_name(number: int, index: int) -> str:
@@ -45,13 +55,13 @@ class FileScope:
     index: int
     filename: str
     symbols: dict[str, SymbolDef] = field(default_factory=dict)
-    declared_global: dict[str, object] = field(default_factory=dict)  # name -> statement
+    declared_global: dict[str, Statement] = field(default_factory=dict)
     declared_local: set[str] = field(default_factory=set)
     declared_weak: set[str] = field(default_factory=set)
     types: dict[str, str] = field(default_factory=dict)
     sizes: dict[str, tuple] = field(default_factory=dict)  # name -> (node, dot, statement)
     local_counts: dict[int, int] = field(default_factory=dict)
-    macros: dict[str, object] = field(default_factory=dict)
+    macros: dict[str, Macro] = field(default_factory=dict)
     macro_count: int = 0  # expansions so far: GNU's \@
 
     def local_ref(self, number: int, direction: str, col: int) -> str:

@@ -49,6 +49,6 @@ def run(filt: Filter, scenario, shares: bool = False):
         filt.update(z)
         estimates[t] = filt.x
         gains[t] = filt.K
-        if shares and hasattr(filt, "network_share"):
+        if network is not None and hasattr(filt, "network_share"):
             network[t] = filt.network_share.reshape(n, m)
     return (estimates, gains, network) if shares else (estimates, gains)

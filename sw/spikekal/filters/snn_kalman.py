@@ -78,8 +78,8 @@ class SNNKalman:
         self.g = np.zeros(shape + (n_out,))
         self.base = np.zeros(n_in)
         self.k = np.zeros(n_out)
-        self.rms = None                      # running mean square of the features
-        self.dy_prev = None
+        self.rms: np.ndarray | None = None   # running mean square of the features
+        self.dy_prev: np.ndarray | None = None
         # the observation each state feeds most (H F at the start): its gain row's error
         self.paired = np.argmax(np.abs(self.H @ model.jacobian(self.x)), axis=0)
 
@@ -109,11 +109,12 @@ class SNNKalman:
         running RMS."""
         r = (self.H @ self.F).T @ dy
         c = self.dy_prev
+        assert c is not None, "called from the second observation on"
         f = np.concatenate([r * c[self.paired], c * dy])
-        if self.rms is None:
-            self.rms = f * f                 # the first pair sets the scale
-        self.rms += FEATURE_MEMORY * (f * f - self.rms)
-        return f / np.sqrt(self.rms + 1e-300)
+        rms = f * f if self.rms is None else self.rms  # the first pair sets the scale
+        rms += FEATURE_MEMORY * (f * f - rms)
+        self.rms = rms
+        return f / np.sqrt(rms + 1e-300)
 
     def _run(self, features: np.ndarray):
         """Encode, then advance both networks ``substeps`` ticks; integrate the gain.

@@ -53,9 +53,9 @@ class SpikeKal:
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
         self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
-        self.box = None                            # (lo, hi) per output, parity frame
+        self.box: tuple[np.ndarray, np.ndarray] | None = None  # (lo, hi) per output, parity frame
         self.network_share = np.zeros(n * m)       # the network's part of the last K (flat)
-        self.gain_error = []                       # max |K - K*| per teacher step
+        self.gain_error: list[float] = []          # max |K - K*| per teacher step
         self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
 
     @property

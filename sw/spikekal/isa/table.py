@@ -250,8 +250,11 @@ SYNAPSE_SCHEMA = (
 )
 NEURON_FIELDS = tuple(f.name for f in NEURON_SCHEMA)
 SYNAPSE_FIELDS = tuple(f.name for f in SYNAPSE_SCHEMA)
-NeuronField = IntEnum("NeuronField", [(f.name.upper(), k) for k, f in enumerate(NEURON_SCHEMA)])
-SynapseField = IntEnum("SynapseField", [(f.name.upper(), k) for k, f in enumerate(SYNAPSE_SCHEMA)])
+# Members made from the schemas, which a type checker cannot list (lookups are by name).
+NeuronField = IntEnum(  # type: ignore[misc]
+    "NeuronField", [(f.name.upper(), k) for k, f in enumerate(NEURON_SCHEMA)])
+SynapseField = IntEnum(  # type: ignore[misc]
+    "SynapseField", [(f.name.upper(), k) for k, f in enumerate(SYNAPSE_SCHEMA)])
 
 
 def _nfu(name, fmt, opcode, f3, f7, operands, summary, latency, op, **extra):

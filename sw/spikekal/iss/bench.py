@@ -10,6 +10,7 @@ import time
 
 from spikekal.iss.builder import Builder
 from spikekal.iss.machine import RAM_BASE, Machine
+from spikekal.iss.outcome import Outcome
 from spikekal.iss.run import run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU
@@ -98,7 +99,7 @@ def nfu_expected(iterations: int) -> int:
     return total & 0xFFFF_FFFF
 
 
-def time_program(builder: Builder, nfu=None) -> tuple[float, object]:
+def time_program(builder: Builder, nfu=None) -> tuple[float, Outcome]:
     """(seconds, outcome) of one run of the program on a fresh Machine."""
     machine = Machine(nfu=nfu)
     machine.load(RAM_BASE, [(RAM_BASE, builder.image())])

@@ -19,7 +19,10 @@ class Reason(StrEnum):
     """Why a run ended: the value is the name reports use; ``status`` the process exit
     status (None for ``exit``: the program's code), ``text`` the human description."""
 
-    def __new__(cls, value: str, status: int | None, text: str):
+    status: int | None
+    text: str
+
+    def __new__(cls, value: str, status: int | None = None, text: str = ""):
         member = str.__new__(cls, value)
         member._value_ = value
         member.status = status
@@ -44,7 +47,9 @@ class Illegal(IntEnum):
     """Why an instruction is illegal (the retirement record's ``illegal``), with the
     detail text, a format string over ``csr`` (the CSR number)."""
 
-    def __new__(cls, number: int, detail: str):
+    detail: str
+
+    def __new__(cls, number: int, detail: str = ""):
         member = int.__new__(cls, number)
         member._value_ = number
         member.detail = detail
@@ -65,7 +70,10 @@ class Cause(IntEnum):
     entry point no core can start at (the engines report it without running).
     """
 
-    def __new__(cls, number: int, reason: Reason | None, detail: str = ""):
+    reason: Reason | None
+    detail: str
+
+    def __new__(cls, number: int, reason: Reason | None = None, detail: str = ""):
         member = int.__new__(cls, number)
         member._value_ = number
         member.reason = reason
@@ -108,8 +116,10 @@ class Halt(Exception):
                  retired: bool = False, value: int = 0, size: int = 0,
                  illegal: Illegal = Illegal.NO_ROW, csr: int = 0):
         super().__init__(cause.name)
+        if cause.reason is None:
+            raise ValueError("Cause.NONE does not end a run")
         self.cause = cause
-        self.reason = cause.reason
+        self.reason: Reason = cause.reason
         self.code = code
         self.addr = addr
         self.detail = cause.describe(value, size, illegal, csr)
@@ -140,6 +150,7 @@ class Outcome:
     def status(self) -> int:
         """The process exit status: the program's code (low 8 bits) or the reason's."""
         if self.reason == Reason.EXIT:
+            assert self.code is not None, "an exit carries the program's code"
             return self.code & 0xFF
         return STATUS[self.reason]
 
@@ -149,9 +160,10 @@ class Outcome:
         ``disassemble(word, pc) -> str`` renders the instruction when given.
         """
         if self.reason == Reason.EXIT:
+            assert self.code is not None, "an exit carries the program's code"
             return (f"exit code {self.code} ({self.code & 0xFFFFFFFF:#x}) after "
                     f"{self.instret} instructions, {self.cycles} cycles")
-        text = f"{Reason(self.reason).text} at pc {self.pc:#010x}"
+        text = f"{self.reason.text} at pc {self.pc:#010x}"
         if self.word is not None:
             shown = disassemble(self.word, self.pc) if disassemble else ""
             text += f": {self.word:#010x}" + (f" ({shown})" if shown else "")
@@ -160,3 +172,10 @@ class Outcome:
         if self.detail:
             text += f", {self.detail}"
         return text + f", after {self.instret} instructions, {self.cycles} cycles"
+
+
+def misaligned_entry(entry: int) -> Outcome:
+    """What every engine reports, without running, for an entry point that is not 4-byte
+    aligned: no core can be reset there."""
+    cause = Cause.MISALIGNED_PC
+    return Outcome(Reason.MISALIGNED_FETCH, entry, 0, 0, addr=entry, detail=cause.describe())

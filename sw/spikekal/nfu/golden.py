@@ -382,11 +382,11 @@ class NFU:
         if op in ("get_n", "set_n", "get_s", "set_s"):
             names = NEURON_FIELDS if op.endswith("_n") else SYNAPSE_FIELDS
             field = names.index(row.extra["field"])
-            access = {"get_n": self.get_neuron, "set_n": self.set_neuron,
-                      "get_s": self.get_synapse, "set_s": self.set_synapse}[op]
             if op.startswith("get"):
-                return lambda w, a, b: access(field, a)
-            return lambda w, a, b: access(field, a, b)
+                get = self.get_neuron if op == "get_n" else self.get_synapse
+                return lambda w, a, b: get(field, a)
+            put = self.set_neuron if op == "set_n" else self.set_synapse
+            return lambda w, a, b: put(field, a, b)
         return {
             "tick": lambda w, a, b: self.tick(a, b),
             "prop": lambda w, a, b: self.prop(a, b),

@@ -71,9 +71,11 @@ def _checked(key: str, value, default):
         counts = " or ".join(map(str, sorted(set(allowed))))
         raise UserError(f"scenario option {key} takes {counts} "
                         f"value(s), got {len(values)}")
-    for v in values:
-        if not isinstance(v, Real) or isinstance(v, bool) or not np.isfinite(v):
-            raise UserError(f"scenario option {key} must be a finite number, got {v!r}")
+    for number in values:
+        if (not isinstance(number, Real) or isinstance(number, bool)
+                or not np.isfinite(float(number))):
+            raise UserError(f"scenario option {key} must be a finite number, got {number!r}")
+        v = float(number)
         if key in _NONNEGATIVE and v < 0:
             raise UserError(f"scenario option {key} must be >= 0, got {v}")
         if key in _POSITIVE and v <= 0:

@@ -5,6 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spikekal.scenarios.models import LinearModel, LorenzModel
+
 
 @dataclass
 class Scenario:
@@ -20,11 +22,11 @@ class Scenario:
     name: str
     state_names: tuple[str, ...]    # the paper's column names, one per state
     dt: float
-    model: object                   # f(x), jacobian(x), H, n, m (see models.py)
+    model: LinearModel | LorenzModel  # f(x), jacobian(x), H, n, m
     Q: np.ndarray                   # filters' (mismatched) process covariance, n x n
     R: np.ndarray                   # filters' (mismatched) observation covariance, m x m
-    Q_true: np.ndarray              # true process covariance per step, T x n x n
-    R_true: np.ndarray              # true observation covariance per step, T x m x m
+    Q_true: np.ndarray | None       # true process covariance per step, T x n x n (None:
+    R_true: np.ndarray | None       # unknown); true observation covariance, T x m x m
     x0: np.ndarray                  # filters' initial estimate
     P0: np.ndarray                  # filters' initial covariance
     truth: np.ndarray | None        # T x n, None when unknown (user CSV without truth)

@@ -1,13 +1,15 @@
 """``linear``: constant-velocity motion in the plane (paper eq. 11-12), positions observed."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from spikekal.scenarios.base import Scenario
 from spikekal.scenarios.models import LinearModel, constant_velocity, white_noise_acceleration
 from spikekal.scenarios.noise import gaussian_draws, scheduled, step_schedule
 
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {  # parameter -> value (floats, ints, tuples)
     "dt": 0.01,            # 10 ms (paper)
     "steps": 3000,         # 30 s (paper)
     "q": (1.5, 1.75),      # white-noise acceleration intensity per axis, (m/s^2)/sqrt(Hz)

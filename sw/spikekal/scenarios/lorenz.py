@@ -5,13 +5,15 @@ step; the filters use the 5-term Taylor discretisation of A(x) (models.LorenzMod
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from spikekal.scenarios.base import Scenario
 from spikekal.scenarios.models import LorenzModel, lorenz_flow
 from spikekal.scenarios.noise import gaussian_draws, scheduled, step_schedule
 
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {  # parameter -> value (floats, ints, tuples)
     "dt": 0.01,            # 10 ms (paper)
     "steps": 3000,         # 30 s (paper)
     "substeps": 10,        # RK4 steps per filter step for the truth

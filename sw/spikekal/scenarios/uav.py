@@ -13,13 +13,15 @@ and outliers together). It is not a bound for a filter whose gain varies over th
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from spikekal.scenarios.base import Scenario
 from spikekal.scenarios.models import LinearModel, constant_velocity, white_noise_acceleration
 from spikekal.scenarios.noise import scheduled, step_schedule
 
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {  # parameter -> value (floats, ints, tuples)
     "dt": 0.033,           # 33 ms (paper)
     "steps": 3030,         # 100 s (paper)
     "image": (1920.0, 1080.0),

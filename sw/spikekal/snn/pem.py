@@ -69,7 +69,7 @@ class PredictionErrorAdapter:
         self.psi = np.zeros((size, n))            # d xh / d K_el of the prior
         self._pending = np.zeros((size, n))       # the same for the last posterior
         self.norm = np.zeros((size, size))        # running Psi Psi^T
-        self.var_e = None                         # running innovation variance per channel
+        self.var_e: np.ndarray | None = None      # running innovation variance per channel
         self.steps = 0
         self._rows = np.arange(size)
         self._eye_n = np.eye(n)
@@ -88,11 +88,12 @@ class PredictionErrorAdapter:
         lam = self.lam
         self.norm = lam * self.norm + (1.0 - lam) * (Psi @ Psi.T)
         e2 = e * e
-        self.var_e = e2.copy() if self.var_e is None else lam * self.var_e + (1.0 - lam) * e2
+        var_e = e2.copy() if self.var_e is None else lam * self.var_e + (1.0 - lam) * e2
+        self.var_e = var_e
         self.steps += 1
         d = np.zeros(len(self.elements))
         if (since_teacher is not None and self.steps > self.warmup
-                and not np.any(e2 > self.outlier ** 2 * self.var_e)):
+                and not np.any(e2 > self.outlier ** 2 * var_e)):
             mu = 2.0 ** -self.k_mu
             if self.t0:                            # a power-of-two 1/t start: no division
                 mu = max(mu, pow2_reciprocal(since_teacher + self.t0))

@@ -4,6 +4,7 @@ Everything that crosses a stage boundary or the core's edge is declared here, so
 reader finds the pipeline's vocabulary in one place (docs/core.md explains it).
 """
 import types
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.wiring import In, Out
@@ -18,7 +19,7 @@ from spikekal.iss.outcome import Cause
 PIPELINE_FILL = 2
 
 
-class Unit(enum.Enum, shape=4):
+class Unit(enum.Enum, shape=4):  # type: ignore[call-arg]  # an untyped base to mypy
     """Which execute-stage unit an instruction uses (the table row's ``unit``)."""
 
     ILLEGAL = 0
@@ -35,7 +36,7 @@ class Unit(enum.Enum, shape=4):
     NFU = 11
 
 
-class AluOp(enum.Enum, shape=4):
+class AluOp(enum.Enum, shape=4):  # type: ignore[call-arg]  # an untyped base to mypy
     """The ALU operation; U-type rows use ADD with operand A chosen by ``ASel``."""
 
     ADD = 0
@@ -50,7 +51,7 @@ class AluOp(enum.Enum, shape=4):
     AND = 9
 
 
-class ImmFormat(enum.Enum, shape=3):
+class ImmFormat(enum.Enum, shape=3):  # type: ignore[call-arg]  # an untyped base to mypy
     """Which immediate the instruction carries (its table format)."""
 
     NONE = 0
@@ -61,7 +62,7 @@ class ImmFormat(enum.Enum, shape=3):
     J = 5
 
 
-class ASel(enum.Enum, shape=2):
+class ASel(enum.Enum, shape=2):  # type: ignore[call-arg]  # an untyped base to mypy
     """Operand A of the ALU: rs1, the pc (auipc) or zero (lui)."""
 
     RS1 = 0
@@ -80,7 +81,10 @@ def _halt_body(namespace):
     namespace.update({cause.name: cause.value for cause in Cause})
 
 
-Halt = types.new_class("Halt", (enum.Enum,), {"shape": 4}, _halt_body)
+if TYPE_CHECKING:
+    Halt: TypeAlias = Any  # members made from Cause at import, which a type checker cannot see
+else:
+    Halt = types.new_class("Halt", (enum.Enum,), {"shape": 4}, _halt_body)
 
 
 # What the decoder derives from the table row matching an instruction word.

@@ -9,6 +9,7 @@ record carries everything these need, so nothing here decodes an instruction wor
 from __future__ import annotations
 
 from dataclasses import make_dataclass
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
 from spikekal.iss.outcome import Cause, Illegal, Outcome, Reason
@@ -30,14 +31,18 @@ def _from_raw(cls, raw: int, cycle: int):
     return cls(**values, cycle=cycle)
 
 
-Retired = make_dataclass(
-    "Retired",
-    [(name, Halt if name == "halt" else int) for name in Retirement.members if name != "valid"]
-    + [("cycle", int)],
-    frozen=True,
-    namespace={"from_raw": classmethod(_from_raw), "__module__": __name__, "__doc__": (
-        "One retirement-port record: the fields of ``layouts.Retirement`` (``halt`` a "
-        "``Halt``) and ``cycle``, the cycle in which it retired (memory/writeback).")})
+if TYPE_CHECKING:
+    # fields made from layouts.Retirement at import, which a type checker cannot see
+    Retired: TypeAlias = Any
+else:
+    Retired = make_dataclass(
+        "Retired",
+        [(name, Halt if name == "halt" else int) for name in Retirement.members if name != "valid"]
+        + [("cycle", int)],
+        frozen=True,
+        namespace={"from_raw": classmethod(_from_raw), "__module__": __name__, "__doc__": (
+            "One retirement-port record: the fields of ``layouts.Retirement`` (``halt`` a "
+            "``Halt``) and ``cycle``, the cycle in which it retired (memory/writeback).")})
 
 
 def start_cycle(record: Retired) -> int:
@@ -86,11 +91,13 @@ def outcome(record: Retired, instret: int, *, halted: bool,
         return Outcome(Reason.LIMIT, record.pc, instret, cycles, word=record.insn,
                        detail=detail)
     cause, value = Cause(record.halt.value), record.halt_value
+    reason = cause.reason
+    assert reason is not None, "a halting record names its cause"
     word = None if cause == Cause.BUS_ERROR_FETCH else record.insn
-    if cause.reason == Reason.EXIT:
-        return Outcome(cause.reason, record.pc, instret, cycles + (not record.trap),
+    if reason == Reason.EXIT:
+        return Outcome(reason, record.pc, instret, cycles + (not record.trap),
                        code=value, word=word)
     addr = value if cause in _ADDRESS_CAUSES else None
-    return Outcome(cause.reason, record.pc, instret, cycles, word=word, addr=addr,
+    return Outcome(reason, record.pc, instret, cycles, word=word, addr=addr,
                    detail=cause.describe(value, 1 << record.mem_size, Illegal(record.illegal),
                                          csr=record.insn >> 20))

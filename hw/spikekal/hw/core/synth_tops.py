@@ -5,6 +5,8 @@
 """
 from __future__ import annotations
 
+from typing import Any
+
 from amaranth import Module
 from amaranth.lib import wiring
 from amaranth.lib.wiring import Out
@@ -45,7 +47,7 @@ class CoreTop(wiring.Component):
         return m
 
 
-TOPS = {
+TOPS: dict[str, dict[str, Any]] = {  # CoreTop keyword arguments
     "core": dict(trace=False),
     "core+retire": dict(trace=True),
     "core+retire+nfu": dict(trace=True, nfu=NFUConfig()),

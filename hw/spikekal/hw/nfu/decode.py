@@ -6,6 +6,7 @@ numbered in table order; field-access operations carry the field number separate
 from __future__ import annotations
 
 import types
+from typing import Any
 
 from amaranth import Module
 from amaranth.lib import enum
@@ -20,11 +21,12 @@ def _op_body(namespace):
     namespace.update({op.upper(): code for code, op in enumerate(NFU_OPS)})
 
 
-Op = types.new_class("Op", (enum.Enum,), {"shape": 4}, _op_body)
+# Members made from the table at import, which a type checker cannot see.
+Op: Any = types.new_class("Op", (enum.Enum,), {"shape": 4}, _op_body)
 
 
-def row_op(row) -> tuple[Op, int]:
-    """(operation, field number) of one NFU table row."""
+def row_op(row) -> tuple[Any, int]:
+    """(operation: an ``Op`` member, field number) of one NFU table row."""
     op = row.extra["op"]
     if op in ("get_n", "set_n"):
         return Op[op.upper()], NEURON_FIELDS.index(row.extra["field"])

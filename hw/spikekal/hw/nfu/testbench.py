@@ -72,7 +72,7 @@ class Bench:
         self._memories = [*dut.neuron_mem, *dut.syn_mem]
         self._enables = None            # write enables, one bit per memory, once elaborated
         self._dirty = (1 << len(self._memories)) - 1
-        self._cells = None
+        self._cells: list[list[tuple]] | None = None
         c = self.config
         self._neurons = np.zeros((len(NEURON_FIELDS), c.neurons), dtype=np.int64)
         self._synapses = np.zeros((len(SYNAPSE_FIELDS), c.syn_rows, c.syn_cols), dtype=np.int64)
@@ -105,11 +105,11 @@ class Bench:
         await self._tick(ctx)
         return value, cycles, tag
 
-    def _memory_cells(self):
+    def _memory_cells(self) -> list[list[tuple]]:
         """Per memory (in ``_memories`` order): its (row object, row layout, array, index)
         cells; field f of the row goes to ``array[f][index]``."""
         c, d, lanes = self.config, self.dut, self.config.lanes
-        cells = [[] for _ in self._memories]
+        cells: list[list[tuple]] = [[] for _ in self._memories]
         for n in range(c.neurons):
             bank, row = neuron_place(n, lanes)
             cells[bank].append((d.neuron_mem[bank].data[row], d.neuron_row, self._neurons, n))

@@ -32,7 +32,7 @@ from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, STAT
                                     STATUS_LAYER, STATUS_RANGE, register_map)
 
 
-class Phase(enum.Enum, shape=2):
+class Phase(enum.Enum, shape=2):  # type: ignore[call-arg]  # an untyped base to mypy
     """Control state: waiting, resolving ranges (cycle 1), stepping through memory."""
 
     IDLE = 0
@@ -548,7 +548,8 @@ class _Builder:
         for b in range(L):
             m.submodules[f"tick{b}"] = tk = Module()
             m.submodules[f"syn{b}"] = sy = Module()
-            tick_modules.append(tk), self.lane_syn.append(sy)
+            tick_modules.append(tk)
+            self.lane_syn.append(sy)
         fields, spike_bits = [], []
         for b in range(L):
             tk = tick_modules[b]

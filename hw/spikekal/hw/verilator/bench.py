@@ -79,7 +79,7 @@ def bench_verilator(args):
     the build time of each model (the ``spikekal.bench.TARGETS`` interface)."""
     for _, nfu, _ in WORKLOADS:   # build (or find) and load the models first
         measure(10, nfu)
-    runs = {name: [] for name, _, _ in WORKLOADS}
+    runs: dict[str, list] = {name: [] for name, _, _ in WORKLOADS}
     for _ in range(args.repeat):
         for name, nfu, traced in WORKLOADS:
             runs[name].append(measure(BENCH_ITERATIONS, nfu, traced))

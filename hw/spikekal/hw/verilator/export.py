@@ -125,8 +125,10 @@ def view_header(ram_size: int) -> str:
         "struct Row {",
     ]
     offset = 0
+    fields = TRACE_DTYPE.fields
+    assert fields is not None
     for name in ROW_FIELDS:
-        dtype, field_offset = TRACE_DTYPE.fields[name]
+        dtype, field_offset = fields[name][:2]
         assert field_offset == offset, "TRACE_DTYPE is packed in ROW_FIELDS order"
         lines.append(f"    {_C_TYPES[dtype]} {name};")
         offset += dtype.itemsize

@@ -25,7 +25,7 @@ from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
 from spikekal.iss import DEFAULT_MAX_INSNS
-from spikekal.iss.outcome import Cause, Outcome
+from spikekal.iss.outcome import Outcome, misaligned_entry
 from spikekal.nfu.config import NFUConfig
 from spikekal.trace import TRACE_DTYPE, TraceWriter
 
@@ -116,9 +116,7 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
     if nfu is not None and lanes is not None:
         nfu = replace(nfu, lanes=lanes)
     if entry & 3:   # the core cannot be reset there (as the pysim engine)
-        cause = Cause.MISALIGNED_PC
-        return VerilatorRun(Outcome(cause.reason, entry, 0, 0, addr=entry,
-                                    detail=cause.describe()), b"", [], 0)
+        return VerilatorRun(misaligned_entry(entry), b"", [], 0)
     check_entry(entry, ram_size)
     image = np.frombuffer(ram_image(segments, ram_size), dtype="<u4")
     wave = _waveform_format(waveform)
