@@ -16,6 +16,7 @@ step 0.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 CONVERGENCE_WINDOW = 20     # steps in the trailing mean of the convergence test
 CONVERGENCE_MARGIN = 0.10   # "within 10 % of its final level"
@@ -73,7 +74,7 @@ def convergence_steps(squared_errors: np.ndarray, window: int = CONVERGENCE_WIND
     return _first(np.abs(_trailing_mean(e, window) - final) <= margin * final)
 
 
-def steps_to_level(squared_errors: np.ndarray, level: np.ndarray, window: int = CONVERGENCE_WINDOW,
+def steps_to_level(squared_errors: np.ndarray, level: ArrayLike, window: int = CONVERGENCE_WINDOW,
                    margin: float = CONVERGENCE_MARGIN) -> np.ndarray:
     """Per state, the first step whose trailing mean is at most (1 + margin) x ``level``
     (e.g. the KF's final level: how soon a method is as good as the KF); -1 if never."""

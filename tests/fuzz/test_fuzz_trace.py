@@ -4,6 +4,7 @@ each is read back into records or refused with a ``UserError``; compare exits 0,
 import io
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
@@ -50,8 +51,9 @@ TOKENS = ["core", "0:", "3", "0x80000000", "(0x00000013)", "x5", "x0", "x99", "m
 
 def _npz_bytes(records=None, outcome="", host=(), **extra) -> bytes:
     out = io.BytesIO()
-    parts = dict(records=np.array(ROWS, dtype=TRACE_DTYPE) if records is None else records,
-                 outcome=np.array(outcome), host_trace=np.array(host, dtype="<u4"))
+    parts: dict[str, Any] = dict(
+        records=np.array(ROWS, dtype=TRACE_DTYPE) if records is None else records,
+        outcome=np.array(outcome), host_trace=np.array(host, dtype="<u4"))
     parts.update(extra)
     np.savez_compressed(out, **parts)
     return out.getvalue()

@@ -14,7 +14,7 @@ from spikekal.nfu.golden import NFU as GoldenNFU
 
 def check_example(gcc, tmp_path, name: str):
     entry, segments = load_image(gcc.example(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
-    console, rows = bytearray(), []
+    console, rows = bytearray(), list[tuple]()
     machine = Machine(DEFAULT_RAM_SIZE, nfu=GoldenNFU(NFUConfig()), console=console.append)
     machine.load(entry, segments)
     iss_outcome = iss_run(machine, trace=rows)

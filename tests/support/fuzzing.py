@@ -18,6 +18,7 @@ import sys
 import time
 import tracemalloc
 import zlib
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -35,8 +36,8 @@ DEFAULT, SOAK = 200, 20_000
 MAX_SECONDS = 30.0
 MAX_PEAK_BYTES = 256 << 20
 
-_COMMON = dict(database=None, deadline=None, print_blob=True,
-               suppress_health_check=list(HealthCheck))
+_COMMON: dict[str, Any] = dict(database=None, deadline=None, print_blob=True,
+                               suppress_health_check=list(HealthCheck))
 
 
 def budgets(slow: int, default: int = DEFAULT):
@@ -54,9 +55,9 @@ def run_property(name: str, examples: int, strategy, check, regressions=()) -> N
     ``name`` and ``examples``)."""
     from hypothesis import example, given, seed
 
-    def prop(value):
+    def body(value):
         bounded(check, value)
-    prop = given(strategy)(prop)
+    prop = given(strategy)(body)
     for value in regressions:
         prop = example(value)(prop)
     prop = settings(max_examples=examples, **_COMMON)(prop)
@@ -103,6 +104,7 @@ def cli(argv, stdin: bytes = b"") -> tuple[int, bytes, str]:
             try:
                 status = main([str(a) for a in argv])
             except SystemExit as exc:           # argparse: --help (0) and usage errors (2)
+                assert isinstance(exc.code, int), exc.code
                 status = exc.code
     finally:
         sys.stdin = saved_stdin

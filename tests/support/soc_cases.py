@@ -92,7 +92,7 @@ def iss_trace(source: str, nfu: NFUConfig | None = None, console=None):
     entry, segments = image(source)
     machine = Machine(TEST_RAM, nfu=GoldenNFU(nfu) if nfu else None, console=console)
     machine.load(entry, segments)
-    rows = []
+    rows: list[tuple] = []
     outcome = iss_run(machine, trace=rows)
     return rows, outcome, machine.host_trace
 

@@ -33,7 +33,7 @@ def require_verilator() -> None:
 def on_iss(entry, segments, nfu: NFUConfig | None = NFUConfig(), *,
            ram_size: int = DEFAULT_RAM_SIZE, **limits):
     """(records, outcome, console, host trace) of the image on the ISS, default timing."""
-    console, rows = bytearray(), []
+    console, rows = bytearray(), list[tuple]()
     machine = Machine(ram_size, nfu=GoldenNFU(nfu) if nfu else None, console=console.append)
     machine.load(entry, segments)
     outcome = iss_run(machine, trace=rows, **limits)

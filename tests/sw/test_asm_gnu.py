@@ -7,6 +7,7 @@ cross-check is tests/sw/test_gnu_crosscheck.py (engineer E).
 """
 import random
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -441,7 +442,8 @@ def random_program(seed: int, lines: int = 300) -> str:
         "pred": lambda: "".join(c for c in "iorw" if rng.random() < 0.6) or "w",
         "succ": lambda: "".join(c for c in "iorw" if rng.random() < 0.6) or "r",
     }
-    pseudo = [lambda: "nop", lambda: f"li {reg()}, {value()}", lambda: f"la {reg()}, {target()}",
+    pseudo: list[Callable[..., str]] = [
+              lambda: "nop", lambda: f"li {reg()}, {value()}", lambda: f"la {reg()}, {target()}",
               lambda: f"mv {reg()}, {reg()}", lambda: f"not {reg()}, {reg()}",
               lambda: f"neg {reg()}, {reg()}", lambda: f"j {target()}", lambda: f"jr {reg()}",
               lambda: f"jal {target()}", lambda: f"jalr {reg()}", lambda: f"call {target()}",

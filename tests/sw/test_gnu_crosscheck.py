@@ -41,7 +41,7 @@ def gnu_source(text: str) -> str:
             texts = [v.strip() for v in m.group(3).split(",")]
             values = dict(zip(instr.operands, texts, strict=True))
             line = m.group(1) + re.sub(r"\b(rd|rs1|rs2|imm)\b",
-                                       lambda t, v=values: v.get(t.group(1), "x0"),
+                                       lambda t: values.get(t.group(1), "x0"),  # noqa: B023
                                        insn_form(instr))
         out.append(line)
     return "\n".join(out) + "\n"

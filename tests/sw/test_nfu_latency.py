@@ -11,7 +11,7 @@ from spikekal.nfu import latency
 def _eval_formula(formula: str, lanes: int, **counts: int) -> int:
     """Evaluate a table formula exactly with rational arithmetic (independent of latency.py)."""
     assert re.fullmatch(r"[0-9a-zA-Z_+*/() ]+", formula), formula
-    names = {k: Fraction(v) for k, v in counts.items()}
+    names: dict[str, object] = {k: Fraction(v) for k, v in counts.items()}
     names["LANES"] = Fraction(lanes)
     names["ceil"] = lambda q: -(-q.numerator // q.denominator)
     value = eval(formula, {"__builtins__": {}}, names)  # our own table strings

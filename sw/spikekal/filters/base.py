@@ -1,8 +1,9 @@
 """The filter interface (filterpy convention) and the loop that runs a filter over a scenario.
 
-A filter has attributes ``x, P, Q, R, F, H, K`` and ``neurons`` (int, or None for a
-non-spiking filter) and methods ``predict()`` and ``update(z)``; ``update(None)`` or a
-``z`` containing NaN is a missed frame (the step stays predict-only).
+A filter has attributes ``x, P, Q, R, F, H, K`` (P, Q, R None for one that keeps no
+covariance) and ``neurons`` (int, or None for a non-spiking filter) and methods
+``predict()`` and ``update(z)``; ``update(None)`` or a ``z`` containing NaN is a missed
+frame (the step stays predict-only).
 """
 from __future__ import annotations
 
@@ -12,16 +13,25 @@ import numpy as np
 
 
 class Filter(Protocol):
-    """What every filter in ``spikekal.methods`` provides."""
+    """What every filter in ``spikekal.methods`` provides (``run`` only reads it); P, Q
+    and R are None for a filter that keeps no covariance (the SNN Kalman)."""
 
-    x: np.ndarray
-    P: np.ndarray
-    Q: np.ndarray
-    R: np.ndarray
-    F: np.ndarray
-    H: np.ndarray
-    K: np.ndarray
-    neurons: int | None
+    @property
+    def x(self) -> np.ndarray: ...
+    @property
+    def P(self) -> np.ndarray | None: ...
+    @property
+    def Q(self) -> np.ndarray | None: ...
+    @property
+    def R(self) -> np.ndarray | None: ...
+    @property
+    def F(self) -> np.ndarray: ...
+    @property
+    def H(self) -> np.ndarray: ...
+    @property
+    def K(self) -> np.ndarray: ...
+    @property
+    def neurons(self) -> int | None: ...
 
     def predict(self) -> None: ...
 

@@ -13,7 +13,7 @@ from spikekal.filters.base import missing
 class KalmanFilter:
     """KF/EKF with fixed Q and R (the paper's baselines use mismatched ones)."""
 
-    neurons = None
+    neurons: int | None = None
 
     def __init__(self, model, Q, R, x0, P0):
         self.model = model

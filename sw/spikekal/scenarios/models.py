@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 def constant_velocity(dt: float, axes: int = 2) -> np.ndarray:
@@ -41,7 +42,7 @@ class LinearModel:
     state_dependence: tuple[int, ...] = ()
     sign_symmetry = None
 
-    def __init__(self, F: np.ndarray, H: np.ndarray):
+    def __init__(self, F: ArrayLike, H: ArrayLike):
         self.F = np.asarray(F, dtype=float)
         self.H = np.asarray(H, dtype=float)
         self.m, self.n = self.H.shape
