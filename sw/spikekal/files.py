@@ -27,12 +27,14 @@ before a long command starts.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 import sys
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 from spikekal.errors import UserError
 
@@ -184,7 +186,7 @@ class Output:
 
     flag: str
     path: str
-    file: object
+    file: Any                      # a _Guarded stream; None for an output opened by ``name``
     temp: str | None = None        # temporary file renamed to ``target`` on commit
     target: str | None = None
     keep_on_interrupt: bool = False
@@ -220,7 +222,7 @@ class Outputs:
     inputs: list = field(default_factory=list)
     items: list[Output] = field(default_factory=list)
 
-    def __enter__(self) -> "Outputs":
+    def __enter__(self) -> Outputs:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -263,7 +265,7 @@ class Outputs:
                 return self._keep(Output(flag, path, None, name=target,
                                          keep_on_interrupt=keep_on_interrupt))
             try:
-                file = open(target, mode, newline=newline)
+                file = open(target, mode, newline=newline)  # noqa: SIM115 - closed by Outputs
             except OSError as exc:
                 raise UserError(f"{label}: cannot write: {_reason(exc)}") from None
             return self._keep(Output(flag, path, _Guarded(file, label),
@@ -320,6 +322,7 @@ class Outputs:
                 self._remove(o)
         for o in chosen:
             if o.temp is not None:
+                assert o.target is not None, "a temporary file has its target"
                 try:
                     os.replace(o.temp, o.target)
                 except OSError as exc:
@@ -339,6 +342,7 @@ class Outputs:
                 if o.path != STDIO:
                     raw.close()
             if o.temp is not None:
+                assert o.target is not None, "a temporary file has its target"
                 os.chmod(o.temp, _new_file_mode(o.target))
         except OSError as exc:
             raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
@@ -352,16 +356,12 @@ class Outputs:
     @staticmethod
     def _remove(o: Output) -> None:
         raw = o.file._file if o.file is not None else None
-        if o.path != STDIO and not getattr(raw, "closed", True):
-            try:
+        if raw is not None and o.path != STDIO and not raw.closed:
+            with contextlib.suppress(OSError):
                 raw.close()
-            except OSError:
-                pass
         if o.temp is not None:
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(o.temp)
-            except OSError:
-                pass
             o.temp = None
 
 

@@ -6,8 +6,8 @@ An empty observation cell is a missed frame (predict only). Model ``cv`` (defaul
 constant velocity, one position per observation column, velocities estimated;
 model ``lorenz``: one observation column (X1) of the Lorenz system. Unless ``--q``/``--r``
 are given, the CV filters' noise comes from the observations by the method of moments
-of their second differences at several lags (``estimate_cv_noise``); there is no oracle row, since the
-true noise of user data is unknown.
+of their second differences at several lags (``estimate_cv_noise``); there is no oracle
+row, since the true noise of user data is unknown.
 """
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def run(args) -> int:
         if scenario.truth is not None:
             _print_errors(scenario, estimates, report)
         if out is not None:
-            write_estimates(out.file, rows["t"], scenario.state_names, estimates)
+            write_estimates(out.file, rows.get(TIME_COLUMN), scenario.state_names, estimates)
             print(f"wrote {args.out}", file=report)
         else:
             print("(use --out FILE.csv to save the estimates)", file=report)
@@ -89,7 +89,7 @@ def _run_methods(scenario) -> dict:
             raise UserError("the filters' steady-state Kalman gain diverges on this data "
                             "(the model linearised at the first observation, dt "
                             f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
-    estimates = {}
+    estimates: dict[str, tuple[int | None, np.ndarray]] = {}  # name -> (neurons, estimates)
     for name, factory in methods_for(scenario, ablations=False).items():
         if name not in METHODS:
             continue
@@ -155,9 +155,9 @@ def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
         for c, cell in enumerate(row):
             values[r, c] = _number(path, line, c + 1, header[c], cell.strip())
     columns = {name: values[:, c] for c, name in enumerate(header)}
-    columns["t"] = columns.get(TIME_COLUMN)
-    if columns["t"] is not None and np.isnan(columns["t"]).any():
-        line = data[int(np.flatnonzero(np.isnan(columns["t"]))[0])][0]
+    t = columns.get(TIME_COLUMN)
+    if t is not None and np.isnan(t).any():
+        line = data[int(np.flatnonzero(np.isnan(t))[0])][0]
         raise UserError(f"{path}:{line}:{header.index(TIME_COLUMN) + 1}: empty time cell")
     return header, columns
 
@@ -192,15 +192,17 @@ def build_scenario(path, header: list[str], columns: dict, args):
         raise UserError(f"{path}: {k} observation columns; model cv takes at most "
                         f"{MAX_CV_COLUMNS} (Spike-Kal's network has at most "
                         f"{2 * MAX_CV_COLUMNS} states, two per column)")
-    for name, column in zip(obs_names, obs.T):
+    for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
-    dt = _time_step(path, columns["t"], args.dt)
+    dt = _time_step(path, columns.get(TIME_COLUMN), args.dt)
     cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
     state_names = ("X1", "X2", "X3") if args.model == "lorenz" else cv_names
     truth, reported = _truth(path, columns, state_names, len(obs))
+    model: LinearModel | LorenzModel
     if args.model == "lorenz":
         if k != 1:
-            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), got {k}")
+            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
+                            f"got {k}")
         from spikekal.scenarios import lorenz
         model = LorenzModel(dt)
         q = lorenz.DEFAULTS["q"] if args.q is None else args.q
@@ -219,7 +221,8 @@ def build_scenario(path, header: list[str], columns: dict, args):
         span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
         duration = dt * len(obs)
         x0 = np.concatenate([first, np.zeros(k)])
-        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2), (span / duration) ** 2 + 1e-12]))
+        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
+                                     (span / duration) ** 2 + 1e-12]))
     return Scenario(name="csv", state_names=state_names, dt=dt, model=model, Q=Q, R=R,
                     Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
                     reported=reported, burn_in=0, params={"q": float(q), "r": float(r)})
@@ -286,7 +289,7 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
     T = obs.shape[0]
     lags = [L for L in (2 ** k for k in range(16)) if L <= max(1, T // 8)]
     names = names or [f"column {j + 1}" for j in range(obs.shape[1])]
-    for name, y in zip(names, obs.T):
+    for name, y in zip(names, obs.T, strict=True):
         scale = float(np.nanmax(y) - np.nanmin(y))
         if not scale > 0:
             raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
@@ -326,7 +329,8 @@ def write_estimates(file, t, state_names, estimates: dict) -> None:
     """One column per (method, state), ``t`` first when the input had it, into the open
     text ``file``."""
     names = list(estimates)
-    header = ([TIME_COLUMN] if t is not None else []) + [f"{m}:{s}" for m in names for s in state_names]
+    header = (([TIME_COLUMN] if t is not None else [])
+              + [f"{m}:{s}" for m in names for s in state_names])
     T = next(iter(estimates.values()))[1].shape[0]
     writer = csv.writer(file)
     writer.writerow(header)

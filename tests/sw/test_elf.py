@@ -4,7 +4,6 @@ import struct
 import subprocess
 
 import pytest
-from conftest import require_tool
 
 from spikekal.elf import Section, Symbol, load_image, read_elf, write_elf
 from spikekal.errors import UserError
@@ -37,9 +36,9 @@ def test_round_trip(tmp_path):
     assert load_image(path, RAM, 1 << 18) == (RAM + 4, image.segments)
 
 
-def test_readelf_and_objdump_read_our_file(tmp_path):
-    readelf = require_tool("riscv64-unknown-elf-readelf")
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_readelf_and_objdump_read_our_file(binutils, tmp_path):
+    readelf = binutils.readelf
+    objdump = binutils.objdump
     path = tmp_path / "a.elf"
     _sample(path)
     out = subprocess.run([readelf, "-a", "-W", str(path)], capture_output=True, text=True,
@@ -59,9 +58,9 @@ def test_readelf_and_objdump_read_our_file(tmp_path):
     assert "ecall" in dis and "j\t8000000c <loop>" in dis
 
 
-def test_reads_gnu_linked_elf(tmp_path):
-    gas = require_tool("riscv64-unknown-elf-as")
-    ld = require_tool("riscv64-unknown-elf-ld")
+def test_reads_gnu_linked_elf(binutils, tmp_path):
+    gas = binutils.gas
+    ld = binutils.ld
     src = tmp_path / "g.s"
     src.write_text(".globl _start\n.text\n_start: lui a0, 0x12345\n  addi a0, a0, 0x678\n"
                    "1: j 1b\n.data\nmsg: .word 0xcafef00d\n.bss\nbuf: .zero 32\n")
@@ -80,7 +79,7 @@ def test_reads_gnu_linked_elf(tmp_path):
     syms = {s.name: s for s in image.symbols}
     assert syms["_start"].value == RAM and syms["_start"].binding == "global"
     assert syms["msg"].value == RAM + 0x100 and syms["msg"].section_name == ".data"
-    entry, segments = load_image(tmp_path / "g.elf", RAM, 1 << 18)
+    _entry, segments = load_image(tmp_path / "g.elf", RAM, 1 << 18)
     memory = {addr + i: b for addr, data in segments for i, b in enumerate(data)}
     assert bytes(memory[RAM + i] for i in range(12)) == by_name[".text"].data
     assert bytes(memory[RAM + 0x100 + i] for i in range(4)) == by_name[".data"].data
@@ -129,7 +128,7 @@ def test_raw_binary_loads_at_ram_base(tmp_path):
     assert load_image(raw, RAM, 1 << 18, raw=True) == (RAM, [(RAM, TEXT)])
     with pytest.raises(UserError, match="does not fit"):
         load_image(raw, RAM, 8, raw=True)
-    with pytest.raises(UserError, match="not an ELF file .* give --raw"):
+    with pytest.raises(UserError, match=r"not an ELF file .* give --raw"):
         load_image(raw, RAM, 1 << 18)
     empty = tmp_path / "empty.bin"
     empty.write_bytes(b"")

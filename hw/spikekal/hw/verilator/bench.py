@@ -42,7 +42,7 @@ def measure(iterations: int = BENCH_ITERATIONS, nfu: NFUConfig | None = None,
     expected = LOOP_BODY * iterations + LOOP_SETUP + (iterations >= 2048)
     outcome = result.outcome
     if (outcome.reason != "exit" or outcome.code or outcome.instret != expected
-            or traced and sum(lines) != expected):
+            or (traced and sum(lines) != expected)):
         raise RuntimeError(f"benchmark loop went wrong: {outcome}, {expected} instructions "
                            "expected")
     return {"cycles": result.cycles, "instructions": outcome.instret,
@@ -79,7 +79,7 @@ def bench_verilator(args):
     the build time of each model (the ``spikekal.bench.TARGETS`` interface)."""
     for _, nfu, _ in WORKLOADS:   # build (or find) and load the models first
         measure(10, nfu)
-    runs = {name: [] for name, _, _ in WORKLOADS}
+    runs: dict[str, list] = {name: [] for name, _, _ in WORKLOADS}
     for _ in range(args.repeat):
         for name, nfu, traced in WORKLOADS:
             runs[name].append(measure(BENCH_ITERATIONS, nfu, traced))

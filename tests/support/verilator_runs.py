@@ -13,8 +13,7 @@ import pytest
 from spikekal.compare import first_divergence
 from spikekal.errors import UserError
 from spikekal.hw.soc import DEFAULT_RAM_SIZE
-from spikekal.iss import Machine
-from spikekal.iss import run as iss_run
+from spikekal.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.trace import TRACE_DTYPE, Trace
@@ -34,7 +33,7 @@ def require_verilator() -> None:
 def on_iss(entry, segments, nfu: NFUConfig | None = NFUConfig(), *,
            ram_size: int = DEFAULT_RAM_SIZE, **limits):
     """(records, outcome, console, host trace) of the image on the ISS, default timing."""
-    console, rows = bytearray(), []
+    console, rows = bytearray(), list[tuple]()
     machine = Machine(ram_size, nfu=GoldenNFU(nfu) if nfu else None, console=console.append)
     machine.load(entry, segments)
     outcome = iss_run(machine, trace=rows, **limits)
