@@ -2,8 +2,8 @@
 
 ``spikekal_nfu.h`` gets one inline-asm macro per NFU row of the ISA table (spelled
 with ``.insn`` so stock GNU as accepts it) and the configuration register indices of
-the NFU register map; ``spikekal_machine.h`` gets the memory
-map of the ISS and one reader per counter CSR of the table. Run
+the NFU register map; ``spikekal_machine.h`` gets the memory map
+(``spikekal.memory_map``) and one reader per counter CSR of the table. Run
 ``python -m spikekal.firmware_gen`` after changing either source; ``--check`` only
 reports drift (tests/sw/test_firmware.py fails on drift too).
 """
@@ -88,7 +88,7 @@ def machine_header() -> str:
     """Text of spikekal_machine.h: memory map constants (usable from assembly too) and
     counter CSR readers as ``csrrs rd, CSR, x0`` in ``.insn`` form (plain -march=rv32im)."""
     csrrs = BY_NAME["csrrs"]
-    source = "spikekal.iss.machine and the CSRs of sw/spikekal/isa/table.py"
+    source = "spikekal.memory_map and the CSRs of sw/spikekal/isa/table.py"
     lines = [GENERATED.format(source=source),
              "/* The machine's memory map and counter CSR readers (docs/firmware.md). */",
              "#ifndef SPIKEKAL_MACHINE_H", "#define SPIKEKAL_MACHINE_H", "",

@@ -1,4 +1,5 @@
-"""The machine's memory map (overview.md), shared by the assembler, ISS, SoC and firmware headers.
+"""The machine's memory map (docs/iss.md, "Machine"), shared by the assembler, ISS, SoC and
+firmware headers.
 
 RAM holds code and data; the host device takes console bytes, the exit code and
 trace words. Every other address is a bus error.

@@ -1,4 +1,4 @@
-"""The SoC: core + NFU + RAM + host device, with the memory map of overview.md.
+"""The SoC: core + NFU + RAM + host device, with the memory map of docs/iss.md ("Machine").
 
 RAM (``RAM_BASE``, ``ram_size`` bytes, code and data, initialised from an image of
 ``(addr, bytes)`` segments) has a fetch read port, a data read port and a byte-lane

@@ -1,8 +1,10 @@
 """The two-pass assembler driver: pass 1 lays out every section, then link and pass 2.
 
-Every instruction has a fixed size (no relaxation, no compression), so pass 1
-knows each label's section offset; after the link step (``link.py``) places the
-sections, pass 2 (``fixups.py``) evaluates the deferred fields and encodes.
+Instructions are not compressed, and the one relaxation is GNU's: a conditional branch
+to a label of its own section too far for 12 bits is laid out again as the inverse
+branch over a ``jal`` (``Assembler.pass1``), so after pass 1 each label's section
+offset is final; the link step (``link.py``) places the sections, and pass 2
+(``fixups.py``) evaluates the deferred fields and encodes.
 Errors are collected per statement so all are reported.
 """
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 ``LinearModel`` covers the constant-velocity scenarios (f(x) = F x); ``LorenzModel`` is the
 paper's state-dependent Lorenz matrix A(x), discretised by a 5-term Taylor series
-(algorithm.md), with the exact Jacobian of f(x) = F(x) x for the EKF.
+(docs/reproduction.md), with the exact Jacobian of f(x) = F(x) x for the EKF.
 """
 from __future__ import annotations
 
