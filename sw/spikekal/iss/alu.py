@@ -1,9 +1,11 @@
 """Closures for the integer ALU (RV32I register/immediate ops, lui, auipc) and RV32M.
 
-Each factory ``_<mnemonic>`` takes ``(machine, instr, word, pc)`` and returns a
-closure with no arguments that executes that table row (its ``summary`` states the
-operation) and returns the next pc. Registers hold
-unsigned 32-bit values; ``x ^ SIGN`` maps signed order onto unsigned order and
+Each row below is one instruction's body: the value written to rd, from ``R[a]`` and
+``R[b]`` (rs1, rs2) or ``R[a]`` and ``k`` (the immediate as the row prepares it);
+``spikekal.iss.template`` wraps it in its family's prologue and makes the factory
+``(machine, instr, word, pc)`` of a closure that executes the row (its table
+``summary`` states the operation) and returns the next pc. Registers hold unsigned
+32-bit values; ``x ^ SIGN`` maps signed order onto unsigned order and
 ``(x ^ SIGN) - SIGN`` gives the signed value. Writes to x0 go to the sink slot.
 Semantics: RISC-V unprivileged spec, chapters 2 (RV32I) and 13 (M).
 """
@@ -11,264 +13,83 @@ from __future__ import annotations
 
 from spikekal.isa.encoding import imm_i, imm_u
 from spikekal.iss.machine import MASK32, SINK
+from spikekal.iss.template import generate
 
 SIGN = 0x8000_0000
 M = MASK32
 
+# rd = value of rs1 and rs2
+_REGISTER = """
+def $factory(m, instr, word, pc):
+    R, d, a, b, n = m.regs, $RD, $RS1, $RS2, pc + 4
 
-def _rd(word):
-    """The register slot an instruction writes: rd, or the sink for x0."""
-    return (word >> 7 & 0x1F) or SINK
-
-
-def _rs1(word):
-    """Source register 1 (bits 19:15)."""
-    return word >> 15 & 0x1F
-
-
-def _rs2(word):
-    """Source register 2 or the shift amount (bits 24:20)."""
-    return word >> 20 & 0x1F
-
-
-# -- register-register -------------------------------------------------------------------
-
-def _add(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def add():
-        R[d] = (R[a] + R[b]) & M
+    def $closure():
+        R[d] = $value
         return n
-    return add
+    return $closure
+"""
 
+# rd = value of rs1 and the immediate k (prepared once, at translation)
+_IMMEDIATE = """
+def $factory(m, instr, word, pc):
+    R, d, a, k, n = m.regs, $RD, $RS1, $imm, pc + 4
 
-def _sub(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def sub():
-        R[d] = (R[a] - R[b]) & M
+    def $closure():
+        R[d] = $value
         return n
-    return sub
+    return $closure
+"""
 
-
-def _sll(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def sll():
-        R[d] = (R[a] << (R[b] & 31)) & M
-        return n
-    return sll
-
-
-def _slt(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def slt():
-        R[d] = 1 if (R[a] ^ SIGN) < (R[b] ^ SIGN) else 0
-        return n
-    return slt
-
-
-def _sltu(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def sltu():
-        R[d] = 1 if R[a] < R[b] else 0
-        return n
-    return sltu
-
-
-def _xor(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def xor():
-        R[d] = R[a] ^ R[b]
-        return n
-    return xor
-
-
-def _srl(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def srl():
-        R[d] = R[a] >> (R[b] & 31)
-        return n
-    return srl
-
-
-def _sra(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def sra():
-        R[d] = (((R[a] ^ SIGN) - SIGN) >> (R[b] & 31)) & M
-        return n
-    return sra
-
-
-def _or(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def or_():
-        R[d] = R[a] | R[b]
-        return n
-    return or_
-
-
-def _and(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def and_():
-        R[d] = R[a] & R[b]
-        return n
-    return and_
-
-
-# -- register-immediate --------------------------------------------------------------------
-
-def _addi(m, instr, word, pc):
-    R, d, a, k, n = m.regs, _rd(word), _rs1(word), imm_i(word), pc + 4
-
-    def addi():
-        R[d] = (R[a] + k) & M
-        return n
-    return addi
-
-
-def _slti(m, instr, word, pc):
-    R, d, a, n = m.regs, _rd(word), _rs1(word), pc + 4
-    k = (imm_i(word) & M) ^ SIGN
-
-    def slti():
-        R[d] = 1 if (R[a] ^ SIGN) < k else 0
-        return n
-    return slti
-
-
-def _sltiu(m, instr, word, pc):
-    R, d, a, k, n = m.regs, _rd(word), _rs1(word), imm_i(word) & M, pc + 4
-
-    def sltiu():
-        R[d] = 1 if R[a] < k else 0
-        return n
-    return sltiu
-
-
-def _xori(m, instr, word, pc):
-    R, d, a, k, n = m.regs, _rd(word), _rs1(word), imm_i(word) & M, pc + 4
-
-    def xori():
-        R[d] = R[a] ^ k
-        return n
-    return xori
-
-
-def _ori(m, instr, word, pc):
-    R, d, a, k, n = m.regs, _rd(word), _rs1(word), imm_i(word) & M, pc + 4
-
-    def ori():
-        R[d] = R[a] | k
-        return n
-    return ori
-
-
-def _andi(m, instr, word, pc):
-    R, d, a, k, n = m.regs, _rd(word), _rs1(word), imm_i(word) & M, pc + 4
-
-    def andi():
-        R[d] = R[a] & k
-        return n
-    return andi
-
-
-def _slli(m, instr, word, pc):
-    R, d, a, s, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def slli():
-        R[d] = (R[a] << s) & M
-        return n
-    return slli
-
-
-def _srli(m, instr, word, pc):
-    R, d, a, s, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def srli():
-        R[d] = R[a] >> s
-        return n
-    return srli
-
-
-def _srai(m, instr, word, pc):
-    R, d, a, s, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-
-    def srai():
-        R[d] = (((R[a] ^ SIGN) - SIGN) >> s) & M
-        return n
-    return srai
-
-
-def _lui(m, instr, word, pc):
-    R, d, v, n = m.regs, _rd(word), imm_u(word) << 12, pc + 4
-
-    def lui():
-        R[d] = v
-        return n
-    return lui
-
-
-def _auipc(m, instr, word, pc):
-    R, d, v, n = m.regs, _rd(word), (pc + (imm_u(word) << 12)) & M, pc + 4
-
-    def auipc():
-        R[d] = v
-        return n
-    return auipc
-
-
-# -- M extension (the timing model's extra cycles are added to the stall counter) ----------
-
-def _mul(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
+# rd = value of rs1 and rs2, and the timing model's extra cycles (M extension)
+_MULTIPLY_DIVIDE = """
+def $factory(m, instr, word, pc):
+    R, d, a, b, n = m.regs, $RD, $RS1, $RS2, pc + 4
     stall, x = m.stall, m.timing.static_extra(instr)
 
-    def mul():
-        R[d] = (R[a] * R[b]) & M
+    def $closure():
+        R[d] = $value
         stall[0] += x
         return n
-    return mul
+    return $closure
+"""
 
+REGISTER = {
+    "add": "(R[a] + R[b]) & M",
+    "sub": "(R[a] - R[b]) & M",
+    "sll": "(R[a] << (R[b] & 31)) & M",
+    "slt": "1 if (R[a] ^ SIGN) < (R[b] ^ SIGN) else 0",
+    "sltu": "1 if R[a] < R[b] else 0",
+    "xor": "R[a] ^ R[b]",
+    "srl": "R[a] >> (R[b] & 31)",
+    "sra": "(((R[a] ^ SIGN) - SIGN) >> (R[b] & 31)) & M",
+    "or": "R[a] | R[b]",
+    "and": "R[a] & R[b]",
+}
 
-def _mulh(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
+IMMEDIATE = {  # mnemonic: (value, immediate k)
+    "addi": ("(R[a] + k) & M", "imm_i(word)"),
+    "slti": ("1 if (R[a] ^ SIGN) < k else 0", "(imm_i(word) & M) ^ SIGN"),
+    "sltiu": ("1 if R[a] < k else 0", "imm_i(word) & M"),
+    "xori": ("R[a] ^ k", "imm_i(word) & M"),
+    "ori": ("R[a] | k", "imm_i(word) & M"),
+    "andi": ("R[a] & k", "imm_i(word) & M"),
+    "slli": ("(R[a] << k) & M", "word >> 20 & 0x1F"),
+    "srli": ("R[a] >> k", "word >> 20 & 0x1F"),
+    "srai": ("(((R[a] ^ SIGN) - SIGN) >> k) & M", "word >> 20 & 0x1F"),
+    "lui": ("k", "imm_u(word) << 12"),
+    "auipc": ("k", "(pc + (imm_u(word) << 12)) & M"),
+}
 
-    def mulh():
-        R[d] = (((R[a] ^ SIGN) - SIGN) * ((R[b] ^ SIGN) - SIGN) >> 32) & M
-        stall[0] += x
-        return n
-    return mulh
-
-
-def _mulhsu(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def mulhsu():
-        R[d] = (((R[a] ^ SIGN) - SIGN) * R[b] >> 32) & M
-        stall[0] += x
-        return n
-    return mulhsu
-
-
-def _mulhu(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def mulhu():
-        R[d] = R[a] * R[b] >> 32
-        stall[0] += x
-        return n
-    return mulhu
+MULTIPLY_DIVIDE = {
+    "mul": "(R[a] * R[b]) & M",
+    "mulh": "(((R[a] ^ SIGN) - SIGN) * ((R[b] ^ SIGN) - SIGN) >> 32) & M",
+    "mulhsu": "(((R[a] ^ SIGN) - SIGN) * R[b] >> 32) & M",
+    "mulhu": "R[a] * R[b] >> 32",
+    "div": "signed_divide(R[a], R[b])[0]",
+    "rem": "signed_divide(R[a], R[b])[1]",
+    "divu": "R[a] // R[b] if R[b] else M",
+    "remu": "R[a] % R[b] if R[b] else R[a]",
+}
 
 
 def signed_divide(x: int, y: int) -> tuple[int, int]:
@@ -288,57 +109,13 @@ def signed_divide(x: int, y: int) -> tuple[int, int]:
     return q & M, r & M
 
 
-def _div(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def div():
-        R[d] = signed_divide(R[a], R[b])[0]
-        stall[0] += x
-        return n
-    return div
-
-
-def _rem(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def rem():
-        R[d] = signed_divide(R[a], R[b])[1]
-        stall[0] += x
-        return n
-    return rem
-
-
-def _divu(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def divu():
-        y = R[b]
-        R[d] = R[a] // y if y else M
-        stall[0] += x
-        return n
-    return divu
-
-
-def _remu(m, instr, word, pc):
-    R, d, a, b, n = m.regs, _rd(word), _rs1(word), _rs2(word), pc + 4
-    stall, x = m.stall, m.timing.static_extra(instr)
-
-    def remu():
-        y = R[b]
-        R[d] = R[a] % y if y else R[a]
-        stall[0] += x
-        return n
-    return remu
-
+# what the generated code refers to
+_NAMES = dict(M=M, SIGN=SIGN, SINK=SINK, imm_i=imm_i, imm_u=imm_u, signed_divide=signed_divide)
 
 FACTORIES = {
-    "add": _add, "sub": _sub, "sll": _sll, "slt": _slt, "sltu": _sltu, "xor": _xor,
-    "srl": _srl, "sra": _sra, "or": _or, "and": _and,
-    "addi": _addi, "slti": _slti, "sltiu": _sltiu, "xori": _xori, "ori": _ori, "andi": _andi,
-    "slli": _slli, "srli": _srli, "srai": _srai, "lui": _lui, "auipc": _auipc,
-    "mul": _mul, "mulh": _mulh, "mulhsu": _mulhsu, "mulhu": _mulhu,
-    "div": _div, "divu": _divu, "rem": _rem, "remu": _remu,
+    **generate(_REGISTER, {op: {"value": v} for op, v in REGISTER.items()}, _NAMES, __name__),
+    **generate(_IMMEDIATE, {op: {"value": v, "imm": k} for op, (v, k) in IMMEDIATE.items()},
+               _NAMES, __name__),
+    **generate(_MULTIPLY_DIVIDE, {op: {"value": v} for op, v in MULTIPLY_DIVIDE.items()},
+               _NAMES, __name__),
 }

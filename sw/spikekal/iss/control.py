@@ -1,6 +1,7 @@
 """Closures for conditional branches, jal and jalr (RV32I chapter 2.5).
 
-A target that is not 4-byte aligned raises instruction-address-misaligned on the
+The branches are generated (``spikekal.iss.template``) from their conditions below; a
+target that is not 4-byte aligned raises instruction-address-misaligned on the
 branch or jump itself (which then does not retire and writes no register), as the
 specification says for a machine without the C extension. Taken branches and jumps
 add the timing model's redirect penalty to the stall counter.
@@ -10,6 +11,7 @@ from __future__ import annotations
 from spikekal.isa.encoding import imm_b, imm_i, imm_j
 from spikekal.iss.machine import MASK32, SINK
 from spikekal.iss.outcome import Cause, Halt
+from spikekal.iss.template import generate
 
 SIGN = 0x8000_0000
 M = MASK32
@@ -20,84 +22,35 @@ def _misaligned(target):
     return Halt(Cause.MISALIGNED_FETCH, addr=target)
 
 
-def _branch(condition, specialise):
-    """A branch factory: ``condition(x, y)`` on unsigned register values decides; the
-    closure from ``specialise`` inlines the same test for speed."""
+# A conditional branch: taken when ``condition`` holds on rs1 and rs2 (unsigned values).
+# A misaligned target gets a closure that halts when the branch is taken.
+_BRANCH = """
+def $factory(m, instr, word, pc):
+    R, a, b, n = m.regs, $RS1, $RS2, pc + 4
+    t = (pc + imm_b(word)) & M
+    if t & 3:
+        def ${closure}_misaligned():
+            if $condition:
+                raise _misaligned(t)
+            return n
+        return ${closure}_misaligned
+    stall, x = m.stall, m.timing.branch_taken
 
-    def factory(m, instr, word, pc):
-        R, a, b, n = m.regs, word >> 15 & 0x1F, word >> 20 & 0x1F, pc + 4
-        target = (pc + imm_b(word)) & M
-        if target & 3:
-            def branch_misaligned():
-                if condition(R[a], R[b]):
-                    raise _misaligned(target)
-                return n
-            return branch_misaligned
-        return specialise(R, a, b, n, target, m.stall, m.timing.branch_taken)
-    return factory
-
-
-def _beq(R, a, b, n, t, stall, x):
-    def beq():
-        if R[a] == R[b]:
+    def $closure():
+        if $condition:
             stall[0] += x
             return t
         return n
-    return beq
-
-
-def _bne(R, a, b, n, t, stall, x):
-    def bne():
-        if R[a] != R[b]:
-            stall[0] += x
-            return t
-        return n
-    return bne
-
-
-def _blt(R, a, b, n, t, stall, x):
-    def blt():
-        if (R[a] ^ SIGN) < (R[b] ^ SIGN):
-            stall[0] += x
-            return t
-        return n
-    return blt
-
-
-def _bge(R, a, b, n, t, stall, x):
-    def bge():
-        if (R[a] ^ SIGN) >= (R[b] ^ SIGN):
-            stall[0] += x
-            return t
-        return n
-    return bge
-
-
-def _bltu(R, a, b, n, t, stall, x):
-    def bltu():
-        if R[a] < R[b]:
-            stall[0] += x
-            return t
-        return n
-    return bltu
-
-
-def _bgeu(R, a, b, n, t, stall, x):
-    def bgeu():
-        if R[a] >= R[b]:
-            stall[0] += x
-            return t
-        return n
-    return bgeu
-
+    return $closure
+"""
 
 CONDITIONS = {
-    "beq": (lambda x, y: x == y, _beq),
-    "bne": (lambda x, y: x != y, _bne),
-    "blt": (lambda x, y: (x ^ SIGN) < (y ^ SIGN), _blt),
-    "bge": (lambda x, y: (x ^ SIGN) >= (y ^ SIGN), _bge),
-    "bltu": (lambda x, y: x < y, _bltu),
-    "bgeu": (lambda x, y: x >= y, _bgeu),
+    "beq": "R[a] == R[b]",
+    "bne": "R[a] != R[b]",
+    "blt": "(R[a] ^ SIGN) < (R[b] ^ SIGN)",
+    "bge": "(R[a] ^ SIGN) >= (R[b] ^ SIGN)",
+    "bltu": "R[a] < R[b]",
+    "bgeu": "R[a] >= R[b]",
 }
 
 
@@ -131,5 +84,6 @@ def _jalr(m, instr, word, pc):
     return jalr
 
 
-FACTORIES = {name: _branch(*pair) for name, pair in CONDITIONS.items()}
+FACTORIES = generate(_BRANCH, {op: {"condition": c} for op, c in CONDITIONS.items()},
+                     dict(M=M, SIGN=SIGN, imm_b=imm_b, _misaligned=_misaligned), __name__)
 FACTORIES.update(jal=_jal, jalr=_jalr)

@@ -1,4 +1,5 @@
-"""Closures for loads and stores (RV32I chapter 2.6).
+"""Closures for loads and stores (RV32I chapter 2.6), generated from the rows below
+(``spikekal.iss.template``).
 
 The common case, an aligned access inside RAM, is one typed-memoryview index; the
 RAM offset is computed as ``(address - RAM_BASE) mod 2^32`` so one unsigned compare
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 from spikekal.isa.encoding import imm_i, imm_s
 from spikekal.iss.machine import MASK32, RAM_BASE, SINK
+from spikekal.iss.template import generate
 
 M = MASK32
 
@@ -23,84 +25,27 @@ def _load_parts(m, word, pc):
             m.timing.load_extra(word, m.fetch(pc + 4)), m.load_slow)
 
 
-def _lb(m, instr, word, pc):
+# A load of ``width`` bytes through the RAM view ``view`` (signed views keep the sign:
+# ``& M`` makes it the unsigned register value).
+_LOAD = """
+def $factory(m, instr, word, pc):
     R, d, a, k, size, n, stall, lu, slow = _load_parts(m, word, pc)
-    mem = m.s8
+    mem = m.$view
 
-    def lb():
+    def $closure():
         o = (R[a] + k) & M
-        if o < size:
-            R[d] = mem[o] & M
+        if o < size$aligned:
+            R[d] = mem[o$index]$unsigned
         else:
-            R[d] = slow((o + RAM_BASE) & M, 1)
+            R[d] = slow((o + RAM_BASE) & M, $width)
         if lu:
             stall[0] += lu
         return n
-    return lb
+    return $closure
+"""
 
-
-def _lbu(m, instr, word, pc):
-    R, d, a, k, size, n, stall, lu, slow = _load_parts(m, word, pc)
-    mem = m.ram
-
-    def lbu():
-        o = (R[a] + k) & M
-        if o < size:
-            R[d] = mem[o]
-        else:
-            R[d] = slow((o + RAM_BASE) & M, 1)
-        if lu:
-            stall[0] += lu
-        return n
-    return lbu
-
-
-def _lh(m, instr, word, pc):
-    R, d, a, k, size, n, stall, lu, slow = _load_parts(m, word, pc)
-    mem = m.s16
-
-    def lh():
-        o = (R[a] + k) & M
-        if o < size and not o & 1:
-            R[d] = mem[o >> 1] & M
-        else:
-            R[d] = slow((o + RAM_BASE) & M, 2)
-        if lu:
-            stall[0] += lu
-        return n
-    return lh
-
-
-def _lhu(m, instr, word, pc):
-    R, d, a, k, size, n, stall, lu, slow = _load_parts(m, word, pc)
-    mem = m.u16
-
-    def lhu():
-        o = (R[a] + k) & M
-        if o < size and not o & 1:
-            R[d] = mem[o >> 1]
-        else:
-            R[d] = slow((o + RAM_BASE) & M, 2)
-        if lu:
-            stall[0] += lu
-        return n
-    return lhu
-
-
-def _lw(m, instr, word, pc):
-    R, d, a, k, size, n, stall, lu, slow = _load_parts(m, word, pc)
-    mem = m.u32
-
-    def lw():
-        o = (R[a] + k) & M
-        if o < size and not o & 3:
-            R[d] = mem[o >> 2]
-        else:
-            R[d] = slow((o + RAM_BASE) & M, 4)
-        if lu:
-            stall[0] += lu
-        return n
-    return lw
+LOADS = {"lb": ("s8", 1), "lbu": ("ram", 1), "lh": ("s16", 2), "lhu": ("u16", 2),
+         "lw": ("u32", 4)}
 
 
 def _store_parts(m, word, pc):
@@ -110,53 +55,41 @@ def _store_parts(m, word, pc):
             m.ram_size, pc + 4, m.watched, m.invalidate, m.store_slow)
 
 
-def _sb(m, instr, word, pc):
+# A store of the low ``width`` bytes of rs2 through the RAM view ``view``.
+_STORE = """
+def $factory(m, instr, word, pc):
     R, a, b, k, size, n, watched, invalidate, slow = _store_parts(m, word, pc)
-    mem = m.ram
+    mem = m.$view
 
-    def sb():
+    def $closure():
         o = (R[a] + k) & M
-        if o < size:
-            mem[o] = R[b] & 0xFF
+        if o < size$aligned:
+            mem[o$index] = R[b]$low
             if watched[o >> 2]:
                 invalidate(o)
         else:
-            slow((o + RAM_BASE) & M, 1, R[b] & 0xFF)
+            slow((o + RAM_BASE) & M, $width, R[b]$low)
         return n
-    return sb
+    return $closure
+"""
+
+STORES = {"sb": ("ram", 1), "sh": ("u16", 2), "sw": ("u32", 4)}
 
 
-def _sh(m, instr, word, pc):
-    R, a, b, k, size, n, watched, invalidate, slow = _store_parts(m, word, pc)
-    mem = m.u16
-
-    def sh():
-        o = (R[a] + k) & M
-        if o < size and not o & 1:
-            mem[o >> 1] = R[b] & 0xFFFF
-            if watched[o >> 2]:
-                invalidate(o)
-        else:
-            slow((o + RAM_BASE) & M, 2, R[b] & 0xFFFF)
-        return n
-    return sh
+def _access(view: str, width: int) -> dict[str, str]:
+    """The template fields of an access of ``width`` bytes through ``view``: the alignment
+    test, the view index, the low bytes of a stored value, the sign handling of a load."""
+    shift = width.bit_length() - 1
+    return {"view": view, "width": str(width),
+            "aligned": f" and not o & {width - 1}" if width > 1 else "",
+            "index": f" >> {shift}" if shift else "",
+            "low": f" & {(1 << 8 * width) - 1:#x}" if width < 4 else "",
+            "unsigned": " & M" if view.startswith("s") else ""}
 
 
-def _sw(m, instr, word, pc):
-    R, a, b, k, size, n, watched, invalidate, slow = _store_parts(m, word, pc)
-    mem = m.u32
+_NAMES = dict(M=M, RAM_BASE=RAM_BASE, _load_parts=_load_parts, _store_parts=_store_parts)
 
-    def sw():
-        o = (R[a] + k) & M
-        if o < size and not o & 3:
-            mem[o >> 2] = R[b]
-            if watched[o >> 2]:
-                invalidate(o)
-        else:
-            slow((o + RAM_BASE) & M, 4, R[b])
-        return n
-    return sw
-
-
-FACTORIES = {"lb": _lb, "lbu": _lbu, "lh": _lh, "lhu": _lhu, "lw": _lw,
-             "sb": _sb, "sh": _sh, "sw": _sw}
+FACTORIES = {
+    **generate(_LOAD, {op: _access(*row) for op, row in LOADS.items()}, _NAMES, __name__),
+    **generate(_STORE, {op: _access(*row) for op, row in STORES.items()}, _NAMES, __name__),
+}
