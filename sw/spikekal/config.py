@@ -42,7 +42,7 @@ class NetworkConfig:
     k_mem: int = 15              # membrane leak 2^-15 per tick: integrate-and-fire
     k_cur: int = 1               # synaptic current halves per tick: one weight of charge per spike
     v_th: float = 1.0            # firing threshold (the unit of every state)
-    v_sat: float = 8.0           # |membrane| and |current| saturate here
+    v_sat: float = 512.0         # |membrane| and |current| saturate here (the NFU's 24-bit V at q_v)
     drive_max: float = 0.875     # largest direct-current drive (x threshold per tick)
     bias_drive: float = 0.5      # the bias neuron's drive: it fires every other tick
     # traces and eligibility (paper eq. 14-16)
@@ -74,6 +74,20 @@ class NetworkConfig:
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
+    # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
+    # q_x, q_p, q_psi, q_n follow the data (spikekal.fixedpoint.formats.derive)
+    q_x: int = 16                # state, prior, observation, innovation
+    q_p: int = 16                # covariances P, Q, R, S and the innovation variance
+    q_psi: int = 14              # prediction-error sensitivities psi
+    q_n: int = 10                # normaliser N and gradient g
+    q_k: int = 24                # gains, decoder constants, adaptation steps, the box
+    q_f: int = 24                # model constants and Jacobian entries
+    q_v: int = 14                # NFU membrane, current, drive and weights (V_TH = 2^q_v)
+    q_tr: int = 12               # NFU STDP trace (A_TR = 2^q_tr)
+    q_dec: int = 9               # NFU decoder trace (A_DEC = 2^q_dec)
+    q_e: int = 6                 # NFU eligibility
+    q_r: int = 14                # NFU reward operand
+    q_sq: int = 16               # squares of the teacher's gain (the odd read-out size)
 
     def __post_init__(self):
         if not isinstance(self.adapt, bool):
@@ -86,6 +100,9 @@ class NetworkConfig:
         for name in _SHIFT_FIELDS:
             _check_int(self, name, *SHIFT_RANGE)
         _check_int(self, "k_reward", -15, 15)
+        for name in ("q_x", "q_p", "q_psi", "q_n", "q_k", "q_f", "q_v", "q_tr", "q_dec", "q_e",
+                     "q_r", "q_sq"):
+            _check_int(self, name, 0, 30)
         _check_int(self, "n_train", 1, 1_000_000)
         _check_int(self, "pem_warmup", 0, 1_000_000)
         _check_int(self, "pem_t0", 0, 1_000_000)

@@ -10,7 +10,7 @@ from spikekal.filters import structure
 from spikekal.filters.spikekal import VARIANTS, config_for, make_spikekal
 from spikekal.scenarios import make
 from spikekal.scenarios.models import LinearModel, LorenzModel
-from spikekal.snn.pem import PredictionErrorAdapter, block_solve, pow2_reciprocal
+from spikekal.snn.pem import PredictionErrorAdapter, block_solve, pow2_exponent, pow2_reciprocal
 
 
 def _run(filt, scenario, steps, start=0):
@@ -67,6 +67,11 @@ def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
 
 # ---- prediction-error method ---------------------------------------------------------------
 
+def test_power_of_two_rounding_is_the_leading_one_and_the_bit_after_it():
+    assert [pow2_exponent(x) for x in (1.0, 1.49, 1.5, 3.0, 5.9, 6.0, 0.3)] == [0, 0, 1, 2, 2, 3, -2]
+    assert pow2_reciprocal(3.0) == 0.25 and pow2_reciprocal(0.0) == 0.0
+
+
 def test_block_solve_is_the_inverse_up_to_a_power_of_two():
     N = np.array([[4.0, 1.0], [1.0, 2.0]])          # det 7 -> 1/det rounded to 1/8
     g = np.array([1.0, -2.0])
@@ -75,7 +80,6 @@ def test_block_solve_is_the_inverse_up_to_a_power_of_two():
     det = np.linalg.det(M)
     np.testing.assert_allclose(block_solve(M, g[[0, 1, 0]]),
                                np.linalg.solve(M, g[[0, 1, 0]]) * det * pow2_reciprocal(det))
-    assert pow2_reciprocal(3.0) == 0.25 and pow2_reciprocal(0.0) == 0.0
 
 
 def _sensitivity(scenario, K, steps, elements):

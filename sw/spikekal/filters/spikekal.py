@@ -15,6 +15,7 @@ import numpy as np
 from spikekal.config import NetworkConfig
 from spikekal.errors import UserError
 from spikekal.filters import structure
+from spikekal.fixedpoint import formats
 from spikekal.filters.base import missing
 from spikekal.snn.network import GainNetwork
 from spikekal.snn.pem import PredictionErrorAdapter
@@ -180,9 +181,10 @@ class SpikeKal:
 
 
 def config_for(scenario, **overrides) -> NetworkConfig:
-    """The network configuration of a scenario: its structure (spikekal.filters.structure)
-    and the tuned constants (docs/spikekal.md)."""
+    """The network configuration of a scenario: its structure (spikekal.filters.structure),
+    its data-dependent fixed-point formats and the tuned constants (docs/spikekal.md)."""
     fields = structure.derive(scenario)
+    fields.update(formats.derive(scenario))
     fields.update(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
     fields.update(overrides)
     return NetworkConfig(n_state=scenario.n, n_obs=scenario.m, **fields)

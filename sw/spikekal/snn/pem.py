@@ -24,9 +24,16 @@ from spikekal.config import NetworkConfig
 MAX_BLOCK = 3        # larger blocks fall back to per-element (diagonal) normalisation
 
 
+def pow2_exponent(x: float) -> int:
+    """The power of two nearest x > 0 in the integer sense: b with x in [2^b, 1.5 2^b)
+    gives b, x in [1.5 2^b, 2^(b+1)) gives b + 1 (the leading one and the bit after it)."""
+    m, e = np.frexp(x)                 # x = m 2^e, m in [0.5, 1)
+    return int(e) if m >= 0.75 else int(e) - 1
+
+
 def pow2_reciprocal(x: float) -> float:
-    """2^-round(log2 x) for x > 0 (a shift by the position of the leading one), else 0."""
-    return float(2.0 ** -np.round(np.log2(x))) if x > 0 else 0.0
+    """2^-b with b = pow2_exponent(x) for x > 0 (a shift, no division), else 0."""
+    return float(2.0 ** -pow2_exponent(x)) if x > 0 else 0.0
 
 
 def block_solve(N: np.ndarray, g: np.ndarray) -> np.ndarray:
