@@ -1,6 +1,8 @@
 """The methods compared per scenario: table name -> factory(scenario) -> filter.
 
 Rows in table order. The Kalman rows are called EKF for a nonlinear scenario (lorenz).
+``Spike-Kal (fixed point)`` is the golden integer model (``spikekal.golden``), the filter
+the firmware computes bit for bit.
 The ablation rows are Spike-Kal with parts removed (docs/spikekal.md): ``teacher only``
 is the paper's method (teacher-guided training, no teacher-free adaptation), ``decoder
 only`` gives K from the decoder constants without the spiking network, ``frozen
@@ -14,8 +16,9 @@ from spikekal.filters.adaptive import make_adaptive
 from spikekal.filters.kalman import make_kf, make_oracle
 from spikekal.filters.snn_kalman import make_snn_kalman
 from spikekal.filters.spikekal import make_spikekal
+from spikekal.golden import make_fixed_point
 
-MAIN_ROWS = ("KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal")
+MAIN_ROWS = ("KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal", "Spike-Kal (fixed point)")
 ABLATIONS = {
     "Spike-Kal (teacher only)": "teacher-only",
     "Spike-Kal (decoder only)": "decoder-only",
@@ -36,6 +39,7 @@ def methods_for(scenario, ablations: bool = True) -> dict[str, Callable]:
         "Adaptive KF": make_adaptive,
         "SNN Kalman": make_snn_kalman,
         "Spike-Kal": make_spikekal,
+        "Spike-Kal (fixed point)": make_fixed_point,
     }
     if ablations:
         for name, variant in ABLATIONS.items():

@@ -39,8 +39,9 @@ PAPER = {
 # Mismatch sweep: (q_mismatch, r_mismatch); the filters' Q, R = factor x the true ones.
 SWEEP = ((1.0, 1.0), (0.3, 3.0), (0.1, 1.0), (1.0, 10.0), (0.1, 10.0),
          (3.0, 0.3), (10.0, 1.0), (1.0, 0.1))
-# SNN Kalman ignores Q and R, and the ablations are not the question of the sweep.
-SWEEP_SKIP = ("SNN Kalman",)
+# SNN Kalman ignores Q and R, the ablations are not the question of the sweep, and the
+# fixed-point row is the float Spike-Kal's to within its tolerance (fixed-point.md).
+SWEEP_SKIP = ("SNN Kalman", "Spike-Kal (fixed point)")
 
 
 def add_arguments(parser) -> None:
