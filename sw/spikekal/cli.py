@@ -28,6 +28,8 @@ COMMANDS = {
     "bench": "spikekal.bench",
     "synth": "spikekal.hw.synth",
     "compare": "spikekal.compare",
+    "compile": "spikekal.compiler.cli",
+    "run": "spikekal.runner",
 }
 
 INTERRUPTED = 130      # 128 + SIGINT, what a shell reports for a command stopped by Ctrl-C

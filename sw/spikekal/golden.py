@@ -52,6 +52,7 @@ class GoldenRun:
     saturations: dict[str, int]
     peaks: dict[str, float]
     program: ir.Program
+    nfu: dict[str, tuple[int, int]] = field(default_factory=dict)   # phase -> (ops, latency)
 
 
 def layout_of(program: ir.Program, scenario, cfg: NetworkConfig) -> Layout:
@@ -70,13 +71,15 @@ def layout_of(program: ir.Program, scenario, cfg: NetworkConfig) -> Layout:
 
 
 def decode(words, layout: Layout, cfg: NetworkConfig):
-    """(x, K, final) from trace words; K's structural zeros are 0."""
+    """(x, K, final) from trace words (signed, or as the machine's unsigned words); K's
+    structural zeros are 0."""
     n, m, per = layout.n, layout.m, layout.per_step
-    body = np.asarray(words[:layout.steps * per], dtype=np.int64).reshape(layout.steps, per)
+    signed = (np.asarray(words, dtype=np.int64) & 0xFFFFFFFF).astype(np.uint32).view(np.int32)
+    body = signed[:layout.steps * per].astype(np.int64).reshape(layout.steps, per)
     x = body[:, :n] / 2.0 ** cfg.q_x
     K = np.zeros((layout.steps, n * m))
     K[:, list(layout.elements)] = body[:, n:] / 2.0 ** cfg.q_k
-    final = dict(zip(layout.final, (int(v) for v in words[layout.steps * per:])))
+    final = dict(zip(layout.final, (int(v) for v in signed[layout.steps * per:])))
     return x, K.reshape(layout.steps, n, m), final
 
 
@@ -98,11 +101,22 @@ def run_golden(scenario, cfg: NetworkConfig | None = None, nfu: NFUConfig | None
     cfg = cfg or config_for(scenario)
     nfu = nfu or NFUConfig()
     program = kernels.build(scenario, cfg, nfu, variant, steps)
-    _, ctx = execute(program, NFU(nfu), progress)
+    teacher = [(0, 0)]
+
+    def step_done(t, ctx):
+        if t + 1 == cfg.n_train:
+            teacher[0] = (ctx.nfu_ops, ctx.nfu_latency)
+        if progress is not None:
+            progress(t, ctx)
+
+    _, ctx = execute(program, NFU(nfu), step_done)
     layout = layout_of(program, scenario, cfg)
     x, K, final = decode(ctx.out, layout, cfg)
     peaks = {q: v / 2.0 ** program.quantities[q] for q, v in ctx.stats.peak.items()}
-    return GoldenRun(x, K, final, list(ctx.out), layout, dict(ctx.stats.saturations), peaks, program)
+    ops, latency = teacher[0] if program.steps >= cfg.n_train else (ctx.nfu_ops, ctx.nfu_latency)
+    phases = {"teacher": (ops, latency), "after": (ctx.nfu_ops - ops, ctx.nfu_latency - latency)}
+    return GoldenRun(x, K, final, list(ctx.out), layout, dict(ctx.stats.saturations), peaks,
+                     program, phases)
 
 
 class FixedPointSpikeKal:

@@ -101,3 +101,29 @@ def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) ->
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def machine_figure(out: Path, scenario, x_machine: np.ndarray, golden) -> Path:
+    """``run-trajectories.png``: truth, observations and the machine's estimates (the
+    golden model's are the same, word for word) of each reported state."""
+    plt = pyplot()
+    steps = len(x_machine)
+    time = np.arange(steps) * scenario.dt
+    rows = len(scenario.reported)
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.3 * rows), sharex=True, squeeze=False)
+    observed = {int(np.flatnonzero(scenario.H[j])[0]): j for j in range(scenario.m)}
+    for ax, i in zip(axes[:, 0], scenario.reported):
+        if i in observed:
+            ax.plot(time, scenario.obs[:steps, observed[i]], ".", ms=1.5, color="0.7", label="observation")
+        if scenario.truth is not None:
+            ax.plot(time, scenario.truth[:steps, i], color="k", lw=1.2, label="truth")
+        ax.plot(time, x_machine[:, i], lw=0.9, label="Spike-Kal on the machine")
+        ax.set_ylabel(scenario.state_names[i])
+    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(f"{scenario.name}: Spike-Kal run as firmware ({steps} steps)")
+    fig.tight_layout()
+    path = out / "run-trajectories.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -158,10 +158,11 @@ class Compiled:
             key = f"ROW_{row.name.replace('.', '_')}"
             self.constants[key] = row
             word = encode(row, imm=op.imm) if row.fmt == "I" else 0
-            call = f"nfu.execute({key}, {word}, {R(op.rs1)} & WORD, {R(op.rs2)} & WORD)[0]"
-            if op.rd is None:
-                return [call]
-            return [f"{R(op.rd)} = sext32({call})"]
+            call = f"nfu.execute({key}, {word}, {R(op.rs1)} & WORD, {R(op.rs2)} & WORD)"
+            lines = [f"rd, latency = {call}", "ctx.nfu_ops += 1", "ctx.nfu_latency += latency"]
+            if op.rd is not None:
+                lines.append(f"{R(op.rd)} = sext32(rd)")
+            return lines
         if isinstance(op, ir.Emit):
             return [f"ctx.out.append({R(op.a)})"]
         if isinstance(op, ir.LoadObs):
@@ -179,17 +180,20 @@ def _ref(a) -> str:
 
 class Context:
     """What a block sees besides the words: the observation row, the host trace words,
-    the statistics."""
+    the statistics, and the NFU instructions run and their summed latency."""
 
     def __init__(self):
         self.row = None
         self.out: list[int] = []
         self.stats = Stats()
+        self.nfu_ops = 0
+        self.nfu_latency = 0
 
 
 def execute(program: ir.Program, nfu, progress=None) -> tuple[list[int], Context]:
     """Run ``program`` on the golden ``nfu``; returns the final words and the context
-    (host trace words in ``ctx.out``, statistics in ``ctx.stats``)."""
+    (host trace words in ``ctx.out``, statistics in ``ctx.stats``). ``progress(t, ctx)``
+    is called after each step."""
     compiled = Compiled(program)
     S = list(program.values)
     ctx = Context()
@@ -198,7 +202,7 @@ def execute(program: ir.Program, nfu, progress=None) -> tuple[list[int], Context
         ctx.row = row
         compiled.step(S, nfu, ctx)
         if progress is not None:
-            progress(t)
+            progress(t, ctx)
     ctx.row = None
     compiled.final(S, nfu, ctx)
     return S, ctx
