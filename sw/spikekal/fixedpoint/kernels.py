@@ -524,6 +524,10 @@ class _Kernels:
         self.var_e = [self.var(f"var_e[{j}]", "covariance") for j in range(m)]
         self.var_init = self.var("var_init", "integer")
         self.pem_steps = self.var("pem_steps", "integer")
+        square = cfg.pem_outlier ** 2
+        self.outlier_shift = int(round(math.log2(square)))
+        if 2.0 ** self.outlier_shift != square:
+            raise ValueError(f"pem_outlier^2 = {square:g} must be a power of two in fixed point")
 
     def _sensitivity_transition(self):
         """J_s as symbols: F (linear), I + dt Jf(x) at the posterior x (Lorenz)."""
@@ -588,9 +592,10 @@ class _Kernels:
                 b.copy(self.var_e[j], e2)
             with b.otherwise():
                 b.dot(self.var_e[j], [(e2, 1), (self.var_e[j], 1, -1)], k, base=self.var_e[j])
-            far = b.dot(self.var(f"far[{j}]", "covariance"),
-                        [(self.var_e[j], int(round(cfg.pem_outlier ** 2)))])
-            b.add(outlier, outlier, self.flag(f"outlier[{j}]", e2, "gt", far))
+            # e^2 > outlier^2 var, tested as e^2 / outlier^2 > var (no product to saturate)
+            scaled = b.dot(self.var(f"e2_scaled[{j}]", "covariance"), [(e[j], e[j])],
+                           2 * cfg.q_x - cfg.q_p + self.outlier_shift)
+            b.add(outlier, outlier, self.flag(f"outlier[{j}]", scaled, "gt", self.var_e[j]))
         b.copy(self.var_init, 1)
         b.add(self.pem_steps, self.pem_steps, 1)
         go = self.var("pem_go", "integer")
