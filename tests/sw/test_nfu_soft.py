@@ -28,7 +28,8 @@ from spikekal.iss import Machine, run
 from spikekal.iss.machine import HOST_BASE, RAM_BASE
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
 from spikekal.nfu.golden import NFU
-from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
+from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_CFG, STATUS_LAYER,
+                                    STATUS_RANGE, index_of)
 
 RAM = 1 << 20
 OPERANDS = ("a0", "a1", "a2", "a5", "t0", "t3", "t6", "s2", "s3")   # a0/a1 swaps included
@@ -281,6 +282,14 @@ def syn(row, col):
     return row * NFUConfig().syn_cols + col
 
 
+HAND_VECTORS = []      # the functions building each hand-worked vector's operations
+
+
+def hand_vector(build):
+    HAND_VECTORS.append(build)
+    return build
+
+
 STATUS = cfgr("STATUS")
 CLEAR_STATUS = cfgw("STATUS", 7)
 MODELS = ["soft", "golden"]
@@ -293,12 +302,17 @@ def fields_of(state, n):
     return tuple(int(state.neurons[f, n]) for f in (V, I, TR, DEC, BIAS, SPK, CNT))
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_tick_by_hand_reset_to_v_reset(model):
+@hand_vector
+def tick_reset_to_v_reset_ops():
     ops = LIF + neuron(0, v=50, i=41, bias=20, tr=10, dec=9, cnt=3) + neuron(
         1, v=120, i=30, bias=11, tr=10, dec=9, cnt=3) + neuron(2, v=-37, i=-41, bias=-3) + [
         put("v", 3, 77), op("nfu.tick", 0, 3, rd=1), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_tick_reset_to_v_reset_by_hand(model):
+    rd, st = execute(model, tick_reset_to_v_reset_ops())
     assert rd == [0b010, 0]
     # I' = leak(41, 1) = 20; V' = 5 + leak(45, 2) + rshr(40, 1) = 5 + 33 + 20 = 58: no spike;
     # tr = leak(10, 1) = 5, dec = leak(9, 2) = 6
@@ -312,13 +326,18 @@ def test_tick_by_hand_reset_to_v_reset(model):
     assert fields_of(st, 3)[0] == 77                    # outside the range: untouched
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_tick_by_hand_reset_by_subtraction_and_saturation(model):
+@hand_vector
+def tick_reset_by_subtraction_ops():
     ops = LIF + [cfgw("RESET_MODE", 1)] + neuron(0, v=120, i=30, bias=11) + neuron(
         1, v=132) + neuron(2, v=0) + [op("nfu.tick", 0, 3, rd=1)]
     ops += [cfgw("V_RESET", 8388000)] + neuron(10, v=8000000, bias=8388607) + neuron(
         11, v=-8388608, bias=-8388608) + [op("nfu.tick", 10, 2, rd=1), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_tick_reset_by_subtraction_by_hand(model):
+    rd, st = execute(model, tick_reset_by_subtraction_ops())
     assert rd == [0b011, 0b01, 0]
     assert fields_of(st, 0)[0] == 104 - 110             # V' - (V_TH - V_RESET)
     assert fields_of(st, 1)[0] == -10                   # V' = 5 + leak(127, 2) = 100 = V_TH
@@ -330,44 +349,64 @@ def test_tick_by_hand_reset_by_subtraction_and_saturation(model):
     assert fields_of(st, 11)[0] == -8388608 and fields_of(st, 11)[5] == 0
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_tick_by_hand_traces_and_count_saturate(model):
+@hand_vector
+def tick_traces_and_count_saturate_ops():
     ops = [cfgw(n, v) for n, v in (("K_TR", 15), ("A_TR", 50), ("K_DEC", 0),
                                     ("A_DEC", 65535), ("V_TH", -8388608))]
     ops += neuron(20, tr=65535, dec=1234, cnt=65535) + neuron(21, tr=100, cnt=65534)
     ops += [op("nfu.tick", 20, 2, rd=1)]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_tick_traces_and_count_saturate_by_hand(model):
+    rd, st = execute(model, tick_traces_and_count_saturate_ops())
     assert rd == [0b11]                                 # V' >= V_MIN = V_TH: both fire
     # tr: leak(65535, 15) = 65533, + 50 saturates; dec: leak(x, 0) = 0, + 65535; cnt stays
     assert fields_of(st, 20)[2:] == (65535, 65535, 0, 1, 65535)
     assert fields_of(st, 21)[2:] == (99 + 50, 65535, 0, 1, 65535)
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_tick_by_hand_ranges(model):
+@hand_vector
+def tick_ranges_ops():
     ops = [cfgw("V_TH", -8388608), op("nfu.tick", 60, 10, rd=1), STATUS, CLEAR_STATUS,
            op("nfu.tick", 0, 40, rd=1), STATUS, CLEAR_STATUS, op("nfu.tick", 64, 1, rd=1),
            STATUS, CLEAR_STATUS, op("nfu.tick", 0xFFFFFFFF, 0, rd=1), STATUS,
            op("nfu.tick", 5, 0, rd=1), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_tick_ranges_by_hand(model):
+    rd, st = execute(model, tick_ranges_ops())
     assert rd == [0b1111, STATUS_RANGE, 0xFFFFFFFF, STATUS_RANGE, 0, STATUS_RANGE, 0, 0, 0, 0]
     assert int(st.neurons[CNT, 31]) == 1 and int(st.neurons[CNT, 32]) == 0
 
 
-PROP_LAYER = [cfgw(f"L0_{n}", v) for n, v in (("PRE_BASE", 10), ("PRE_COUNT", 3),
-                                              ("POST_BASE", 20), ("POST_COUNT", 4),
-                                              ("W_BASE", 2))]
+def layer(index, *values):
+    """cfgw of layer ``index``'s descriptor: PRE_BASE, PRE_COUNT, POST_BASE, POST_COUNT, W_BASE."""
+    return [cfgw(LAYER_BASE + LAYER_STRIDE * index + k, v) for k, v in enumerate(values)]
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_prop_by_hand(model):
+PROP_LAYER = layer(0, 10, 3, 20, 4, 2)
+
+
+@hand_vector
+def prop_ops():
     weights = {(2, 0): 7, (4, 0): -20, (2, 1): 1000, (4, 1): -900, (2, 2): 30000,
                (3, 2): 5000, (2, 3): -32768, (4, 3): -32768, (2, 4): 99, (5, 0): 1000}
     ops = PROP_LAYER + [put("w", syn(r, c), v) for (r, c), v in weights.items()]
     ops += [put("i", 20 + j, v) for j, v in enumerate((100, 8388000, 8388000, -8388000, 5))]
     ops += [op("nfu.prop", 0, 0b1101), STATUS, op("nfu.prop", 0, 0), op("nfu.prop", 4, 1),
-            STATUS, CLEAR_STATUS, cfgw("L0_PRE_COUNT", 40), op("nfu.prop", 0, 0), STATUS]
-    rd, st = execute(model, ops)
+            STATUS, CLEAR_STATUS, cfgw("L0_PRE_COUNT", 40), op("nfu.prop", 0, 0), STATUS,
+            CLEAR_STATUS, cfgw("L0_PRE_COUNT", 3), cfgw("L0_POST_BASE", 70),
+            op("nfu.prop", 0, 0b1101), STATUS]
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_prop_by_hand(model):
+    rd, st = execute(model, prop_ops())
     # mask bits 0 and 2 are pre rows 2 and 4; bit 3 is beyond pre = 3 (row 5 ignored)
     assert [int(x) for x in st.neurons[I, 20:25]] == [
         100 + 7 - 20,
@@ -375,16 +414,15 @@ def test_prop_by_hand(model):
         8388607,                          # 8388000 + 30000 (row 3 not in the mask)
         -8388608,                         # -8388000 - 65536
         5]                                # column 4 is beyond post = 4
-    assert rd == [0, STATUS_LAYER, STATUS_RANGE]
+    # a layer that does not exist: LAYER; pre clipped to 32: RANGE; post past memory: RANGE
+    assert rd == [0, STATUS_LAYER, STATUS_RANGE, STATUS_RANGE]
 
 
-ELIG_LAYER = [cfgw(f"L1_{n}", v) for n, v in (("PRE_BASE", 30), ("PRE_COUNT", 2),
-                                              ("POST_BASE", 40), ("POST_COUNT", 3),
-                                              ("W_BASE", 10))]
+ELIG_LAYER = layer(1, 30, 2, 40, 3, 10)
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_elig_by_hand(model):
+@hand_vector
+def elig_ops():
     ops = ELIG_LAYER + [cfgw(n, v) for n, v in (("K_E", 2), ("A_PLUS", 3), ("A_MINUS", 2),
                                                  ("E_SHIFT", 2))]
     ops += neuron(30, spk=1, tr=10) + neuron(31, spk=0, tr=7)
@@ -392,14 +430,17 @@ def test_elig_by_hand(model):
     e = {(10, 0): 8, (10, 1): -9, (10, 2): 0, (10, 3): 44, (11, 0): 100, (11, 2): -32768}
     ops += [put("e", syn(r, c), v) for (r, c), v in e.items()] + [op("nfu.elig", 1)]
     # saturation: a 2 -> 1 layer with the largest terms
-    ops += [cfgw(f"L2_{n}", v) for n, v in (("PRE_BASE", 50), ("PRE_COUNT", 2),
-                                            ("POST_BASE", 52), ("POST_COUNT", 1),
-                                            ("W_BASE", 20))]
+    ops += layer(2, 50, 2, 52, 1, 20)
     ops += [cfgw(n, v) for n, v in (("K_E", 1), ("A_PLUS", 255), ("A_MINUS", 255),
                                     ("E_SHIFT", 0))]
     ops += neuron(50, spk=0, tr=65535) + neuron(51, spk=1, tr=0) + neuron(52, spk=1, tr=65535)
     ops += [put("e", syn(20, 0), 1000), put("e", syn(21, 0), -1000), op("nfu.elig", 2)]
-    _, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_elig_by_hand(model):
+    _, st = execute(model, elig_ops())
     # pot = rshr(3 * tr_pre, 2): 8, 5; dep = rshr(2 * tr_post, 2): 3, 5, 1
     # row 0 (pre spiked): leak(8) + 8 - 3, leak(-9) - 5, 0 + 8 - 1
     # row 1: leak(100) + 5, leak(0), leak(-32768) + 5
@@ -409,8 +450,8 @@ def test_elig_by_hand(model):
     assert [int(st.synapses[E, 20, 0]), int(st.synapses[E, 21, 0])] == [32767, -32768]
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_reward_by_hand(model):
+@hand_vector
+def reward_ops():
     ops = ELIG_LAYER + [cfgw(n, v) for n, v in (("LR_SHIFT", 3), ("W_MIN", -100),
                                                  ("W_MAX", 5000))]
     cells = {(10, 0): (9, 0), (10, 1): (50, -11), (11, 1): (4990, 3), (10, 2): (0, 2),
@@ -422,7 +463,12 @@ def test_reward_by_hand(model):
             op("nfu.reward", 1 | 3 << 8, 5), STATUS, CLEAR_STATUS,
             op("nfu.reward", 9 | 1 << 8, 5), STATUS, CLEAR_STATUS,
             cfgw("W_MIN", 300), cfgw("W_MAX", 200), op("nfu.reward", 1, 0), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_reward_by_hand(model):
+    rd, st = execute(model, reward_ops())
     w = st.synapses[W]
     # column 1, R = 1000: 50 + rshr(-11000, 3) = 50 - 1375 -> W_MIN; 4990 + 375 -> W_MAX
     assert (int(w[10, 1]), int(w[11, 1])) == (-100, 5000)
@@ -435,48 +481,63 @@ def test_reward_by_hand(model):
     assert int(st.synapses[E, 10, 1]) == -11            # eligibilities are not changed
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_inject_by_hand(model):
+@hand_vector
+def inject_ops():
     ops = [cfgw("IN_SHIFT", 4), op("nfu.inject", 0, 1000), op("nfu.inject", 1, -1000),
            op("nfu.inject", 2, 24), op("nfu.inject", 3, -24), cfgw("IN_SHIFT", 0),
            op("nfu.inject", 4, 0x7FFFFFFF), op("nfu.inject", 5, 0x80000000),
            cfgw("IN_SHIFT", 31), op("nfu.inject", 6, 0x7FFFFFFF),
            op("nfu.inject", 7, 0x80000000), STATUS, op("nfu.inject", 64, 5), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_inject_by_hand(model):
+    rd, st = execute(model, inject_ops())
     # rshr(1000, 4) = 63, rshr(-1000, 4) = -62, ties up: 1.5 -> 2, -1.5 -> -1; saturation;
     # IN_SHIFT 31 without overflow: rshr(2^31 - 1, 31) = 1, rshr(-2^31, 31) = -1
     assert [int(x) for x in st.neurons[BIAS, :8]] == [63, -62, 2, -1, 8388607, -8388608, 1, -1]
     assert rd == [0, STATUS_RANGE]
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_clear_by_hand(model):
+@hand_vector
+def clear_ops():
     ops = [cfgw("V_REST", 5)]
     for n in range(5, 9):
         ops += neuron(n, v=-70, i=3, tr=4, dec=5, bias=9, spk=1, cnt=6)
     ops += [op("nfu.clear", 5, 3), STATUS, op("nfu.clear", 62, 5), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_clear_by_hand(model):
+    rd, st = execute(model, clear_ops())
     for n in (5, 6, 7):
         assert fields_of(st, n) == (5, 0, 0, 0, 9, 0, 0)      # bias kept
     assert fields_of(st, 8) == (-70, 3, 4, 5, 9, 1, 6)
     assert rd == [0, STATUS_RANGE]                              # 62, 63 of 62 .. 66
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_field_access_by_hand(model):
+@hand_vector
+def field_access_ops():
     ops = [put("v", 0, 0x7FFFFFFF), put("v", 1, -9000000), put("tr", 2, 0xFFFFFFFF),
            put("tr", 3, 7), put("spk", 4, 2), put("w", 9, -50), put("e", 10, 40000),
            get("v", 0), get("v", 1), get("tr", 2), get("tr", 3), get("spk", 4), get("w", 9),
            get("e", 10), get("cnt", 3), STATUS, get("v", 64), STATUS, CLEAR_STATUS,
            put("w", 512, 1), STATUS, CLEAR_STATUS, get("e", 0xFFFFFFFF), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_field_access_by_hand(model):
+    rd, st = execute(model, field_access_ops())
     assert rd == [8388607, 0xFF800000, 65535, 7, 1, 0xFFFFFFCE, 32767, 0, 0,
                   0, STATUS_RANGE, STATUS_RANGE, 0, STATUS_RANGE]
     assert int(st.synapses[W, 1, 1]) == -50 and int(abs(st.synapses[W]).sum()) == 50
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_configuration_by_hand(model):
+@hand_vector
+def configuration_ops():
     ops = [cfgw("V_TH", 0x7FFFFFFF), STATUS, CLEAR_STATUS, cfgw("K_V", 16), STATUS,
            CLEAR_STATUS, cfgw("K_I", 0xFFFFFFFF), STATUS, CLEAR_STATUS, cfgw("V_REST", -5),
            STATUS, cfgw("NEURONS", 3), STATUS, CLEAR_STATUS, cfgw(5, 1), STATUS, CLEAR_STATUS,
@@ -487,7 +548,12 @@ def test_configuration_by_hand(model):
            cfgr(-1), STATUS,
            op("nfu.tick", 64, 1), op("nfu.prop", 4, 0), STATUS, cfgw("STATUS", 2), STATUS,
            cfgw("STATUS", 0xFFFFFFF8), STATUS, cfgw("STATUS", 0xFFFFFFFF), STATUS]
-    rd, st = execute(model, ops)
+    return ops
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_configuration_by_hand(model):
+    rd, st = execute(model, configuration_ops())
     cfg = STATUS_CFG
     assert rd == [cfg, cfg, cfg, 0, cfg, cfg, cfg, cfg, cfg,
                   8388607, 0xFFFFFFFB, 64, 15, 15, 1, 0xFFFF, 0, 0, cfg, 0, cfg,
@@ -611,3 +677,63 @@ def test_gnu_as_assembles_the_library_to_the_same_bytes(config, tmp_path):
     for s in ours.symbols:
         if s.name.startswith("nfu_soft_"):
             assert gnu_symbols[s.name] == s.value, s.name
+
+
+# ---- coverage and the documented cycle table ---------------------------------------------------
+class _Executed:
+    """A commit-trace sink keeping only the pcs that ran."""
+
+    def __init__(self):
+        self.pcs = set()
+
+    def append(self, row):
+        self.pcs.add(row[0])
+
+
+@pytest.mark.slow
+def test_the_tests_execute_every_instruction_of_the_library():
+    """The hand-worked vectors and a random sequence together run every instruction of the
+    machine's default library, so no branch of it goes unchecked."""
+    config = NFUConfig()
+    ops = [o for build in HAND_VECTORS for o in build()]
+    ops += RandomOps(config, 5).sequence(3000)
+    table = Table(ops, seed=5)
+    program = assemble([("ops.s", table.source(True)), ("nfu_soft.s", library_text(config))],
+                       ram_size=RAM)
+    m = Machine(RAM)
+    m.load(program.entry, [program.image()])
+    address = {s.name: s.value for s in program.symbols}["ops"]
+    data = table.words()
+    m.ram[address - RAM_BASE:address - RAM_BASE + len(data)] = data
+    executed = _Executed()
+    assert run(m, max_insns=50_000_000, trace=executed).reason == "exit"
+    text = next(s for s in program.sections if s.name == ".text")
+    missed = [f"{r.line}: {r.source.strip()}" for r in program.listing
+              if r.file == "nfu_soft.s" and r.size and text.addr <= r.addr < text.addr + text.size
+              and r.addr not in executed.pcs]
+    assert not missed, "library lines never executed:\n" + "\n".join(missed)
+
+
+DOCS = Path(__file__).parents[2] / "docs" / "firmware.md"
+
+
+def test_the_documented_cycle_table_is_current():
+    text = DOCS.read_text()
+    start = text.index("<!-- BEGIN GENERATED: nfu-soft-cycles -->\n") + len(
+        "<!-- BEGIN GENERATED: nfu-soft-cycles -->\n")
+    documented = text[start:text.index("<!-- END GENERATED: nfu-soft-cycles -->")]
+    assert documented == nfu_soft.format_cycle_table(nfu_soft.cycle_table()) + "\n", \
+        "docs/firmware.md: paste the table `python -m spikekal.compiler.nfu_soft` prints"
+
+
+def test_the_nfu_column_is_one_issue_cycle_plus_the_latency():
+    """The cycle scenario measures what it names: the NFU figures equal 1 + the golden
+    latency of the same operation in the same state (docs/isa.md formulas)."""
+    rows = nfu_soft.cycle_table()
+    by_case = {(name, case): (nfu1, nfu8) for name, case, _, nfu1, nfu8, _ in rows}
+    assert by_case[("tick", "9 neurons, all spike")] == (1 + 2 + 9, 1 + 2 + 2)
+    assert by_case[("prop", "2 -> 4, 2 spikes")] == (1 + 2 + 2 * 4, 1 + 2 + 2)
+    assert by_case[("elig", "2 x 3, both pre spike")] == (1 + 2 + 2 * 3, 1 + 2 + 2)
+    assert by_case[("reward", "2 pre rows")] == (1 + 2 + 2, 1 + 2 + 1)
+    assert by_case[("get_dec", "")] == (3, 3)
+    assert all(soft > nfu1 for _, _, soft, nfu1, _, _ in rows)

@@ -210,6 +210,9 @@ class _Library:
     # ---- constants -----------------------------------------------------------------------
     def constants(self) -> None:
         c = self.c
+        row_shift = (4 * c.syn_cols).bit_length() - 1         # syn_cols is a power of two
+        layer_shift = (4 * LAYER_STRIDE).bit_length() - 1
+        assert 1 << row_shift == 4 * c.syn_cols and 1 << layer_shift == 4 * LAYER_STRIDE
         equ = [("NEURONS", c.neurons, "neurons in neuron memory"),
                ("SYN_ROWS", c.syn_rows, "synapse memory rows"),
                ("SYN_COLS", c.syn_cols, "synapse memory columns"),
@@ -218,13 +221,11 @@ class _Library:
                ("MASK_BITS", MASK_BITS, "neurons per tick or layer side at most"),
                ("CFG_WORDS", _cfg_words(c), "words of nfu_soft_cfg (register indices)"),
                ("ROW_BYTES", 4 * c.syn_cols, "bytes per synapse row"),
-               ("ROW_SHIFT", (4 * c.syn_cols).bit_length() - 1, "log2(ROW_BYTES)"),
-               ("LAYER_SHIFT", (4 * LAYER_STRIDE).bit_length() - 1,
-                "log2(bytes per layer descriptor)"),
+               ("ROW_SHIFT", row_shift, "log2(ROW_BYTES)"),
+               ("LAYER_SHIFT", layer_shift, "log2(bytes per layer descriptor)"),
                ("STATUS_RANGE", STATUS_RANGE, "STATUS flags"),
                ("STATUS_CFG", STATUS_CFG, ""), ("STATUS_LAYER", STATUS_LAYER, ""),
                ("STATUS_BITS", STATUS_BITS, "")]
-        assert 1 << equ[8][1] == 4 * c.syn_cols and 1 << equ[9][1] == 4 * LAYER_STRIDE
         for f in NEURON_SCHEMA:
             equ.append((f"AT_{f.name.upper()}", self.at[f.name],
                         f"byte offset of nfu_soft_{f.name} from nfu_soft_v"))
@@ -313,9 +314,9 @@ class _Library:
         self.op(f"slli {tmp}, {x}, {32 - bits}", f"{x} = sat_{what}({x})")
         self.op(f"srai {tmp}, {tmp}, {32 - bits}")
         self.op(f"beq {tmp}, {x}, {done}")
-        self.op(f"srai {x}, {x}, 31", f"-1 below, 0 above the range")
+        self.op(f"srai {x}, {x}, 31", "-1 below, 0 above the range")
         self.op(f"li {tmp}, NFU_SOFT_{name}_MAX")
-        self.op(f"xor {x}, {x}, {tmp}", f"~MAX = MIN, or MAX")
+        self.op(f"xor {x}, {x}, {tmp}", "~MAX = MIN, or MAX")
         self.label(done)
 
     def sat_unsigned(self, x: str, what: str, tmp: str) -> None:
@@ -333,6 +334,18 @@ class _Library:
         self.op(f"ble {x}, {y}, {done}", f"{x} = min({x}, {y})")
         self.op(f"mv {x}, {y}")
         self.label(done)
+
+    def array_span(self, start: str, end: str, count: str, array: str, what: str) -> None:
+        """start = &nfu_soft_<array>[start], end = start + 4 * count (both overwritten)."""
+        self.element_pointer(start, start, array, "t0")
+        self.op(f"slli {end}, {count}, 2")
+        self.op(f"add {end}, {end}, {start}", f"{end} = &{array}[{what}]")
+
+    def row_pointer(self, reg: str, array: str, tmp: str) -> None:
+        """reg = &nfu_soft_<array>[reg][0] (reg holds a synapse row)."""
+        self.op(f"slli {reg}, {reg}, NFU_SOFT_ROW_SHIFT")
+        self.op(f"la {tmp}, {PREFIX}{array}")
+        self.op(f"add {reg}, {reg}, {tmp}", f"{reg} = &{array}[row][0]")
 
     def element_pointer(self, dest: str, index: str, array: str, tmp: str) -> None:
         """dest = &nfu_soft_<array>[index] (``index`` is overwritten)."""
@@ -577,10 +590,12 @@ class _Library:
         self.op(f"bge t4, t1, {fire}", "V' >= V_TH: spike")
         self.op(f"sw t4, {self.neuron('v', 'a6', 'v', ad)}", "no spike: V = V'")
         self.op(f"sw zero, {self.neuron('spk', 'a6', 'v', ad)}", "spk = 0")
-        for field, k in (("tr", "t2"), ("dec", "t3")):
-            self.op(f"lw t4, {self.neuron(field, 'a6', 'v', ad)}", f"{field} = leak({field})")
-            self.leak("t4", k, "t5", signed=False)
-            self.op(f"sw t4, {self.neuron(field, 'a6', 'v', ad)}")
+        self.op(f"lw t4, {self.neuron('tr', 'a6', 'v', ad)}", "tr = leak(tr, K_TR)")
+        self.op(f"lw t6, {self.neuron('dec', 'a6', 'v', ad)}", "dec = leak(dec, K_DEC)")
+        self.leak("t4", "t2", "t5", signed=False)
+        self.op(f"sw t4, {self.neuron('tr', 'a6', 'v', ad)}")
+        self.leak("t6", "t3", "t5", signed=False)
+        self.op(f"sw t6, {self.neuron('dec', 'a6', 'v', ad)}")
         self.label(nxt)
         self.op("addi a6, a6, -4")
         self.op("addi a5, a5, -1")
@@ -651,12 +666,12 @@ class _Library:
         for field, k, amp in (("tr", "t2", "A_TR"), ("dec", "t3", "A_DEC")):
             self.op(f"lw t4, {self.neuron(field, 'a6', 'v', ad)}",
                     f"{field} = sat_{field}(leak({field}) + {amp})")
+            self.op(f"lw t6, {self.reg(amp)}(a7)")
             self.leak("t4", k, "t5", signed=False)
-            self.op(f"lw t5, {self.reg(amp)}(a7)")
-            self.op("add t4, t4, t5")
+            self.op("add t4, t4, t6")
             if self.bits[field] == 32:
                 ok = self.fresh("nocarry")
-                self.op(f"bgeu t4, t5, {ok}", "a carry saturates")
+                self.op(f"bgeu t4, t6, {ok}", "a carry saturates")
                 self.op("li t4, -1")
                 self.label(ok)
             else:
@@ -698,12 +713,8 @@ class _Library:
         self.op("srl t1, t1, t0")
         self.op("and a6, a6, t1")
         self.op(f"beqz a6, {done}", "no spike: nothing changes")
-        self.element_pointer("a3", "a3", "i", "t0")
-        self.op("slli a4, a4, 2")
-        self.op("add a4, a4, a3", "a4 = &i[POST_BASE + post]")
-        self.op("slli a5, a5, NFU_SOFT_ROW_SHIFT")
-        self.op(f"la t0, {PREFIX}w")
-        self.op("add a5, a5, t0", "a5 = &w[W_BASE][0]")
+        self.array_span("a3", "a4", "a4", "i", "POST_BASE + post")
+        self.row_pointer("a5", "w", "t0")
         if narrow:
             self.prop_rows(done)
         else:
@@ -783,15 +794,9 @@ class _Library:
         self.op("jal t6, .Lnfu_soft_layer")
         self.op(f"beqz a2, {done}")
         self.op(f"beqz a4, {done}")
-        self.element_pointer("a1", "a1", "tr", "t0")
-        self.op("slli a2, a2, 2")
-        self.op("add a2, a2, a1", "a2 = &tr[PRE_BASE + pre]")
-        self.element_pointer("a3", "a3", "tr", "t0")
-        self.op("slli a4, a4, 2")
-        self.op("add a4, a4, a3", "a4 = &tr[POST_BASE + post]")
-        self.op("slli a5, a5, NFU_SOFT_ROW_SHIFT")
-        self.op(f"la t0, {PREFIX}e")
-        self.op("add a5, a5, t0", "a5 = &e[W_BASE][0]")
+        self.array_span("a1", "a2", "a2", "tr", "PRE_BASE + pre")
+        self.array_span("a3", "a4", "a4", "tr", "POST_BASE + post")
+        self.row_pointer("a5", "e", "t0")
         if narrow:
             self.elig_narrow(half)
         else:
@@ -799,40 +804,20 @@ class _Library:
         self.label(done)
         self.op("ret")
 
-    def elig_narrow(self, half: bool) -> None:
+    def elig_rows(self, pot, synapse) -> None:
+        """The loops of nfu.elig: ``pot()`` computes a row's potentiation term, then one of
+        two inner loops (without and with the depression term) runs ``synapse(with_dep)``
+        on every synapse of the row (a5 = &e, t4 = &tr of the post neuron)."""
         row, plain, dep, end = (self.fresh(s) for s in ("elig_row", "elig_pot", "elig_dep",
                                                         "elig_row_end"))
-        self.op(f"lw a6, {self.reg('K_E')}(a7)", "loop invariants")
-        self.op(f"lw a0, {self.reg('A_PLUS')}(a7)")
-        self.op(f"lw t0, {self.reg('A_MINUS')}(a7)")
-        self.op(f"lw a7, {self.reg('E_SHIFT')}(a7)")
-        h = None
-        if half:
-            h = "t1"
-            self.half("t1", "a7")
         self.label(row, "for each pre neuron (a1 = &tr[PRE_BASE + i])")
-        self.op("lw t2, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT)")
-        self.op("mul t2, t2, a0")
-        self.rshr("t2", "a7", "t5", h)
+        pot()
         self.op(f"lw t5, {self.neuron('spk', 'a1', 'tr', 't5')}", "pre spiked?")
         self.op("mv t4, a3", "t4 = &tr[POST_BASE + j]")
         self.op(f"bnez t5, {dep}")
         for label, with_dep in ((plain, False), (dep, True)):
-            skip = self.fresh("elig_nopot")
             self.label(label, "for each post neuron" + (" (pre spiked)" if with_dep else ""))
-            self.op("lw t3, 0(a5)")
-            self.leak("t3", "a6", "t5")
-            self.op(f"lw t5, {self.neuron('spk', 't4', 'tr', 't5')}")
-            self.op(f"beqz t5, {skip}", "post spiked: + pot")
-            self.op("add t3, t3, t2")
-            self.label(skip)
-            if with_dep:
-                self.op("lw t5, 0(t4)", "- rshr(A_MINUS * tr_post, E_SHIFT)")
-                self.op("mul t5, t5, t0")
-                self.rshr("t5", "a7", "t6", h)
-                self.op("sub t3, t3, t5")
-            self.sat("t3", "e", "t5")
-            self.op("sw t3, 0(a5)")
+            synapse(with_dep)
             self.op("addi t4, t4, 4")
             self.op("addi a5, a5, 4")
             self.op(f"bne t4, a4, {label}")
@@ -845,22 +830,52 @@ class _Library:
         self.op("addi a1, a1, 4")
         self.op(f"bne a1, a2, {row}")
 
-    def elig_wide(self) -> None:
-        row, plain, dep, end = (self.fresh(s) for s in ("elig_row", "elig_pot", "elig_dep",
-                                                        "elig_row_end"))
-        self.label(row, "for each pre neuron (a1 = &tr[PRE_BASE + i])")
-        self.op("lw t5, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT) (a0, a6)")
-        self.op(f"lw t6, {self.reg('A_PLUS')}(a7)")
-        self.op("mul a0, t5, t6")
-        self.op("mulhu a6, t5, t6")
-        self.op(f"lw t5, {self.reg('E_SHIFT')}(a7)")
-        self.pair_rshr("a0", "a6", "t5", "t6", "t2")
-        self.op(f"lw t5, {self.neuron('spk', 'a1', 'tr', 't5')}", "pre spiked?")
-        self.op("mv t4, a3", "t4 = &tr[POST_BASE + j]")
-        self.op(f"bnez t5, {dep}")
-        for label, with_dep in ((plain, False), (dep, True)):
+    def elig_narrow(self, half: bool) -> None:
+        """32-bit: K_E in a6, A_PLUS in a0, A_MINUS in t0, E_SHIFT in a7 (its half in t1)."""
+        self.op(f"lw a6, {self.reg('K_E')}(a7)", "loop invariants")
+        self.op(f"lw a0, {self.reg('A_PLUS')}(a7)")
+        self.op(f"lw t0, {self.reg('A_MINUS')}(a7)")
+        self.op(f"lw a7, {self.reg('E_SHIFT')}(a7)")
+        h = None
+        if half:
+            h = "t1"
+            self.half("t1", "a7")
+
+        def pot():
+            self.op("lw t2, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT)")
+            self.op("mul t2, t2, a0")
+            self.rshr("t2", "a7", "t5", h)
+
+        def synapse(with_dep):
             skip = self.fresh("elig_nopot")
-            self.label(label, "for each post neuron" + (" (pre spiked)" if with_dep else ""))
+            self.op("lw t3, 0(a5)", "e = leak(e, K_E)")
+            self.op(f"lw t6, {self.neuron('spk', 't4', 'tr', 't6')}")
+            self.leak("t3", "a6", "t5")
+            self.op(f"beqz t6, {skip}", "post spiked: + pot")
+            self.op("add t3, t3, t2")
+            self.label(skip)
+            if with_dep:
+                self.op("lw t5, 0(t4)", "- rshr(A_MINUS * tr_post, E_SHIFT)")
+                self.op("mul t5, t5, t0")
+                self.rshr("t5", "a7", "t6", h)
+                self.op("sub t3, t3, t5")
+            self.sat("t3", "e", "t5")
+            self.op("sw t3, 0(a5)")
+
+        self.elig_rows(pot, synapse)
+
+    def elig_wide(self) -> None:
+        """64-bit pairs: pot in (a0, a6), dep in (t0, t1), e in (t2, t3); registers reloaded."""
+        def pot():
+            self.op("lw t5, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT) (a0, a6)")
+            self.op(f"lw t6, {self.reg('A_PLUS')}(a7)")
+            self.op("mul a0, t5, t6")
+            self.op("mulhu a6, t5, t6")
+            self.op(f"lw t5, {self.reg('E_SHIFT')}(a7)")
+            self.pair_rshr("a0", "a6", "t5", "t6", "t2")
+
+        def synapse(with_dep):
+            skip = self.fresh("elig_nopot")
             if with_dep:
                 self.op("lw t5, 0(t4)", "dep = rshr(A_MINUS * tr_post, E_SHIFT) (t0, t1)")
                 self.op(f"lw t6, {self.reg('A_MINUS')}(a7)")
@@ -880,17 +895,8 @@ class _Library:
                 self.pair_sub_pair("t2", "t3", "t0", "t1", "t5")
             self.pair_sat("t2", "t3", "e", "t5")
             self.op("sw t2, 0(a5)")
-            self.op("addi t4, t4, 4")
-            self.op("addi a5, a5, 4")
-            self.op(f"bne t4, a4, {label}")
-            if not with_dep:
-                self.op(f"j {end}")
-        self.label(end)
-        self.op("sub t5, a4, a3", "a5 = next synapse row")
-        self.op("sub a5, a5, t5")
-        self.op("addi a5, a5, NFU_SOFT_ROW_BYTES")
-        self.op("addi a1, a1, 4")
-        self.op(f"bne a1, a2, {row}")
+
+        self.elig_rows(pot, synapse)
 
     # ---- nfu.reward (reference.reward) ----------------------------------------------------
     def reward_bounds(self) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -1178,3 +1184,140 @@ class _Library:
             self.raw(f"    .size {name}, {4 * count}")
             self.label(name, f.text)
             self.op(f".zero {4 * count}")
+
+
+# ---- cycle costs (docs/firmware.md, "Software NFU") -------------------------------------
+# Spike-Kal-sized network on the 64-neuron unit: layer 0 = neurons 0-1 -> 2-5 (2 x 4),
+# layer 1 = neurons 0-1 -> 6-8 (2 x 3), reset by subtraction as the Spike-Kal firmware uses.
+_SETUP = [("K_V", 3), ("K_I", 2), ("K_IV", 1), ("K_TR", 2), ("K_DEC", 4), ("K_E", 3),
+          ("V_TH", 1000), ("A_TR", 100), ("A_DEC", 64), ("A_PLUS", 3), ("A_MINUS", 2),
+          ("E_SHIFT", 2), ("LR_SHIFT", 4), ("RESET_MODE", 1),
+          ("L0_PRE_BASE", 0), ("L0_PRE_COUNT", 2), ("L0_POST_BASE", 2), ("L0_POST_COUNT", 4),
+          ("L0_W_BASE", 0), ("L1_PRE_BASE", 0), ("L1_PRE_COUNT", 2), ("L1_POST_BASE", 6),
+          ("L1_POST_COUNT", 3), ("L1_W_BASE", 2)]
+
+
+def _quiet(n: int) -> list[tuple]:
+    """Neurons 0 .. n-1 below threshold with traces and currents to decay."""
+    return [step for k in range(n) for step in (
+        ("set_v", k, 100 + 10 * k), ("set_i", k, 40 - 9 * k), ("set_bias", k, 20),
+        ("set_tr", k, 300), ("set_dec", k, 500), ("set_spk", k, 0))]
+
+
+def _firing(n: int) -> list[tuple]:
+    """Neurons 0 .. n-1 about to fire."""
+    return [step for k in range(n) for step in (("set_v", k, 990), ("set_bias", k, 900))]
+
+
+# (operation, case, setup steps, measured step); a step is (key, rs1, rs2[, imm])
+CYCLE_CASES = (
+    ("tick", "5 neurons, none spikes", _quiet(5), ("tick", 0, 5)),
+    ("tick", "5 neurons, all spike", _firing(5), ("tick", 0, 5)),
+    ("tick", "9 neurons, none spikes", _quiet(9), ("tick", 0, 9)),
+    ("tick", "9 neurons, all spike", _firing(9), ("tick", 0, 9)),
+    ("prop", "2 -> 3, 1 spike", [], ("prop", 1, 0b01)),
+    ("prop", "2 -> 3, 2 spikes", [], ("prop", 1, 0b11)),
+    ("prop", "2 -> 4, 2 spikes", [], ("prop", 0, 0b11)),
+    ("prop", "2 -> 3, no spike", [], ("prop", 1, 0)),
+    ("elig", "2 x 3, no pre spike", [("set_spk", 0, 0), ("set_spk", 1, 0), ("set_spk", 6, 1)],
+     ("elig", 1, 0)),
+    ("elig", "2 x 3, both pre spike", [("set_spk", 0, 1), ("set_spk", 1, 1)], ("elig", 1, 0)),
+    ("reward", "2 pre rows", [("set_e", 2 * 8 + 1, -40), ("set_e", 3 * 8 + 1, 25)],
+     ("reward", 1 | 1 << 8, 300)),
+    ("inject", "", [], ("inject", 3, 5000)),
+    ("clear", "9 neurons", [], ("clear", 0, 9)),
+    ("get_dec", "", [], ("get_dec", 7, 0)),
+    ("set_w", "", [], ("set_w", 17, -300)),
+    ("cfgr", "", [], ("cfgr", 0, 0, index_of("V_TH"))),
+    ("cfgw", "", [], ("cfgw", 1200, 0, index_of("V_TH"))),
+)
+
+
+def _scenario(soft: bool) -> str:
+    """One program running every case: setup, then the measured step between two rdcycle;
+    each measurement (cycles between them minus the first rdcycle's) goes to the trace port."""
+    from spikekal.memory_map import HOST_BASE
+
+    lines = ["    .text", "    .globl _start", "_start:", f"    li s0, {HOST_BASE}"]
+
+    def step(key, rs1, rs2, imm=0, measure=False):
+        row = ROWS[key]
+        lines.extend([f"    li a0, {rs1}", f"    li a1, {rs2}"])
+        if measure:
+            lines.append("    rdcycle s6")
+        if soft:
+            lines.extend("    " + x for x in call(key, "a0" if "rd" in row.operands else None,
+                                                  "a0", "a1", imm if "imm" in row.operands
+                                                  else None))
+        else:
+            names = {"rd": "a0", "rs1": "a0", "rs2": "a1", "imm": str(imm)}
+            lines.append(f"    {row.name} " + ", ".join(names[o] for o in row.operands))
+        if measure:
+            lines.extend(["    rdcycle s7", "    sub s7, s7, s6", "    addi s7, s7, -1",
+                          "    sw s7, 8(s0)"])
+
+    for name, value in _SETUP:
+        step("cfgw", value, 0, index_of(name))
+    for k, w in enumerate((400, -120, 250, 90, 300, -60, 180, 220, 500, -30, 140, 75)):
+        step("set_w", (k // 4) * 8 + k % 4, w)          # rows 0-2, columns 0-3
+    for _, _, setup, measured in CYCLE_CASES:
+        for s in setup:
+            step(*s)
+        step(*measured, measure=True)
+    lines += ["    li a0, 0", "    li a7, 93", "    ecall"]
+    return "\n".join(lines) + "\n"
+
+
+def cycle_table(config: NFUConfig | None = None) -> list[tuple[str, str, int, int, int, str]]:
+    """(operation, case, soft cycles, NFU cycles at LANES 1 and 8, latency formula) per case
+    of ``CYCLE_CASES``, from the ISS timing model: each figure is the cycles between the
+    rdcycle before and after the ``call`` (operands already in a0/a1, result in a0) or the
+    NFU instruction."""
+    from dataclasses import replace
+
+    from spikekal.asm import assemble
+    from spikekal.iss import Machine, run
+    from spikekal.nfu.golden import NFU
+
+    config = config or NFUConfig()
+    measured = {}
+    for label, soft, lanes in (("soft", True, 1), ("nfu1", False, 1), ("nfu8", False, 8)):
+        c = replace(config, lanes=lanes)
+        sources = [("cycles.s", _scenario(soft))] + ([("nfu_soft.s", library(c))] if soft else [])
+        program = assemble(sources)
+        m = Machine(nfu=None if soft else NFU(c))
+        m.load(program.entry, [program.image()])
+        outcome = run(m)
+        if outcome.reason != "exit":
+            raise RuntimeError(f"cycle scenario ({label}): {outcome.message()}")
+        measured[label] = m.host_trace
+    return [(name, case, soft, nfu1, nfu8, ROWS[measured_step[0]].extra["latency"])
+            for (name, case, _, measured_step), soft, nfu1, nfu8
+            in zip(CYCLE_CASES, measured["soft"], measured["nfu1"], measured["nfu8"])]
+
+
+def format_cycle_table(rows) -> str:
+    """The cycle table as docs/firmware.md shows it (markdown)."""
+    out = ["| operation | case | soft (cycles) | NFU, LANES 1 | NFU, LANES 8 | NFU latency "
+           "| soft / NFU (LANES 1) |", "|---|---|---|---|---|---|---|"]
+    for name, case, soft, nfu1, nfu8, formula in rows:
+        out.append(f"| `{ROWS[name].name}` | {case} | {soft} | {nfu1} | {nfu8} | "
+                   f"`{formula}` | {soft / nfu1:.1f} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    """Print the cycle table of the software NFU against the NFU (docs/firmware.md)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.parse_args(argv)
+    print("Cycles per operation, ISS timing model (the RTL core's), default NFUConfig "
+          "(64 neurons);")
+    print("NFU: 1 issue cycle + the latency; soft: call .. ret, operands in a0/a1.")
+    print(format_cycle_table(cycle_table()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
