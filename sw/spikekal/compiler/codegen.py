@@ -382,7 +382,7 @@ class Codegen:
             self.load("a1", op.rs2)
         if self.soft is not None:
             from spikekal.compiler import nfu_soft
-            for line in nfu_soft.call(row.extra["op"], "a0" if op.rd is not None else None,
+            for line in nfu_soft.call(nfu_soft.key_of(row), "a0" if op.rd is not None else None,
                                       "a0", "a1", op.imm if row.fmt == "I" else None):
                 self.ins(line.strip())
         else:
