@@ -499,7 +499,11 @@ class _Kernels:
     def _adaptation_state(self):
         cfg, n, m = self.cfg, self.n, self.m
         x = np.asarray(self.sc.x0, dtype=float) + 1.0
-        reach = np.abs(self.sc.model.sensitivity_jacobian(x)) > 0
+        # one step carries psi through (I - K H) and then J_s: the structural nonzeros of both
+        gain = np.zeros(n * m)
+        gain[list(cfg.gain_elements)] = 1.0
+        coupling = np.eye(n) + gain.reshape(n, m) @ (np.abs(np.asarray(self.sc.model.H)) > 0)
+        reach = (np.abs(self.sc.model.sensitivity_jacobian(x)) > 0).astype(float) @ coupling > 0
         self.adapted = list(cfg.adapted_elements) if cfg.adapt else []
         self.support = {}
         for el in self.adapted:
