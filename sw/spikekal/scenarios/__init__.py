@@ -78,6 +78,10 @@ def _checked(key: str, value, default):
             raise UserError(f"scenario option {key} must be > 0, got {v}")
         if key in _UNIT and not 0 <= v <= 1:
             raise UserError(f"scenario option {key} must be in [0, 1], got {v}")
+    if key == "axes":
+        if value not in (1, 2, 3) or isinstance(value, bool):
+            raise UserError(f"scenario option axes must be 1, 2 or 3, got {value!r}")
+        return int(value)
     if key in ("steps", "substeps", "burn_in"):
         if int(value) != value or (key == "steps" and value < 2):
             raise UserError(f"scenario option {key} must be an integer{' >= 2' if key == 'steps' else ''}, got {value}")

@@ -1,4 +1,9 @@
-"""``linear``: constant-velocity motion in the plane (paper eq. 11-12), positions observed."""
+"""``linear``: constant-velocity motion in the plane (paper eq. 11-12), positions observed.
+
+Option ``axes`` (1-3, default 2, the paper's plane) sets the number of axes, so n = 2 axes
+and m = axes: the scaling study of the firmware's cost (docs/firmware.md) uses it. The
+per-axis noise levels repeat the plane's (X's, Y's, X's).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -21,30 +26,33 @@ DEFAULTS = {
     "step_q": 10.0,        # true Q multiplied by this from the step on
     "step_r": 1.0,         # true R multiplied by this from the step on
     "burn_in": 300,        # 3 s excluded from the after-convergence figures
+    "axes": 2,             # 1-3 axes of motion (the paper: 2)
 }
+AXIS_NAMES = ("X", "Y", "Z")
 
 
 def build(rng: np.random.Generator, p: dict) -> Scenario:
     """Simulate one run with parameters ``p`` (DEFAULTS merged with the caller's options)."""
-    dt, T = p["dt"], p["steps"]
-    q = np.broadcast_to(np.asarray(p["q"], dtype=float), (2,))
-    r = np.broadcast_to(np.asarray(p["r"], dtype=float), (2,))
-    model = LinearModel(constant_velocity(dt), np.hstack([np.eye(2), np.zeros((2, 2))]))
+    dt, T, a = p["dt"], p["steps"], p["axes"]
+    q = np.resize(np.broadcast_to(np.asarray(p["q"], dtype=float), (2,)), a)
+    r = np.resize(np.broadcast_to(np.asarray(p["r"], dtype=float), (2,)), a)
+    model = LinearModel(constant_velocity(dt, a), np.hstack([np.eye(a), np.zeros((a, a))]))
     Q0 = white_noise_acceleration(dt, q)
     R0 = np.diag(r ** 2)
     Q_true = scheduled(Q0, step_schedule(T, p["noise_step"], p["step_at"], p["step_q"]))
     R_true = scheduled(R0, step_schedule(T, p["noise_step"], p["step_at"], p["step_r"]))
 
-    x = np.concatenate([p["p0"] * rng.standard_normal(2), p["v0"] * rng.standard_normal(2)])
+    x = np.concatenate([p["p0"] * rng.standard_normal(a), p["v0"] * rng.standard_normal(a)])
     w = gaussian_draws(rng, Q_true)
     v = gaussian_draws(rng, R_true)
-    truth = np.empty((T, 4))
+    truth = np.empty((T, 2 * a))
     for t in range(T):
         x = model.F @ x + w[t]
         truth[t] = x
     obs = truth @ model.H.T + v
     return Scenario(
-        name="linear", state_names=("X", "Y", "Vx", "Vy"), dt=dt, model=model,
+        name="linear", dt=dt, model=model,
+        state_names=AXIS_NAMES[:a] + tuple("V" + n.lower() for n in AXIS_NAMES[:a]),
         Q=p["q_mismatch"] * Q0, R=p["r_mismatch"] * R0, Q_true=Q_true, R_true=R_true,
-        x0=np.zeros(4), P0=np.diag([p["p0"] ** 2] * 2 + [p["v0"] ** 2] * 2),
-        truth=truth, obs=obs, reported=(0, 1, 2, 3), burn_in=p["burn_in"], params=dict(p))
+        x0=np.zeros(2 * a), P0=np.diag([p["p0"] ** 2] * a + [p["v0"] ** 2] * a),
+        truth=truth, obs=obs, reported=tuple(range(2 * a)), burn_in=p["burn_in"], params=dict(p))
