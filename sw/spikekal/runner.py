@@ -54,6 +54,7 @@ class MachineRun:
     profile: dict[str, tuple[int, int]]
     costs: dict
     accuracy: dict = field(default_factory=dict)
+    rows: list | None = None           # the commit trace (ROW_FIELDS rows), when recorded
 
     @property
     def equal(self) -> bool:
@@ -61,7 +62,8 @@ class MachineRun:
 
 
 def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int | None = None,
-                   no_nfu: bool = False, trace: bool = False, progress=None) -> MachineRun:
+                   no_nfu: bool = False, variant: str = "spikekal", trace: bool = False,
+                   progress=None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed."""
     from spikekal.compiler.cli import compile_firmware
     from spikekal.golden import run_golden
@@ -69,12 +71,12 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
 
     say = progress or (lambda text: None)
     started = time.monotonic()
-    firmware, cfg = compile_firmware(scenario, steps=steps, no_nfu=no_nfu)
+    firmware, cfg = compile_firmware(scenario, steps=steps, no_nfu=no_nfu, variant=variant)
     say(f"compiled {firmware.program.steps} steps: {firmware.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     nfu = NFUConfig(lanes=lanes)
-    golden = run_golden(scenario, cfg, nfu, steps=steps)
+    golden = run_golden(scenario, cfg, nfu, steps=steps, variant=variant)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     rows = [] if trace else None
@@ -88,7 +90,7 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     divergence = first_divergence(expected, words[:n_words], golden.layout, cfg, rows)
     profile = _profile(words[n_words:])
     return MachineRun(scenario, cfg, golden, firmware, outcome, words, divergence, profile,
-                      _costs(profile, golden, cfg, outcome, firmware, no_nfu))
+                      _costs(profile, golden, cfg, outcome, firmware, no_nfu), rows=rows)
 
 
 def _engine(name: str):

@@ -401,6 +401,10 @@ class Codegen:
         self.ins("sw t0, 0(t2)")
         self.ins("sw t1, 4(t2)")
 
+    def op_mark(self, op: ir.Mark) -> None:
+        self.lines.append(f".globl fx_{op.name}")
+        self.label(f"fx_{op.name}")
+
     def op_loadobs(self, op: ir.LoadObs) -> None:
         self.lines.append("# this step's observation row")
         for j, v in enumerate(op.dst):

@@ -108,6 +108,9 @@ class Builder:
     def profile(self, tag: str) -> None:
         self.ops.append(ir.Profile(tag))
 
+    def mark(self, name: str) -> None:
+        self.ops.append(ir.Mark(name))
+
     def recip(self, dst, exponent, a) -> ir.Var:
         self.ops.append(ir.Recip(dst, exponent, a))
         return dst

@@ -143,6 +143,14 @@ class Profile:
 
 
 @dataclass(frozen=True)
+class Mark:
+    """A named place in the step (a global label ``fx_<name>`` in the firmware), so a
+    commit trace can be cut into the code's parts; the golden model does nothing here."""
+
+    name: str
+
+
+@dataclass(frozen=True)
 class LoadObs:
     """The observation row of the current step into ``dst`` (m words, in the state's
     format); ``missing`` = 1 for a missed frame (its row holds zeros), else 0."""

@@ -134,6 +134,7 @@ class _Kernels:
     # ---- one step ----------------------------------------------------------------------
     def _step(self, spike: bool):
         b, cfg, n, m = self.b, self.cfg, self.n, self.m
+        b.mark("step")
         z = [self.var(f"z[{j}]", "state") for j in range(m)]
         missing = self.var("missing", "integer")
         b.load_obs(z, missing)
@@ -144,7 +145,9 @@ class _Kernels:
                 self._teacher_prior()
             with b.otherwise():
                 self._prior()
+            b.mark("adaptation_predict_begin")
             self._sensitivity_predict()
+            b.mark("adaptation_predict_end")
         else:
             self._teacher_prior()
         observed = self.flag("observed", missing, "eq", 0)
@@ -158,7 +161,9 @@ class _Kernels:
                     self._learn()
                 with b.otherwise():
                     self._apply_network_gain(e)
+                b.mark("adaptation_begin")
                 self._adaptation_step(e, training)
+                b.mark("adaptation_end")
             else:
                 self._teacher_update(e)
         with b.otherwise():
@@ -389,6 +394,7 @@ class _Kernels:
     def _network_step(self, training):
         """Inject the coded prior, T ticks, the decoder traces and the network's part of K."""
         cfg, b = self.cfg, self.b
+        b.mark("network_begin")
         dmax = int(round(cfg.drive_max * (1 << cfg.q_v)))
         for k, c in enumerate(cfg.state_inputs):
             magnitude = b.abs(self.var(f"abs_xh[{c}]", "state"), self.xh[c])
@@ -410,6 +416,7 @@ class _Kernels:
                     b.nfu("nfu.elig", None, layer)
         for el in self.outputs:
             b.nfu("nfu.get.dec", self.dec[el], self.neuron[el])
+        b.mark("network_end")
         self._network_part()
 
     def _network_part(self):

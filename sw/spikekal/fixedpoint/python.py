@@ -138,7 +138,7 @@ class Compiled:
             return [f"{R(op.dst)} = bitlen({R(op.a)})"]
         if isinstance(op, ir.Pow2Exp):
             return [f"{R(op.dst)} = pow2exp({R(op.a)})"]
-        if isinstance(op, ir.Profile):
+        if isinstance(op, (ir.Profile, ir.Mark)):
             return ["pass"]
         if isinstance(op, ir.Recip):
             return [f"{R(op.dst)}, {R(op.exponent)} = recip({R(op.a)}, {op.dst.quantity!r}, stats)"]
