@@ -12,12 +12,13 @@ import statistics
 
 from spikekal.errors import UserError
 
-HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator): "
-        "min/median/max over repetitions")
+HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/median/max "
+        "over repetitions) or the firmware's cycles per filter step (run)")
 
 TARGETS = {"iss": "spikekal.iss.bench:bench_iss", "nfu": "spikekal.bench:bench_nfu",
            "pysim": "spikekal.hw.pysim_bench:bench_pysim",
-           "verilator": "spikekal.hw.verilator.bench:bench_verilator"}
+           "verilator": "spikekal.hw.verilator.bench:bench_verilator",
+           "run": "spikekal.cycles:bench_run"}
 
 
 def add_arguments(parser) -> None:
@@ -28,6 +29,8 @@ def add_arguments(parser) -> None:
                              "the NFU loop runs a tenth of that")
     parser.add_argument("--build", action="store_true",
                         help="verilator only: also time a build of each model from nothing")
+    parser.add_argument("--out", metavar="FILE.json",
+                        help="run only: also write the figures as JSON")
 
 
 def bench_nfu(args):
