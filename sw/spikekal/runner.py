@@ -277,8 +277,11 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
     else:
         d = result.divergence
         value = (lambda v: "missing" if v is None else f"{v} ({v * d['scale']:.6g})")
-        lines.append(f"MISMATCH at word {d['word']}: step {d['step']}, {d['quantity']}"
-                     f"{'' if d['index'] is None else d['index']}: golden {value(d['golden'])}, "
+        index = d["index"]
+        index = ("" if index is None else "".join(f"[{i}]" for i in index)
+                 if isinstance(index, tuple) else f"[{index}]")
+        lines.append(f"MISMATCH at word {d['word']}: step {d['step']}, {d['quantity']}{index}: "
+                     f"golden {value(d['golden'])}, "
                      f"machine {value(d['machine'])}")
         lines += ["  " + row for row in d.get("context", [])]
     if result.accuracy:

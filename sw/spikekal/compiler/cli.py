@@ -39,12 +39,26 @@ def compile_firmware(scenario, *, steps=None, no_nfu=False, variant="spikekal", 
         program = kernels.build(scenario, cfg, NFUConfig(), variant, steps)
     except ValueError as exc:
         raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
+    ram = ram_size or DEFAULT_RAM_SIZE
     try:
-        firmware = compile_program(program, no_nfu=no_nfu, ram_size=ram_size or DEFAULT_RAM_SIZE)
+        firmware = compile_program(program, no_nfu=no_nfu, ram_size=ram)
     except AsmError as exc:
+        if any("RAM" in d.message for d in exc.diagnostics):
+            raise UserError(_too_big(program, no_nfu, ram)) from None
         first = str(exc.diagnostics[0]) if exc.diagnostics else str(exc)
         raise UserError(f"the firmware does not build: {first}") from None
     return firmware, cfg
+
+
+def _too_big(program, no_nfu: bool, ram: int) -> str:
+    """What a firmware past the RAM needs, measured by linking it without the limit."""
+    from spikekal.compiler.firmware import compile_program
+
+    sizes = compile_program(program, no_nfu=no_nfu, ram_size=1 << 30).sizes()
+    obs = 4 * len(program.obs) * (len(next((r for r in program.obs if r is not None), [])) + 1)
+    return (f"the firmware does not fit the {ram}-byte RAM: it needs {sum(sizes.values())} bytes "
+            f"(code {sizes['text']}, data {sizes['data']}, of which the observation table "
+            f"{obs} for {program.steps} steps); use fewer steps (--steps)")
 
 
 def run(args) -> int:

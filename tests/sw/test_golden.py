@@ -1,0 +1,127 @@
+"""The golden fixed-point Spike-Kal: its arithmetic by hand-worked vectors, its accuracy
+against the float model (the second model), its trace layout and its formats.
+
+Default: 2 seeds x 600 steps per scenario. Slow: the issue's target, every reported
+state of every scenario within 2 % of the float model's MSE over 10 seeds, and no
+saturation anywhere.
+"""
+import numpy as np
+import pytest
+
+from spikekal.filters.base import run as run_filter
+from spikekal.filters.kalman import make_kf
+from spikekal.filters.spikekal import config_for, make_spikekal
+from spikekal.fixedpoint import ir
+from spikekal.fixedpoint.python import Stats, finish, pow2exp, recip
+from spikekal.golden import run_golden
+from spikekal.scenarios import make
+from spikekal.snn.pem import pow2_exponent
+
+SCENARIOS = ("linear", "lorenz", "uav")
+TOLERANCE = 0.02          # the issue: MSE within 2 % of the float model
+
+
+def mse(x, scenario, steps):
+    idx = list(scenario.reported)
+    return np.mean((x[:steps, idx] - scenario.truth[:steps, idx]) ** 2, axis=0)
+
+
+# ---- the arithmetic, by hand ------------------------------------------------------------
+def test_finish_rounds_half_up_and_saturates_with_a_count():
+    stats = Stats()
+    assert finish(5, 1, "gain", stats) == 3            # 2.5 -> 3
+    assert finish(-5, 1, "gain", stats) == -2          # -2.5 -> -2 (half up, not away)
+    assert finish(7, 2, "gain", stats) == 2            # 1.75 -> 2
+    assert finish(3 << 40, 8, "gain", stats) == ir.INT32_MAX
+    assert finish(-(3 << 40), 8, "gain", stats) == ir.INT32_MIN
+    assert stats.saturations == {"gain": 2}
+    assert finish(12, -2, "state", stats) == 48        # a negative shift scales up
+
+
+def test_pow2exp_is_the_float_models_rounding_to_a_power_of_two():
+    # 2^b <= a < 1.5 2^b gives b, 1.5 2^b <= a < 2^(b+1) gives b + 1 (leading one, next bit)
+    assert [pow2exp(a) for a in (1, 2, 3, 4, 5, 6, 7, 8, 11, 12)] == [0, 1, 2, 2, 2, 3, 3, 3, 3, 4]
+    assert pow2exp(0) == pow2exp(-3) == ir.POW2_NONE
+    rng = np.random.default_rng(7)
+    for a in rng.integers(1, 2 ** 31 - 1, 2000):
+        assert pow2exp(int(a)) == pow2_exponent(float(a)), f"a = {a} (seed 7)"
+
+
+def test_recip_is_a_normalised_reciprocal():
+    stats = Stats()
+    for a in (1, 3, 1000, 12345, 2 ** 30 + 5, 2 ** 31 - 1):
+        r, e = recip(a, "reciprocal", stats)
+        # a ~ m 2^e with m its top 15 bits in [2^14, 2^15): r = floor(2^30 / m) ~ 2^(30+e) / a
+        m = a >> e if e >= 0 else a << -e
+        assert 1 << 14 <= m < 1 << 15 and r == (1 << 30) // m
+        assert abs(r * 2.0 ** -(30 + e) * a - 1) < 2 ** -13, a
+    assert recip(0, "reciprocal", stats) == (0, 0) and stats.saturations == {"reciprocal": 1}
+
+
+# ---- against the float model ------------------------------------------------------------
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_golden_tracks_the_float_model(name):
+    steps, ratios = 600, []
+    for seed in (0, 1):
+        scenario = make(name, seed)
+        golden = run_golden(scenario, steps=steps)
+        assert golden.saturations == {}, f"{name} seed {seed}: {golden.saturations}"
+        est = run_filter(make_spikekal(scenario), scenario)[0]
+        ratios.append(mse(golden.x, scenario, steps) / mse(est, scenario, steps))
+    ratio = np.mean(ratios, axis=0)
+    assert np.all(np.abs(ratio - 1) < TOLERANCE), f"{name}: fixed/float MSE {ratio.round(4)}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_golden_within_two_percent_of_the_float_model_over_ten_seeds(name):
+    fixed, floating = [], []
+    for seed in range(10):
+        scenario = make(name, seed)
+        golden = run_golden(scenario)
+        assert golden.saturations == {}, f"{name} seed {seed}: {golden.saturations}"
+        fixed.append(mse(golden.x, scenario, scenario.T))
+        est = run_filter(make_spikekal(scenario), scenario)[0]
+        floating.append(mse(est, scenario, scenario.T))
+    ratio = np.mean(fixed, axis=0) / np.mean(floating, axis=0)
+    assert np.all(np.abs(ratio - 1) < TOLERANCE), f"{name}: fixed/float MSE {ratio.round(4)}"
+
+
+@pytest.mark.parametrize("name", ("linear", "lorenz"))
+def test_the_kf_variant_is_the_teacher_in_fixed_point(name):
+    scenario = make(name, 3)
+    golden = run_golden(scenario, steps=600, variant="kf")
+    est = run_filter(make_kf(scenario), scenario)[0]
+    ratio = mse(golden.x, scenario, 600) / mse(est, scenario, 600)
+    assert np.all(np.abs(ratio - 1) < 0.01), ratio.round(4)
+
+
+# ---- layout and formats -----------------------------------------------------------------
+def test_trace_words_are_x_and_the_gain_elements_per_step_then_the_learnt_state():
+    scenario = make("linear", 0)
+    cfg = config_for(scenario)
+    golden = run_golden(scenario, steps=120)
+    layout = golden.layout
+    assert layout.per_step == scenario.n + len(cfg.gain_elements)
+    assert len(golden.words) == layout.words == 120 * layout.per_step + len(layout.final)
+    assert golden.x.shape == (120, scenario.n) and golden.K.shape == (120, scenario.n, scenario.m)
+    # the final block: every weight, then per output its decoder constant and exponent
+    assert [k for k in golden.final if k.startswith("c[")] == [f"c[{e}]" for e in cfg.gain_elements]
+    # during the teacher phase the gain is the teacher's: K matches the float KF's to 1e-4
+    est_K = run_filter(make_spikekal(scenario), scenario)[1][:100]
+    assert np.abs(golden.K[:100].reshape(100, -1) - est_K.reshape(100, -1)).max() < 1e-4
+
+
+def test_formats_are_fields_of_the_network_configuration():
+    cfg = config_for(make("lorenz", 0))
+    program = run_golden(make("lorenz", 0), cfg, steps=2).program
+    assert program.quantities["state"] == cfg.q_x and program.quantities["gain"] == cfg.q_k
+    assert program.quantities["nfu.v"] == cfg.q_v and program.quantities["psi"] == cfg.q_psi
+    narrower = config_for(make("lorenz", 0), q_k=22)
+    other = run_golden(make("lorenz", 0), narrower, steps=2)
+    assert other.program.quantities["gain"] == 22
+    assert other.words != program_words(cfg)
+
+
+def program_words(cfg):
+    return run_golden(make("lorenz", 0), cfg, steps=2).words

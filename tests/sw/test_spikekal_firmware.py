@@ -1,0 +1,184 @@
+"""Spike-Kal as firmware on the ISS, checked word for word against the golden model.
+
+Default: 200 steps per scenario (the teacher phase and 100 steps after it), the network
+in software, every LANES, a user's CSV with missed frames, the commands' errors.
+Slow: every full-length run.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from spikekal.cli import main
+from spikekal.compiler.cli import compile_firmware
+from spikekal.cycles import step_cost
+from spikekal.elf import load_image
+from spikekal.errors import UserError
+from spikekal.filters.spikekal import config_for
+from spikekal.golden import run_golden
+from spikekal.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.runner import describe_word, first_divergence, run_on_machine
+from spikekal.scenarios import make
+
+SCENARIOS = ("linear", "lorenz", "uav")
+
+
+def assert_equal(run):
+    assert run.equal, f"first divergence: {run.divergence}"
+    assert len(run.golden.words) == run.golden.layout.words
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_firmware_equals_the_golden_model_through_and_after_the_teacher(name):
+    run = run_on_machine(make(name, 1), steps=200)
+    assert_equal(run)
+    phases = run.costs["phases"]
+    assert phases["teacher phase"]["steps"] == 100 and phases["after training"]["steps"] == 100
+    assert 0 < run.costs["nfu_share"] < 0.2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_every_full_run_equals_the_golden_model(name):
+    scenario = make(name, 0)
+    run = run_on_machine(scenario)
+    assert_equal(run)
+    assert run.golden.layout.steps == scenario.T
+
+
+def test_the_network_in_software_gives_the_same_words():
+    scenario = make("lorenz", 2)
+    hardware = run_on_machine(scenario, steps=110)
+    software = run_on_machine(scenario, steps=110, no_nfu=True)
+    assert_equal(software)
+    assert software.words[:len(software.golden.words)] == hardware.words[:len(hardware.golden.words)]
+    assert software.costs["nfu_share"] == 0
+    assert "nfu." not in "".join(line.split("#")[0] for line in software.firmware.source.splitlines()
+                                 if not line.lstrip().startswith("#"))
+
+
+def test_lanes_change_the_cycles_by_the_latency_model_alone():
+    scenario = make("linear", 4)
+    base = None
+    for lanes in (1, 2, 4, 8):
+        run = run_on_machine(scenario, lanes=lanes, steps=110)
+        assert_equal(run)
+        latency = sum(lat for _, lat in run.golden.nfu.values())
+        fixed = (run.words[:len(run.golden.words)], run.outcome.instret, run.outcome.cycles - latency)
+        base = base or fixed
+        assert fixed == base, f"LANES {lanes}"
+
+
+def test_network_part_is_cheaper_with_the_nfu():
+    scenario = make("linear", 0)
+    nfu, soft = step_cost(scenario, after=3), step_cost(scenario, no_nfu=True, after=3)
+    assert soft.network >= 5 * nfu.network > 0          # the issue's goal: at least 5x
+    assert soft.cycles - nfu.cycles == pytest.approx(soft.network - nfu.network, abs=1)
+    kf = step_cost(scenario, variant="kf", after=3)
+    assert kf.network == kf.adaptation == 0 and kf.cycles > 0
+
+
+def test_a_users_csv_with_missed_frames(tmp_path, capsys):
+    scenario = make("linear", 5, steps=160)
+    obs = scenario.obs.copy()
+    obs[[20, 21, 120, 150]] = np.nan
+    lines = ["t,x,y"] + [f"{t * scenario.dt:.4f},"
+                         + ",".join("" if np.isnan(v) else f"{v:.6f}" for v in row)
+                         for t, row in enumerate(obs)]
+    path = tmp_path / "track.csv"
+    path.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["run", "linear", "--obs", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "bit for bit" in text
+    summary = json.loads((out / "run.json").read_text())
+    assert summary["equal"] is True and summary["steps"] == 160
+    steps = np.load(out / "steps.npz")
+    x, dt = steps["x"], scenario.dt
+    # a missed frame: the posterior is the prior, x_t = F x_{t-1} (constant velocity)
+    for t in (20, 21, 120, 150):
+        assert np.array_equal(x[t, 2:], x[t - 1, 2:]), t
+        assert np.allclose(x[t, :2], x[t - 1, :2] + dt * x[t - 1, 2:], atol=1e-4), t
+    assert not np.allclose(x[19, 2:], x[18, 2:])        # an observed step moves the velocity
+
+
+def test_run_writes_its_results_and_prints_both_tables(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "uav", "--steps", "120", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    for row in ("Spike-Kal (fixed point, machine)", "Spike-Kal (float)", "KF", "Oracle KF",
+                "teacher phase", "after training", "CPI"):
+        assert row in text
+    header = (out / "steps.csv").read_text().splitlines()[0]
+    assert header.startswith("step,x_Horizontal,") and header.endswith(",K_3_1")
+    assert (out / "steps.npz").exists()
+
+
+def test_a_divergence_names_step_quantity_index_and_both_values(monkeypatch, capsys):
+    import spikekal.golden as golden
+
+    real = golden.run_golden
+
+    def wrong(*args, **kwargs):
+        run = real(*args, **kwargs)
+        run.words[3 * run.layout.per_step + 1] += 1          # step 3, x[1]
+        return run
+
+    monkeypatch.setattr(golden, "run_golden", wrong)
+    assert main(["run", "linear", "--steps", "5", "--trace"]) == 1
+    text = capsys.readouterr().out
+    assert "MISMATCH" in text and "step 3, x[1]" in text
+    assert text.count("core   0: 3 0x") >= 10                # the instructions before it
+
+
+def test_describe_word_walks_the_layout():
+    scenario = make("lorenz", 0)
+    golden = run_golden(scenario, steps=3)
+    layout, cfg = golden.layout, config_for(scenario)
+    assert describe_word(0, layout, cfg)["quantity"] == "x"
+    k = describe_word(layout.n, layout, cfg)
+    assert (k["step"], k["quantity"]) == (0, "K")
+    assert describe_word(3 * layout.per_step, layout, cfg)["quantity"].startswith("w")
+    expected = list(golden.words)
+    got = list(expected)
+    got[layout.per_step + 2] ^= 1
+    assert first_divergence(expected, got, layout, cfg, None)["step"] == 1
+
+
+def test_compile_writes_an_elf_and_readable_assembly(tmp_path, capsys):
+    elf, asm = tmp_path / "fw.elf", tmp_path / "fw.s"
+    assert main(["compile", "lorenz", "--steps", "50", "-o", str(elf), "-S", str(asm)]) == 0
+    entry, segments = load_image(elf, RAM_BASE, DEFAULT_RAM_SIZE)
+    assert entry == RAM_BASE and segments
+    source = asm.read_text()
+    for comment in ("# ---- one step", "xh[0]", "nfu.tick", "# ---- final"):
+        assert comment in source
+    firmware, _ = compile_firmware(make("lorenz", 0), steps=50)
+    assert firmware.source == source
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["compile", "nosuch", "-o", "x.elf"], "invalid choice"),
+    (["compile", "linear", "--steps", "0", "-o", "x.elf"], "--steps must be at least 1"),
+    (["compile", "linear", "--steps", "5000", "-o", "x.elf"], "has 3000 steps"),
+    (["compile", "linear", "--obs", "missing.csv", "-o", "x.elf"], "missing.csv"),
+    (["compile", "linear", "--obs", "long.csv", "-o", "x.elf"], "does not fit"),
+    (["run", "linear", "--plot"], "--plot needs --out"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    # 25,000 observation rows are 300 KB of table: past the 256 KiB RAM
+    (tmp_path / "long.csv").write_text("t,x,y\n" + "".join(f"{t / 100},{t % 7},{t % 5}\n"
+                                                           for t in range(25_000)))
+    with pytest.raises(SystemExit) as stop:
+        status = main(argv)
+        raise SystemExit(status)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1] and "Traceback" not in "".join(err)
+    assert not (tmp_path / "x.elf").exists()
+
+
+def test_compile_firmware_refuses_a_program_past_the_ram():
+    with pytest.raises(UserError, match="does not fit"):
+        compile_firmware(make("uav", 0), ram_size=32 * 1024)
