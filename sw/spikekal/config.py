@@ -75,11 +75,12 @@ class NetworkConfig:
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
     # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
-    # q_x, q_p, q_psi, q_n follow the data (spikekal.fixedpoint.formats.derive)
+    # q_x, q_p, q_psi, q_n, q_s follow the data (spikekal.fixedpoint.formats.derive)
     q_x: int = 16                # state, prior, observation, innovation
     q_p: int = 16                # covariances P, Q, R, S and the innovation variance
     q_psi: int = 14              # prediction-error sensitivities psi
     q_n: int = 10                # normaliser N and gradient g
+    q_s: int = 16                # the adjugate and determinant of S (m >= 2), P H^T adj(S)
     q_k: int = 24                # gains, decoder constants, adaptation steps, the box
     q_f: int = 24                # model constants and Jacobian entries
     q_v: int = 14                # NFU membrane, current, drive and weights (V_TH = 2^q_v)
@@ -100,7 +101,7 @@ class NetworkConfig:
         for name in _SHIFT_FIELDS:
             _check_int(self, name, *SHIFT_RANGE)
         _check_int(self, "k_reward", -15, 15)
-        for name in ("q_x", "q_p", "q_psi", "q_n", "q_k", "q_f", "q_v", "q_tr", "q_dec", "q_e",
+        for name in ("q_x", "q_p", "q_psi", "q_n", "q_s", "q_k", "q_f", "q_v", "q_tr", "q_dec", "q_e",
                      "q_r", "q_sq"):
             _check_int(self, name, 0, 30)
         _check_int(self, "n_train", 1, 1_000_000)

@@ -40,10 +40,24 @@ def state_peak(scenario) -> float:
     return peak
 
 
+def inverse_peak(scenario) -> float:
+    """The largest entry expected of adj(S), det(S) and P H^T adj(S) (m >= 2): from the
+    first step's S = H P1 H^T + R, P1 = J P0 J^T + Q, by Hadamard's bound det S <= s^m
+    (s its largest diagonal entry) and |adj| <= s^(m-1)."""
+    P0 = np.asarray(scenario.P0, dtype=float)
+    H = np.asarray(scenario.H, dtype=float)
+    J = np.asarray(scenario.model.jacobian(np.asarray(scenario.x0, dtype=float)), dtype=float)
+    P1 = J @ P0 @ J.T + np.asarray(scenario.Q, dtype=float)
+    s = float(np.max(np.diag(H @ P1 @ H.T + np.asarray(scenario.R, dtype=float))))
+    m = H.shape[0]
+    return max(s ** m, float(np.max(np.abs(P1 @ H.T))) * s ** (m - 1), s ** (m - 1))
+
+
 def derive(scenario) -> dict:
     """The data-dependent formats of a scenario's configuration."""
     q_x = fraction_bits(state_peak(scenario))
     cov = float(np.max(np.diag(scenario.P0)) + np.max(np.diag(scenario.R)))
     q_p = fraction_bits(cov)
     q_psi = max(0, q_x - 2)          # a sensitivity is about a state over a gain of 1/4 or more
-    return {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4)}
+    return {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4),
+            "q_s": fraction_bits(inverse_peak(scenario))}

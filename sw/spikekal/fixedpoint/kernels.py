@@ -32,7 +32,8 @@ ALPHA_RANGE = (-12, 8)       # read-out exponents an odd element can take
 
 def quantities(cfg: NetworkConfig) -> dict[str, int]:
     """Quantity -> fraction bits (the report lines of fixed-point.md)."""
-    return {"state": cfg.q_x, "covariance": cfg.q_p, "gain": cfg.q_k, "model": cfg.q_f,
+    return {"state": cfg.q_x, "covariance": cfg.q_p, "inverse": cfg.q_s, "gain": cfg.q_k,
+            "model": cfg.q_f,
             "psi": cfg.q_psi, "normaliser": cfg.q_n, "nfu.v": cfg.q_v, "nfu.dec": cfg.q_dec,
             "nfu.reward": cfg.q_r, "gain.squares": cfg.q_sq, "reciprocal": 0, "integer": 0}
 
@@ -301,9 +302,9 @@ class _Kernels:
                 adj, det_form = adjugate(S)
             else:
                 adj, det_form = self._adjugate3(S)
-            adj = mat.matrix(adj, "adjS", "covariance", symmetric=True)
-            det = mat(det_form, "detS", "covariance")
-            T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "covariance")
+            adj = mat.matrix(adj, "adjS", "inverse", symmetric=True)
+            det = mat(det_form, "detS", "inverse")
+            T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "inverse")
         r = self.var("recipS", "reciprocal")
         exponent = self.var("recipS_exp", "integer")
         b.recip(r, exponent, det)
@@ -321,7 +322,7 @@ class _Kernels:
                 c = [k for k in range(3) if k != j]
                 f = product(S[r[0]][c[0]], S[r[1]][c[1]]) + negate(product(S[r[0]][c[1]], S[r[1]][c[0]]))
                 cof[i][j] = cof[j][i] = self.mat(f if (i + j) % 2 == 0 else negate(f),
-                                                 f"cofS[{i}][{j}]", "covariance")
+                                                 f"cofS[{i}][{j}]", "inverse")
         det = Form()
         for j in range(3):
             det = det + product(cof[0][j], S[0][j])
