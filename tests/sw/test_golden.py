@@ -125,3 +125,21 @@ def test_formats_are_fields_of_the_network_configuration():
 
 def program_words(cfg):
     return run_golden(make("lorenz", 0), cfg, steps=2).words
+
+
+def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
+    from dataclasses import fields
+    from pathlib import Path
+
+    from spikekal.config import NetworkConfig
+    from spikekal.fixedpoint.kernels import quantities
+
+    text = Path(__file__).parents[2].joinpath("docs", "fixed-point.md").read_text()
+    table = text[text.index("## Formats"):text.index("## Where it rounds")]
+    rows = [line.split("|")[1:3] for line in table.splitlines() if line.startswith("| ")]
+    documented_fields = {f.strip().strip("`") for f, _ in rows}
+    documented_quantities = {q.strip() for _, q in rows}
+    q_fields = {f.name for f in fields(NetworkConfig) if f.name.startswith("q_")}
+    assert q_fields <= documented_fields, q_fields - documented_fields
+    named = set(quantities(config_for(make("linear", 0))))
+    assert named <= {q for cell in documented_quantities for q in cell.split(", ")} | {"(NFU)"}
