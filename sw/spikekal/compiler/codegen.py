@@ -15,10 +15,14 @@ from spikekal.fixedpoint import ir
 from spikekal.fixedpoint.python import SHIFT_RANGE
 from spikekal.isa.table import NFU as NFU_ROWS
 from spikekal.memory_map import HOST_EXIT, HOST_TRACE
+from spikekal.nfu.config import NFUConfig
+from spikekal.nfu.registers import register_map
 
 BANK_WORDS = 512
 BANKS = ("s0", "s1", "s2", "s3")
 _ROWS = {row.name: row for row in NFU_ROWS}
+_CONFIG_NAMES = {i: r.name for i, r in register_map(NFUConfig()).items()}
+"""Configuration register index -> name, for the comments (the indices do not depend on LANES)."""
 PROFILE_TAGS = ("start", "teacher", "end")
 
 
@@ -375,8 +379,9 @@ class Codegen:
 
     def op_nfu(self, op: ir.Nfu) -> None:
         row = _ROWS[op.name]
-        self.lines.append(f"# {op.name} {', '.join(_name(a) for a in (op.rd, op.rs1, op.rs2) if a is not None)}"
-                          + (f" [{op.imm}]" if row.fmt == "I" else ""))
+        operands = ", ".join(_name(a) for a in (op.rd, op.rs1, op.rs2) if a is not None)
+        where = f" [{op.imm}] {_CONFIG_NAMES.get(op.imm, '?')}" if row.fmt == "I" else ""
+        self.lines.append(f"# {op.name} {operands}{where}")
         self.load("a0", op.rs1)
         if "rs2" in row.operands:
             self.load("a1", op.rs2)
