@@ -65,6 +65,8 @@ def read_bytes(path, limit: int = DEFAULT_READ_LIMIT) -> bytes:
             data = _read_at_most(sys.stdin.buffer, limit)
         else:
             with open(path, "rb") as f:
+                if stat.S_ISCHR(os.fstat(f.fileno()).st_mode):
+                    limit = min(limit, DEFAULT_READ_LIMIT)   # /dev/zero: refused after 64 MiB
                 data = _read_at_most(f, limit)
     except OSError as exc:
         raise UserError(f"cannot read {name}: {_reason(exc)}") from None

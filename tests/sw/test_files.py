@@ -161,3 +161,14 @@ def test_a_large_regular_file_is_refused_without_reading_it(tmp_path):
         f.truncate(2000)                  # sparse: its size, not its bytes, is the test
     with pytest.raises(UserError, match=f"cannot read {big}: larger than 1000 bytes"):
         read_bytes(big, limit=1000)
+
+
+def test_an_endless_device_is_refused_after_the_default_limit():
+    import resource
+
+    from spikekal.files import DEFAULT_READ_LIMIT
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10
+    with pytest.raises(UserError, match=f"/dev/zero: larger than {DEFAULT_READ_LIMIT} bytes"):
+        read_bytes("/dev/zero", 16 << 30)            # a trace's limit: not read to the end
+    assert (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10) - before < 4 * DEFAULT_READ_LIMIT
