@@ -2,7 +2,7 @@
 a new command is fuzzed too), over real files, special paths and odd values. Each run
 ends with a documented status and message; a failing run changes no file; no run
 leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, a run on
-an RTL engine) is replaced by a stub that stops the run as soon as it would begin: what
+an RTL engine, compiling or running Spike-Kal firmware) is replaced by a stub that stops the run as soon as it would begin: what
 is fuzzed is everything before it (for synth: before the design is elaborated)."""
 import argparse
 import os
@@ -59,11 +59,15 @@ def _stop(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
     import spikekal.bench
+    import spikekal.compiler.cli
     import spikekal.hw.synth
     import spikekal.reproduce
+    import spikekal.runner
     import spikekal.sim
 
     monkeypatch.setattr(spikekal.reproduce, "_Mapper", _stop)
+    monkeypatch.setattr(spikekal.compiler.cli, "compile_firmware", _stop)
+    monkeypatch.setattr(spikekal.runner, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
     stub = f"{__name__}:_stop"
