@@ -10,7 +10,7 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-from fuzzing import assert_documented_end, budgets, cli, run_property
+from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 OBSERVED = ["x", "y", "X1", "pos", "\u00fc", " z "]
 ODD_NAMES = ["", " ", "t", "x", "a,b", "true_", "true_q"]
@@ -47,7 +47,7 @@ def csv_file(draw, damaged: bool):
     columns = [[repr(i * dt) for i in range(rows)] if name == "t"
                else draw(numeric_column(rows, damaged and draw(st.booleans())))
                for name in header]
-    table = [header] + [list(row) for row in zip(*columns)]
+    table = [header] + [list(row) for row in zip(*columns, strict=True)]
     for _ in range(draw(st.integers(0, 2)) if damaged else 0):
         if len(table) > 1:
             row = table[draw(st.integers(1, len(table) - 1))]

@@ -4,16 +4,17 @@ each is read back into records or refused with a ``UserError``; compare exits 0,
 import io
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
 
-from fuzzing import assert_documented_end, budgets, cli, run_property
 from spikekal.compare import first_divergence, report
 from spikekal.errors import UserError
 from spikekal.iss.builder import Builder, execute
 from spikekal.iss.machine import HOST_BASE, RAM_BASE
 from spikekal.trace import TRACE_DTYPE, TraceWriter, format_row, read_trace
+from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 
 def _rows():
@@ -50,8 +51,9 @@ TOKENS = ["core", "0:", "3", "0x80000000", "(0x00000013)", "x5", "x0", "x99", "m
 
 def _npz_bytes(records=None, outcome="", host=(), **extra) -> bytes:
     out = io.BytesIO()
-    parts = dict(records=np.array(ROWS, dtype=TRACE_DTYPE) if records is None else records,
-                 outcome=np.array(outcome), host_trace=np.array(host, dtype="<u4"))
+    parts: dict[str, Any] = dict(
+        records=np.array(ROWS, dtype=TRACE_DTYPE) if records is None else records,
+        outcome=np.array(outcome), host_trace=np.array(host, dtype="<u4"))
     parts.update(extra)
     np.savez_compressed(out, **parts)
     return out.getvalue()

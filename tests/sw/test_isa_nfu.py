@@ -4,11 +4,18 @@ import re
 import subprocess
 
 import pytest
-from conftest import require_tool
 
 from spikekal.isa.encoding import encode, fields
-from spikekal.isa.table import (INSTRUCTIONS, NEURON_FIELDS, NFU, OP_CUSTOM0, OP_CUSTOM1,
-                                SYNAPSE_FIELDS, decode, insn_form)
+from spikekal.isa.table import (
+    INSTRUCTIONS,
+    NEURON_FIELDS,
+    NFU,
+    OP_CUSTOM0,
+    OP_CUSTOM1,
+    SYNAPSE_FIELDS,
+    decode,
+    insn_form,
+)
 
 BASE = [r for r in INSTRUCTIONS if r.unit != "nfu"]
 
@@ -49,7 +56,8 @@ def test_nfu_words_never_decode_as_base_rows():
 def test_encode_decode_round_trip(row):
     rng = random.Random(row.name)
     for _ in range(20):
-        rd, rs1, rs2, imm = rng.randrange(32), rng.randrange(32), rng.randrange(32), rng.randrange(-2048, 2048)
+        rd, rs1, rs2 = rng.randrange(32), rng.randrange(32), rng.randrange(32)
+        imm = rng.randrange(-2048, 2048)
         word = encode(row, rd, rs1, rs2, imm)
         assert decode(word) is row
         f = fields(word)
@@ -79,9 +87,9 @@ def _concrete(row, imm):
     return line, word
 
 
-def test_gnu_insn_forms_assemble_to_our_words(tmp_path):
-    asm = require_tool("riscv64-unknown-elf-as")
-    objdump = require_tool("riscv64-unknown-elf-objdump")
+def test_gnu_insn_forms_assemble_to_our_words(binutils, tmp_path):
+    asm = binutils.gas
+    objdump = binutils.objdump
     cases = [_concrete(r, imm) for r in NFU for imm in ((37, -5, 2047) if r.fmt == "I" else (0,))]
     src = tmp_path / "nfu.s"
     src.write_text(".text\n" + "".join(line + "\n" for line, _ in cases))

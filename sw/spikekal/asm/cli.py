@@ -14,7 +14,7 @@ def _address(text: str) -> int:
     try:
         value = int(text, 0)
     except ValueError:
-        raise UserError(f"--text-base {text!r}: expected an address such as 0x80000000")
+        raise UserError(f"--text-base {text!r}: expected an address such as 0x80000000") from None
     if value % 4 or not 0 <= value < 1 << 32:
         raise UserError(f"--text-base {text}: must be a 4-byte aligned 32-bit address")
     return value
@@ -46,8 +46,9 @@ def _contents(flag: str, program):
 
     if flag == "-o":
         return elf_bytes(program.entry, program.sections, program.symbols)
-    return {"--bin": output.raw_binary, "--hex": output.readmemh,
-            "--listing": output.listing}[flag](program)
+    if flag == "--bin":
+        return output.raw_binary(program)
+    return output.readmemh(program) if flag == "--hex" else output.listing(program)
 
 
 def _read_sources(names: list[str]) -> list[tuple[str, str]]:

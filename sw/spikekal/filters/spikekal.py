@@ -36,7 +36,8 @@ class SpikeKal:
 
     def __init__(self, model, teacher, cfg: NetworkConfig, variant: str = "full"):
         if variant not in VARIANTS:
-            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of "
+                            f"{', '.join(VARIANTS)}")
         self.model, self.teacher, self.cfg, self.variant = model, teacher, cfg, variant
         n, m = cfg.n_state, cfg.n_obs
         self.H = np.asarray(model.H, dtype=float)
@@ -53,9 +54,9 @@ class SpikeKal:
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
         self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
-        self.box = None                            # (lo, hi) per output, parity frame
+        self.box: tuple[np.ndarray, np.ndarray] | None = None  # (lo, hi) per output, parity frame
         self.network_share = np.zeros(n * m)       # the network's part of the last K (flat)
-        self.gain_error = []                       # max |K - K*| per teacher step
+        self.gain_error: list[float] = []          # max |K - K*| per teacher step
         self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
 
     @property

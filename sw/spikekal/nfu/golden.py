@@ -47,7 +47,7 @@ class NFUState:
     synapses: np.ndarray
     cfg: list[int]
 
-    def copy(self) -> "NFUState":
+    def copy(self) -> NFUState:
         return NFUState(self.neurons.copy(), self.synapses.copy(), list(self.cfg))
 
     def __eq__(self, other) -> bool:
@@ -103,7 +103,8 @@ class NFU:
 
     # ---- range rules -----------------------------------------------------------
     def span_count(self, base: int, count: int, limit: int) -> int:
-        """How many of neurons base .. base+count-1 are processed: clipped to memory and ``limit``."""
+        """How many of neurons base .. base+count-1 are processed: clipped to memory and
+        ``limit``."""
         avail = self.config.neurons - base
         return min(count, limit, avail) if avail > 0 else 0
 
@@ -156,7 +157,8 @@ class NFU:
 
     # ---- compute operations ----------------------------------------------------
     def tick(self, base: int, count: int):
-        """Advance neurons base .. base+count-1 (at most 32) one tick; rd = spike mask (bit k: base+k).
+        """Advance neurons base .. base+count-1 (at most 32) one tick; rd = spike mask (bit k:
+        base+k).
 
         Per neuron: I' = leak(I, K_I); V' = sat(V_REST + leak(V - V_REST, K_V)
         + rshr(I' + bias, K_IV)); spike = V' >= V_TH, then V' = V_RESET (RESET_MODE 0)
@@ -310,7 +312,8 @@ class NFU:
         return int(self.state.neurons[field, neuron]) & WORD, latency.SINGLE["get_n"]
 
     def set_neuron(self, field: int, neuron: int, value: int):
-        """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field), saturated."""
+        """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field),
+        saturated."""
         neuron &= WORD
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
@@ -379,11 +382,11 @@ class NFU:
         if op in ("get_n", "set_n", "get_s", "set_s"):
             names = NEURON_FIELDS if op.endswith("_n") else SYNAPSE_FIELDS
             field = names.index(row.extra["field"])
-            access = {"get_n": self.get_neuron, "set_n": self.set_neuron,
-                      "get_s": self.get_synapse, "set_s": self.set_synapse}[op]
             if op.startswith("get"):
-                return lambda w, a, b: access(field, a)
-            return lambda w, a, b: access(field, a, b)
+                get = self.get_neuron if op == "get_n" else self.get_synapse
+                return lambda w, a, b: get(field, a)
+            put = self.set_neuron if op == "set_n" else self.set_synapse
+            return lambda w, a, b: put(field, a, b)
         return {
             "tick": lambda w, a, b: self.tick(a, b),
             "prop": lambda w, a, b: self.prop(a, b),

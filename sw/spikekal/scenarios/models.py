@@ -2,13 +2,14 @@
 
 ``LinearModel`` covers the constant-velocity scenarios (f(x) = F x); ``LorenzModel`` is the
 paper's state-dependent Lorenz matrix A(x), discretised by a 5-term Taylor series
-(algorithm.md), with the exact Jacobian of f(x) = F(x) x for the EKF.
+(docs/reproduction.md), with the exact Jacobian of f(x) = F(x) x for the EKF.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 def constant_velocity(dt: float, axes: int = 2) -> np.ndarray:
@@ -19,7 +20,8 @@ def constant_velocity(dt: float, axes: int = 2) -> np.ndarray:
 
 
 def white_noise_acceleration(dt: float, q) -> np.ndarray:
-    """Process covariance q_i^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis i, state order as above."""
+    """Process covariance q_i^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis i, state order as
+    above."""
     q = np.atleast_1d(np.asarray(q, dtype=float))
     axes = q.size
     Q = np.zeros((2 * axes, 2 * axes))
@@ -40,7 +42,7 @@ class LinearModel:
     state_dependence: tuple[int, ...] = ()
     sign_symmetry = None
 
-    def __init__(self, F: np.ndarray, H: np.ndarray):
+    def __init__(self, F: ArrayLike, H: ArrayLike):
         self.F = np.asarray(F, dtype=float)
         self.H = np.asarray(H, dtype=float)
         self.m, self.n = self.H.shape
