@@ -155,7 +155,7 @@ class NetworkConfig:
         """Neuron count for the tables' Neurons column (the paper's: 14 linear/uav, 7 lorenz)."""
         return self.n_inputs + self.n_outputs
 
-    def with_(self, **changes) -> "NetworkConfig":
+    def with_(self, **changes) -> NetworkConfig:
         """A copy with some fields changed (validated again)."""
         known = {f.name for f in fields(self)}
         for name in changes:

@@ -326,7 +326,7 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
               "structural zeros and ones skipped: docs/spikekal.md):"]
     lines += [f"{method:28s}{c['macs']:>8d} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
               for method, c in table["costs"].items()]
-    lines += ["", "Convergence, s (slowest state), and as a ratio to the {kf} row:".format(kf=kf),
+    lines += ["", f"Convergence, s (slowest state), and as a ratio to the {kf} row:",
               f"{'':28s}{'within 10 % of own final level':>30s}{'at 1.1 x ' + kf + ' final level':>30s}"]
     ref = table["methods"][kf]
     for method, row in table["methods"].items():

@@ -580,7 +580,7 @@ def test_every_operation_has_a_global_subroutine_and_every_field_an_array():
     for key in ROWS:
         sym = symbols[f"nfu_soft_{key}"]
         assert (sym.binding, sym.kind, sym.section_name) == ("global", "func", ".text")
-    sizes = {f: c.neurons for f in NEURON_FIELDS} | {f: c.synapses for f in SYNAPSE_FIELDS}
+    sizes = dict.fromkeys(NEURON_FIELDS, c.neurons) | dict.fromkeys(SYNAPSE_FIELDS, c.synapses)
     sizes["cfg"] = len(NFU(c).reset_state().cfg)
     base = symbols["nfu_soft_v"].value
     for k, f in enumerate(NEURON_FIELDS):          # contiguous, in field order

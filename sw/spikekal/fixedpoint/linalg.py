@@ -25,10 +25,10 @@ class Form:
     lin: list = field(default_factory=list)      # (Var, coefficient)
     quad: list = field(default_factory=list)     # (Var, Var, sign)
 
-    def __add__(self, other: "Form") -> "Form":
+    def __add__(self, other: Form) -> Form:
         return Form(self.const + other.const, self.lin + other.lin, self.quad + other.quad)
 
-    def scaled(self, c: float) -> "Form":
+    def scaled(self, c: float) -> Form:
         if c == 0:
             return Form()
         if self.quad and c not in (1.0, -1.0):
