@@ -2,7 +2,8 @@
 commit traces against the ISS's, cycles included (the ISS's timing model is exact).
 
 Default: two steps of linear on pysim. Slow: 100 steps of each scenario on pysim with
-both commit traces compared; every full-length run on Verilator.
+both commit traces compared; every full-length run on Verilator (the ``verilator``
+fixture of tests/conftest.py skips without Verilator 5 and a C++ compiler).
 """
 import pytest
 
@@ -13,9 +14,9 @@ from spikekal.trace import ROW_FIELDS
 
 def assert_same_rows(iss_rows, rtl_rows, what):
     assert len(iss_rows) == len(rtl_rows), f"{what}: {len(iss_rows)} rows on the ISS, {len(rtl_rows)}"
-    for i, (a, b) in enumerate(zip(iss_rows, rtl_rows)):
+    for i, (a, b) in enumerate(zip(iss_rows, rtl_rows, strict=True)):
         if tuple(a) != tuple(b):
-            fields = [f for f, x, y in zip(ROW_FIELDS, a, b) if x != y]
+            fields = [f for f, x, y in zip(ROW_FIELDS, a, b, strict=True) if x != y]
             pytest.fail(f"{what}: row {i} differs in {fields}: ISS {a}, RTL {b}")
 
 
@@ -37,18 +38,6 @@ def test_two_steps_of_linear_on_pysim():
 @pytest.mark.parametrize("name", ("linear", "lorenz", "uav"))
 def test_a_hundred_steps_on_pysim(name):
     on_both(make(name, 0), "pysim", 100)
-
-
-@pytest.fixture(scope="module")
-def verilator():
-    from spikekal.errors import UserError
-    from spikekal.hw.verilator import tools
-
-    try:
-        tools.verilator()
-        tools.compiler()
-    except UserError as exc:
-        pytest.skip(f"{exc} (.ci/run installs it)")
 
 
 @pytest.mark.slow

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require_tool
+from tests.support.tools import require_tool
 
 from spikekal.asm import assemble
 from spikekal.asm.output import raw_binary
