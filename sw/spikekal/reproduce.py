@@ -39,8 +39,9 @@ PAPER = {
 # Mismatch sweep: (q_mismatch, r_mismatch); the filters' Q, R = factor x the true ones.
 SWEEP = ((1.0, 1.0), (0.3, 3.0), (0.1, 1.0), (1.0, 10.0), (0.1, 10.0),
          (3.0, 0.3), (10.0, 1.0), (1.0, 0.1))
-# SNN Kalman ignores Q and R, and the ablations are not the question of the sweep.
-SWEEP_SKIP = ("SNN Kalman",)
+# SNN Kalman ignores Q and R, the ablations are not the question of the sweep, and the
+# fixed-point row is the float Spike-Kal's to within its tolerance (fixed-point.md).
+SWEEP_SKIP = ("SNN Kalman", "Spike-Kal (fixed point)")
 
 
 def add_arguments(parser) -> None:
@@ -325,7 +326,7 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
               "structural zeros and ones skipped: docs/spikekal.md):"]
     lines += [f"{method:28s}{c['macs']:>8d} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
               for method, c in table["costs"].items()]
-    lines += ["", "Convergence, s (slowest state), and as a ratio to the {kf} row:".format(kf=kf),
+    lines += ["", f"Convergence, s (slowest state), and as a ratio to the {kf} row:",
               f"{'':28s}{'within 10 % of own final level':>30s}{'at 1.1 x ' + kf + ' final level':>30s}"]
     ref = table["methods"][kf]
     for method, row in table["methods"].items():
