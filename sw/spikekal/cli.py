@@ -15,6 +15,7 @@ else is a bug, reported as ``internal error`` with its place and status 70
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 
 from spikekal.errors import UserError
@@ -102,10 +103,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _say(line: str) -> None:
-    try:
+    with contextlib.suppress(OSError):
         print(line, file=sys.stderr)
-    except OSError:
-        pass
 
 
 def _place(exc: BaseException) -> str:

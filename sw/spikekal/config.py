@@ -42,7 +42,8 @@ class NetworkConfig:
     k_mem: int = 15              # membrane leak 2^-15 per tick: integrate-and-fire
     k_cur: int = 1               # synaptic current halves per tick: one weight of charge per spike
     v_th: float = 1.0            # firing threshold (the unit of every state)
-    v_sat: float = 512.0         # |membrane| and |current| saturate here (the NFU's 24-bit V at q_v)
+    v_sat: float = 512.0         # |membrane| and |current| saturate here (the NFU's 24-bit
+                                 # V at q_v)
     drive_max: float = 0.875     # largest direct-current drive (x threshold per tick)
     bias_drive: float = 0.5      # the bias neuron's drive: it fires every other tick
     # traces and eligibility (paper eq. 14-16)
@@ -62,12 +63,14 @@ class NetworkConfig:
     k_reward: int = 0            # reward R_j = (gain error) * 2^k, not saturated
     w_min: float = -2.0          # weight bounds (x threshold per input spike)
     w_max: float = 2.0
-    w_init: float = 0.25         # initial weight of a state input's synapse (the output must fire to learn)
+    w_init: float = 0.25         # initial weight of a state input's synapse (the output must
+                                 # fire to learn)
     w_bias: float = 1.0          # initial weight of the bias neuron's synapses (even outputs)
     # teacher-free adaptation (recursive prediction-error method)
     adapt: bool = True           # run the teacher-free adaptation after the teacher phase
     k_pem_mu: int = 10           # mu = 2^-k, Gauss-Newton step size
-    pem_t0: int = 0              # mu = max(2^-k, 1 / (t - n_train + t0)) if t0 > 0, 1/t a power of two
+    pem_t0: int = 0              # mu = max(2^-k, 1 / (t - n_train + t0)) if t0 > 0, 1/t a
+                                 # power of two
     k_pem_lambda: int = 8        # forgetting factor lambda = 1 - 2^-k of the normaliser
     k_pem_ridge: int = 6         # Levenberg damping 2^-k of a block's mean diagonal
     pem_warmup: int = 64         # steps of sensitivity build-up before the first step
@@ -97,11 +100,13 @@ class NetworkConfig:
         _check_int(self, "n_obs", 1, 16)
         _check_int(self, "ticks", 1, 256)
         if self.ticks & (self.ticks - 1):
-            raise UserError(f"config field ticks must be a power of two in [1, 256], got {self.ticks}")
+            raise UserError(f"config field ticks must be a power of two in [1, 256], got "
+                            f"{self.ticks}")
         for name in _SHIFT_FIELDS:
             _check_int(self, name, *SHIFT_RANGE)
         _check_int(self, "k_reward", -15, 15)
-        for name in ("q_x", "q_p", "q_psi", "q_n", "q_s", "q_k", "q_f", "q_v", "q_tr", "q_dec", "q_e",
+        for name in ("q_x", "q_p", "q_psi", "q_n", "q_s", "q_k", "q_f", "q_v", "q_tr", "q_dec",
+                     "q_e",
                      "q_r", "q_sq"):
             _check_int(self, name, 0, 30)
         _check_int(self, "n_train", 1, 1_000_000)
@@ -131,14 +136,17 @@ class NetworkConfig:
             if not set(getattr(self, name)) <= set(self.gain_elements):
                 raise UserError(f"config field {name} must be a subset of gain_elements")
         if self.odd_elements and self.parity_state < 0:
-            raise UserError("config field parity_state must name a state when odd_elements is not empty")
+            raise UserError("config field parity_state must name a state when odd_elements is "
+                            "not empty")
         _check_indices(self, "state_inputs", self.n_state)
         if len(self.input_range) != len(self.state_inputs):
             raise UserError(f"config field input_range needs one value per state input "
                             f"({len(self.state_inputs)}), got {len(self.input_range)}")
         for value in self.input_range:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1e12:
-                raise UserError(f"config field input_range entries must be numbers in (0, 1e12), got {value!r}")
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not 0 < value < 1e12):
+                raise UserError(f"config field input_range entries must be numbers in (0, 1e12), "
+                                f"got {value!r}")
 
     @property
     def n_inputs(self) -> int:
@@ -160,7 +168,8 @@ class NetworkConfig:
         known = {f.name for f in fields(self)}
         for name in changes:
             if name not in known:
-                raise UserError(f"unknown config field {name!r}; known fields: {', '.join(sorted(known))}")
+                raise UserError(f"unknown config field {name!r}; known fields: "
+                                f"{', '.join(sorted(known))}")
         return replace(self, **changes)
 
 
@@ -179,5 +188,7 @@ def _check_float(cfg, name, lo, hi):
 def _check_indices(cfg, name, size):
     values = getattr(cfg, name)
     if (not isinstance(values, tuple) or len(set(values)) != len(values)
-            or any(isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < size for v in values)):
-        raise UserError(f"config field {name} must be distinct integers in [0, {size - 1}], got {values!r}")
+            or any(isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < size
+                   for v in values)):
+        raise UserError(f"config field {name} must be distinct integers in [0, {size - 1}], "
+                        f"got {values!r}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -52,12 +53,13 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
         raise UserError(f"{scenario.name}: the machine differs from the golden model "
                         f"({run.divergence}); no cost figures from a wrong run")
     at = _addresses(run.firmware)
+    assert run.rows is not None, "run with trace=True"
     pc = np.array([r[0] for r in run.rows], dtype=np.int64)
     cycle = np.array([r[-1] for r in run.rows], dtype=np.int64)
     starts = np.flatnonzero(pc == at["fx_step"])
     if len(starts) != steps:
         raise RuntimeError(f"found {len(starts)} step starts in the trace, expected {steps}")
-    a, b = starts[-after - 1], starts[-1]                  # the steps n_train .. n_train + after - 1
+    a, b = starts[-after - 1], starts[-1]      # the steps n_train .. n_train + after - 1
     parts = {}
     for part, regions in PARTS.items():
         total = 0
@@ -79,7 +81,7 @@ def bench_costs(scenarios=("linear", "lorenz", "uav"), axes=(1, 2, 3), lanes=LAN
     from spikekal.scenarios import make
 
     say = progress or (lambda text: None)
-    out = {"after_steps": after, "scenarios": {}, "scaling": []}
+    out: dict[str, Any] = {"after_steps": after, "scenarios": {}, "scaling": []}
     for name in scenarios:
         sc = make(name, 0)
         say(f"{name}: Spike-Kal at LANES {', '.join(map(str, lanes))}, --no-nfu, KF/EKF")
@@ -125,7 +127,8 @@ def report(figures: dict) -> str:
         lines.append(f"{name:<10}" + "".join(f"{row['lanes'][k]['cycles']:8.0f}" for k in lanes)
                      + f"{row['no_nfu']['cycles']:9.0f}{row['kf']['cycles']:9.0f}"
                      f"{one / row['kf']['cycles']:6.2f}x")
-    lines += ["", "the step's parts (cycles), LANES 1: network = coding, ticks, decoder reads on the "
+    lines += ["", "the step's parts (cycles), LANES 1: network = coding, ticks, decoder reads "
+              "on the "
               "NFU; adaptation = the teacher-free prediction-error method", "",
               f"{'scenario':<10}{'network':>9}{'no NFU':>9}{'NFU gain':>10}{'adaptation':>12}"
               f"{'rest':>7}"]
@@ -133,7 +136,8 @@ def report(figures: dict) -> str:
         one, soft = row["lanes"]["1"], row["no_nfu"]
         rest = one["cycles"] - one["network"] - one["adaptation"]
         lines.append(f"{name:<10}{one['network']:9.0f}{soft['network']:9.0f}"
-                     f"{soft['network'] / one['network']:9.1f}x{one['adaptation']:12.0f}{rest:7.0f}")
+                     f"{soft['network'] / one['network']:9.1f}x"
+                     f"{one['adaptation']:12.0f}{rest:7.0f}")
     lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
               f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
               f"{'without adaptation':>20}"]

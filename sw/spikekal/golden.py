@@ -79,7 +79,8 @@ def decode(words, layout: Layout, cfg: NetworkConfig):
     x = body[:, :n] / 2.0 ** cfg.q_x
     K = np.zeros((layout.steps, n * m))
     K[:, list(layout.elements)] = body[:, n:] / 2.0 ** cfg.q_k
-    final = dict(zip(layout.final, (int(v) for v in signed[layout.steps * per:])))
+    # a run that stopped early leaves names out (its caller compares the words)
+    final = dict(zip(layout.final, (int(v) for v in signed[layout.steps * per:]), strict=False))
     return x, K.reshape(layout.steps, n, m), final
 
 

@@ -115,9 +115,10 @@ def machine_figure(out: Path, scenario, x_machine: np.ndarray, golden) -> Path:
     rows = len(scenario.reported)
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.3 * rows), sharex=True, squeeze=False)
     observed = {int(np.flatnonzero(scenario.H[j])[0]): j for j in range(scenario.m)}
-    for ax, i in zip(axes[:, 0], scenario.reported):
+    for ax, i in zip(axes[:, 0], scenario.reported, strict=True):
         if i in observed:
-            ax.plot(time, scenario.obs[:steps, observed[i]], ".", ms=1.5, color="0.7", label="observation")
+            ax.plot(time, scenario.obs[:steps, observed[i]], ".", ms=1.5, color="0.7",
+                    label="observation")
         if scenario.truth is not None:
             ax.plot(time, scenario.truth[:steps, i], color="k", lw=1.2, label="truth")
         ax.plot(time, x_machine[:, i], lw=0.9, label="Spike-Kal on the machine")

@@ -13,6 +13,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scen
 SCENARIOS = ("linear", "lorenz", "uav")
 
 # The paper's Tables I-III: method -> (neurons, MSE per reported state).
-PAPER = {
+PAPER: dict[str, dict[str, tuple[int | None, tuple[float, ...]]]] = {
     "linear": {"KF": (None, (0.19, 0.21, 1.46, 2.05)),
                "SNN Kalman": (28, (0.50, 0.56, 1.49, 2.00)),
                "Spike-Kal": (14, (0.16, 0.17, 1.47, 2.01))},
@@ -48,14 +49,18 @@ def add_arguments(parser) -> None:
     parser.add_argument("scenario", choices=SCENARIOS + ("all",), help="scenario to run")
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
     parser.add_argument("--out", default="results", help="output directory (default results/)")
-    parser.add_argument("--plot", action="store_true", help="also write PNG figures (needs matplotlib)")
+    parser.add_argument("--plot", action="store_true",
+                        help="also write PNG figures (needs matplotlib)")
     parser.add_argument("--sweep", action="store_true",
                         help="run the mismatch-factor sweep instead of the main table")
     parser.add_argument("--noise-step", action="store_true",
                         help="use the variant whose noise changes mid-run (<scenario>-step)")
-    parser.add_argument("--steps", type=int, help="steps per run (default: the scenario's, as in the paper)")
-    parser.add_argument("--q", type=float, help="true process-noise level (overrides the scenario's)")
-    parser.add_argument("--r", type=float, help="true observation-noise std (overrides the scenario's)")
+    parser.add_argument("--steps", type=int,
+                        help="steps per run (default: the scenario's, as in the paper)")
+    parser.add_argument("--q", type=float,
+                        help="true process-noise level (overrides the scenario's)")
+    parser.add_argument("--r", type=float,
+                        help="true observation-noise std (overrides the scenario's)")
     parser.add_argument("--q-mismatch", type=float, help="filters' Q = this x true Q")
     parser.add_argument("--r-mismatch", type=float, help="filters' R = this x true R")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
@@ -76,15 +81,16 @@ def run(args) -> int:
         make(name, 0, **dict(options, steps=10))       # validates the options before any work
     if args.plot:
         from spikekal import plots
-        plots.pyplot()                                 # fails now, not after the runs, without matplotlib
+        plots.pyplot()                # fails now, not after the runs, without matplotlib
 
     settings = ([dict(options, q_mismatch=q, r_mismatch=r) for q, r in SWEEP]
                 if args.sweep else [options])
     check_folder("--out", out)                         # before the runs, not after them
     progress = _Progress(len(names) * len(settings) * args.seeds)
     with _Mapper(args.jobs) as mapper:
-        for name in names:           # one scenario at a time, so its output comes as soon as it is done
-            tasks = [(name, i, setting, seed, args.plot and seed == 0 and not args.sweep, args.sweep)
+        for name in names:  # one scenario at a time, so its output comes as soon as it is done
+            tasks = [(name, i, setting, seed, args.plot and seed == 0 and not args.sweep,
+                      args.sweep)
                      for i, setting in enumerate(settings) for seed in range(args.seeds)]
             started = time.monotonic()
             results = {}
@@ -100,7 +106,8 @@ def run(args) -> int:
 def _report(name: str, args, settings: list, results: dict, out: Path) -> None:
     """Print one scenario's tables and write its files."""
     if args.sweep:
-        sweep = [(setting, _collect(results, name, i, args.seeds)) for i, setting in enumerate(settings)]
+        sweep = [(setting, _collect(results, name, i, args.seeds))
+                 for i, setting in enumerate(settings)]
         print(format_sweep(name, sweep), flush=True)
         _write_json(out / f"{name}-sweep.json", sweep_json(name, args.seeds, sweep))
         return
@@ -147,16 +154,19 @@ def run_seed(task) -> tuple:
     name, setting_index, options, seed, keep_traces, sweep = task
     scenario = make(name, seed, **options)
     rows = {}
-    traces = {"scenario": scenario, "estimates": {}, "gains": {}, "shares": {}} if keep_traces else None
+    traces: dict[str, Any] | None = (
+        {"scenario": scenario, "estimates": {}, "gains": {}, "shares": {}} if keep_traces else None)
     for method, factory in methods_for(scenario, ablations=not sweep).items():
         if sweep and method in SWEEP_SKIP:
             continue
         filt = factory(scenario)
         estimates, gains, shares = run_filter(filt, scenario, shares=True)
+        assert scenario.truth is not None, "the paper's scenarios are simulated"
         errors = metrics.run_errors(estimates, scenario.truth, scenario.reported)
-        rows[method] = {"neurons": filt.neurons, "summary": metrics.run_summary(errors, scenario.burn_in),
+        rows[method] = {"neurons": filt.neurons,
+                        "summary": metrics.run_summary(errors, scenario.burn_in),
                         "sq_errors": (errors ** 2).astype(np.float32)}
-        if keep_traces:
+        if traces is not None:
             traces["estimates"][method] = estimates
             traces["gains"][method] = gains
             traces["shares"][method] = shares
@@ -204,13 +214,15 @@ class _Progress:
         self.count += 1
         name, setting, seed = key
         self._print(f"reproduce: {self.count}/{self.total} runs ({name} seed {seed}"
-                    f"{f' setting {setting}' if setting else ''}), {time.monotonic() - self.start:.0f} s")
+                    f"{f' setting {setting}' if setting else ''}), "
+                    f"{time.monotonic() - self.start:.0f} s")
 
     def scenario_done(self, name: str, seconds: float) -> None:
         self._print(f"reproduce: {name} done in {seconds:.1f} s", final=True)
 
     def done(self) -> None:
-        print(f"reproduce: {self.total} runs in {time.monotonic() - self.start:.1f} s", file=sys.stderr)
+        print(f"reproduce: {self.total} runs in {time.monotonic() - self.start:.1f} s",
+              file=sys.stderr)
 
 
 def method_costs(scenario) -> dict:
@@ -225,7 +237,8 @@ def _wins(per_seed: list, method: str, against: str) -> list[int] | None:
     """Per reported state, on how many seeds ``method``'s MSE is below ``against``'s."""
     if method not in per_seed[0]["rows"] or against not in per_seed[0]["rows"]:
         return None
-    return [int(v) for v in sum(r["rows"][method]["summary"]["mse"] < r["rows"][against]["summary"]["mse"]
+    return [int(v) for v in sum(r["rows"][method]["summary"]["mse"]
+                                < r["rows"][against]["summary"]["mse"]
                                 for r in per_seed)]
 
 
@@ -271,13 +284,14 @@ def table_json(name: str, seeds: int, table: dict) -> dict:
     wins = table.get("wins")
     return {"scenario": name, "seeds": seeds, "methods": {
         method: {"neurons": row["neurons"],
-                 "mse": {s: _number(v) for s, v in zip(states, row["mse"])},
-                 "mae": {s: _number(v) for s, v in zip(states, row["mae"])},
-                 "mse_std": {s: _number(v) for s, v in zip(states, row["mse_std"])}}
+                 "mse": {s: _number(v) for s, v in zip(states, row["mse"], strict=True)},
+                 "mae": {s: _number(v) for s, v in zip(states, row["mae"], strict=True)},
+                 "mse_std": {s: _number(v) for s, v in zip(states, row["mse_std"], strict=True)}}
         for method, row in table["methods"].items()},
         "cost_per_step": table["costs"],
-        "wins": None if wins is None else {"method": "Spike-Kal", "against": "Spike-Kal (decoder only)",
-                                           "seeds_below": dict(zip(states, wins))}}
+        "wins": None if wins is None else {"method": "Spike-Kal",
+                                           "against": "Spike-Kal (decoder only)",
+                                           "seeds_below": dict(zip(states, wins, strict=True))}}
 
 
 def sweep_json(name: str, seeds: int, sweep: list) -> dict:
@@ -310,24 +324,27 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
         for method, row in table["methods"].items():
             cells = []
             for i in range(len(states)):
-                cell = _fmt(row[key][i]) + (f" ({_fmt(row[key + '_std'][i], 2)})" if key == "mse" else "")
+                cell = _fmt(row[key][i]) + (f" ({_fmt(row[key + '_std'][i], 2)})" if key == "mse"
+                                            else "")
                 if key == "mse" and method in paper:
                     cell += f" [{paper[method][1][i]:.2f}]"
                 cells.append(cell)
             body.append((method, "-" if row["neurons"] is None else str(row["neurons"]), cells))
         width = 2 + max(len(c) for _, _, cells in body for c in cells + list(states))
-        lines += ["", title, f"{'Method':28s}{'Neurons':>8s}" + "".join(f"{s:>{width}s}" for s in states)]
+        lines += ["", title,
+                  f"{'Method':28s}{'Neurons':>8s}" + "".join(f"{s:>{width}s}" for s in states)]
         lines += [f"{method:28s}{neurons:>8s}" + "".join(f"{c:>{width}s}" for c in cells)
                   for method, neurons, cells in body]
     if table.get("wins") is not None:
         lines += ["", f"Spike-Kal below Spike-Kal (decoder only), seeds of {seeds}: "
-                  + ", ".join(f"{s} {w}" for s, w in zip(states, table["wins"]))]
+                  + ", ".join(f"{s} {w}" for s, w in zip(states, table["wins"], strict=True))]
     lines += ["", "Cost per observed step (multiply-accumulates, divisions, NFU instructions; "
               "structural zeros and ones skipped: docs/spikekal.md):"]
     lines += [f"{method:28s}{c['macs']:>8d} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
               for method, c in table["costs"].items()]
     lines += ["", f"Convergence, s (slowest state), and as a ratio to the {kf} row:",
-              f"{'':28s}{'within 10 % of own final level':>30s}{'at 1.1 x ' + kf + ' final level':>30s}"]
+              f"{'':28s}{'within 10 % of own final level':>30s}"
+              f"{'at 1.1 x ' + kf + ' final level':>30s}"]
     ref = table["methods"][kf]
     for method, row in table["methods"].items():
         cells = []
@@ -341,7 +358,8 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
 def format_sweep(name: str, sweep: list) -> str:
     """Per mismatch setting, each method's per-state MSE (whole run)."""
     states = sweep[0][1]["states"]
-    lines = [f"== {name}: mismatch sweep (filters' Q, R = factor x true); MSE {'/'.join(states)} =="]
+    lines = [f"== {name}: mismatch sweep (filters' Q, R = factor x true); "
+             f"MSE {'/'.join(states)} =="]
     for setting, table in sweep:
         lines.append(f"q x{setting['q_mismatch']:g}, r x{setting['r_mismatch']:g}")
         for method, row in table["methods"].items():

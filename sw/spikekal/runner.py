@@ -14,12 +14,21 @@ import json
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from spikekal.errors import UserError
 
-HELP = "run Spike-Kal as firmware on the ISS or the RTL and check it bit for bit against the golden model"
+if TYPE_CHECKING:  # imported where used, so that ``spikekal --help`` stays fast
+    from spikekal.compiler.firmware import Firmware
+    from spikekal.config import NetworkConfig
+    from spikekal.golden import GoldenRun
+    from spikekal.iss.outcome import Outcome
+    from spikekal.scenarios.base import Scenario
+
+HELP = ("run Spike-Kal as firmware on the ISS or the RTL and check it bit for bit against the "
+        "golden model")
 ENGINES = ("iss", "pysim", "verilator")
 CONTEXT_ROWS = 12            # commit-trace rows shown before a divergence
 
@@ -35,20 +44,22 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-nfu", action="store_true",
                         help="the network in plain RV32IM instructions (the same results)")
     parser.add_argument("--trace", action="store_true",
-                        help="record the commit trace, to show the instructions before a divergence")
+                        help="record the commit trace, to show the instructions before a "
+                             "divergence")
     parser.add_argument("--out", metavar="DIR", help="write run.json, steps.csv and steps.npz here")
-    parser.add_argument("--plot", action="store_true", help="with --out: also the trajectories (PNG)")
+    parser.add_argument("--plot", action="store_true",
+                        help="with --out: also the trajectories (PNG)")
 
 
 @dataclass
 class MachineRun:
     """What ``run_on_machine`` found."""
 
-    scenario: object
-    cfg: object
-    golden: object
-    firmware: object
-    outcome: object
+    scenario: Scenario
+    cfg: NetworkConfig
+    golden: GoldenRun
+    firmware: Firmware
+    outcome: Outcome
     words: list[int]
     divergence: dict | None
     profile: dict[str, tuple[int, int]]
@@ -79,7 +90,7 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     golden = run_golden(scenario, cfg, nfu, steps=steps, variant=variant)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    rows = [] if trace else None
+    rows: list[tuple] | None = [] if trace else None
     outcome, words = _engine(engine)(firmware, nfu, rows)
     say(f"{engine}: {outcome.instret} instructions, {outcome.cycles} cycles "
         f"({time.monotonic() - started:.1f} s)")
@@ -146,8 +157,10 @@ def describe_word(i: int, layout, cfg) -> dict:
         if k < layout.n:
             return {"step": step, "quantity": "x", "index": k, "scale": 2.0 ** -cfg.q_x}
         el = layout.elements[k - layout.n]
-        return {"step": step, "quantity": "K", "index": divmod(el, layout.m), "scale": 2.0 ** -cfg.q_k}
-    name = layout.final[i - layout.steps * per] if i - layout.steps * per < len(layout.final) else "?"
+        return {"step": step, "quantity": "K", "index": divmod(el, layout.m),
+                "scale": 2.0 ** -cfg.q_k}
+    end = i - layout.steps * per
+    name = layout.final[end] if end < len(layout.final) else "?"
     return {"step": "end", "quantity": name, "index": None, "scale": 1.0}
 
 
@@ -272,11 +285,14 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
     lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine {engine}, "
              f"LANES {lanes}{', network in software' if no_nfu else ''} =="]
     if result.equal:
-        lines.append(f"bit for bit: the machine's {len(g.words)} host-trace words (x and K of every "
-                     "step, then the learnt state) equal the golden model's")
+        lines.append(f"bit for bit: the machine's {len(g.words)} host-trace words (x and K of "
+                     "every step, then the learnt state) equal the golden model's")
     else:
         d = result.divergence
-        value = (lambda v: "missing" if v is None else f"{v} ({v * d['scale']:.6g})")
+        assert d is not None, "a run that differs has its first divergence"
+
+        def value(v):
+            return "missing" if v is None else f"{v} ({v * d['scale']:.6g})"
         index = d["index"]
         index = ("" if index is None else "".join(f"[{i}]" for i in index)
                  if isinstance(index, tuple) else f"[{index}]")
@@ -296,7 +312,8 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
     lines.append(f"  CPI {costs['cpi']:.2f}, NFU {100 * costs['nfu_share']:.1f} % of the cycles, "
                  f"code {costs['code_bytes']} bytes, data {costs['data_bytes']} bytes")
     if g.saturations:
-        lines.append("  saturations: " + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))
+        lines.append("  saturations: "
+                     + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))
     return "\n".join(lines)
 
 

@@ -2,7 +2,8 @@
 a new command is fuzzed too), over real files, special paths and odd values. Each run
 ends with a documented status and message; a failing run changes no file; no run
 leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, a run on
-an RTL engine, compiling or running Spike-Kal firmware) is replaced by a stub that stops the run as soon as it would begin: what
+an RTL engine, compiling or running Spike-Kal firmware) is replaced by a stub that stops
+the run as soon as it would begin: what
 is fuzzed is everything before it (for synth: before the design is elaborated)."""
 import argparse
 import os

@@ -13,7 +13,8 @@ from spikekal.trace import ROW_FIELDS
 
 
 def assert_same_rows(iss_rows, rtl_rows, what):
-    assert len(iss_rows) == len(rtl_rows), f"{what}: {len(iss_rows)} rows on the ISS, {len(rtl_rows)}"
+    assert len(iss_rows) == len(rtl_rows), \
+        f"{what}: {len(iss_rows)} rows on the ISS, {len(rtl_rows)}"
     for i, (a, b) in enumerate(zip(iss_rows, rtl_rows, strict=True)):
         if tuple(a) != tuple(b):
             fields = [f for f, x, y in zip(ROW_FIELDS, a, b, strict=True) if x != y]

@@ -171,4 +171,5 @@ def test_an_endless_device_is_refused_after_the_default_limit():
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10
     with pytest.raises(UserError, match=f"/dev/zero: larger than {DEFAULT_READ_LIMIT} bytes"):
         read_bytes("/dev/zero", 16 << 30)            # a trace's limit: not read to the end
-    assert (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10) - before < 4 * DEFAULT_READ_LIMIT
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10
+    assert peak - before < 4 * DEFAULT_READ_LIMIT

@@ -1,4 +1,5 @@
-"""The software NFU (spikekal.compiler.nfu_soft) against the real NFU on the ISS and the golden model.
+"""The software NFU (spikekal.compiler.nfu_soft) against the real NFU on the ISS and the golden
+model.
 
 Programs here run a table of NFU operations through one stub per (instruction, immediate,
 register choice): the stub loads the operands from the table, executes the instruction
@@ -68,14 +69,14 @@ class Table:
 
     def words(self) -> bytes:
         out = bytearray()
-        for stub, o in zip(self.rows, self.ops):
+        for stub, o in zip(self.rows, self.ops, strict=True):
             out += b"".join((x & 0xFFFF_FFFF).to_bytes(4, "little") for x in (stub, o.rs1, o.rs2))
         return bytes(out + (0xFFFF_FFFF).to_bytes(4, "little") * 3)
 
     def source(self, soft: bool) -> str:
         lines = ["    .text", "    .globl _start", "_start:", "    la sp, __stack_top",
                  f"    li s0, {HOST_BASE}", "    la s1, ops"]
-        lines += [f"    li {r}, {v}" for r, v in zip(CANARIES, CANARY)]
+        lines += [f"    li {r}, {v}" for r, v in zip(CANARIES, CANARY, strict=True)]
         lines += [".Lloop:", "    lw t0, 0(s1)", "    bltz t0, .Lend", "    slli t0, t0, 2",
                   "    la t1, .Lstubs", "    add t1, t1, t0", "    lw t1, 0(t1)", "    jr t1"]
         for k, (row, imm, rs1, rs2, rd) in enumerate(self.stubs):
@@ -103,7 +104,7 @@ class Table:
     def expected_trace(self, results) -> list[int]:
         """The host trace: rd of every operation whose stub writes a register, then the
         canaries and sp (from ``results``: the golden rd values)."""
-        out = [value for stub, value in zip(self.rows, results)
+        out = [value for stub, value in zip(self.rows, results, strict=True)
                if self.stubs[stub][4] not in (None, "zero")]
         return out + CANARY + [RAM_BASE + RAM]
 
@@ -143,7 +144,7 @@ def golden_run(config: NFUConfig, ops):
 
 def state_difference(a, b) -> str | None:
     """'field[index]: a=.. b=..' of the first element where two NFUStates differ."""
-    for index, (x, y) in enumerate(zip(a.cfg, b.cfg)):
+    for index, (x, y) in enumerate(zip(a.cfg, b.cfg, strict=False)):
         if x != y:
             return f"cfg[{index}]: {x} != {y}"
     if len(a.cfg) != len(b.cfg):
@@ -250,7 +251,7 @@ def execute(model: str, ops, config: NFUConfig = NFUConfig()):
     ISS ("soft") or from the golden model ("golden")."""
     if model == "golden":
         results, state = golden_run(config, ops)
-        return [v for o, v in zip(ops, results) if "rd" in o.instr.operands], state
+        return [v for o, v in zip(ops, results, strict=True) if "rd" in o.instr.operands], state
     table = Table(ops, seed=0, variants=1, results=RESULTS[:-1])
     outcome, m, program = run_table(config, table, soft=True)
     assert outcome.reason == "exit", outcome.message()
@@ -282,7 +283,7 @@ def syn(row, col):
     return row * NFUConfig().syn_cols + col
 
 
-HAND_VECTORS = []      # the functions building each hand-worked vector's operations
+HAND_VECTORS: list = []  # the functions building each hand-worked vector's operations
 
 
 def hand_vector(build):

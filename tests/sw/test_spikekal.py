@@ -69,7 +69,8 @@ def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
 # ---- prediction-error method ---------------------------------------------------------------
 
 def test_power_of_two_rounding_is_the_leading_one_and_the_bit_after_it():
-    assert [pow2_exponent(x) for x in (1.0, 1.49, 1.5, 3.0, 5.9, 6.0, 0.3)] == [0, 0, 1, 2, 2, 3, -2]
+    assert ([pow2_exponent(x) for x in (1.0, 1.49, 1.5, 3.0, 5.9, 6.0, 0.3)]
+            == [0, 0, 1, 2, 2, 3, -2])
     assert pow2_reciprocal(3.0) == 0.25 and pow2_reciprocal(0.0) == 0.0
 
 

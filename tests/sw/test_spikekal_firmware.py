@@ -51,9 +51,11 @@ def test_the_network_in_software_gives_the_same_words():
     hardware = run_on_machine(scenario, steps=110)
     software = run_on_machine(scenario, steps=110, no_nfu=True)
     assert_equal(software)
-    assert software.words[:len(software.golden.words)] == hardware.words[:len(hardware.golden.words)]
+    assert (software.words[:len(software.golden.words)]
+            == hardware.words[:len(hardware.golden.words)])
     assert software.costs["nfu_share"] == 0
-    assert "nfu." not in "".join(line.split("#")[0] for line in software.firmware.source.splitlines()
+    source = software.firmware.source.splitlines()
+    assert "nfu." not in "".join(line.split("#")[0] for line in source
                                  if not line.lstrip().startswith("#"))
 
 
@@ -64,7 +66,8 @@ def test_lanes_change_the_cycles_by_the_latency_model_alone():
         run = run_on_machine(scenario, lanes=lanes, steps=110)
         assert_equal(run)
         latency = sum(lat for _, lat in run.golden.nfu.values())
-        fixed = (run.words[:len(run.golden.words)], run.outcome.instret, run.outcome.cycles - latency)
+        fixed = (run.words[:len(run.golden.words)], run.outcome.instret,
+                 run.outcome.cycles - latency)
         base = base or fixed
         assert fixed == base, f"LANES {lanes}"
 

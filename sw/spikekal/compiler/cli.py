@@ -19,7 +19,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-nfu", action="store_true",
                         help="compute the network with plain RV32IM instructions (same results)")
     parser.add_argument("--variant", choices=("spikekal", "kf"), default="spikekal",
-                        help="spikekal (default) or kf: the teacher KF/EKF alone, the baseline of cost")
+                        help="spikekal (default) or kf: the teacher KF/EKF alone, the baseline "
+                             "of cost")
     parser.add_argument("-o", "--output", metavar="FW.elf", required=True, help="ELF to write")
     parser.add_argument("-S", dest="assembly", metavar="FW.s", help="also write the assembly")
 

@@ -116,7 +116,7 @@ class Codegen:
     def data(self, m: int) -> None:
         p = self.p
         self.lines += ["", "    .data", "    .balign 4", "fx_vars:"]
-        for v, value in zip(p.variables, p.values):
+        for v, value in zip(p.variables, p.values, strict=True):
             self.ins(f".word {value}", v.name)
         for tag in PROFILE_TAGS:
             for what in ("cycle", "instret"):
@@ -355,7 +355,8 @@ class Codegen:
         self.store("a0", op.dst)
 
     def op_recip(self, op: ir.Recip) -> None:
-        self.lines.append(f"# {op.dst.name}, {op.exponent.name} = 2^30 / top 15 bits of {op.a.name}")
+        self.lines.append(f"# {op.dst.name}, {op.exponent.name} = 2^30 / top 15 bits of "
+                          f"{op.a.name}")
         self.load("a0", op.a)
         self.ins("call fx_recip")
         self.store("a0", op.dst)

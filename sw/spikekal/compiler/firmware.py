@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from spikekal.asm import assemble
+from spikekal.asm import Program, assemble
 from spikekal.compiler.codegen import Codegen
 from spikekal.fixedpoint import ir
 from spikekal.memory_map import DEFAULT_RAM_SIZE
@@ -16,7 +16,7 @@ class Firmware:
     and the fixed-point program it came from."""
 
     source: str
-    linked: object
+    linked: Program
     program: ir.Program
 
     @property

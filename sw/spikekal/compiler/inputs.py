@@ -19,9 +19,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--steps", type=int, help="filter steps (default: the whole run)")
     parser.add_argument("--obs", metavar="FILE.csv",
                         help="your observations instead of the scenario's (spikekal filter's CSV)")
-    parser.add_argument("--dt", type=float, help="with --obs: time step in s (default: the t column)")
-    parser.add_argument("--q", type=float, help="with --obs: process-noise level the filters assume")
-    parser.add_argument("--r", type=float, help="with --obs: observation-noise std the filters assume")
+    parser.add_argument("--dt", type=float,
+                        help="with --obs: time step in s (default: the t column)")
+    parser.add_argument("--q", type=float,
+                        help="with --obs: process-noise level the filters assume")
+    parser.add_argument("--r", type=float,
+                        help="with --obs: observation-noise std the filters assume")
 
 
 def scenario_from(args):
@@ -37,7 +40,8 @@ def scenario_from(args):
             raise UserError(f"--seed must be >= 0, got {args.seed}")
         scenario = make(args.scenario, args.seed)
         if args.steps is not None and args.steps > scenario.T:
-            raise UserError(f"--steps {args.steps}: scenario {args.scenario} has {scenario.T} steps")
+            raise UserError(f"--steps {args.steps}: scenario {args.scenario} has "
+                            f"{scenario.T} steps")
         return scenario, f"{args.scenario} seed {args.seed}"
     from spikekal.filter_csv import build_scenario, read_csv
 

@@ -1,4 +1,5 @@
-"""The software NFU: every Xnfu instruction as an RV32IM subroutine, bit for bit as the golden model.
+"""The software NFU: every Xnfu instruction as an RV32IM subroutine, bit for bit as the golden
+model.
 
 ``library(config)`` is the assembly (GNU ``as`` syntax) of the NFU state in RAM and of
 one subroutine ``nfu_soft_<key>`` per NFU instruction row; ``call(key, rd, rs1, rs2,
@@ -14,6 +15,8 @@ leaves int32 (the generator checks each one, ``_fits``); otherwise that operatio
 generated with 64-bit register pairs, so wide configurations stay exact.
 """
 from __future__ import annotations
+
+from typing import Any
 
 from spikekal.isa.table import NEURON_SCHEMA, NFU as NFU_ROWS, REGISTERS, SYNAPSE_SCHEMA, Instr
 from spikekal.nfu.config import MASK_BITS, NFUConfig
@@ -70,12 +73,12 @@ def call(key: str, rd: str | None, rs1: str, rs2: str, imm: int | None = None) -
         lines += ["mv t0, a0", "mv a0, a1", "mv a1, t0"]
     elif n1 == a0:                       # a1 first, before a0 is overwritten
         lines.append("mv a1, a0")
-        if n0 is not None:
+        if src0 is not None:
             lines.append(_move("a0", src0))
     else:
-        if n0 is not None and n0 != a0:
+        if src0 is not None and n0 != a0:
             lines.append(_move("a0", src0))
-        if n1 is not None and n1 != a1:
+        if src1 is not None and n1 != a1:
             lines.append(_move("a1", src1))
     if "imm" in ops:
         lines.append(f"li a1, {imm}")
@@ -772,7 +775,7 @@ class _Library:
         self.op(f"bne a3, a4, {col}")
 
     # ---- nfu.elig (reference.elig) ------------------------------------------------------
-    def elig_bounds(self) -> tuple[int, int]:
+    def elig_bounds(self) -> tuple[int, tuple[int, int]]:
         """The largest STDP term, and the range of e before its saturation."""
         (_, ahi), (_, thi) = self.c.unsigned_range(self.c.amp_bits), self.range["tr"]
         (elo, ehi) = self.range["e"]
@@ -785,8 +788,9 @@ class _Library:
         half = narrow and _fits(0, term + (1 << (SHIFT_MAX - 1)))
         self.function(key, """
             a0 = layer. For every pre i < pre, post j < post, with e = e[W_BASE + i, j]:
-            e = sat_e(leak(e, K_E) + spk[POST_BASE + j] * rshr(A_PLUS * tr[PRE_BASE + i], E_SHIFT)
-                                   - spk[PRE_BASE + i] * rshr(A_MINUS * tr[POST_BASE + j], E_SHIFT)).
+            e = sat_e(leak(e, K_E)
+                 + spk[POST_BASE + j] * rshr(A_PLUS * tr[PRE_BASE + i], E_SHIFT)
+                 - spk[PRE_BASE + i] * rshr(A_MINUS * tr[POST_BASE + j], E_SHIFT)).
             A row whose pre neuron did not spike takes the loop without the depression term.
             """ + ("Arithmetic: 32-bit." if narrow else
                    "Arithmetic: 64-bit pairs (this configuration's ranges need it)."))
@@ -1210,7 +1214,7 @@ def _firing(n: int) -> list[tuple]:
 
 
 # (operation, case, setup steps, measured step); a step is (key, rs1, rs2[, imm])
-CYCLE_CASES = (
+CYCLE_CASES: tuple[tuple[str, str, list[tuple], tuple[Any, ...]], ...] = (
     ("tick", "5 neurons, none spikes", _quiet(5), ("tick", 0, 5)),
     ("tick", "5 neurons, all spike", _firing(5), ("tick", 0, 5)),
     ("tick", "9 neurons, none spikes", _quiet(9), ("tick", 0, 9)),
@@ -1240,7 +1244,7 @@ def _scenario(soft: bool) -> str:
 
     lines = ["    .text", "    .globl _start", "_start:", f"    li s0, {HOST_BASE}"]
 
-    def step(key, rs1, rs2, imm=0, measure=False):
+    def step(key, rs1, rs2, imm=0, *, measure=False):
         row = ROWS[key]
         lines.extend([f"    li a0, {rs1}", f"    li a1, {rs2}"])
         if measure:
@@ -1293,7 +1297,7 @@ def cycle_table(config: NFUConfig | None = None) -> list[tuple[str, str, int, in
         measured[label] = m.host_trace
     return [(name, case, soft, nfu1, nfu8, ROWS[measured_step[0]].extra["latency"])
             for (name, case, _, measured_step), soft, nfu1, nfu8
-            in zip(CYCLE_CASES, measured["soft"], measured["nfu1"], measured["nfu8"])]
+            in zip(CYCLE_CASES, measured["soft"], measured["nfu1"], measured["nfu8"], strict=True)]
 
 
 def format_cycle_table(rows) -> str:

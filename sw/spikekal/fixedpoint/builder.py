@@ -17,6 +17,11 @@ class Builder:
         self._last_if: ir.If | None = None
 
     # ---- blocks ------------------------------------------------------------------------
+    def _append(self, op) -> None:
+        """Append ``op`` to the block being written."""
+        assert self.ops is not None, "an operation outside a block"
+        self.ops.append(op)
+
     @contextmanager
     def block(self, ops: list):
         outer, self.ops = self.ops, ops
@@ -29,7 +34,7 @@ class Builder:
     def when(self, cond: ir.Var):
         """``if cond != 0:`` the operations written inside."""
         node = ir.If(cond)
-        self.ops.append(node)
+        self._append(node)
         with self.block(node.then):
             yield
         self._last_if = node
@@ -38,6 +43,7 @@ class Builder:
     def otherwise(self):
         """The else branch of the ``when`` just closed."""
         node, self._last_if = self._last_if, None
+        assert node is not None, "otherwise() follows a when()"
         with self.block(node.orelse):
             yield
 
@@ -60,7 +66,7 @@ class Builder:
         kept = tuple(t for t in terms if not (_zero(t[0]) or _zero(t[1])))
         if base is not None and (shift < 0 or shift_var is not None):
             raise ValueError("a Dot's base needs a fixed shift >= 0")
-        self.ops.append(ir.Dot(dst, kept, shift, base, shift_var))
+        self._append(ir.Dot(dst, kept, shift, base, shift_var))
         return dst
 
     def copy(self, dst, a) -> ir.Var:
@@ -80,50 +86,50 @@ class Builder:
         return self.dot(dst, [(a, 1)], shift)
 
     def clamp(self, dst, a, lo, hi) -> ir.Var:
-        self.ops.append(ir.Clamp(dst, a, lo, hi))
+        self._append(ir.Clamp(dst, a, lo, hi))
         return dst
 
     def select(self, dst, cond, a, b) -> ir.Var:
-        self.ops.append(ir.Select(dst, cond, a, b))
+        self._append(ir.Select(dst, cond, a, b))
         return dst
 
     def compare(self, dst, a, relation: str, b) -> ir.Var:
         if relation not in ir.RELATIONS:
             raise ValueError(f"unknown relation {relation!r}")
-        self.ops.append(ir.Compare(dst, a, relation, b))
+        self._append(ir.Compare(dst, a, relation, b))
         return dst
 
     def abs(self, dst, a) -> ir.Var:
-        self.ops.append(ir.Abs(dst, a))
+        self._append(ir.Abs(dst, a))
         return dst
 
     def bitlen(self, dst, a) -> ir.Var:
-        self.ops.append(ir.Bitlen(dst, a))
+        self._append(ir.Bitlen(dst, a))
         return dst
 
     def pow2exp(self, dst, a) -> ir.Var:
-        self.ops.append(ir.Pow2Exp(dst, a))
+        self._append(ir.Pow2Exp(dst, a))
         return dst
 
     def profile(self, tag: str) -> None:
-        self.ops.append(ir.Profile(tag))
+        self._append(ir.Profile(tag))
 
     def mark(self, name: str) -> None:
-        self.ops.append(ir.Mark(name))
+        self._append(ir.Mark(name))
 
     def recip(self, dst, exponent, a) -> ir.Var:
-        self.ops.append(ir.Recip(dst, exponent, a))
+        self._append(ir.Recip(dst, exponent, a))
         return dst
 
     def nfu(self, name: str, rd=None, rs1=0, rs2=0, imm: int = 0):
-        self.ops.append(ir.Nfu(name, rd, rs1, rs2, imm))
+        self._append(ir.Nfu(name, rd, rs1, rs2, imm))
         return rd
 
     def emit(self, a) -> None:
-        self.ops.append(ir.Emit(a))
+        self._append(ir.Emit(a))
 
     def load_obs(self, dst, missing) -> None:
-        self.ops.append(ir.LoadObs(tuple(dst), missing))
+        self._append(ir.LoadObs(tuple(dst), missing))
 
 
 def _zero(a) -> bool:

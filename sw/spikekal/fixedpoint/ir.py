@@ -159,7 +159,8 @@ class LoadObs:
     missing: Var
 
 
-Op = Dot | Clamp | Select | Compare | Abs | Bitlen | Pow2Exp | Recip | If | Nfu | Emit | Profile | LoadObs
+Op = (Dot | Clamp | Select | Compare | Abs | Bitlen | Pow2Exp | Recip | If | Nfu | Emit | Profile
+      | LoadObs)
 
 
 @dataclass

@@ -20,7 +20,8 @@ from spikekal.config import NetworkConfig
 from spikekal.cost import KalmanCost
 from spikekal.fixedpoint import ir
 from spikekal.fixedpoint.builder import Builder
-from spikekal.fixedpoint.linalg import Form, Materializer, matmul, negate, product, sym, times, transpose
+from spikekal.fixedpoint.linalg import (Form, Materializer, Sym, matmul, negate, product, sym,
+                                        times, transpose)
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
 from spikekal.scenarios.models import BETA, LORENZ_A0, LORENZ_B, RHO, SIGMA, TAYLOR_TERMS
@@ -78,7 +79,8 @@ class _Kernels:
         self.mat = Materializer(self.b)
         self.n, self.m = scenario.n, scenario.m
         if self.m > 3:
-            raise ValueError(f"the fixed-point teacher inverts S by its adjugate: m <= 3, got {self.m}")
+            raise ValueError(f"the fixed-point teacher inverts S by its adjugate: m <= 3, "
+                             f"got {self.m}")
         self.lorenz = scenario.nonlinear
         self.H = [[float(v) for v in row] for row in np.asarray(scenario.H, dtype=float)]
         self.elements = list(cfg.gain_elements)
@@ -141,7 +143,7 @@ class _Kernels:
         b.load_obs(z, missing)
         self.xh = [self.var(f"xh[{i}]", "state") for i in range(n)]
         training = self.flag("training", self.t, "lt", cfg.n_train) if spike else None
-        if spike:
+        if training is not None:
             with b.when(training):
                 self._teacher_prior()
             with b.otherwise():
@@ -155,7 +157,7 @@ class _Kernels:
         with b.when(observed):
             e = [self.mat.assign(sym(z[j]) + negate(self._h_row(j, self.xh)),
                                  self.var(f"e[{j}]", "state")) for j in range(m)]
-            if spike:
+            if training is not None:
                 self._network_step(training)
                 with b.when(training):
                     self._teacher_update(e)
@@ -230,8 +232,9 @@ class _Kernels:
     def _lorenz_jacobian(self):
         """(J, F(x)): F(x) and dF/dx1 by Horner on matrices, J = F + (dF/dx1 x) e1^T."""
         dt = self.sc.model.dt
-        eye = [[1.0 if r == c else 0.0 for c in range(3)] for r in range(3)]
-        G, dG = eye, [[0.0] * 3 for _ in range(3)]
+        eye: list[list[Sym]] = [[1.0 if r == c else 0.0 for c in range(3)] for r in range(3)]
+        zero: list[list[Sym]] = [[0.0] * 3 for _ in range(3)]
+        G, dG = eye, zero
         for j in range(TAYLOR_TERMS, 0, -1):
             M = self._lorenz_m(j)
             dM = [[float(LORENZ_B[r, c]) * dt / j for c in range(3)] for r in range(3)]
@@ -315,12 +318,13 @@ class _Kernels:
 
     def _adjugate3(self, S):
         """Cofactors (materialised) and the determinant of a symmetric 3 x 3 matrix."""
-        cof = [[None] * 3 for _ in range(3)]
+        cof: list[list[Sym]] = [[0.0] * 3 for _ in range(3)]  # every entry is set below
         for i in range(3):
             for j in range(i, 3):
                 r = [k for k in range(3) if k != i]
                 c = [k for k in range(3) if k != j]
-                f = product(S[r[0]][c[0]], S[r[1]][c[1]]) + negate(product(S[r[0]][c[1]], S[r[1]][c[0]]))
+                f = (product(S[r[0]][c[0]], S[r[1]][c[1]])
+                     + negate(product(S[r[0]][c[1]], S[r[1]][c[0]])))
                 cof[i][j] = cof[j][i] = self.mat(f if (i + j) % 2 == 0 else negate(f),
                                                  f"cofS[{i}][{j}]", "inverse")
         det = Form()
@@ -341,9 +345,10 @@ class _Kernels:
         self.c = {el: self.var(f"c[{el}]", "gain") for el in self.outputs}
         self.knet = {el: self.var(f"knet[{el}]", "gain") for el in self.outputs}
         self.dec = {el: self.var(f"dec[{el}]", "nfu.dec") for el in self.outputs}
-        sizes = dict(zip(self.elements, cfg.gain_scale or (1.0,) * len(self.elements)))
+        sizes = dict(zip(self.elements, cfg.gain_scale or (1.0,) * len(self.elements), strict=True))
         self.neg_alpha = {el: self.var(f"neg_alpha[{el}]", "integer",
-                                       0 if el in odd else -alpha_of(sizes[el])) for el in self.outputs}
+                                       0 if el in odd else -alpha_of(sizes[el]))
+                          for el in self.outputs}
         self.sumsq = {el: self.var(f"sumsq[{el}]", "gain.squares") for el in self.out_odd}
         self.a_on = self.var("a_on", "integer")
         self.sigma = self.var("sigma", "integer", 1)
@@ -356,7 +361,7 @@ class _Kernels:
     def layers(self):
         """(layer, pre_base, pre_count, post neurons, w_base): even outputs take the state
         inputs and the bias neuron, odd outputs the state inputs alone."""
-        layers = []
+        layers: list[tuple] = []
         if self.out_even:
             layers.append((len(layers), 0, self.n_in, [self.neuron[e] for e in self.out_even], 0))
         if self.out_odd:
@@ -424,7 +429,8 @@ class _Kernels:
         """knet_j = a_j dec_j 2^-k_dec in the gain's format (0 until the slopes are set)."""
         shift = self.cfg.q_dec + self.cfg.k_dec - self.cfg.q_k
         for el in self.outputs:
-            self.b.dot(self.knet[el], [(self.dec[el], self.a_on)], shift, shift_var=self.neg_alpha[el])
+            self.b.dot(self.knet[el], [(self.dec[el], self.a_on)], shift,
+                       shift_var=self.neg_alpha[el])
 
     def _apply_network_gain(self, e):
         """After the teacher: K_j = p_j clamp(knet_j + c_j, box), then the posterior."""
@@ -480,7 +486,8 @@ class _Kernels:
                 threshold = cfg.n_settle * 4.0 ** alpha * 2.0 ** cfg.q_sq / 4
                 if threshold >= ir.INT32_MAX:
                     break
-                above = self.flag(f"alpha_above[{el}][{alpha}]", self.sumsq[el], "gt", int(threshold))
+                above = self.flag(f"alpha_above[{el}][{alpha}]", self.sumsq[el], "gt",
+                                  int(threshold))
                 b.add(count, count, above)
             b.dot(self.neg_alpha[el], [(count, 1, -1), (-ALPHA_RANGE[0], 1)])
         b.copy(self.a_on, 1)
@@ -493,7 +500,8 @@ class _Kernels:
         teacher's last gain."""
         cfg, b, m = self.cfg, self.b, self.m
         for el in self.outputs:
-            kp = b.dot(self.var(f"box_k[{el}]", "gain"), [(self.K[el // m][el % m], self._parity(el))])
+            kp = b.dot(self.var(f"box_k[{el}]", "gain"),
+                       [(self.K[el // m][el % m], self._parity(el))])
             small = b.scale(self.var(f"box_small[{el}]", "gain"), kp, cfg.k_box)
             big = b.scale(self.var(f"box_big[{el}]", "gain"), kp, -cfg.k_box)
             positive = self.flag(f"box_pos[{el}]", kp, "ge", 0)
@@ -638,7 +646,8 @@ class _Kernels:
             trace = Form()
             for el in block:
                 trace = trace + sym(self.N[(el, el)])
-            ridge = self.mat(trace.scaled(2.0 ** -cfg.k_pem_ridge / size), f"ridge[{tag}]", "normaliser")
+            ridge = self.mat(trace.scaled(2.0 ** -cfg.k_pem_ridge / size), f"ridge[{tag}]",
+                             "normaliser")
             Nr = [[self.N[(a, c)] for c in block] for a in block]
             for i in range(size):
                 Nr[i][i] = self.mat(sym(Nr[i][i]) + sym(ridge), f"Nr[{tag}][{i}]", "normaliser")
@@ -657,7 +666,8 @@ class _Kernels:
                     # products normaliser x normaliser; size 1: g times 2^q_n
                     terms = [(a, c2, s) if s < 0 else (a, c2) for a, c2, s in u.quad]
                     terms += [(v, int(round(c2 * 2.0 ** cfg.q_n))) for v, c2 in u.lin]
-                    d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k, shift_var=shift)
+                    d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
+                              shift_var=shift)
                     b.clamp(d, d, -step_max, step_max)
                     b.add(self.c[el], self.c[el], d)
                     lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])

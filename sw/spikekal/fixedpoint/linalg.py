@@ -50,9 +50,9 @@ def sym(x: Sym) -> Form:
 
 def product(a: Sym, b: Sym) -> Form:
     """The form of a * b."""
-    if isinstance(a, ir.Var) and isinstance(b, ir.Var):
-        return Form(quad=[(a, b, 1)])
     if isinstance(a, ir.Var):
+        if isinstance(b, ir.Var):
+            return Form(quad=[(a, b, 1)])
         return Form(lin=[(a, float(b))]) if b != 0 else Form()
     if isinstance(b, ir.Var):
         return Form(lin=[(b, float(a))]) if a != 0 else Form()
@@ -89,7 +89,7 @@ def matmul(A, B) -> list[list[Form]]:
 
 
 def transpose(A):
-    return [list(col) for col in zip(*A)]
+    return [list(col) for col in zip(*A, strict=True)]
 
 
 class Materializer:
@@ -132,7 +132,8 @@ class Materializer:
         pq = formats.pop() if formats else q_dst + CONSTANT_BITS
         shift = pq - q_dst
         if shift < 0:
-            raise ValueError(f"{name}: the products' format {pq} is finer than the result's {q_dst}")
+            raise ValueError(f"{name}: the products' format {pq} is finer than the result's "
+                             f"{q_dst}")
         terms = [(a, b, s) if s < 0 else (a, b) for a, b, s in f.quad]
         for v, c in f.lin:
             scaled = c * 2.0 ** (pq - self.q(v))
@@ -148,7 +149,7 @@ class Materializer:
         return dst
 
     def matrix(self, forms, name: str, quantity: str, symmetric: bool = False):
-        out = [[0.0] * len(forms[0]) for _ in forms]
+        out: list[list[Sym]] = [[0.0] * len(forms[0]) for _ in forms]
         for i, row in enumerate(forms):
             for j, f in enumerate(row):
                 if symmetric and j < i:

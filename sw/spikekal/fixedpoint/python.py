@@ -10,6 +10,8 @@ them. Per quantity the run counts saturations and keeps the largest magnitude st
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
 
 from spikekal.fixedpoint import ir
 from spikekal.isa.encoding import encode
@@ -96,12 +98,14 @@ class Compiled:
         self.step = self._function("step", program.step)
         self.final = self._function("final", program.final)
 
-    def _function(self, name: str, ops) -> object:
+    def _function(self, name: str, ops) -> Callable[..., None]:
         lines = [f"def {name}(S, nfu, ctx):", "    stats = ctx.stats"]
         self._block(ops, lines, 1)
         lines.append("    return None")
-        scope = {"finish": finish, "bitlen": bitlen, "pow2exp": pow2exp, "recip": recip, "abs32": abs32,
-                 "sext32": sext32, "clamp_shift": clamp_shift, "WORD": WORD, **self.constants}
+        scope: dict[str, Any] = {
+            "finish": finish, "bitlen": bitlen, "pow2exp": pow2exp, "recip": recip,
+            "abs32": abs32, "sext32": sext32, "clamp_shift": clamp_shift, "WORD": WORD,
+            **self.constants}
         exec(compile("\n".join(lines), f"<fixed-point {name}>", "exec"), scope)
         return scope[name]
 

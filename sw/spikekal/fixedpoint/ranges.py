@@ -24,7 +24,7 @@ def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None) -> dict:
 
     out = {}
     for name in scenarios:
-        table = {}
+        table: dict[str, dict] = {}
         for seed in range(seeds):
             if progress:
                 progress(f"{name} seed {seed}")
