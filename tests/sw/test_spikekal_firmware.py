@@ -170,9 +170,9 @@ def test_compile_writes_an_elf_and_readable_assembly(tmp_path, capsys):
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    # 25,000 observation rows are 300 KB of table: past the 256 KiB RAM
-    (tmp_path / "long.csv").write_text("t,x,y\n" + "".join(f"{t / 100},{t % 7},{t % 5}\n"
-                                                           for t in range(25_000)))
+    if "long.csv" in argv:      # 22,000 observation rows are 264 KB of table: past the 256 KiB RAM
+        (tmp_path / "long.csv").write_text("t,x,y\n" + "".join(f"{t / 100},{t % 7},{t % 5}\n"
+                                                               for t in range(22_000)))
     with pytest.raises(SystemExit) as stop:
         status = main(argv)
         raise SystemExit(status)

@@ -52,14 +52,21 @@ def compile_firmware(scenario, *, steps=None, no_nfu=False, variant="spikekal", 
 
 
 def _too_big(program, no_nfu: bool, ram: int) -> str:
-    """What a firmware past the RAM needs, measured by linking it without the limit."""
+    """What a firmware past the RAM needs: the program linked with one observation row
+    and no RAM limit, plus the other rows of the table (assembling them all would take
+    as long again)."""
+    import dataclasses
+
     from spikekal.compiler.firmware import compile_program
 
-    sizes = compile_program(program, no_nfu=no_nfu, ram_size=1 << 30).sizes()
-    obs = 4 * len(program.obs) * (len(next((r for r in program.obs if r is not None), [])) + 1)
-    return (f"the firmware does not fit the {ram}-byte RAM: it needs {sum(sizes.values())} bytes "
-            f"(code {sizes['text']}, data {sizes['data']}, of which the observation table "
-            f"{obs} for {program.steps} steps); use fewer steps (--steps)")
+    one = dataclasses.replace(program, obs=program.obs[:1], steps=1)
+    sizes = compile_program(one, no_nfu=no_nfu, ram_size=1 << 30).sizes()
+    row = 4 * (len(next((r for r in program.obs if r is not None), [])) + 1)
+    table = row * len(program.obs)
+    total = sum(sizes.values()) + table - row
+    return (f"the firmware does not fit the {ram}-byte RAM: it needs about {total} bytes "
+            f"(code {sizes['text']}, the observation table {table} for {program.steps} "
+            f"steps); use fewer steps (--steps)")
 
 
 def run(args) -> int:
