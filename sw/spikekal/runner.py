@@ -31,6 +31,7 @@ HELP = ("run Spike-Kal as firmware on the ISS or the RTL and check it bit for bi
         "golden model")
 ENGINES = ("iss", "pysim", "verilator")
 CONTEXT_ROWS = 12            # commit-trace rows shown before a divergence
+PROGRESS_SECONDS = 10.0      # a slow engine's progress line at most this often
 
 
 def add_arguments(parser) -> None:
@@ -91,7 +92,7 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     rows: list[tuple] | None = [] if trace else None
-    outcome, words = _engine(engine)(firmware, nfu, rows)
+    outcome, words = _engine(engine)(firmware, nfu, rows, _StepCounter(engine, golden.layout, say))
     say(f"{engine}: {outcome.instret} instructions, {outcome.cycles} cycles "
         f"({time.monotonic() - started:.1f} s)")
     if outcome.reason.value != "exit" or outcome.code != 0:
@@ -104,13 +105,31 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
                       _costs(profile, golden, cfg, outcome, firmware, no_nfu), rows=rows)
 
 
+class _StepCounter:
+    """Progress of a slow engine: ``host(words)`` after each host-trace write; a line
+    every PROGRESS_SECONDS naming the steps done."""
+
+    def __init__(self, engine: str, layout, say):
+        self.engine, self.layout, self.say = engine, layout, say
+        self.start = self.last = time.monotonic()
+
+    def __call__(self, words) -> None:
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_SECONDS:
+            self.last = now
+            done = min(len(words) // self.layout.per_step, self.layout.steps)
+            self.say(f"{self.engine}: step {done} of {self.layout.steps} "
+                     f"({now - self.start:.0f} s)")
+
+
 def _engine(name: str):
-    """(firmware, nfu config, rows or None) -> (Outcome, host trace words) for an engine."""
+    """(firmware, nfu config, rows or None, progress) -> (Outcome, host trace words) for
+    an engine; pysim, the slow one, reports progress through the host trace."""
     from spikekal.memory_map import DEFAULT_RAM_SIZE
 
     limit = 2_000_000_000
 
-    def iss(fw, nfu, rows):
+    def iss(fw, nfu, rows, progress):
         from spikekal.iss import Machine, run
         from spikekal.nfu.golden import NFU
 
@@ -118,19 +137,21 @@ def _engine(name: str):
         machine.load(fw.entry, fw.segments)
         return run(machine, limit, rows), list(machine.host_trace)
 
-    def rtl(simulate):
-        def go(fw, nfu, rows):
-            return simulate(fw.entry, fw.segments, ram_size=DEFAULT_RAM_SIZE, nfu=nfu,
-                            max_insns=limit, trace=rows)
-        return go
-
     if name == "iss":
         return iss
     if name == "pysim":
-        from spikekal.hw.pysim_engine import simulate
-        return rtl(simulate)
-    from spikekal.hw.verilator.model import simulate
-    return rtl(simulate)
+        from spikekal.hw.pysim_engine import simulate as pysim
+
+        def on_pysim(fw, nfu, rows, progress):
+            return pysim(fw.entry, fw.segments, ram_size=DEFAULT_RAM_SIZE, nfu=nfu,
+                         max_insns=limit, trace=rows, host=progress)
+        return on_pysim
+    from spikekal.hw.verilator.model import simulate as verilator
+
+    def on_verilator(fw, nfu, rows, progress):
+        return verilator(fw.entry, fw.segments, ram_size=DEFAULT_RAM_SIZE, nfu=nfu,
+                         max_insns=limit, trace=rows)
+    return on_verilator
 
 
 def first_divergence(expected, got, layout, cfg, rows) -> dict | None:

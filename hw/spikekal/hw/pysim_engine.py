@@ -51,11 +51,12 @@ class PysimRun:
 
 
 def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
-        console=None, stop=None, horizon=None) -> PysimRun:
+        console=None, host=None, stop=None, horizon=None) -> PysimRun:
     """Simulate ``soc`` until it halts, ``stop(record)`` is true, or ``max_cycles`` cycles.
 
     ``vcd`` (a path or an open text file) receives a waveform of every signal.
-    ``console(byte)`` is called for each console write as it happens; ``stop`` sees
+    ``console(byte)`` is called for each console write as it happens, ``host(words)``
+    with the host trace so far after each trace write (progress of long runs); ``stop`` sees
     every retirement record first (a record it stops at is not kept and its console
     byte is not printed; ``result.stopped`` is that record); ``keep_retired`` False
     keeps only the halting record (for long runs), and then, unless ``stop`` is
@@ -97,6 +98,8 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
                     console(byte)
             if trace_valid:
                 result.trace.append(word)
+                if host is not None:
+                    host(result.trace)
             cycle += 1
             if raw & 1 and halt:
                 result.halt = result.retired[-1]
@@ -149,14 +152,15 @@ def outcome(result: PysimRun, max_cycles: int | None = None) -> Outcome:
 
 def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None,
              max_insns: int, max_cycles: int | None = None, vcd: str | None = None,
-             console=None, trace=None) -> tuple[Outcome, list[int]]:
+             console=None, trace=None, host=None) -> tuple[Outcome, list[int]]:
     """Run a program image on the SoC: (Outcome, host trace words).
 
     ``segments`` are ``(addr, bytes)``; ``nfu`` the NFU's configuration (None: no
     NFU). Same limits as the ISS: stops before the first instruction that would start
     at or after ``max_cycles``, or after ``max_insns`` instructions. ``vcd`` is a file
     to write a waveform to; ``console(byte)`` sees each console byte as it is
-    written; ``trace.append(row)`` each commit-trace row. A misaligned entry point is
+    written; ``host(words)`` the host trace so far after each of its writes;
+    ``trace.append(row)`` each commit-trace row. A misaligned entry point is
     the ISS's outcome for it.
     """
     if entry & 3:  # the core cannot even be reset there; the ISS's outcome for it
@@ -178,8 +182,8 @@ def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None,
 
     with _open_vcd(vcd) as vcd_file:
         soc = SoC(entry, segments, ram_size=ram_size, nfu=nfu)
-        result = run(soc, 1 << 62, vcd=vcd_file, keep_retired=False, console=console, stop=stop,
-                     horizon=None if trace is not None else horizon)
+        result = run(soc, 1 << 62, vcd=vcd_file, keep_retired=False, console=console, host=host,
+                     stop=stop, horizon=None if trace is not None else horizon)
     return outcome(result, max_cycles), result.trace
 
 
