@@ -113,18 +113,15 @@ def test_trace_words_are_x_and_the_gain_elements_per_step_then_the_learnt_state(
 
 
 def test_formats_are_fields_of_the_network_configuration():
-    cfg = config_for(make("lorenz", 0))
-    program = run_golden(make("lorenz", 0), cfg, steps=2).program
+    scenario = make("lorenz", 0)
+    cfg = config_for(scenario)
+    run = run_golden(scenario, cfg, steps=2)
+    program = run.program
     assert program.quantities["state"] == cfg.q_x and program.quantities["gain"] == cfg.q_k
     assert program.quantities["nfu.v"] == cfg.q_v and program.quantities["psi"] == cfg.q_psi
-    narrower = config_for(make("lorenz", 0), q_k=22)
-    other = run_golden(make("lorenz", 0), narrower, steps=2)
+    other = run_golden(scenario, config_for(scenario, q_k=22), steps=2)
     assert other.program.quantities["gain"] == 22
-    assert other.words != program_words(cfg)
-
-
-def program_words(cfg):
-    return run_golden(make("lorenz", 0), cfg, steps=2).words
+    assert other.words != run.words
 
 
 def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
