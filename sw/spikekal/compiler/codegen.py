@@ -5,7 +5,11 @@ operation loads its operands, computes in temporaries and stores its result, so 
 code follows the program one operation at a time, each under a comment that names
 it. A ``Dot`` accumulates in a1:a0 (64 bits: ``mul``/``mulh`` and a carry per term,
 a shift for a constant power of two, an add for +-1), rounds and shifts (a subroutine
-for a shift known only at run time) and saturates to 32 bits. Registers: s4 the
+for a shift known only at run time) and saturates to 32 bits. A Dot that cannot wrap
+in 64 bits is cheaper: terms with a coefficient that is a multiple of 2^shift are added
+after the shift, and a copy, -a, a + k or a +- b is computed in 32 bits with an
+overflow test (``_split``; tests/sw/test_codegen_ops.py checks every shape against the
+golden executor on edge values). Registers: s4 the
 observation row, s5 the steps left, s6 the host trace port; the subroutines use
 a0-a3, t0-t6 and ra only.
 """
@@ -141,15 +145,113 @@ class Codegen:
                            for t in op.terms)
         base = f"{op.base.name}<<{op.shift} + " if op.base is not None else ""
         self.lines.append(f"# {op.dst.name} = sat(rshr({base}{terms or '0'}, {shift}))")
+        split = _split(op)
+        if split is None:
+            self._accumulate_terms(op.terms, op.base, op.shift)
+            self._round_shift(op.shift, op.shift_var)
+            self._saturate()
+        else:
+            exact, k, rest = split
+            self._dot_split(exact, k, rest, op.shift)
+        self.store("a0", op.dst)
+
+    def _dot_split(self, exact, k: int, rest, shift: int) -> None:
+        """a0 = sat32(sum c a + k + rshr(rest, shift)) for a Dot that cannot wrap: the
+        terms whose coefficient is a multiple of 2^shift are added after the shift (exact),
+        and sums of one or two words in 32 bits when nothing else is left."""
+        if not rest:
+            if self._small_sum(exact, k):
+                return
+            self._accumulate_terms(tuple(exact) + (((k, 1),) if k else ()), None, 0)
+            self._saturate()
+            return
+        self._accumulate_terms(rest, None, 0)
+        if len(exact) == 1 and not k and exact[0][1] in (1, -1) and _fits_after(rest, shift):
+            self._round_shift(shift, None, low_only=True)
+            a, c = exact[0]
+            if c > 0:                        # a + r
+                self.ins("mv t1, a0")
+                self.load("t0", a)
+            else:                            # r - a
+                self.ins("mv t0, a0")
+                self.load("t1", a)
+            self._add32(c > 0)
+            return
+        self._round_shift(shift, None)
+        for a, c in exact:
+            self._term(a, c, False, True)
+        if k:
+            self.ins(f"li t4, {_lo32(k)}")
+            self.ins(f"li t5, {_hi32(k)}")
+            self._accumulate(True, negative=False)
+        self._saturate()
+
+    def _small_sum(self, exact, k: int) -> bool:
+        """a0 = a constant, a copy, -a, a + k, a + b or a - b (saturating, 32 bits), if the
+        sum is one of these; else False and nothing emitted."""
+        signs = [c for _, c in exact]
+        if not exact:
+            self.ins(f"li a0, {max(min(k, ir.INT32_MAX), ir.INT32_MIN)}")
+            return True
+        if any(c not in (1, -1) for c in signs) or not ir.INT32_MIN <= k <= ir.INT32_MAX:
+            return False
+        if len(exact) == 1 and signs[0] == 1:
+            self.load("a0" if not k else "t0", exact[0][0])
+            if k:
+                self.ins(f"addi a0, t0, {k}" if -2048 <= k < 2048 else f"li t1, {k}")
+                if not -2048 <= k < 2048:
+                    self.ins("add a0, t0, t1")
+                ok = self.new_label("fits")
+                self.ins(f"bge a0, t0, {ok}" if k > 0 else f"bge t0, a0, {ok}")
+                self.ins(f"li a0, {ir.INT32_MAX if k > 0 else ir.INT32_MIN}", "saturated")
+                self.label(ok)
+            return True
+        if len(exact) == 1 and not k:                    # -a: only -INT32_MIN saturates
+            ok = self.new_label("fits")
+            self.load("t0", exact[0][0])
+            self.ins("neg a0, t0")
+            self.ins("and t1, a0, t0")
+            self.ins(f"bgez t1, {ok}")
+            self.ins(f"li a0, {ir.INT32_MAX}", "saturated")
+            self.label(ok)
+            return True
+        if len(exact) == 2 and not k and 1 in signs:
+            (a, _), (b, cb) = exact if signs[0] == 1 else exact[::-1]
+            self.load("t0", a)
+            self.load("t1", b)
+            self._add32(cb > 0)
+            return True
+        return False
+
+    def _add32(self, plus: bool) -> None:
+        """a0 = sat32(t0 + t1) (or t0 - t1), saturating on a signed overflow (the result
+        then takes t0's side: t0 and +-t1 had the same sign)."""
+        ok = self.new_label("fits")
+        self.ins("add a0, t0, t1" if plus else "sub a0, t0, t1")
+        if plus:
+            self.ins("xor t2, t0, a0")
+            self.ins("xor t3, t1, a0")
+        else:
+            self.ins("xor t2, t0, t1")
+            self.ins("xor t3, t0, a0")
+        self.ins("and t2, t2, t3")
+        self.ins(f"bgez t2, {ok}")
+        self.ins("srai t2, t0, 31")
+        self.ins(f"li a0, {ir.INT32_MAX}")
+        self.ins("xor a0, a0, t2", "saturated")
+        self.label(ok)
+
+    def _accumulate_terms(self, terms, base, shift: int) -> None:
+        """a1:a0 = base 2^shift + sum +-a b, 64 bits (products of two constants folded)."""
         started = False
-        if op.base is not None:
-            self.load("t0", op.base)
-            self._widen_shifted("t0", op.shift)
+        if base is not None:
+            self.load("t0", base)
+            self._widen_shifted("t0", shift)
             self.ins("mv a0, t0")
             self.ins("mv a1, t1")
             started = True
         constant = 0
-        for t in op.terms:
+        for t in terms:
             a, b = t[0], t[1]
             negative = len(t) == 3
             if not isinstance(a, ir.Var) and not isinstance(b, ir.Var):
@@ -167,9 +269,6 @@ class Codegen:
         if not started:
             self.ins("li a0, 0")
             self.ins("li a1, 0")
-        self._round_shift(op)
-        self._saturate()
-        self.store("a0", op.dst)
 
     def _widen_shifted(self, reg: str, shift: int) -> None:
         """t1:t0 = sext(reg) << shift (0 <= shift < 64), reg = t0."""
@@ -229,15 +328,15 @@ class Codegen:
             self.ins("add a1, a1, t5")
             self.ins("add a1, a1, t6")
 
-    def _round_shift(self, op: ir.Dot) -> None:
-        """a1:a0 = rshr(a1:a0, s), s static or by the run-time subroutine."""
-        if op.shift_var is not None:
-            self.load("a2", op.shift_var)
-            if op.shift:
-                self.ins(f"addi a2, a2, {op.shift}")
+    def _round_shift(self, s: int, shift_var: ir.Var | None, low_only: bool = False) -> None:
+        """a1:a0 = rshr(a1:a0, s + shift_var), s static or by the run-time subroutine
+        (``low_only``: a0 alone, for a result known to fit 32 bits)."""
+        if shift_var is not None:
+            self.load("a2", shift_var)
+            if s:
+                self.ins(f"addi a2, a2, {s}")
             self.ins("call fx_shift64")
             return
-        s = op.shift
         if s > 0:
             if s <= 31:                      # add 2^(s-1) to the low word, with its carry
                 self.ins(f"li t4, {1 << (s - 1)}")
@@ -256,10 +355,12 @@ class Codegen:
                 self.ins(f"srli a0, a0, {s}")
                 self.ins(f"slli t4, a1, {32 - s}")
                 self.ins("or a0, a0, t4")
-                self.ins(f"srai a1, a1, {s}")
+                if not low_only:
+                    self.ins(f"srai a1, a1, {s}")
             else:
                 self.ins(f"srai a0, a1, {s - 32}")
-                self.ins("srai a1, a1, 31")
+                if not low_only:
+                    self.ins("srai a1, a1, 31")
         elif s < 0:
             k = -s
             if k < 32:
@@ -427,6 +528,57 @@ def _nfu_text(row, op) -> str:
     for name in row.operands:
         ops.append({"rd": "a0", "rs1": "a0", "rs2": "a1", "imm": str(op.imm)}[name])
     return f"{row.name} {', '.join(ops)}"
+
+
+def _split(op: ir.Dot):
+    """(exact terms (a, c), constant k, rest terms) with ``op`` = sat32(sum c a + k +
+    rshr(rest, shift)), when that is exactly the Dot: a fixed shift >= 0 and a sum that
+    cannot wrap in 64 bits (its bound below 2^63, so the golden model's wrap never
+    happens). A term whose coefficient is a multiple of 2^shift goes past the shift
+    exactly; None when the Dot has to be computed as written."""
+    s = op.shift
+    if op.shift_var is not None or s < 0:
+        return None
+    bound = (1 << (s - 1)) if s else 0
+    exact, rest, k = [], [], 0
+    if op.base is not None:
+        exact.append((op.base, 1))
+        bound += 1 << (31 + s)
+    for t in op.terms:
+        a, b = t[0], t[1]
+        sign = -1 if len(t) == 3 else 1
+        if isinstance(a, ir.Var) and isinstance(b, ir.Var):
+            rest.append(t)
+            bound += 1 << 62
+            continue
+        if not isinstance(a, ir.Var) and not isinstance(b, ir.Var):
+            c = sign * int(a) * int(b)
+            bound += abs(c)
+            if c % (1 << s):
+                rest.append((c, 1))
+            else:
+                k += c >> s
+            continue
+        v, c = (a, int(b)) if isinstance(a, ir.Var) else (b, int(a))
+        c *= sign
+        bound += abs(c) << 31
+        if c % (1 << s):
+            rest.append((v, c))
+        else:
+            exact.append((v, c >> s))
+    if bound >= 1 << 63:
+        return None
+    return exact, k, tuple(rest)
+
+
+def _fits_after(rest, s: int) -> bool:
+    """Whether rshr(sum of ``rest``, s) is a 32-bit word for every value of the words:
+    products with constants only, their bound below 2^(31 + s) - 2^(s - 1)."""
+    if s == 0 or s > 31 or any(isinstance(t[0], ir.Var) and isinstance(t[1], ir.Var)
+                               for t in rest):
+        return False
+    bound = sum(abs(int(t[1])) << 31 if isinstance(t[0], ir.Var) else abs(int(t[0])) for t in rest)
+    return bound + (1 << (s - 1)) < (1 << (31 + s)) - (1 << s)
 
 
 def _name(a) -> str:
