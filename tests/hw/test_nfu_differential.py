@@ -11,12 +11,12 @@ from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
-DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES
+DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES (1 and 8)
 SLOW_OPS = 25_000       # 50,000 per LANES
 
 
 @pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
-@pytest.mark.parametrize("lanes", LANES)
+@pytest.mark.parametrize("lanes", [1, 8])      # every LANES in the slow test below
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes

@@ -6,11 +6,11 @@ from fractions import Fraction
 
 import pytest
 
+from tests.support.lanes import LANES
 from spikekal.hw.nfu.testbench import op, run_differential, suite_configs
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
 
-LANES = (1, 2, 4, 8)
 WORD = 0xFFFFFFFF
 VMAX, VMIN = (1 << 23) - 1, -(1 << 23)
 

@@ -2,13 +2,13 @@
 with the effective counts worked out here from the operands and the range rules."""
 import pytest
 
+from tests.support.lanes import LANES
 from spikekal.hw.nfu.testbench import RandomOps, op, run_gateware, suite_configs
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE
 
-LANES = (1, 2, 4, 8)
 
 
 def effective_counts(config, cfg, operation):

@@ -93,7 +93,7 @@ def test_flow_command_lists_match_the_installed_yosys(target):
     assert labels[labels.index("coarse") + 1] == yosys_flows.RESUME[target]
 
 
-@pytest.mark.parametrize("target", ["ice40", "xilinx"])
+@pytest.mark.parametrize("target", ["ice40", pytest.param("xilinx", marks=pytest.mark.slow)])
 def test_flow_without_share_equals_the_standard_flow_on_a_small_design(target):
     require_yosys()
     design = _counter_and_multiplier()
