@@ -77,6 +77,10 @@ class NetworkConfig:
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
+    pem_every: int = 1           # D: normaliser, variance and block steps every D-th step
+                                 # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient
+                                 # summed over the D steps
+    pem_stagger: bool = False    # channel j's block step at steps = j (mod D), not all at 0
     # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
     # q_x, q_p, q_psi, q_n, q_s follow the data (spikekal.fixedpoint.formats.derive)
     q_x: int = 16                # state, prior, observation, innovation
@@ -94,8 +98,10 @@ class NetworkConfig:
     q_sq: int = 16               # squares of the teacher's gain (the odd read-out size)
 
     def __post_init__(self):
-        if not isinstance(self.adapt, bool):
-            raise UserError(f"config field adapt must be true or false, got {self.adapt!r}")
+        for name in ("adapt", "pem_stagger"):
+            if not isinstance(getattr(self, name), bool):
+                raise UserError(f"config field {name} must be true or false, got "
+                                f"{getattr(self, name)!r}")
         _check_int(self, "n_state", 1, 16)
         _check_int(self, "n_obs", 1, 16)
         _check_int(self, "ticks", 1, 256)
@@ -112,6 +118,11 @@ class NetworkConfig:
         _check_int(self, "n_train", 1, 1_000_000)
         _check_int(self, "pem_warmup", 0, 1_000_000)
         _check_int(self, "pem_t0", 0, 1_000_000)
+        every_max = 2 ** self.k_pem_lambda
+        _check_int(self, "pem_every", 1, every_max)
+        if self.pem_every & (self.pem_every - 1):
+            raise UserError(f"config field pem_every must be a power of two in [1, "
+                            f"{every_max}] (2^k_pem_lambda), got {self.pem_every}")
         _check_int(self, "n_settle", 0, self.n_train)
         _check_int(self, "parity_state", -1, self.n_state - 1)
         _check_float(self, "v_th", 1e-6, 1e6)

@@ -128,6 +128,47 @@ def test_sensitivities_match_finite_differences(name, K):
                                    err_msg=f"{name} element {el}")
 
 
+@pytest.mark.parametrize("stagger", [False, True])
+def test_decimated_step_is_the_block_solve_of_the_summed_gradient(stagger):
+    # D = 4: every step returns None but the due ones; a due channel's step is
+    # mu N_B^-1 (sum of its g since its last step, after the warm-up), clamped at
+    # 4 pem_step_max, N from the due steps' Psi alone with the forgetting 1 - 4 2^-k
+    scenario = make("linear", 2, steps=80)
+    K = np.array([[0.3, 0.0], [0.0, 0.25], [1.5, 0.0], [0.0, 1.2]])
+    elements = (0, 3, 4, 7)
+    D, k_lambda, k_mu = 4, 5, 3
+    cfg = NetworkConfig(n_state=4, n_obs=2, gain_elements=elements, adapted_elements=elements,
+                        pem_warmup=16, pem_outlier=1e3, k_pem_lambda=k_lambda, k_pem_mu=k_mu,
+                        k_pem_ridge=15, pem_step_max=0.5, pem_every=D, pem_stagger=stagger)
+    adapter = PredictionErrorAdapter(cfg, scenario.H)
+    lam = 1 - D * 2.0 ** -k_lambda
+    phase = [0, 1] if stagger else [0, 0]
+    blocks = [np.array([0, 2]), np.array([1, 3])]          # elements of channel 0, 1
+    N = [np.zeros((2, 2)), np.zeros((2, 2))]
+    g_sum = np.zeros(4)
+    x = np.array(scenario.x0, dtype=float)
+    for t, z in enumerate(scenario.obs, start=1):
+        adapter.predict(scenario.model.F)
+        xh = scenario.model.f(x)
+        e = z - scenario.H @ xh
+        Psi = adapter.psi @ scenario.H.T
+        if t > 16:
+            g_sum += Psi @ e
+        d = adapter.step(e, K, np.ones(4), since_teacher=5)
+        due = [t % D == p for p in phase]
+        assert (d is None) == (not any(due)), t
+        for j, B in enumerate(blocks):
+            if due[j]:
+                N[j] = lam * N[j] + (1 - lam) * Psi[B] @ Psi[B].T
+                ridged = N[j] + 2.0 ** -15 * np.trace(N[j]) / 2 * np.eye(2)
+                want = np.clip(2.0 ** -k_mu * block_solve(ridged, g_sum[B]), -2.0, 2.0)
+                np.testing.assert_allclose(d[B], want, rtol=1e-12, err_msg=f"step {t}")
+                g_sum[B] = 0.0
+            elif d is not None:
+                assert not d[B].any()
+        x = xh + K @ e
+
+
 # ---- the filter ----------------------------------------------------------------------------
 
 def test_state_follows_the_teacher_during_training_and_the_network_after():
@@ -211,6 +252,9 @@ def test_decoder_only_has_no_network_and_unknown_variant_is_refused():
     ("odd_elements", (0,), "parity_state must name a state"),
     ("state_inputs", (4,), r"state_inputs must be distinct integers in \[0, 3\]"),
     ("input_range", (1.0,), "input_range needs one value per state input"),
+    ("pem_every", 3, r"pem_every must be a power of two in \[1, 256\]"),
+    ("pem_every", 512, r"pem_every must be an integer in \[1, 256\]"),
+    ("pem_stagger", 1, "pem_stagger must be true or false"),
 ])
 def test_config_validation_names_the_field_and_range(field, value, message):
     good = dict(n_state=4, n_obs=2, gain_elements=(0, 3))

@@ -111,7 +111,7 @@ class SpikeKal:
         if self.adapter is not None:
             since = None if self.training else self.t - self.cfg.n_train
             step = self.adapter.step(dy, self.K, parity[self._adapted], since)
-            if not self.training:
+            if step is not None and not self.training:
                 self._adapt(step)
         self.x = x
         self._next_step()

@@ -536,6 +536,9 @@ class _Kernels:
         self.blocks = [block for block in self.blocks if block]
         if any(len(block) > 2 for block in self.blocks):
             raise ValueError("the fixed-point adaptation solves blocks of at most 2 elements")
+        if cfg.pem_every != 1 or cfg.pem_stagger:
+            raise ValueError("the fixed-point adaptation steps every step (pem_every 1, "
+                             "pem_stagger false)")
         self.N = {}
         for block in self.blocks:
             for ia, a in enumerate(block):

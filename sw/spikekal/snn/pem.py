@@ -14,6 +14,15 @@ adjugate over the determinant rounded to a power of two: no division. Guards:
 innovation outliers are not learnt from, and each element moves at most
 ``pem_step_max`` per step (the filter also keeps K inside a box around the teacher's
 gain).
+
+Decimation (``pem_every`` = D, a power of two): the sensitivities, the gradient and the
+outlier test run every step, the gradient is summed over D steps, and every D-th step
+each channel updates its normaliser block (from that step's Psi) and innovation
+variance (from the mean e^2 of the D steps) with the forgetting of D steps,
+``1 - D 2^-k``, and takes its block step with the summed gradient and ``mu`` unchanged
+(so the adaptation moves as far per D steps as D single steps would), clamped at
+``D pem_step_max``. ``pem_stagger`` gives channel j the phase j mod D, so a step does at
+most one block's solve when D >= m.
 """
 from __future__ import annotations
 
@@ -69,14 +78,21 @@ class PredictionErrorAdapter:
         self.state = self.elements // m           # psi row r gets e_j at state i
         self.obs = self.elements % m
         self.blocks = [np.flatnonzero(self.obs == j) for j in range(m) if (self.obs == j).any()]
+        self.block_channel = [int(self.obs[B[0]]) for B in self.blocks]
         self.k_mu, self.t0 = cfg.k_pem_mu, cfg.pem_t0
-        self.lam = 1.0 - 2.0 ** -cfg.k_pem_lambda
+        self.every = cfg.pem_every
+        every_shift = cfg.pem_every.bit_length() - 1
+        self.lam = 1.0 - 2.0 ** -(cfg.k_pem_lambda - every_shift)   # D steps' forgetting
         self.ridge = 2.0 ** -cfg.k_pem_ridge
-        self.warmup, self.step_max, self.outlier = cfg.pem_warmup, cfg.pem_step_max, cfg.pem_outlier
+        self.warmup, self.outlier = cfg.pem_warmup, cfg.pem_outlier
+        self.step_max = cfg.pem_step_max * cfg.pem_every
+        self.phase = np.arange(m) % cfg.pem_every if cfg.pem_stagger else np.zeros(m, dtype=int)
         self.psi = np.zeros((size, n))            # d xh / d K_el of the prior
         self._pending = np.zeros((size, n))       # the same for the last posterior
         self.norm = np.zeros((size, size))        # running Psi Psi^T
         self.var_e: np.ndarray | None = None      # running innovation variance per channel
+        self.grad = np.zeros(size)                # g summed since each block's last step
+        self.e2_sum = np.zeros(m)                 # e^2 summed since each channel's last update
         self.steps = 0
         self._rows = np.arange(size)
         self._eye_n = np.eye(n)
@@ -89,31 +105,59 @@ class PredictionErrorAdapter:
         """One observed step: e the innovation, K (n x m) the gain this step used, parity
         the read-out sign of each adapted element. ``since_teacher`` is None during the
         teacher phase (sensitivities and normaliser only), else the steps since it ended.
-        Returns the change of the decoder constants of the adapted elements."""
+        Returns the change of the decoder constants of the adapted elements, or None on a
+        step where no channel's block step is due (never when pem_every is 1)."""
         Psi = self.psi @ self.H.T                  # d(H xh)/dK_el, one row per element
         g = parity * (Psi @ e)                     # in the decoder constants' frame
-        lam = self.lam
-        self.norm = lam * self.norm + (1.0 - lam) * (Psi @ Psi.T)
-        e2 = e * e
-        var_e = e2.copy() if self.var_e is None else lam * self.var_e + (1.0 - lam) * e2
-        self.var_e = var_e
         self.steps += 1
-        d = np.zeros(len(self.elements))
-        if (since_teacher is not None and self.steps > self.warmup
-                and not np.any(e2 > self.outlier ** 2 * var_e)):
-            mu = 2.0 ** -self.k_mu
-            if self.t0:                            # a power-of-two 1/t start: no division
-                mu = max(mu, pow2_reciprocal(since_teacher + self.t0))
-            for B in self.blocks:
-                N = self.norm[np.ix_(B, B)] * np.outer(parity[B], parity[B])
-                N = N + self.ridge * np.trace(N) / len(B) * np.eye(len(B))
-                d[B] = mu * block_solve(N, g[B])
-            np.clip(d, -self.step_max, self.step_max, out=d)
+        due = self.steps % self.every == self.phase          # per channel
+        e2 = e * e
+        self._statistics(Psi, e2, due)
+        learn = since_teacher is not None and self.steps > self.warmup
+        if learn and not np.any(e2 > self.outlier ** 2 * self.var_e):
+            self.grad += g
+        d = None
+        if due.any():
+            d = np.zeros(len(self.elements))
+            if learn:
+                self._block_steps(d, due, parity, since_teacher)
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
         rows[self._rows, self.state] += e[self.obs]
         self._pending = rows
         return d
+
+    def _statistics(self, Psi: np.ndarray, e2: np.ndarray, due: np.ndarray) -> None:
+        """The due channels' innovation variance (from the mean e^2 since their last
+        update) and normaliser blocks (from this step's Psi)."""
+        lam = self.lam
+        self.e2_sum += e2
+        if self.var_e is None:
+            self.var_e = e2.copy()
+        else:
+            mean = self.e2_sum[due] * (1.0 / self.every)     # a shift: D is a power of two
+            self.var_e[due] = lam * self.var_e[due] + (1.0 - lam) * mean
+        self.e2_sum[due] = 0.0
+        if due.any():
+            outer = Psi @ Psi.T
+            for B, j in zip(self.blocks, self.block_channel, strict=True):
+                if due[j]:
+                    ix = np.ix_(B, B)
+                    self.norm[ix] = lam * self.norm[ix] + (1.0 - lam) * outer[ix]
+
+    def _block_steps(self, d: np.ndarray, due: np.ndarray, parity: np.ndarray,
+                     since_teacher: int) -> None:
+        """Into d: the due blocks' guarded Gauss-Newton steps on the summed gradient."""
+        mu = 2.0 ** -self.k_mu
+        if self.t0:                                # a power-of-two 1/t start: no division
+            mu = max(mu, pow2_reciprocal(since_teacher + self.t0))
+        for B, j in zip(self.blocks, self.block_channel, strict=True):
+            if due[j]:
+                N = self.norm[np.ix_(B, B)] * np.outer(parity[B], parity[B])
+                N = N + self.ridge * np.trace(N) / len(B) * np.eye(len(B))
+                d[B] = mu * block_solve(N, self.grad[B])
+                self.grad[B] = 0.0
+        np.clip(d, -self.step_max, self.step_max, out=d)
 
     def skip(self) -> None:
         """A step without an observation: the posterior is the prior."""
