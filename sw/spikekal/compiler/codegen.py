@@ -467,10 +467,16 @@ class Codegen:
         other, done = self.new_label("else"), self.new_label("endif")
         self.lines.append(f"# if {op.cond.name}:")
         self.load("t0", op.cond)
-        self.ins(f"bnez t0, {other}_then")
-        self.ins(f"j {other}")
-        self.label(f"{other}_then")
+        outer, self.lines = self.lines, []
         self.block(op.then)
+        then, self.lines = self.lines, outer
+        if _code_bytes(then) < BRANCH_REACH:      # a branch reaches past the block
+            self.ins(f"beqz t0, {other}")
+        else:
+            self.ins(f"bnez t0, {other}_then")
+            self.ins(f"j {other}")
+            self.label(f"{other}_then")
+        self.lines += then
         if op.orelse:
             self.ins(f"j {done}")
         self.label(other)
@@ -528,6 +534,18 @@ def _nfu_text(row, op) -> str:
     for name in row.operands:
         ops.append({"rd": "a0", "rs1": "a0", "rs2": "a1", "imm": str(op.imm)}[name])
     return f"{row.name} {', '.join(ops)}"
+
+
+BRANCH_REACH = 3600
+"""Bytes of code a conditional branch is trusted to skip (its reach is 4 KiB; the count
+below is an upper bound, so the margin covers the instructions around the block)."""
+
+
+def _code_bytes(lines: list[str]) -> int:
+    """An upper bound of the bytes the lines assemble to: 8 per instruction line (a
+    pseudo-instruction is at most two instructions)."""
+    return 8 * sum(1 for line in lines
+                   if line.startswith("    ") and not line.lstrip().startswith((".", "#")))
 
 
 def _split(op: ir.Dot):
