@@ -93,7 +93,8 @@ def _sensitivity(scenario, K, steps, elements):
         adapter.predict(model.jacobian(x))
         xh = model.f(x)
         e = z - scenario.H @ xh
-        assert not adapter.step(e, K, np.ones(len(elements)), since_teacher=5).any()
+        d = adapter.step(e, K, np.ones(len(elements)), since_teacher=5)
+        assert d is None or not d.any()              # None: no block step due
         x = xh + K @ e
     adapter.predict(model.jacobian(x))
     return adapter.psi

@@ -110,16 +110,16 @@ class PredictionErrorAdapter:
         Psi = self.psi @ self.H.T                  # d(H xh)/dK_el, one row per element
         g = parity * (Psi @ e)                     # in the decoder constants' frame
         self.steps += 1
-        due = self.steps % self.every == self.phase          # per channel
+        due = np.asarray(self.steps % self.every == self.phase)   # per channel
         e2 = e * e
-        self._statistics(Psi, e2, due)
+        var_e = self._statistics(Psi, e2, due)
         learn = since_teacher is not None and self.steps > self.warmup
-        if learn and not np.any(e2 > self.outlier ** 2 * self.var_e):
+        if learn and not np.any(e2 > self.outlier ** 2 * var_e):
             self.grad += g
         d = None
         if due.any():
             d = np.zeros(len(self.elements))
-            if learn:
+            if since_teacher is not None and learn:
                 self._block_steps(d, due, parity, since_teacher)
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
@@ -127,16 +127,18 @@ class PredictionErrorAdapter:
         self._pending = rows
         return d
 
-    def _statistics(self, Psi: np.ndarray, e2: np.ndarray, due: np.ndarray) -> None:
+    def _statistics(self, Psi: np.ndarray, e2: np.ndarray, due: np.ndarray) -> np.ndarray:
         """The due channels' innovation variance (from the mean e^2 since their last
-        update) and normaliser blocks (from this step's Psi)."""
+        update) and normaliser blocks (from this step's Psi); returns the variance."""
         lam = self.lam
         self.e2_sum += e2
         if self.var_e is None:
-            self.var_e = e2.copy()
+            var_e = e2.copy()
         else:
+            var_e = self.var_e
             mean = self.e2_sum[due] * (1.0 / self.every)     # a shift: D is a power of two
-            self.var_e[due] = lam * self.var_e[due] + (1.0 - lam) * mean
+            var_e[due] = lam * var_e[due] + (1.0 - lam) * mean
+        self.var_e = var_e
         self.e2_sum[due] = 0.0
         if due.any():
             outer = Psi @ Psi.T
@@ -144,6 +146,7 @@ class PredictionErrorAdapter:
                 if due[j]:
                     ix = np.ix_(B, B)
                     self.norm[ix] = lam * self.norm[ix] + (1.0 - lam) * outer[ix]
+        return var_e
 
     def _block_steps(self, d: np.ndarray, due: np.ndarray, parity: np.ndarray,
                      since_teacher: int) -> None:
