@@ -77,7 +77,7 @@ class NetworkConfig:
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
-    pem_every: int = 1           # D: normaliser, variance and block steps every D-th step
+    pem_every: int = 8           # D: normaliser, variance and block steps every D-th step
                                  # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient
                                  # summed over the D steps
     pem_stagger: bool = False    # channel j's block step at steps = j (mod D), not all at 0

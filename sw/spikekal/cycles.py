@@ -32,7 +32,7 @@ class StepCost:
     adaptation: float               # cycles in the teacher-free adaptation (both of its parts)
 
 
-PARTS = {"network": ("network",), "adaptation": ("adaptation_predict", "adaptation")}
+PARTS = {"network": ("network",), "adaptation": ("adaptation",)}
 """A part of the step: the marked regions (``fx_<region>_begin`` .. ``_end``) it covers."""
 
 

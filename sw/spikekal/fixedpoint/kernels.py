@@ -13,6 +13,7 @@ the end the weights, the decoder constants and the read-out exponents.
 from __future__ import annotations
 
 import math
+from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
@@ -148,9 +149,6 @@ class _Kernels:
                 self._teacher_prior()
             with b.otherwise():
                 self._prior()
-            b.mark("adaptation_predict_begin")
-            self._sensitivity_predict()
-            b.mark("adaptation_predict_end")
         else:
             self._teacher_prior()
         observed = self.flag("observed", missing, "eq", 0)
@@ -162,20 +160,19 @@ class _Kernels:
                 with b.when(training):
                     self._teacher_update(e)
                     self._learn()
+                    self._adaptation_step(e, learning=False)
                 with b.otherwise():
                     self._apply_network_gain(e)
-                b.mark("adaptation_begin")
-                self._adaptation_step(e, training)
-                b.mark("adaptation_end")
+                    b.mark("adaptation_begin")
+                    self._adaptation_step(e, learning=True)
+                    b.mark("adaptation_end")
             else:
                 self._teacher_update(e)
         with b.otherwise():
             for i in range(n):
                 b.copy(self.x[i], self.xh[i])
             if spike:
-                for el in self.adapted:
-                    for k in self.support[el]:
-                        b.copy(self.pending[el][k], self.psi[el][k])
+                self._carry_sensitivity()
         b.add(self.t, self.t, 1)
         if spike:
             with b.when(self.flag("teacher_ends", self.t, "eq", cfg.n_train)):
@@ -413,13 +410,15 @@ class _Kernels:
             b.select(self.sigma, negative, -1, 1)
         mask = self.var("mask", "integer")
         layers = self.layers()
-        for _ in range(cfg.ticks):
-            b.nfu("nfu.tick", mask, 0, self.n_in + len(self.outputs))
-            for layer, *_ in layers:
-                b.nfu("nfu.prop", None, layer, mask)
-            with b.when(training):
-                for layer, *_ in layers:
-                    b.nfu("nfu.elig", None, layer)
+        for learning in (True, False):        # unrolled twice: with eligibility and without
+            with (b.when(training) if learning else b.otherwise()):
+                for _ in range(cfg.ticks):
+                    b.nfu("nfu.tick", mask, 0, self.n_in + len(self.outputs))
+                    for layer, *_ in layers:
+                        b.nfu("nfu.prop", None, layer, mask)
+                    if learning:
+                        for layer, *_ in layers:
+                            b.nfu("nfu.elig", None, layer)
         for el in self.outputs:
             b.nfu("nfu.get.dec", self.dec[el], self.neuron[el])
         b.mark("network_end")
@@ -437,8 +436,12 @@ class _Kernels:
         b, m = self.b, self.m
         for el in self.outputs:
             kp = b.add(self.var(f"kp[{el}]", "gain"), self.knet[el], self.c[el])
-            b.clamp(kp, kp, self.lo[el], self.hi[el])
-            b.dot(self.K[el // m][el % m], [(kp, self._parity(el))])
+            K = self.K[el // m][el % m]
+            if self._parity(el) == 1:
+                b.clamp(K, kp, self.lo[el], self.hi[el])
+            else:
+                b.clamp(kp, kp, self.lo[el], self.hi[el])
+                b.dot(K, [(kp, self._parity(el))])
         for i in range(self.n):
             f = sym(self.xh[i])
             for j in range(m):
@@ -528,17 +531,15 @@ class _Kernels:
             for _ in range(n + 1):
                 s = s | reach[:, s].any(axis=1)
             self.support[el] = [int(i) for i in np.flatnonzero(s)]
-        self.pending = {el: {k: self.var(f"pending[{el}][{k}]", "psi") for k in self.support[el]}
-                        for el in self.adapted}
         self.psi = {el: {k: self.var(f"psi[{el}][{k}]", "psi") for k in self.support[el]}
                     for el in self.adapted}
+        self.fused = {el: self._fusable(el) for el in self.adapted}
+        self.pending = {el: {k: self.var(f"pending[{el}][{k}]", "psi") for k in self.support[el]}
+                        for el in self.adapted if not self.fused[el]}
         self.blocks = [[el for el in self.adapted if el % m == j] for j in range(m)]
         self.blocks = [block for block in self.blocks if block]
         if any(len(block) > 2 for block in self.blocks):
             raise ValueError("the fixed-point adaptation solves blocks of at most 2 elements")
-        if cfg.pem_every != 1 or cfg.pem_stagger:
-            raise ValueError("the fixed-point adaptation steps every step (pem_every 1, "
-                             "pem_stagger false)")
         self.N = {}
         for block in self.blocks:
             for ia, a in enumerate(block):
@@ -547,6 +548,10 @@ class _Kernels:
         self.var_e = [self.var(f"var_e[{j}]", "covariance") for j in range(m)]
         self.var_init = self.var("var_init", "integer")
         self.pem_steps = self.var("pem_steps", "integer")
+        self.pem_phase = self.var("pem_phase", "integer")
+        self.g_sum = {el: self.var(f"g_sum[{el}]", "normaliser") for el in self.adapted}
+        self.e2_mean = [self.var(f"e2_mean[{j}]", "covariance") for j in range(m)]
+        self.var_lim = [self.var(f"var_lim[{j}]", "covariance") for j in range(m)]
         square = cfg.pem_outlier ** 2
         self.outlier_shift = int(round(math.log2(square)))
         if 2.0 ** self.outlier_shift != square:
@@ -564,17 +569,25 @@ class _Kernels:
                  mat(negate(sym(dtx1)), "js_12", "model")],
                 [mat(product(x2, dt), "js_20", "model"), dtx1, 1.0 - dt * BETA]]
 
-    def _sensitivity_predict(self):
-        """psi = J_s pending for every adapted element (its structural support only)."""
-        if not self.adapted:
-            return
-        J = self._sensitivity_transition()
-        for el in self.adapted:
-            for i in self.support[el]:
-                f = Form()
-                for k in self.support[el]:
-                    f = f + product(J[i][k], self.pending[el][k])
-                self.mat.assign(f, self.psi[el][i])
+    def _fusable(self, el) -> bool:
+        """Whether J_s is constant on the element's support with rows of two kinds:
+        identity rows, and rows with a 1 on the diagonal whose other entries fall on
+        identity rows (F of a constant-velocity model), and no H psi is a row written
+        before the last (it is read by every row). Then psi <- J_s pending is written in
+        place, one Dot per row (``_posterior_sensitivity``)."""
+        if self.lorenz:
+            return False
+        support = self.support[el]
+        J = np.asarray(self.sc.model.F, dtype=float)
+        H = np.asarray(self.sc.model.H, dtype=float)
+        identity = [i for i in support
+                    if J[i][i] == 1.0 and all(J[i][k] == 0.0 for k in support if k != i)]
+        if not all(i in identity or (J[i][i] == 1.0 and all(
+                J[i][k] == 0.0 or k in identity for k in support if k != i)) for i in support):
+            return False
+        order = identity + [k for k in support if k not in identity]
+        read = {k for j in range(self.m) for k in support if H[j][k] != 0.0}
+        return not (read & set(order[:-1]))
 
     def _h_psi(self, el):
         out = []
@@ -585,49 +598,102 @@ class _Kernels:
             out.append(self.mat(f, f"Psi[{el}][{j}]", "psi"))
         return out
 
-    def _adaptation_step(self, e, training):
-        """Gradient, normaliser, innovation variance and outlier test, the guarded block
-        step, the sensitivities of the posterior."""
+    def _adaptation_step(self, e, learning: bool):
+        """Every step: the outlier test, the gradient summed since the last block step
+        (``learning``: after the teacher) and the sensitivities of the posterior. Every
+        D-th step (``pem_every``; channel j at phase j mod D with ``pem_stagger``): the
+        channel's normaliser block and innovation variance, and (``learning``) its guarded
+        block step on the summed gradient."""
         if not self.adapted:
             return
         cfg, b, m = self.cfg, self.b, self.m
-        Psi = {el: self._h_psi(el) for el in self.adapted}
-        g = {}
-        for el in self.adapted:
-            f = Form()
-            for j in range(m):
-                f = f + product(Psi[el][j], e[j])
-            g[el] = self.mat(f, f"g[{el}]", "normaliser")
-        k = cfg.k_pem_lambda
-        product_shift = 2 * cfg.q_psi - cfg.q_n
-        for (a, c), v in self.N.items():
-            if a > c:
-                continue
-            terms = [(Psi[a][j], Psi[c][j]) for j in range(m)
-                     if isinstance(Psi[a][j], ir.Var) and isinstance(Psi[c][j], ir.Var)]
-            b.dot(v, terms + [(v, 1 << product_shift, -1)], k + product_shift, base=v)
-        first = self.flag("var_first", self.var_init, "eq", 0)
-        outlier = self.var("outlier", "integer")
-        b.copy(outlier, 0)
-        for j in range(m):
-            e2 = b.dot(self.var(f"e2[{j}]", "covariance"), [(e[j], e[j])], 2 * cfg.q_x - cfg.q_p)
-            with b.when(first):
-                b.copy(self.var_e[j], e2)
-            with b.otherwise():
-                b.dot(self.var_e[j], [(e2, 1), (self.var_e[j], 1, -1)], k, base=self.var_e[j])
-            # e^2 > outlier^2 var, tested as e^2 / outlier^2 > var (no product to saturate)
-            scaled = b.dot(self.var(f"e2_scaled[{j}]", "covariance"), [(e[j], e[j])],
-                           2 * cfg.q_x - cfg.q_p + self.outlier_shift)
-            b.add(outlier, outlier, self.flag(f"outlier[{j}]", scaled, "gt", self.var_e[j]))
-        b.copy(self.var_init, 1)
+        shift_d = cfg.pem_every.bit_length() - 1
         b.add(self.pem_steps, self.pem_steps, 1)
-        go = self.var("pem_go", "integer")
-        b.dot(go, [(self.flag("warm", self.pem_steps, "gt", cfg.pem_warmup),
-                    self.flag("inlier", outlier, "eq", 0))])
-        b.dot(go, [(go, self.flag("after_teacher", training, "eq", 0))])
-        with b.when(go):
-            self._block_steps(g)
+        due = self._due_flags()
+        Psi = {el: self._h_psi(el) for el in self.adapted}
+        e2_shift = 2 * cfg.q_x - cfg.q_p
+        e2, means = [], []
+        for j in range(m):
+            # e^2 / D; its sum over the D steps is their mean (no headroom spent)
+            e2.append(b.dot(self.var(f"e2[{j}]", "covariance"), [(e[j], e[j])], e2_shift + shift_d))
+            means.append(b.add(self.e2_mean[j], self.e2_mean[j], e2[j]) if cfg.pem_every > 1
+                         else e2[j])
+        for phase, channels in self._phases().items():
+            with self._when_due(due, phase):
+                self._statistics(channels, Psi, means)
+        with b.when(self.flag("var_first", self.var_init, "eq", 0)):
+            for j in range(m):
+                b.dot(self.var_e[j], [(e[j], e[j])], e2_shift)
+                self._set_variance_limit(j)
+        b.copy(self.var_init, 1)
+        if learning:
+            with b.when(self.flag("warm", self.pem_steps, "gt", cfg.pem_warmup)):
+                with ExitStack() as inliers:
+                    for j in range(m):      # e^2 <= outlier^2 var_e, as e^2 / D <= var_lim
+                        inliers.enter_context(
+                            b.when(self.flag(f"inlier[{j}]", e2[j], "le", self.var_lim[j])))
+                    for el in self.adapted:
+                        f = sym(self.g_sum[el])
+                        for j in range(m):
+                            f = f + product(Psi[el][j], e[j])
+                        self.mat.assign(f, self.g_sum[el])
+                self._block_steps(due)
         self._posterior_sensitivity(e, Psi)
+
+    def _statistics(self, channels, Psi, means):
+        """A due phase: the normaliser blocks and innovation variances of its channels,
+        with the forgetting of D steps, and their e^2 sums restarted."""
+        cfg, b, m = self.cfg, self.b, self.m
+        k = cfg.k_pem_lambda - (cfg.pem_every.bit_length() - 1)
+        product_shift = 2 * cfg.q_psi - cfg.q_n
+        for block in self.blocks:
+            if block[0] % m not in channels:
+                continue
+            for ia, a in enumerate(block):
+                for c in block[ia:]:
+                    v = self.N[(a, c)]
+                    terms = [(Psi[a][j], Psi[c][j]) for j in range(m)
+                             if isinstance(Psi[a][j], ir.Var) and isinstance(Psi[c][j], ir.Var)]
+                    b.dot(v, terms + [(v, 1 << product_shift, -1)], k + product_shift, base=v)
+        for j in channels:
+            b.dot(self.var_e[j], [(means[j], 1), (self.var_e[j], 1, -1)], k, base=self.var_e[j])
+            self._set_variance_limit(j)
+            if cfg.pem_every > 1:
+                b.copy(self.e2_mean[j], 0)
+
+    def _set_variance_limit(self, j: int) -> None:
+        """var_lim = var_e outlier^2 / D, what e^2 / D is compared with."""
+        shift = self.outlier_shift - (self.cfg.pem_every.bit_length() - 1)
+        self.b.scale(self.var_lim[j], self.var_e[j], -shift)
+
+    def _phases(self) -> dict[int, list[int]]:
+        """Phase -> the channels whose statistics and block step fall on it."""
+        cfg = self.cfg
+        out: dict[int, list[int]] = {}
+        for j in range(self.m):
+            out.setdefault(j % cfg.pem_every if cfg.pem_stagger else 0, []).append(j)
+        return out
+
+    def _due_flags(self) -> dict[int, ir.Var] | None:
+        """Per phase, whether it is due this step (None: every step)."""
+        cfg, b = self.cfg, self.b
+        if cfg.pem_every == 1:
+            return None
+        # pem_phase = pem_steps mod D, kept by a counter (the program has no bitwise and)
+        b.add(self.pem_phase, self.pem_phase, 1)
+        wrap = self.flag("pem_wrap", self.pem_phase, "eq", cfg.pem_every)
+        b.select(self.pem_phase, wrap, 0, self.pem_phase)
+        return {phase: self.flag(f"pem_due[{phase}]", self.pem_phase, "eq", phase)
+                for phase in self._phases()}
+
+    @contextmanager
+    def _when_due(self, due, phase: int):
+        """The operations written inside run when ``phase`` is due."""
+        if due is None:
+            yield
+        else:
+            with self.b.when(due[phase]):
+                yield
 
     def _mu_exponent(self):
         """log2(1/mu): k_pem_mu, or the power-of-two 1/t start when pem_t0 > 0."""
@@ -638,57 +704,115 @@ class _Kernels:
         exponent = b.pow2exp(self.var("pem_t_exp", "integer"), since)
         return b.clamp(self.var("pem_mu_exp", "integer"), exponent, 0, cfg.k_pem_mu)
 
-    def _block_steps(self, g):
-        """d_B = mu adj(N_B + ridge) g_B / det, the determinant a power of two; each step
-        at most pem_step_max; the constants kept so the applied gain stays in the box."""
+    def _block_steps(self, due):
+        """For each due block: d_B = mu adj(N_B + ridge) g_B / det on the gradient summed
+        since its last step, the determinant a power of two; each step at most D
+        pem_step_max; the constants kept so the applied gain stays in the box."""
         cfg, b = self.cfg, self.b
         mu = self._mu_exponent()
-        step_max = self.word(cfg.pem_step_max, "gain", "pem_step_max")
-        for block in self.blocks:
-            tag, size = block[0], len(block)
-            trace = Form()
-            for el in block:
-                trace = trace + sym(self.N[(el, el)])
-            ridge = self.mat(trace.scaled(2.0 ** -cfg.k_pem_ridge / size), f"ridge[{tag}]",
-                             "normaliser")
-            Nr = [[self.N[(a, c)] for c in block] for a in block]
-            for i in range(size):
-                Nr[i][i] = self.mat(sym(Nr[i][i]) + sym(ridge), f"Nr[{tag}][{i}]", "normaliser")
-            if size == 1:
-                adj, det = [[sym(1.0)]], Nr[0][0]
-            else:
-                adj, det_form = adjugate(Nr)
-                det = self.mat(det_form, f"detN[{tag}]", "normaliser")
-            exponent = b.pow2exp(self.var(f"detN_exp[{tag}]", "integer"), det)
-            shift = b.add(self.var(f"step_shift[{tag}]", "integer"), exponent, mu)
-            with b.when(self.flag(f"detN_ok[{tag}]", exponent, "gt", ir.POW2_NONE)):
-                for i, el in enumerate(block):
-                    u = Form()
-                    for c, other in enumerate(block):
-                        u = u + times(adj[i][c], g[other])
-                    # products normaliser x normaliser; size 1: g times 2^q_n
-                    terms = [(a, c2, s) if s < 0 else (a, c2) for a, c2, s in u.quad]
-                    terms += [(v, int(round(c2 * 2.0 ** cfg.q_n))) for v, c2 in u.lin]
-                    d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
-                              shift_var=shift)
-                    b.clamp(d, d, -step_max, step_max)
-                    b.add(self.c[el], self.c[el], d)
-                    lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
-                    hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
-                    b.clamp(self.c[el], self.c[el], lo, hi)
+        step_max = self.word(cfg.pem_step_max * cfg.pem_every, "gain", "pem_step_max")
+        for phase, channels in self._phases().items():
+            with self._when_due(due, phase):
+                for block in self.blocks:
+                    if block[0] % self.m in channels:
+                        self._block_step(block, mu, step_max)
+                        for el in block:
+                            b.copy(self.g_sum[el], 0)
+
+    def _block_step(self, block, mu, step_max):
+        """One block's guarded Gauss-Newton step on its summed gradient."""
+        cfg, b, g = self.cfg, self.b, self.g_sum
+        tag, size = block[0], len(block)
+        trace = Form()
+        for el in block:
+            trace = trace + sym(self.N[(el, el)])
+        ridge = self.mat(trace.scaled(2.0 ** -cfg.k_pem_ridge / size), f"ridge[{tag}]",
+                         "normaliser")
+        Nr = [[self.N[(a, c)] for c in block] for a in block]
+        for i in range(size):
+            Nr[i][i] = self.mat(sym(Nr[i][i]) + sym(ridge), f"Nr[{tag}][{i}]", "normaliser")
+        if size == 1:
+            adj, det = [[sym(1.0)]], Nr[0][0]
+        else:
+            adj, det_form = adjugate(Nr)
+            det = self.mat(det_form, f"detN[{tag}]", "normaliser")
+        exponent = b.pow2exp(self.var(f"detN_exp[{tag}]", "integer"), det)
+        shift = b.add(self.var(f"step_shift[{tag}]", "integer"), exponent, mu)
+        with b.when(self.flag(f"detN_ok[{tag}]", exponent, "gt", ir.POW2_NONE)):
+            for i, el in enumerate(block):
+                u = Form()
+                for c, other in enumerate(block):
+                    u = u + times(adj[i][c], g[other])
+                # products normaliser x normaliser; size 1: g times 2^q_n
+                terms = [(a, c2, s) if s < 0 else (a, c2) for a, c2, s in u.quad]
+                terms += [(v, int(round(c2 * 2.0 ** cfg.q_n))) for v, c2 in u.lin]
+                d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
+                          shift_var=shift)
+                b.clamp(d, d, -step_max, step_max)
+                b.add(self.c[el], self.c[el], d)
+                lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
+                hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
+                b.clamp(self.c[el], self.c[el], lo, hi)
 
     def _posterior_sensitivity(self, e, Psi):
-        """pending = psi - K (H psi) + e_j u_i, with the gain this step used."""
-        m = self.m
+        """psi <- J_s pending, pending = psi - K (H psi) + e_j u_i with the gain this step
+        used and J_s at the posterior: in place, one Dot per row, where J_s allows it
+        (``_fusable``); else pending first, then the product with J_s."""
+        J = self._sensitivity_transition()
         for el in self.adapted:
-            i0, j0 = divmod(el, m)
+            support = self.support[el]
+
+            def pending(k, el=el):
+                return self._pending_form(el, k, e, Psi)
+
+            if self.fused[el]:
+                identity = [k for k in support if all(J[k][c] == 0.0 for c in support if c != k)]
+                for k in identity:
+                    self.mat.assign(pending(k), self.psi[el][k])
+                for k in support:
+                    if k not in identity:
+                        f = pending(k)
+                        for c in identity:
+                            f = f + product(J[k][c], self.psi[el][c])
+                        self.mat.assign(f, self.psi[el][k])
+                continue
+            for k in support:
+                self.mat.assign(pending(k), self.pending[el][k])
+            self._carry(el, J, self.pending[el])
+
+    def _pending_form(self, el, k, e, Psi) -> Form:
+        """Row k of the posterior's sensitivity: psi - K (H psi) + e_j u_i."""
+        i0, j0 = divmod(el, self.m)
+        f = sym(self.psi[el][k])
+        for j in range(self.m):
+            f = f + negate(product(self.K[k][j], Psi[el][j]))
+        return f + sym(e[j0]) if k == i0 else f
+
+    def _carry_sensitivity(self):
+        """A missed frame: the posterior is the prior, so psi <- J_s psi."""
+        J = self._sensitivity_transition()
+        for el in self.adapted:
+            support = self.support[el]
+            if self.fused[el]:
+                for k in support:           # identity rows stay; the others read only those
+                    f = sym(self.psi[el][k])
+                    for c in support:
+                        if c != k and J[k][c] != 0.0:
+                            f = f + product(J[k][c], self.psi[el][c])
+                    if len(f.lin) > 1:
+                        self.mat.assign(f, self.psi[el][k])
+                continue
+            for k in support:
+                self.b.copy(self.pending[el][k], self.psi[el][k])
+            self._carry(el, J, self.pending[el])
+
+    def _carry(self, el, J, source):
+        """psi[el] = J_s source on the element's support."""
+        for i in self.support[el]:
+            f = Form()
             for k in self.support[el]:
-                f = sym(self.psi[el][k])
-                for j in range(m):
-                    f = f + negate(product(self.K[k][j], Psi[el][j]))
-                if k == i0:
-                    f = f + sym(e[j0])
-                self.mat.assign(f, self.pending[el][k])
+                f = f + product(J[i][k], source[k])
+            self.mat.assign(f, self.psi[el][i])
 
     # ---- the end -----------------------------------------------------------------------
     def _final(self):
