@@ -80,7 +80,7 @@ class NetworkConfig:
     pem_every: int = 8           # D: normaliser, variance and block steps every D-th step
                                  # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient
                                  # summed over the D steps
-    pem_stagger: bool = False    # channel j's block step at steps = j (mod D), not all at 0
+    pem_stagger: bool = True     # channel j's block step at steps = j (mod D), not all at 0
     # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
     # q_x, q_p, q_psi, q_n, q_s follow the data (spikekal.fixedpoint.formats.derive)
     q_x: int = 16                # state, prior, observation, innovation
