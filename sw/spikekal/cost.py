@@ -148,9 +148,10 @@ def spikekal_step(scenario, cfg, training: bool) -> dict:
     return cost
 
 
-def adaptation_cost(scenario, cfg, solve: bool) -> int:
-    """MACs of the prediction-error method: sensitivities, gradient, normaliser (and the
-    block solves after the teacher phase)."""
+def adaptation_cost(scenario, cfg, solve: bool) -> float:
+    """MACs per step of the prediction-error method: every step the sensitivities, the
+    gradient and e^2; every ``pem_every``-th step the normaliser (and the block solves
+    after the teacher phase), so those count 1/D (the mean over the period)."""
     if not cfg.adapt or not cfg.adapted_elements:
         return 0
     model = scenario.model
@@ -173,16 +174,17 @@ def adaptation_cost(scenario, cfg, solve: bool) -> int:
         _, c = mul(J, psi)                                  # psi <- J (...)
         macs += a + b + c + int((Hpsi != ZERO).sum())       # + gradient e . H psi
         supports.append(Hpsi[:, 0] != ZERO)
+    macs += m                                               # e^2 (variance, outlier test)
+    periodic = 0
     obs = np.array(cfg.adapted_elements) % m
     for j in set(obs.tolist()):
         block = [s for s, o in zip(supports, obs, strict=True) if o == j]
         b = len(block)
-        macs += sum(int((block[p] & block[q]).sum())                 # Psi Psi^T
-                    for p in range(b) for q in range(p, b))
+        periodic += sum(int((block[p] & block[q]).sum())             # Psi Psi^T
+                        for p in range(b) for q in range(p, b))
         if solve:
-            macs += {1: 0, 2: 2 + 4, 3: 12 + 3 + 9}.get(b, b) + 1   # adjugate, det, ridge
-    macs += m                                               # running innovation variance
-    return macs
+            periodic += {1: 0, 2: 2 + 4, 3: 12 + 3 + 9}.get(b, b) + 1  # adjugate, det, ridge
+    return macs + periodic / cfg.pem_every
 
 
 def step_costs(scenario, cfg) -> dict[str, dict]:

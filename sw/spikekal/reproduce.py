@@ -340,7 +340,7 @@ def format_tables(name: str, seeds: int, table: dict) -> str:
                   + ", ".join(f"{s} {w}" for s, w in zip(states, table["wins"], strict=True))]
     lines += ["", "Cost per observed step (multiply-accumulates, divisions, NFU instructions; "
               "structural zeros and ones skipped: docs/spikekal.md):"]
-    lines += [f"{method:28s}{c['macs']:>8d} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
+    lines += [f"{method:28s}{c['macs']:>8.4g} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
               for method, c in table["costs"].items()]
     lines += ["", f"Convergence, s (slowest state), and as a ratio to the {kf} row:",
               f"{'':28s}{'within 10 % of own final level':>30s}"
