@@ -6,7 +6,9 @@ firmware marks the start of every step (``fx_step``) and the network's part of i
 (``fx_network_begin`` .. ``fx_network_end``: coding the inputs, the NFU ticks and
 the decoder reads), so the commit trace's cycle column cuts a run into steps and parts.
 The steps after the teacher phase are what a trained filter costs; the KF/EKF is the
-teacher alone (``--variant kf``), whose every step costs the same.
+teacher alone (``--variant kf``). The mean is over a whole number of the adaptation's
+periods (``pem_every`` steps: one step in D also takes the block steps), and the dearest
+single step is reported beside it.
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import numpy as np
 
 from spikekal.errors import UserError
 
-AFTER = 20                          # steps measured after the teacher phase
+AFTER = 32                          # steps measured after the teacher phase (4 x pem_every)
 LANES = (1, 2, 4, 8)
 
 
@@ -28,6 +30,7 @@ class StepCost:
 
     cycles: float
     instructions: float
+    worst: float                    # the dearest single step
     network: float                  # cycles from fx_network_begin to fx_network_end (0 for kf)
     adaptation: float               # cycles in the teacher-free adaptation (both of its parts)
 
@@ -70,7 +73,9 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
             end = [i for i in np.flatnonzero(pc == at[f"fx_{region}_end"]) if a <= i < b]
             total += int(np.sum(cycle[end]) - np.sum(cycle[begin]))
         parts[part] = total / after
-    return StepCost(float(cycle[b] - cycle[a]) / after, float(b - a) / after, **parts)
+    each = np.diff(cycle[starts[-after - 1:]])        # the cycles of each measured step
+    return StepCost(float(cycle[b] - cycle[a]) / after, float(b - a) / after,
+                    float(each.max()), **parts)
 
 
 def bench_costs(scenarios=("linear", "lorenz", "uav"), axes=(1, 2, 3), lanes=LANES,
@@ -120,13 +125,15 @@ def report(figures: dict) -> str:
     lines = [f"cycles per filter step after the teacher phase (mean of {figures['after_steps']} "
              "steps, seed 0; the ISS's timing model, equal to the RTL's)", ""]
     head = (f"{'scenario':<10}" + "".join(f"{'L' + k:>8}" for k in lanes)
-            + f"{'no NFU':>9}{'KF/EKF':>9}{'vs KF':>7}")
+            + f"{'no NFU':>9}{'KF/EKF':>9}{'vs KF':>7}{'dearest':>9}{'KF/EKF':>8}")
     lines += [head]
     for name, row in figures["scenarios"].items():
-        one = row["lanes"]["1"]["cycles"]
+        one, kf = row["lanes"]["1"], row["kf"]
         lines.append(f"{name:<10}" + "".join(f"{row['lanes'][k]['cycles']:8.0f}" for k in lanes)
-                     + f"{row['no_nfu']['cycles']:9.0f}{row['kf']['cycles']:9.0f}"
-                     f"{one / row['kf']['cycles']:6.2f}x")
+                     + f"{row['no_nfu']['cycles']:9.0f}{kf['cycles']:9.0f}"
+                     f"{one['cycles'] / kf['cycles']:6.2f}x{one['worst']:9.0f}{kf['worst']:8.0f}")
+    lines += ["", "dearest: the most cycles of any one of those steps (LANES 1), beside the "
+              "KF/EKF's"]
     lines += ["", "the step's parts (cycles), LANES 1: network = coding, ticks, decoder reads "
               "on the "
               "NFU; adaptation = the teacher-free prediction-error method", "",
