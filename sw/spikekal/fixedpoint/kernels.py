@@ -21,6 +21,7 @@ from spikekal.config import NetworkConfig
 from spikekal.cost import KalmanCost
 from spikekal.fixedpoint import ir
 from spikekal.fixedpoint.builder import Builder
+from spikekal.fixedpoint.python import clamp_shift
 from spikekal.fixedpoint.linalg import (Form, Materializer, Sym, matmul, negate, product, sym,
                                         times, transpose)
 from spikekal.nfu.config import NFUConfig
@@ -425,11 +426,16 @@ class _Kernels:
         self._network_part()
 
     def _network_part(self):
-        """knet_j = a_j dec_j 2^-k_dec in the gain's format (0 until the slopes are set)."""
+        """knet_j = a_j dec_j 2^-k_dec in the gain's format (0 until the slopes are set).
+        An even element's read-out exponent never changes, so its shift is a constant."""
         shift = self.cfg.q_dec + self.cfg.k_dec - self.cfg.q_k
         for el in self.outputs:
-            self.b.dot(self.knet[el], [(self.dec[el], self.a_on)], shift,
-                       shift_var=self.neg_alpha[el])
+            terms = [(self.dec[el], self.a_on)]
+            if el in self.out_odd:
+                self.b.dot(self.knet[el], terms, shift, shift_var=self.neg_alpha[el])
+            else:
+                fixed = shift + self.p.values[self.neg_alpha[el].index]
+                self.b.dot(self.knet[el], terms, clamp_shift(fixed))
 
     def _apply_network_gain(self, e):
         """After the teacher: K_j = p_j clamp(knet_j + c_j, box), then the posterior."""
