@@ -14,9 +14,14 @@ from spikekal.compiler.cli import compile_firmware
 from spikekal.cycles import step_cost
 from spikekal.elf import load_image
 from spikekal.errors import UserError
-from spikekal.filters.spikekal import config_for
+from spikekal.filters.base import run as run_filter
+from spikekal.filters.spikekal import config_for, make_spikekal
+from spikekal.fixedpoint import kernels
+from spikekal.fixedpoint.python import execute
 from spikekal.golden import run_golden
 from spikekal.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.nfu.config import NFUConfig
+from spikekal.nfu.golden import NFU
 from spikekal.runner import describe_word, first_divergence, run_on_machine
 from spikekal.scenarios import make
 
@@ -103,6 +108,22 @@ def test_a_users_csv_with_missed_frames(tmp_path, capsys):
         assert np.array_equal(x[t, 2:], x[t - 1, 2:]), t
         assert np.allclose(x[t, :2], x[t - 1, :2] + dt * x[t - 1, 2:], atol=1e-4), t
     assert not np.allclose(x[19, 2:], x[18, 2:])        # an observed step moves the velocity
+
+
+def test_a_missed_frame_at_the_settling_step_still_sets_the_read_out_slopes():
+    """The slopes are set at the first observed step from n_settle on: a missed frame
+    exactly at n_settle once left the network's part at zero for the whole run."""
+    scenario = make("linear", 2, steps=130)
+    cfg = config_for(scenario)
+    scenario.obs[cfg.n_settle] = np.nan
+    spikekal = make_spikekal(scenario)
+    run_filter(spikekal, scenario)
+    assert np.all(spikekal.net.decoder.a > 0)                      # the float model
+    program = kernels.build(scenario, cfg, NFUConfig())
+    words, _ = execute(program, NFU(NFUConfig()))
+    a_on = next(v for v in program.variables if v.name == "a_on")
+    assert words[a_on.index] == 1                                   # the golden model
+    assert run_on_machine(scenario).equal                           # and the machine
 
 
 def test_run_writes_its_results_and_prints_both_tables(tmp_path, capsys):

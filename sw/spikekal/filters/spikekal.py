@@ -58,6 +58,7 @@ class SpikeKal:
         self.network_share = np.zeros(n * m)       # the network's part of the last K (flat)
         self.gain_error: list[float] = []          # max |K - K*| per teacher step
         self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
+        self._slopes_set = False
 
     @property
     def training(self) -> bool:
@@ -139,7 +140,8 @@ class SpikeKal:
             dec.c += 2.0 ** -cfg.k_lr_settle * error * ~dec.odd
             self._settle_power += target[self.elements] ** 2
             return
-        if self.t == cfg.n_settle:      # read-out slopes (docs/spikekal.md, "Decoder")
+        if not self._slopes_set:        # read-out slopes (docs/spikekal.md, "Decoder"), at
+            self._slopes_set = True     # the first observed step from n_settle on
             rms = np.sqrt(self._settle_power / max(cfg.n_settle, 1))
             size = np.where(dec.odd, rms, np.asarray(cfg.gain_scale or rms))
             dec.set_slope(size, self.net.pop.dec[self.net.post])

@@ -455,7 +455,8 @@ class _Kernels:
             self.mat.assign(f, self.x[i])
 
     def _learn(self):
-        """LMS on the decoder constants, the slopes at n_settle, R-STDP from the gain error."""
+        """LMS on the decoder constants, the slopes once n_settle is reached, R-STDP from
+        the gain error."""
         cfg, b, m = self.cfg, self.b, self.m
         err = {}
         for el in self.outputs:
@@ -470,7 +471,8 @@ class _Kernels:
                                cfg.q_k - cfg.q_sq // 2)
                 b.dot(self.sumsq[el], [(half, half)], 0, base=self.sumsq[el])
         with b.otherwise():
-            with b.when(self.flag("settle_ends", self.t, "eq", cfg.n_settle)):
+            # the first observed step from n_settle on (a missed frame at n_settle waits)
+            with b.when(self.flag("settle_ends", self.a_on, "eq", 0)):
                 self._set_slopes()
             for el in self.out_even:
                 b.dot(self.c[el], [(err[el], 1)], cfg.k_lr_c, base=self.c[el])
