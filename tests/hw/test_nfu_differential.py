@@ -12,7 +12,8 @@ from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index
 
 LANES = (1, 2, 4, 8)
 DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES (1 and 8)
-SLOW_OPS = 25_000       # 50,000 per LANES
+SLOW_OPS = 10_000       # 20,000 per LANES, in CI (about 7 minutes for the eight)
+SOAK_OPS = 50_000       # 100,000 per LANES, beyond CI's budget: pytest -m soak
 
 
 @pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
@@ -24,16 +25,17 @@ def test_random_sequence_matches_golden(lanes, which):
     assert len(run_differential(config, ops, seed=seed)) == DEFAULT_OPS
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("total", [pytest.param(SLOW_OPS, id="slow", marks=pytest.mark.slow),
+                                   pytest.param(SOAK_OPS, id="soak", marks=pytest.mark.soak)])
 @pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
 @pytest.mark.parametrize("lanes", LANES)
-def test_long_random_sequences_match_golden(lanes, which):
+def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
     done = 0
-    for chunk in range(SLOW_OPS // 5000):
+    for chunk in range(total // 5000):      # the soak run goes on from the slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
         done += len(run_differential(config, RandomOps(config, seed).sequence(5000), seed=seed))
-    assert done == SLOW_OPS
+    assert done == total
 
 
 @pytest.mark.parametrize("which", [0, 1])

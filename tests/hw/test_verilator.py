@@ -1,5 +1,6 @@
-"""The Verilator engine against the ISS and pysim (default suite: one compiled model, the
-SoC with the default NFU and 256 KiB RAM, built once and kept in the user cache).
+"""The Verilator engine against the ISS and pysim (slow suite: one compiled model, the SoC
+with the default NFU and 256 KiB RAM, built once and kept in the user cache; built from
+nothing it takes about a minute, more than the default suite can afford).
 
 Every comparison is of whole runs: commit rows (``cycle`` included), outcome, console
 and host trace. The ISS runs with its default timing model (the core's cycle model),
@@ -31,7 +32,8 @@ from tests.support.soc_cases import (
 )
 from tests.support.verilator_runs import assert_same_run, on_iss, on_verilator
 
-pytestmark = pytest.mark.usefixtures("verilator")
+pytestmark = [pytest.mark.usefixtures("verilator"),
+              pytest.mark.slow]     # a model built from nothing takes about a minute
 
 
 def test_isa_suite_through_the_cli_equals_the_iss(tmp_path, capfd):
