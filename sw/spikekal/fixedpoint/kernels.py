@@ -541,9 +541,9 @@ class _Kernels:
             self.support[el] = [int(i) for i in np.flatnonzero(s)]
         self.psi = {el: {k: self.var(f"psi[{el}][{k}]", "psi") for k in self.support[el]}
                     for el in self.adapted}
-        self.fused = {el: self._fusable(el) for el in self.adapted}
+        self.identity = {el: self._identity_rows(el) for el in self.adapted}
         self.pending = {el: {k: self.var(f"pending[{el}][{k}]", "psi") for k in self.support[el]}
-                        for el in self.adapted if not self.fused[el]}
+                        for el in self.adapted if self.identity[el] is None}
         self.blocks = [[el for el in self.adapted if el % m == j] for j in range(m)]
         self.blocks = [block for block in self.blocks if block]
         if any(len(block) > 2 for block in self.blocks):
@@ -560,6 +560,7 @@ class _Kernels:
         self.g_sum = {el: self.var(f"g_sum[{el}]", "normaliser") for el in self.adapted}
         self.e2_mean = [self.var(f"e2_mean[{j}]", "covariance") for j in range(m)]
         self.var_lim = [self.var(f"var_lim[{j}]", "covariance") for j in range(m)]
+        self.phases = self._phases()
         square = cfg.pem_outlier ** 2
         self.outlier_shift = int(round(math.log2(square)))
         if 2.0 ** self.outlier_shift != square:
@@ -577,14 +578,15 @@ class _Kernels:
                  mat(negate(sym(dtx1)), "js_12", "model")],
                 [mat(product(x2, dt), "js_20", "model"), dtx1, 1.0 - dt * BETA]]
 
-    def _fusable(self, el) -> bool:
-        """Whether J_s is constant on the element's support with rows of two kinds:
-        identity rows, and rows with a 1 on the diagonal whose other entries fall on
-        identity rows (F of a constant-velocity model), and no H psi is a row written
-        before the last (it is read by every row). Then psi <- J_s pending is written in
-        place, one Dot per row (``_posterior_sensitivity``)."""
+    def _identity_rows(self, el) -> list[int] | None:
+        """The identity rows of J_s on the element's support, when J_s is constant there
+        with rows of two kinds: identity rows, and rows with a 1 on the diagonal whose
+        other entries fall on identity rows (F of a constant-velocity model), and no H psi
+        is a row written before the last (it is read by every row). Then psi <- J_s
+        pending is written in place, one Dot per row (``_posterior_sensitivity``); else
+        None."""
         if self.lorenz:
-            return False
+            return None
         support = self.support[el]
         J = np.asarray(self.sc.model.F, dtype=float)
         H = np.asarray(self.sc.model.H, dtype=float)
@@ -592,10 +594,10 @@ class _Kernels:
                     if J[i][i] == 1.0 and all(J[i][k] == 0.0 for k in support if k != i)]
         if not all(i in identity or (J[i][i] == 1.0 and all(
                 J[i][k] == 0.0 or k in identity for k in support if k != i)) for i in support):
-            return False
+            return None
         order = identity + [k for k in support if k not in identity]
         read = {k for j in range(self.m) for k in support if H[j][k] != 0.0}
-        return not (read & set(order[:-1]))
+        return None if read & set(order[:-1]) else identity
 
     def _h_psi(self, el):
         out = []
@@ -626,7 +628,7 @@ class _Kernels:
             e2.append(b.dot(self.var(f"e2[{j}]", "covariance"), [(e[j], e[j])], e2_shift + shift_d))
             means.append(b.add(self.e2_mean[j], self.e2_mean[j], e2[j]) if cfg.pem_every > 1
                          else e2[j])
-        for phase, channels in self._phases().items():
+        for phase, channels in self.phases.items():
             with self._when_due(due, phase):
                 self._statistics(channels, Psi, means)
         with b.when(self.flag("var_first", self.var_init, "eq", 0)):
@@ -692,7 +694,7 @@ class _Kernels:
         wrap = self.flag("pem_wrap", self.pem_phase, "eq", cfg.pem_every)
         b.select(self.pem_phase, wrap, 0, self.pem_phase)
         return {phase: self.flag(f"pem_due[{phase}]", self.pem_phase, "eq", phase)
-                for phase in self._phases()}
+                for phase in self.phases}
 
     @contextmanager
     def _when_due(self, due, phase: int):
@@ -719,7 +721,7 @@ class _Kernels:
         cfg, b = self.cfg, self.b
         mu = self._mu_exponent()
         step_max = self.word(cfg.pem_step_max * cfg.pem_every, "gain", "pem_step_max")
-        for phase, channels in self._phases().items():
+        for phase, channels in self.phases.items():
             with self._when_due(due, phase):
                 for block in self.blocks:
                     if block[0] % self.m in channels:
@@ -765,28 +767,23 @@ class _Kernels:
     def _posterior_sensitivity(self, e, Psi):
         """psi <- J_s pending, pending = psi - K (H psi) + e_j u_i with the gain this step
         used and J_s at the posterior: in place, one Dot per row, where J_s allows it
-        (``_fusable``); else pending first, then the product with J_s."""
+        (``_identity_rows``); else pending first, then the product with J_s."""
         J = self._sensitivity_transition()
         for el in self.adapted:
-            support = self.support[el]
-
-            def pending(k, el=el):
-                return self._pending_form(el, k, e, Psi)
-
-            if self.fused[el]:
-                identity = [k for k in support if all(J[k][c] == 0.0 for c in support if c != k)]
-                for k in identity:
-                    self.mat.assign(pending(k), self.psi[el][k])
-                for k in support:
-                    if k not in identity:
-                        f = pending(k)
-                        for c in identity:
-                            f = f + product(J[k][c], self.psi[el][c])
-                        self.mat.assign(f, self.psi[el][k])
+            identity = self.identity[el]
+            if identity is None:
+                for k in self.support[el]:
+                    self.mat.assign(self._pending_form(el, k, e, Psi), self.pending[el][k])
+                self._carry(el, J, self.pending[el])
                 continue
-            for k in support:
-                self.mat.assign(pending(k), self.pending[el][k])
-            self._carry(el, J, self.pending[el])
+            for k in identity:
+                self.mat.assign(self._pending_form(el, k, e, Psi), self.psi[el][k])
+            for k in self.support[el]:
+                if k not in identity:
+                    f = self._pending_form(el, k, e, Psi)
+                    for c in identity:
+                        f = f + product(J[k][c], self.psi[el][c])
+                    self.mat.assign(f, self.psi[el][k])
 
     def _pending_form(self, el, k, e, Psi) -> Form:
         """Row k of the posterior's sensitivity: psi - K (H psi) + e_j u_i."""
@@ -800,14 +797,13 @@ class _Kernels:
         """A missed frame: the posterior is the prior, so psi <- J_s psi."""
         J = self._sensitivity_transition()
         for el in self.adapted:
-            support = self.support[el]
-            if self.fused[el]:
-                for k in support:           # identity rows stay; the others read only those
-                    f = sym(self.psi[el][k])
-                    for c in support:
-                        if c != k and J[k][c] != 0.0:
+            identity, support = self.identity[el], self.support[el]
+            if identity is not None:        # identity rows stay; the others read only those
+                for k in support:
+                    if k not in identity:
+                        f = sym(self.psi[el][k])
+                        for c in identity:
                             f = f + product(J[k][c], self.psi[el][c])
-                    if len(f.lin) > 1:
                         self.mat.assign(f, self.psi[el][k])
                 continue
             for k in support:
