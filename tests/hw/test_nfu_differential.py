@@ -16,8 +16,8 @@ SLOW_OPS = 10_000       # 20,000 per LANES, in CI (about 7 minutes for the eight
 SOAK_OPS = 50_000       # 100,000 per LANES, beyond CI's budget: pytest -m soak
 
 
-@pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
-@pytest.mark.parametrize("lanes", [1, 8])      # every LANES in the slow test below
+@pytest.mark.parametrize("lanes, which", [(1, 0), (8, 1)],   # every pair in the slow test below
+                         ids=["1-default-widths", "8-narrow-widths"])
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes

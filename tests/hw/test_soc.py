@@ -170,7 +170,8 @@ def check_random_program(seed: int, length: int, nfu: NFUConfig | None = None):
     return len(rows)
 
 
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow),
+                                  pytest.param(2, marks=pytest.mark.slow)])
 def test_random_programs_match_the_iss(seed):
     assert check_random_program(seed, 150) >= 150
 

@@ -54,6 +54,7 @@ def _counter_and_multiplier():
     return rtlil.convert(m, ports=[a, b, product, count], name="top")
 
 
+@pytest.mark.slow      # the default suite keeps a known design through the iCE40 flow
 def test_yosys_counts_a_known_design_on_xilinx():
     require_yosys()
     r = synth.classify(synth.synthesize(_counter_and_multiplier(), "xilinx"), "xilinx")
