@@ -7,7 +7,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ("from spikekal.hw.nfu.unit import NFU\n"
-          "from spikekal.iss.run import run\n"
+          "from spikekal.engines.iss.run import run\n"
           "import spikekal.firmware\n")
 
 

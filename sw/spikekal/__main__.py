@@ -1,4 +1,4 @@
 """Allows ``python -m spikekal``."""
-from spikekal.cli import main
+from spikekal.commands.cli import main
 
 raise SystemExit(main())

@@ -161,7 +161,7 @@ class _Guarded:
 @contextmanager
 def guarded_stdout():
     """While a command runs, a write to standard output that fails (a full disk) is a
-    ``UserError`` naming it; the dispatcher (``spikekal.cli``) runs every command so."""
+    ``UserError`` naming it; the dispatcher (``spikekal.commands.cli``) runs every command so."""
     saved = sys.stdout
     sys.stdout = _Guarded(saved, "standard output", stdout=True)
     try:

@@ -7,11 +7,11 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-from spikekal.asm import AsmError, assemble
-from spikekal.asm.assembler import FORMS
-from spikekal.asm.directives import HANDLERS
-from spikekal.elf import ELF_MAGIC, elf_bytes, read_elf
-from spikekal.memory_map import RAM_BASE
+from spikekal.toolchain.asm import AsmError, assemble
+from spikekal.toolchain.asm.assembler import FORMS
+from spikekal.toolchain.asm.directives import HANDLERS
+from spikekal.toolchain.elf import ELF_MAGIC, elf_bytes, read_elf
+from spikekal.machine.memory_map import RAM_BASE
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 CORPUS = sorted((Path(__file__).resolve().parents[1] / "sw" / "corpus").glob("*.s"))

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 from hypothesis import strategies as st
 
-from spikekal.asm import assemble
-from spikekal.cli import COMMANDS, build_parser
-from spikekal.elf import elf_bytes
+from spikekal.toolchain.asm import assemble
+from spikekal.commands.cli import COMMANDS, build_parser
+from spikekal.toolchain.elf import elf_bytes
 from spikekal.files import TEMP_PREFIX
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
@@ -59,22 +59,22 @@ def _stop(*args, **kwargs):
 
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
-    import spikekal.bench
-    import spikekal.compiler.cli
+    import spikekal.commands.bench
+    import spikekal.commands.compile
     import spikekal.hw.synth
-    import spikekal.reproduce
-    import spikekal.runner
-    import spikekal.sim
+    import spikekal.commands.reproduce
+    import spikekal.api.machine
+    import spikekal.commands.sim
 
-    monkeypatch.setattr(spikekal.reproduce, "_Mapper", _stop)
-    monkeypatch.setattr(spikekal.compiler.cli, "compile_firmware", _stop)
-    monkeypatch.setattr(spikekal.runner, "run_on_machine", _stop)
+    monkeypatch.setattr(spikekal.commands.reproduce, "_Mapper", _stop)
+    monkeypatch.setattr(spikekal.commands.compile, "compile_firmware", _stop)
+    monkeypatch.setattr(spikekal.api.machine, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
     stub = f"{__name__}:_stop"
-    monkeypatch.setattr(spikekal.bench, "TARGETS", dict.fromkeys(spikekal.bench.TARGETS, stub))
-    for engine in spikekal.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes
-        monkeypatch.setitem(spikekal.sim.ENGINES, engine, stub)
+    monkeypatch.setattr(spikekal.commands.bench, "TARGETS", dict.fromkeys(spikekal.commands.bench.TARGETS, stub))
+    for engine in spikekal.commands.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes
+        monkeypatch.setitem(spikekal.commands.sim.ENGINES, engine, stub)
 
 
 def _arguments() -> dict:

@@ -7,12 +7,12 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-from spikekal.asm import assemble
-from spikekal.disasm import disassemble_file, source_text
-from spikekal.elf import EHDR, PHDR, SHDR, elf_bytes, load_image, read_elf
+from spikekal.toolchain.asm import assemble
+from spikekal.toolchain.disasm import disassemble_file, source_text
+from spikekal.toolchain.elf import EHDR, PHDR, SHDR, elf_bytes, load_image, read_elf
 from spikekal.errors import UserError
-from spikekal.iss import Machine, run
-from spikekal.memory_map import RAM_BASE
+from spikekal.engines.iss import Machine, run
+from spikekal.machine.memory_map import RAM_BASE
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 RAM = 64 << 10

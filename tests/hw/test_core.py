@@ -1,6 +1,6 @@
 """The RV32IM core under pysim: results against the RISC-V specification, hazards and timing.
 
-Programs are assembled with ``spikekal.asm``; expected values are computed here from
+Programs are assembled with ``spikekal.toolchain.asm``; expected values are computed here from
 the specification's definitions (Python integers), expected cycles from the pipeline's
 cost model in docs/core.md.
 """

@@ -7,7 +7,7 @@ import pytest
 
 from spikekal.hw.nfu.testbench import (Divergence, RandomOps, op, run_differential,
                                        run_gateware, suite_configs)
-from spikekal.nfu.golden import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFU as GoldenNFU
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)

@@ -6,7 +6,7 @@ from tests.support.lanes import LANES
 from spikekal.hw.nfu.testbench import RandomOps, op, run_gateware, suite_configs
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFU as GoldenNFU
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE
 
 

@@ -2,7 +2,7 @@
 
 Each halt reason is provoked by a short program and checked for reason, pc and
 value, and for precision (nothing after the halting instruction has an effect).
-The equivalence tests run the same program on the ISS (``spikekal.iss`` with its
+The equivalence tests run the same program on the ISS (``spikekal.engines.iss`` with its
 default timing model, which is the core's cycle model, docs/core.md) and compare
 every commit row, ``cycle`` included.
 """
@@ -14,9 +14,9 @@ from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import run
 from spikekal.hw.soc import RAM_BASE, SoC, check_entry, ram_words
-from spikekal.iss import DEFAULT_TIMING, Cause, TimingModel
+from spikekal.engines.iss import DEFAULT_TIMING, Cause, TimingModel
 from spikekal.nfu.config import NFUConfig
-from spikekal.sim import run_iss, run_pysim
+from spikekal.commands.sim import run_iss, run_pysim
 from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm
 from tests.support.random_programs import random_program
 from tests.support.soc_cases import (

@@ -2,7 +2,7 @@
 reports the cycle model's CPI; its speed figures are printed, never asserted."""
 import pytest
 
-from spikekal.cli import main
+from spikekal.commands.cli import main
 from spikekal.hw.pysim_bench import measure
 
 

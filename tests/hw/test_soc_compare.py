@@ -4,11 +4,11 @@ from argparse import Namespace
 
 import pytest
 
-from spikekal import compare
+from spikekal.commands import compare
 from spikekal.errors import UserError
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome
-from spikekal.trace import TraceWriter
+from spikekal.machine.trace import TraceWriter
 from tests.support.core_asm import EXIT, run_asm
 from tests.support.soc_cases import iss_trace
 

@@ -3,13 +3,13 @@ the commit trace, console output and outcome equal the ISS's (with its default t
 model)."""
 import pytest
 
-from spikekal.elf import load_image
+from spikekal.toolchain.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome, run
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE, SoC
-from spikekal.iss import Machine, run as iss_run
+from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFU as GoldenNFU
 
 
 def check_example(gcc, tmp_path, name: str):

@@ -2,7 +2,7 @@
 ``firmware/spikekal/firmware/tests/isa_suite.s``): the file is the generator's output, the
 suite covers every table row but ebreak, and through the command line it passes on the ISS
 and the RTL with equal commit traces."""
-from spikekal.cli import main
+from spikekal.commands.cli import main
 from spikekal.isa.table import INSTRUCTIONS
 from tests.support.isa_suite import SUITE_FILE, covered, suite_file_text
 

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.asm import assemble
-from spikekal.cli import main
-from spikekal.elf import write_elf
+from spikekal.toolchain.asm import assemble
+from spikekal.commands.cli import main
+from spikekal.toolchain.elf import write_elf
 from spikekal.hw.core.layouts import PIPELINE_FILL
-from spikekal.iss.outcome import STATUS
-from spikekal.trace import read_trace
+from spikekal.machine.outcome import STATUS
+from spikekal.machine.trace import read_trace
 from tests.support.core_asm import EXIT
 
 HELLO = (Path(__file__).resolve().parents[1] / "programs" / "hello.s").read_text()

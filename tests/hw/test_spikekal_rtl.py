@@ -7,9 +7,9 @@ fixture of tests/conftest.py skips without Verilator 5 and a C++ compiler).
 """
 import pytest
 
-from spikekal.runner import run_on_machine
-from spikekal.scenarios import make
-from spikekal.trace import ROW_FIELDS
+from spikekal.api.machine import run_on_machine
+from spikekal.models.scenarios import make
+from spikekal.machine.trace import ROW_FIELDS
 
 
 def assert_same_rows(iss_rows, rtl_rows, what):

@@ -9,7 +9,7 @@ import pytest
 from amaranth import Module, Signal
 from amaranth.back import rtlil
 
-from spikekal import cli
+from spikekal.commands import cli
 from spikekal.errors import UserError
 from spikekal.hw import synth, yosys_flows
 

@@ -11,15 +11,15 @@ from argparse import Namespace
 import numpy as np
 import pytest
 
-from spikekal.cli import main
-from spikekal.elf import load_image
+from spikekal.commands.cli import main
+from spikekal.toolchain.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome as pysim_outcome
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
-from spikekal.iss import Cause
+from spikekal.engines.iss import Cause
 from spikekal.nfu.config import NFUConfig
-from spikekal.sim import run_iss, run_verilator
-from spikekal.trace import TRACE_DTYPE, format_row
+from spikekal.commands.sim import run_iss, run_verilator
+from spikekal.machine.trace import TRACE_DTYPE, format_row
 from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm
 from tests.support.isa_suite import SUITE_FILE
 from tests.support.random_programs import random_program

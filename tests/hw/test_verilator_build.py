@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.cli import main
+from spikekal.commands.cli import main
 from spikekal.errors import UserError
 from spikekal.hw.verilator import build, export, tools
 from spikekal.nfu.config import NFUConfig

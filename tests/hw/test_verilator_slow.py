@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.elf import load_image
+from spikekal.toolchain.elf import load_image
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from tests.support.core_asm import image
@@ -110,7 +110,7 @@ WAVE_RAM = 16 * 1024
 
 
 def test_vcd_waveform_holds_the_clock_and_the_retirement_port(tmp_path, capfd):
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
 
     program = tmp_path / "p.bin"
     _entry, segments = image("li a0, 5\nadd a1, a0, a0\nli t0, 0x10000004\nsw a1, 0(t0)\n")

@@ -1,5 +1,5 @@
 """Helpers for the core and SoC tests: assemble a snippet, run it on the SoC under pysim."""
-from spikekal.asm import assemble
+from spikekal.toolchain.asm import assemble
 from spikekal.hw.pysim_engine import run
 from spikekal.hw.soc import RAM_BASE, SoC
 

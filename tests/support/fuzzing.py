@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
-from spikekal.cli import main
+from spikekal.commands.cli import main
 
 # Hypothesis keeps working files even without an example database: in the user's
 # cache folder, not in the tree.

@@ -11,8 +11,8 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from spikekal import firmware_gen
-from spikekal.disasm import disassemble_file
+from spikekal.isa import headers as firmware_gen
+from spikekal.toolchain.disasm import disassemble_file
 from spikekal.isa.table import decode
 from tests.support.tools import require_tool
 

@@ -249,7 +249,7 @@ def isa_suite(nfu: bool = True) -> str:
 
 def covered(nfu: bool = True) -> set[str]:
     """Table rows (mnemonics) whose encodings appear in the suite's assembled text."""
-    from spikekal.asm import assemble
+    from spikekal.toolchain.asm import assemble
     from spikekal.isa.table import decode
 
     program = assemble([("isa_suite.s", isa_suite(nfu))])

@@ -3,9 +3,9 @@ engine cases, and the ISS's commit trace of a program (tests/hw/test_soc.py stat
 what each checks)."""
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.soc import RAM_BASE
-from spikekal.iss import Machine, run as iss_run
+from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFU as GoldenNFU
 from tests.support.core_asm import EXIT, TEST_RAM, image
 
 PRINT_AFTER = """

@@ -10,13 +10,13 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from spikekal.compare import first_divergence
+from spikekal.commands.compare import first_divergence
 from spikekal.errors import UserError
 from spikekal.hw.soc import DEFAULT_RAM_SIZE
-from spikekal.iss import Machine, run as iss_run
+from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU
-from spikekal.trace import TRACE_DTYPE, Trace
+from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.machine.trace import TRACE_DTYPE, Trace
 
 
 def require_verilator() -> None:

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from spikekal.filters.adaptive import AdaptiveKalmanFilter, make_adaptive
-from spikekal.filters.base import run
-from spikekal.filters.kalman import make_kf
-from spikekal.scenarios import make
-from spikekal.scenarios.models import LinearModel
+from spikekal.models.filters.adaptive import AdaptiveKalmanFilter, make_adaptive
+from spikekal.models.filters.base import run
+from spikekal.models.filters.kalman import make_kf
+from spikekal.models.scenarios import make
+from spikekal.models.scenarios.models import LinearModel
 
 
 def scalar(**options):

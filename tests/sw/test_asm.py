@@ -1,7 +1,7 @@
 """Assembler behaviour against hand-encoded words (RISC-V unprivileged spec, ch. 2 and 34)."""
 import pytest
 
-from spikekal.asm import AsmError, assemble
+from spikekal.toolchain.asm import AsmError, assemble
 from spikekal.isa.encoding import fields
 from spikekal.isa.table import INSTRUCTIONS, decode
 
@@ -293,7 +293,7 @@ def test_every_table_row_assembles_and_decodes(instr):
 def test_listing_hex_and_stdin_through_cli(tmp_path, capsys, monkeypatch):
     import io
 
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
 
     source = "start: li a0, 0x12345678\n.byte 1, 2\n.bss\nbuf: .zero 8\n"
     monkeypatch.setattr("sys.stdin", io.StringIO(source))
@@ -333,7 +333,7 @@ def test_link_step_defines_what_link_ld_defines():
     import re
     from pathlib import Path
 
-    from spikekal.asm.link import linker_symbols
+    from spikekal.toolchain.asm.link import linker_symbols
 
     script = (Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
               / "link.ld").read_text()

@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from spikekal.cli import main
+from spikekal.commands.cli import main
 
 
 def run_asm(tmp_path, capsys, text, *extra):

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.asm import assemble
-from spikekal.asm.output import raw_binary
-from spikekal.elf import read_elf, write_elf
+from spikekal.toolchain.asm import assemble
+from spikekal.toolchain.asm.output import raw_binary
+from spikekal.toolchain.elf import read_elf, write_elf
 
 
 def assert_same_as_gnu(binutils, sources, tmp_path):
@@ -222,7 +222,7 @@ def test_gnu_tools_read_our_elf(binutils, tmp_path):
 
 @pytest.mark.parametrize("flag", ["--bin", "--hex"])
 def test_cli_images_match_gnu(binutils, tmp_path, flag):
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
 
     src = tmp_path / "prog.s"
     src.write_text(PROGRAM)

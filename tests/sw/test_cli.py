@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from spikekal.cli import COMMANDS, main
+from spikekal.commands.cli import COMMANDS, main
 
 
 def spikekal(*args):
@@ -34,11 +34,11 @@ def test_unknown_command_is_one_line_with_status_2():
 
 
 def test_a_bug_is_one_line_with_its_place_and_status_70(monkeypatch, capsys):
-    import spikekal.compare
+    import spikekal.commands.compare
 
     def broken(args):
         raise ValueError("negative count")
-    monkeypatch.setattr(spikekal.compare, "run", broken)
+    monkeypatch.setattr(spikekal.commands.compare, "run", broken)
     assert main(["compare", "a", "b"]) == 70
     assert capsys.readouterr().err == (
         "spikekal compare: internal error: ValueError: negative count "
@@ -53,7 +53,7 @@ def test_ctrl_c_while_the_commands_are_imported_is_status_130():
     # a real SIGINT, delivered while the dispatcher imports and builds the parser (Python's
     # handler is set first: a child of a background job starts with SIGINT ignored)
     code = ("import os, signal, sys\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
-            "import spikekal.cli as cli\nbuild = cli.build_parser\n"
+            "import spikekal.commands.cli as cli\nbuild = cli.build_parser\n"
             "def interrupted():\n    os.kill(os.getpid(), signal.SIGINT)\n    return build()\n"
             "cli.build_parser = interrupted\nsys.exit(cli.main(['sim', 'x.elf']))\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -62,11 +62,11 @@ def test_ctrl_c_while_the_commands_are_imported_is_status_130():
 
 
 def test_ctrl_c_during_a_run_is_status_130(monkeypatch, capsys):
-    import spikekal.disasm
+    import spikekal.toolchain.disasm
 
     def interrupted(args):
         raise KeyboardInterrupt
-    monkeypatch.setattr(spikekal.disasm, "run", interrupted)
+    monkeypatch.setattr(spikekal.toolchain.disasm, "run", interrupted)
     assert main(["disasm", "x"]) == 130
     assert capsys.readouterr().err == "spikekal disasm: interrupted\n"
 
@@ -100,7 +100,7 @@ def test_a_closed_pipe_ends_quietly(listing_source):
 def test_every_argument_of_every_command_has_help():
     import argparse
 
-    from spikekal.cli import build_parser
+    from spikekal.commands.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     missing = [f"{name} {action.dest}" for name, parser in sub.choices.items()

@@ -2,7 +2,7 @@
 values: every Dot shape the lowering distinguishes (copies, sums of +-1 terms, exact
 multiples of 2^shift, products, bases, constants, run-time shifts, left shifts),
 clamps, comparisons, absolute values and selects, with operands at INT32_MIN,
-INT32_MAX, 0, +-1 and random words. A second model: ``spikekal.fixedpoint.python``
+INT32_MAX, 0, +-1 and random words. A second model: ``spikekal.models.fixedpoint.executor``
 defines the semantics, the ISS runs the emitted instructions.
 
 Randomised with fixed seeds; a failure names the seed and the operation.
@@ -11,14 +11,14 @@ import random
 
 import pytest
 
-from spikekal.compiler.firmware import compile_program
-from spikekal.fixedpoint import ir
-from spikekal.fixedpoint.builder import Builder
-from spikekal.fixedpoint.python import execute
-from spikekal.iss import Machine, run
-from spikekal.memory_map import DEFAULT_RAM_SIZE
+from spikekal.compiler.build import compile_program
+from spikekal.models.fixedpoint import ir
+from spikekal.models.fixedpoint.builder import Builder
+from spikekal.models.fixedpoint.executor import execute
+from spikekal.engines.iss import Machine, run
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU
+from spikekal.nfu.semantics import NFU
 
 EDGES = (ir.INT32_MIN, ir.INT32_MIN + 1, -(1 << 30), -65536, -2, -1, 0, 1, 2, 3, 65535,
          1 << 30, ir.INT32_MAX - 1, ir.INT32_MAX)

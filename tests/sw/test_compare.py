@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from spikekal.cli import main
-from spikekal.iss.builder import Builder
-from spikekal.iss.machine import RAM_BASE
+from spikekal.commands.cli import main
+from spikekal.engines.iss.builder import Builder
+from spikekal.engines.iss.machine import RAM_BASE
 
 DATA = RAM_BASE + 0x1000
 

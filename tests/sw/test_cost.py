@@ -3,11 +3,12 @@ constant-velocity model, and Spike-Kal cheaper than the KF/EKF after its teacher
 import numpy as np
 import pytest
 
-from spikekal.cost import CONST, ONE, VAR, ZERO, KalmanCost, mul, pattern, step_costs
-from spikekal.filters.spikekal import config_for
-from spikekal.scenarios import make
-from spikekal.scenarios.base import Scenario
-from spikekal.scenarios.models import LinearModel, constant_velocity, white_noise_acceleration
+from spikekal.analysis.opcount import CONST, ONE, VAR, ZERO, KalmanCost, mul, pattern, step_costs
+from spikekal.models.filters.spikekal import config_for
+from spikekal.models.scenarios import make
+from spikekal.models.scenarios.base import Scenario
+from spikekal.models.scenarios.models import (LinearModel, constant_velocity,
+                                              white_noise_acceleration)
 
 
 def test_pattern_products_skip_zeros_ones_and_folded_constants():

@@ -4,9 +4,9 @@ import subprocess
 
 import pytest
 
-from spikekal.cli import main
-from spikekal.disasm import disassemble_file, disassemble_word
-from spikekal.elf import Section, Symbol, write_elf
+from spikekal.commands.cli import main
+from spikekal.toolchain.disasm import disassemble_file, disassemble_word
+from spikekal.toolchain.elf import Section, Symbol, write_elf
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import INSTRUCTIONS, decode
 
@@ -96,7 +96,7 @@ def test_nfu_rows_operands(instr):
 
 
 def test_lui_addi_note_and_consumption():
-    from spikekal.disasm import Disassembler
+    from spikekal.toolchain.disasm import Disassembler
     dis = Disassembler(SYMS)
     assert dis.text(0x80000537, PC) == "lui\ta0,0x80000"
     assert dis.text(0x01050513, PC + 4) == "add\ta0,a0,16 # 80000010 <loop>"
@@ -169,7 +169,7 @@ def test_cli(tmp_path, capsys):
 
 
 def test_symbol_preference_at_one_address():
-    from spikekal.disasm import SymbolMap
+    from spikekal.toolchain.disasm import SymbolMap
     syms = [Symbol("__bss_start", PC, 0, ".bss", "global", "notype"),
             Symbol("values", PC, 256, ".bss", "local", "object"),
             Symbol("zz", PC + 8, 0, ".text", "local", "notype"),

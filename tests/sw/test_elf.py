@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from spikekal.elf import Section, Symbol, load_image, read_elf, write_elf
+from spikekal.toolchain.elf import Section, Symbol, load_image, read_elf, write_elf
 from spikekal.errors import UserError
 
 RAM = 0x8000_0000

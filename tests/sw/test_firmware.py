@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from spikekal import firmware_gen
-from spikekal.asm import assemble
-from spikekal.disasm import source_text
-from spikekal.elf import read_elf
-from spikekal.iss.machine import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.isa import headers as firmware_gen
+from spikekal.toolchain.asm import assemble
+from spikekal.toolchain.disasm import source_text
+from spikekal.toolchain.elf import read_elf
+from spikekal.engines.iss.machine import DEFAULT_RAM_SIZE, RAM_BASE
 from tests.support.bits import signed32
 from tests.support.gnu import assert_matches_objdump
 
@@ -26,7 +26,7 @@ CFLAGS = ["-march=rv32im", "-mabi=ilp32", "-O2", "-Wall", "-Wextra", "-Werror", 
 def test_generated_headers_match_sources(name):
     text = (firmware_gen.include_dir() / name).read_text()
     assert text == firmware_gen.HEADERS[name](), (
-        f"firmware/spikekal/firmware/include/{name} drifted; run python -m spikekal.firmware_gen")
+        f"firmware/spikekal/firmware/include/{name} drifted; run python -m spikekal.isa.headers")
 
 
 def test_generator_check_mode_reports_no_drift():

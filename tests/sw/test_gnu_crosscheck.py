@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.asm import assemble
-from spikekal.disasm import disassemble_word, source_text
-from spikekal.elf import Section, read_elf, write_elf
+from spikekal.toolchain.asm import assemble
+from spikekal.toolchain.disasm import disassemble_word, source_text
+from spikekal.toolchain.elf import Section, read_elf, write_elf
 from spikekal.isa.table import BY_NAME, INSTRUCTIONS, insn_form
 from tests.support.gnu import assert_matches_objdump
 

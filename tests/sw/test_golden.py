@@ -8,14 +8,14 @@ saturation anywhere.
 import numpy as np
 import pytest
 
-from spikekal.filters.base import run as run_filter
-from spikekal.filters.kalman import make_kf
-from spikekal.filters.spikekal import config_for, make_spikekal
-from spikekal.fixedpoint import ir
-from spikekal.fixedpoint.python import Stats, finish, pow2exp, recip
-from spikekal.golden import run_golden
-from spikekal.scenarios import make
-from spikekal.snn.pem import pow2_exponent
+from spikekal.models.filters.base import run as run_filter
+from spikekal.models.filters.kalman import make_kf
+from spikekal.models.filters.spikekal import config_for, make_spikekal
+from spikekal.models.fixedpoint import ir
+from spikekal.models.fixedpoint.executor import Stats, finish, pow2exp, recip
+from spikekal.models.fixedpoint.golden import run_golden
+from spikekal.models.scenarios import make
+from spikekal.models.snn.pem import pow2_exponent
 
 SCENARIOS = ("linear", "lorenz", "uav")
 TOLERANCE = 0.02          # the issue: MSE within 2 % of the float model
@@ -128,8 +128,8 @@ def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
     from dataclasses import fields
     from pathlib import Path
 
-    from spikekal.config import NetworkConfig
-    from spikekal.fixedpoint.kernels import quantities
+    from spikekal.models.config import NetworkConfig
+    from spikekal.models.fixedpoint.kernels import quantities
 
     text = Path(__file__).parents[2].joinpath("docs", "fixed-point.md").read_text()
     table = text[text.index("## Formats"):text.index("## Where it rounds")]

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spikekal.asm import AsmError, assemble
-from spikekal.cli import main
-from spikekal.elf import write_elf
-from spikekal.trace import TraceWriter
+from spikekal.toolchain.asm import AsmError, assemble
+from spikekal.commands.cli import main
+from spikekal.toolchain.elf import write_elf
+from spikekal.machine.trace import TraceWriter
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "robustness.md"
 LOOP = "loop: j loop\n"
@@ -85,7 +85,7 @@ def test_rept_around_space_stops_when_the_ram_is_full(tmp_path, capfd):
 
 
 def test_nested_rept_is_bounded_by_work(tmp_path, capfd, monkeypatch):
-    monkeypatch.setattr("spikekal.asm.limits.MAX_EXPANDED_TOKENS", 1000)
+    monkeypatch.setattr("spikekal.toolchain.asm.limits.MAX_EXPANDED_TOKENS", 1000)
     status, lines = asm_lines(tmp_path, capfd, ".rept 5000\n.rept 5000\n.set x, 1\n.endr\n.endr\n")
     assert (status, lines) == (1, ["t.s:3:1: error: .rept, .irp and macro expansion reached 1000 "
                                    "tokens; assembly stopped"])
@@ -141,9 +141,9 @@ def test_filter_states_its_column_limit_before_any_work(tmp_path, capfd):
 
 
 def test_the_column_limit_is_the_networks_state_limit():
-    from spikekal.config import NetworkConfig
+    from spikekal.models.config import NetworkConfig
     from spikekal.errors import UserError
-    from spikekal.filter_csv import MAX_CV_COLUMNS
+    from spikekal.commands.filter import MAX_CV_COLUMNS
 
     def config(columns):
         n, m = 2 * columns, columns
@@ -404,13 +404,13 @@ def test_sim_trace_dash_is_standard_output(tmp_path, capfd, loop_elf, monkeypatc
 
 def test_an_interrupted_traced_run_keeps_text_and_npz_alike(tmp_path, capfd, loop_elf,
                                                             monkeypatch):
-    import spikekal.sim
+    import spikekal.commands.sim
 
     def engine(args, entry, segments, console, trace):
         for k in range(70_000):          # more than one chunk of rows, then Ctrl-C
             trace.append((entry, 0x6F, 0, 0, 0, 0, 0, 0, 0, 0, 2 * k))
         raise KeyboardInterrupt
-    monkeypatch.setattr(spikekal.sim, "_engine", lambda name: engine)
+    monkeypatch.setattr(spikekal.commands.sim, "_engine", lambda name: engine)
     trace = tmp_path / "run.trace"
     status, _, err = run(capfd, "sim", loop_elf, "--trace", trace)
     assert (status, err) == (130, "spikekal sim: interrupted\n")

@@ -2,10 +2,10 @@
 measured by ``spikekal bench iss``, not here), and every table row has an executor."""
 from types import SimpleNamespace
 
-from spikekal.iss.bench import (alu_checksum, alu_loop, bench_iss, nfu_expected, nfu_loop,
+from spikekal.engines.iss.bench import (alu_checksum, alu_loop, bench_iss, nfu_expected, nfu_loop,
                                  time_program)
-from spikekal.iss.translate import missing_factories
-from spikekal.nfu.golden import NFU
+from spikekal.engines.iss.translate import missing_factories
+from spikekal.nfu.semantics import NFU
 
 
 def test_every_non_nfu_table_row_has_a_closure_factory():
@@ -31,7 +31,7 @@ def test_bench_iss_reports_three_figures():
 
 
 def test_bench_command_prints_min_median_max(capsys):
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
 
     assert main(["bench", "iss", "--repeat", "1", "--insns", "2000"]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -41,14 +41,14 @@ def test_bench_command_prints_min_median_max(capsys):
 
 
 def test_bench_rejects_bad_repetitions(capsys):
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
 
     assert main(["bench", "iss", "--repeat", "0"]) == 2
     assert "--repeat 0" in capsys.readouterr().err
 
 
 def test_bench_nfu_target_lists_every_case(capsys):
-    from spikekal.cli import main
+    from spikekal.commands.cli import main
     from spikekal.nfu.bench import CASES
 
     assert main(["bench", "nfu", "--repeat", "1"]) == 0

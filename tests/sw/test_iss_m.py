@@ -4,8 +4,8 @@ import random
 
 import pytest
 
-from spikekal.iss.alu import signed_divide
-from spikekal.iss.builder import Builder, execute
+from spikekal.engines.iss.alu import signed_divide
+from spikekal.engines.iss.builder import Builder, execute
 
 MIN = 0x8000_0000  # -2^31
 ALL = 0xFFFF_FFFF  # -1 / 2^32 - 1

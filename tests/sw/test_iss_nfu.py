@@ -2,12 +2,12 @@
 matches a golden NFU driven directly, and cycles follow the latency formulas."""
 from dataclasses import replace
 
-from spikekal.iss import TimingModel
-from spikekal.iss.builder import Builder, execute
-from spikekal.iss.machine import RAM_BASE
+from spikekal.engines.iss import TimingModel
+from spikekal.engines.iss.builder import Builder, execute
+from spikekal.engines.iss.machine import RAM_BASE
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU
+from spikekal.nfu.semantics import NFU
 from spikekal.nfu.registers import index_of
 
 NO_PENALTIES = TimingModel(branch_taken=0, jal=0, jalr=0, load_use=0, mul=0, div=0, nfu_issue=0)

@@ -2,7 +2,7 @@
 directly from the specification's definitions (signed values as Python ints)."""
 import random
 
-from spikekal.iss.builder import Builder, execute
+from spikekal.engines.iss.builder import Builder, execute
 from tests.support.bits import signed32
 
 W = 1 << 32

@@ -4,9 +4,9 @@ import pytest
 
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, CSRS
-from spikekal.iss import Machine, TimingModel, run
-from spikekal.iss.builder import Builder, execute
-from spikekal.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.engines.iss import Machine, TimingModel, run
+from spikekal.engines.iss.builder import Builder, execute
+from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
 
 DATA = RAM_BASE + 0x1000
 
@@ -337,7 +337,7 @@ def test_the_outcome_table_of_docs_iss_lists_every_reason_with_its_status():
     import re
     from pathlib import Path
 
-    from spikekal.iss.outcome import Reason
+    from spikekal.machine.outcome import Reason
 
     text = (Path(__file__).parents[2] / "docs" / "iss.md").read_text()
     rows = dict(re.findall(r"^\| `([a-z-]+)` \| (\d+|code & 0xFF) \|", text, re.M))

@@ -6,10 +6,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from spikekal.filters.base import missing, run
-from spikekal.filters.kalman import KalmanFilter, OracleKalmanFilter, make_oracle
-from spikekal.scenarios import make
-from spikekal.scenarios.models import LinearModel, LorenzModel, lorenz_flow
+from spikekal.models.filters.base import missing, run
+from spikekal.models.filters.kalman import KalmanFilter, OracleKalmanFilter, make_oracle
+from spikekal.models.scenarios import make
+from spikekal.models.scenarios.models import LinearModel, LorenzModel, lorenz_flow
 
 
 def scalar_filter(a=1.0, q=1.0, r=1.0, x0=0.0, p0=1.0):

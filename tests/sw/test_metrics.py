@@ -3,7 +3,8 @@ import math
 
 import numpy as np
 
-from spikekal.metrics import convergence_steps, over_seeds, run_errors, run_summary, steps_to_level
+from spikekal.analysis.metrics import (convergence_steps, over_seeds, run_errors, run_summary,
+                                       steps_to_level)
 
 
 def test_run_summary_by_hand():

@@ -15,7 +15,7 @@ import pytest
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import NFU as ROWS
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU
+from spikekal.nfu.semantics import NFU
 from spikekal.nfu.reference import M32, Reference
 from spikekal.nfu.registers import index_of, register_map
 

@@ -5,7 +5,7 @@ import pytest
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import BIAS, CNT, DEC, E, I, NFU, SPK, TR, V, W
+from spikekal.nfu.semantics import BIAS, CNT, DEC, E, I, NFU, SPK, TR, V, W
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 VMAX, VMIN = (1 << 23) - 1, -(1 << 23)

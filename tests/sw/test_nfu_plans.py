@@ -8,7 +8,7 @@ import numpy as np
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import I, NFU, SPK, TR, V, W
+from spikekal.nfu.semantics import I, NFU, SPK, TR, V, W
 from spikekal.nfu.registers import index_of
 
 OPS = ("nfu.tick", "nfu.prop", "nfu.elig", "nfu.reward", "nfu.cfgw", "nfu.set.spk", "nfu.set.e")

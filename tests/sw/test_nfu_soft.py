@@ -1,4 +1,4 @@
-"""The software NFU (spikekal.compiler.nfu_soft) against the real NFU on the ISS and the golden
+"""The software NFU (spikekal.nfu.software) against the real NFU on the ISS and the golden
 model.
 
 Programs here run a table of NFU operations through one stub per (instruction, immediate,
@@ -18,17 +18,17 @@ import numpy as np
 import pytest
 from tests.support.tools import require_tool
 
-from spikekal.asm import assemble
-from spikekal.asm.output import raw_binary
-from spikekal.compiler import nfu_soft
-from spikekal.compiler.nfu_soft import CLOBBERED, ROWS, call, key_of, library, read_state
-from spikekal.elf import read_elf
+from spikekal.toolchain.asm import assemble
+from spikekal.toolchain.asm.output import raw_binary
+from spikekal.nfu import software as nfu_soft
+from spikekal.nfu.software import CLOBBERED, ROWS, call, key_of, library, read_state
+from spikekal.toolchain.elf import read_elf
 from spikekal.hw.nfu.testbench import RandomOps, op, suite_configs
 from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
-from spikekal.iss import Machine, run
-from spikekal.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.engines.iss import Machine, run
+from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
-from spikekal.nfu.golden import NFU
+from spikekal.nfu.semantics import NFU
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_CFG, STATUS_LAYER,
                                     STATUS_RANGE, index_of)
 
@@ -724,7 +724,7 @@ def test_the_documented_cycle_table_is_current():
         "<!-- BEGIN GENERATED: nfu-soft-cycles -->\n")
     documented = text[start:text.index("<!-- END GENERATED: nfu-soft-cycles -->")]
     assert documented == nfu_soft.format_cycle_table(nfu_soft.cycle_table()) + "\n", \
-        "docs/firmware.md: paste the table `python -m spikekal.compiler.nfu_soft` prints"
+        "docs/firmware.md: paste the table `python -m spikekal.nfu.software` prints"
 
 
 def test_the_nfu_column_is_one_issue_cycle_plus_the_latency():

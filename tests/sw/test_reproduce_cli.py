@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from spikekal.cli import main
-from spikekal.scenarios import make
+from spikekal.commands.cli import main
+from spikekal.models.scenarios import make
 
 MAIN = {"KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal"}
 
@@ -71,8 +71,8 @@ def test_reproduce_lorenz_rows_are_ekf_and_seeds_run_in_a_pool(tmp_path, capsys)
 
 def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):
     # The JSON's KF figures are those of running the KF directly on the same seeds.
-    from spikekal.filters.base import run
-    from spikekal.filters.kalman import make_kf
+    from spikekal.models.filters.base import run
+    from spikekal.models.filters.kalman import make_kf
 
     cli(capsys, "reproduce", "uav", "--seeds", "2", "--steps", "150", "--jobs", "1",
         "--out", str(tmp_path))
@@ -100,7 +100,7 @@ def test_sweep_writes_one_table_per_setting(tmp_path, capsys):
                          "--jobs", "1", "--out", str(tmp_path))
     assert status == 0
     data = json.loads((tmp_path / "linear-sweep.json").read_text())
-    from spikekal.reproduce import SWEEP
+    from spikekal.commands.reproduce import SWEEP
     assert [(s["q_mismatch"], s["r_mismatch"]) for s in data["settings"]] == list(SWEEP)
     assert "SNN Kalman" not in data["settings"][0]["methods"]
     assert "mismatch sweep" in out
@@ -205,7 +205,7 @@ def test_filter_a_csv_with_truth_and_missed_frames(tmp_path, capsys):
 
 
 def test_cv_noise_estimate_recovers_q_and_r():
-    from spikekal.filter_csv import estimate_cv_noise
+    from spikekal.commands.filter import estimate_cv_noise
 
     s = make("linear", 0, q=1.5, r=1.6, steps=20000)
     q, r = estimate_cv_noise("sim", s.obs, s.dt)

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 
 from spikekal.errors import UserError
-from spikekal.filters.base import run
-from spikekal.filters.kalman import make_kf
-from spikekal.reproduce import PAPER
-from spikekal.scenarios import NAMES, make
-from spikekal.scenarios.models import white_noise_acceleration
+from spikekal.models.filters.base import run
+from spikekal.models.filters.kalman import make_kf
+from spikekal.commands.reproduce import PAPER
+from spikekal.models.scenarios import NAMES, make
+from spikekal.models.scenarios.models import white_noise_acceleration
 
 SHORT = {"steps": 300}
 

@@ -7,13 +7,13 @@ import sys
 import numpy as np
 import pytest
 
-from spikekal.asm import assemble
-from spikekal.cli import main
-from spikekal.elf import write_elf
-from spikekal.iss.builder import Builder
-from spikekal.iss.machine import HOST_BASE, RAM_BASE
-from spikekal.iss.outcome import STATUS
-from spikekal.trace import read_trace
+from spikekal.toolchain.asm import assemble
+from spikekal.commands.cli import main
+from spikekal.toolchain.elf import write_elf
+from spikekal.engines.iss.builder import Builder
+from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.outcome import STATUS
+from spikekal.machine.trace import read_trace
 
 HELLO = (Path(__file__).resolve().parents[1] / "programs" / "hello.s").read_text()
 
@@ -93,7 +93,7 @@ def test_vcd_needs_an_rtl_engine(capfd, hello_elf, tmp_path):
 
 
 def test_iss_engine_does_not_import_amaranth(hello_elf):
-    code = ("import sys; from spikekal.cli import main; status = main(['sim', sys.argv[1]]); "
+    code = ("import sys; from spikekal.commands.cli import main; status = main(['sim', sys.argv[1]]); "
             "print(status, any(m.split('.')[0] == 'amaranth' for m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code, str(hello_elf)], capture_output=True,
                           text=True, check=True)

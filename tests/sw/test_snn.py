@@ -4,11 +4,11 @@ known spike pattern, the reward rule, the decoder and the input coder."""
 import numpy as np
 import pytest
 
-from spikekal.config import NetworkConfig
-from spikekal.snn.decoder import Decoder, readout_slope
-from spikekal.snn.lif import Population
-from spikekal.snn.network import GainNetwork
-from spikekal.snn.plasticity import Eligibility, reward_update
+from spikekal.models.config import NetworkConfig
+from spikekal.models.snn.decoder import Decoder, readout_slope
+from spikekal.models.snn.lif import Population
+from spikekal.models.snn.network import GainNetwork
+from spikekal.models.snn.plasticity import Eligibility, reward_update
 
 
 def _population(size, k_mem=15, k_cur=1, k_trace=2, k_dec=2):

@@ -3,7 +3,7 @@
 import numpy as np
 
 from spikekal.nfu.arith import leak
-from spikekal.snn.arith import leak_factor
+from spikekal.models.snn.arith import leak_factor
 
 
 def test_float_retention_is_one_minus_two_to_minus_k():

@@ -4,11 +4,11 @@ gain toward the KF's and finite, in-track runs on the default scenarios."""
 import numpy as np
 import pytest
 
-from spikekal.filters.base import run
-from spikekal.filters.snn_kalman import W_MAX, W_MIN, SNNKalman, make_snn_kalman
-from spikekal.filters.structure import steady_gain
-from spikekal.scenarios import make
-from spikekal.scenarios.models import LinearModel, constant_velocity
+from spikekal.models.filters.base import run
+from spikekal.models.filters.snn_kalman import W_MAX, W_MIN, SNNKalman, make_snn_kalman
+from spikekal.models.structure import steady_gain
+from spikekal.models.scenarios import make
+from spikekal.models.scenarios.models import LinearModel, constant_velocity
 
 
 def _filter(seed=0):

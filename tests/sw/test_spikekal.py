@@ -4,13 +4,14 @@ phase, the ablation variants and configuration validation."""
 import numpy as np
 import pytest
 
-from spikekal.config import NetworkConfig
+from spikekal.models.config import NetworkConfig
 from spikekal.errors import UserError
-from spikekal.filters import structure
-from spikekal.filters.spikekal import VARIANTS, config_for, make_spikekal
-from spikekal.scenarios import make
-from spikekal.scenarios.models import LinearModel, LorenzModel
-from spikekal.snn.pem import PredictionErrorAdapter, block_solve, pow2_exponent, pow2_reciprocal
+from spikekal.models import structure
+from spikekal.models.filters.spikekal import VARIANTS, config_for, make_spikekal
+from spikekal.models.scenarios import make
+from spikekal.models.scenarios.models import LinearModel, LorenzModel
+from spikekal.models.snn.pem import (PredictionErrorAdapter, block_solve, pow2_exponent,
+                                     pow2_reciprocal)
 
 
 def _run(filt, scenario, steps, start=0):

@@ -9,21 +9,21 @@ import json
 import numpy as np
 import pytest
 
-from spikekal.cli import main
-from spikekal.compiler.cli import compile_firmware
-from spikekal.cycles import step_cost
-from spikekal.elf import load_image
+from spikekal.commands.cli import main
+from spikekal.commands.compile import compile_firmware
+from spikekal.api.bench import step_cost
+from spikekal.toolchain.elf import load_image
 from spikekal.errors import UserError
-from spikekal.filters.base import run as run_filter
-from spikekal.filters.spikekal import config_for, make_spikekal
-from spikekal.fixedpoint import kernels
-from spikekal.fixedpoint.python import execute
-from spikekal.golden import run_golden
-from spikekal.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.models.filters.base import run as run_filter
+from spikekal.models.filters.spikekal import config_for, make_spikekal
+from spikekal.models.fixedpoint import kernels
+from spikekal.models.fixedpoint.executor import execute
+from spikekal.models.fixedpoint.golden import run_golden
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU
-from spikekal.runner import describe_word, first_divergence, run_on_machine
-from spikekal.scenarios import make
+from spikekal.nfu.semantics import NFU
+from spikekal.api.machine import describe_word, first_divergence, run_on_machine
+from spikekal.models.scenarios import make
 
 SCENARIOS = ("linear", "lorenz", "uav")
 
@@ -139,7 +139,7 @@ def test_run_writes_its_results_and_prints_both_tables(tmp_path, capsys):
 
 
 def test_a_divergence_names_step_quantity_index_and_both_values(monkeypatch, capsys):
-    import spikekal.golden as golden
+    import spikekal.models.fixedpoint.golden as golden
 
     real = golden.run_golden
 

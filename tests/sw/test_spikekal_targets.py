@@ -5,10 +5,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from spikekal import metrics
-from spikekal.filters.base import run
-from spikekal.methods import methods_for
-from spikekal.scenarios import make
+from spikekal.analysis import metrics
+from spikekal.models.filters.base import run
+from spikekal.models.methods import methods_for
+from spikekal.models.scenarios import make
 
 SEEDS = range(10)
 ROWS = ("KF", "Oracle KF", "SNN Kalman", "Spike-Kal", "Spike-Kal (decoder only)")
@@ -87,8 +87,8 @@ def test_below_snn_kalman_and_as_fast_as_the_kalman_filter(mse, name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear-step", "uav-step"])
 def test_after_a_noise_change_spikekal_ends_closer_to_the_oracle_than_the_kf(name):
-    from spikekal.filters.kalman import make_kf, make_oracle
-    from spikekal.filters.spikekal import make_spikekal
+    from spikekal.models.filters.kalman import make_kf, make_oracle
+    from spikekal.models.filters.spikekal import make_spikekal
 
     def last_quarter(factory):
         out = []

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from spikekal.errors import UserError
-from spikekal.iss.builder import Builder, execute
-from spikekal.iss.machine import HOST_BASE, RAM_BASE
-from spikekal.nfu.golden import NFU
-from spikekal.trace import (COMPARED_FIELDS, TRACE_DTYPE, TraceWriter, format_row, parse_line,
-                            read_trace)
+from spikekal.engines.iss.builder import Builder, execute
+from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.nfu.semantics import NFU
+from spikekal.machine.trace import (COMPARED_FIELDS, TRACE_DTYPE, TraceWriter, format_row,
+                                    parse_line, read_trace)
 
 
 def traced(builder, **options):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from spikekal.asm import assemble
+from spikekal.toolchain.asm import assemble
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome, run
@@ -81,7 +81,7 @@ def bench_pysim(args):
     """``spikekal bench pysim``: simulated SoC cycles per wall second and per CPU second
     (which a shared machine's load disturbs less) without and with the (idle) NFU, and
     with the NFU and a commit trace, one sample per repetition, and the loop's CPI
-    (the ``spikekal.bench.TARGETS`` interface)."""
+    (the ``spikekal.commands.bench.TARGETS`` interface)."""
     results = []
     for name, nfu, traced in (("SoC loop", None, False), ("SoC + NFU loop", NFUConfig(), False),
                               ("SoC + NFU, traced", NFUConfig(), True)):

@@ -21,7 +21,7 @@ from spikekal.hw.core.retirement import (HALT_MASK, HALT_OFFSET, TRAP_BIT, Retir
                                          start_cycle, trace_row)
 from spikekal.hw.core.retirement import outcome as record_outcome
 from spikekal.hw.soc import SoC
-from spikekal.iss.outcome import Outcome, misaligned_entry
+from spikekal.machine.outcome import Outcome, misaligned_entry
 from spikekal.nfu.config import NFUConfig
 
 CLOCK_PERIOD = 1e-6

@@ -5,7 +5,7 @@ RAM (``RAM_BASE``, ``ram_size`` bytes, code and data, initialised from an image 
 write port. The host device at ``HOST_BASE`` takes stores only: any width at +0x0
 prints the low byte on the console, a word at +0x4 ends the run (the core halts on
 the ``exit`` answer), a word at +0x8 appends to the trace stream; every other access
-outside RAM is a bus error. These rules are the ISS's (``spikekal.iss.machine``).
+outside RAM is a bus error. These rules are the ISS's (``spikekal.engines.iss.machine``).
 """
 from amaranth import Module
 from amaranth.lib import wiring
@@ -17,7 +17,7 @@ from spikekal.hw.core.core import Core
 from spikekal.hw.core.layouts import Retirement
 from spikekal.hw.core.pma import DeviceRegister, MemoryMap
 from spikekal.hw.nfu.unit import NFU
-from spikekal.memory_map import (DEFAULT_RAM_SIZE, HOST_BASE, HOST_CONSOLE,  # noqa: F401
+from spikekal.machine.memory_map import (DEFAULT_RAM_SIZE, HOST_BASE, HOST_CONSOLE,  # noqa: F401
                                  HOST_EXIT, HOST_TRACE, RAM_BASE)
 from spikekal.nfu.config import NFUConfig
 

@@ -15,10 +15,10 @@ a0-a3, t0-t6 and ra only.
 """
 from __future__ import annotations
 
-from spikekal.fixedpoint import ir
-from spikekal.fixedpoint.python import SHIFT_RANGE
+from spikekal.models.fixedpoint import ir
+from spikekal.models.fixedpoint.executor import SHIFT_RANGE
 from spikekal.isa.table import NFU as NFU_ROWS
-from spikekal.memory_map import HOST_EXIT, HOST_TRACE
+from spikekal.machine.memory_map import HOST_EXIT, HOST_TRACE
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import register_map
 
@@ -38,7 +38,7 @@ def _is_pow2(c: int) -> int | None:
 
 class Codegen:
     """Emits the assembly of one program; ``soft_nfu`` replaces NFU instructions by calls
-    to the software library (``spikekal.compiler.nfu_soft``)."""
+    to the software library (``spikekal.nfu.software``)."""
 
     def __init__(self, program: ir.Program, soft_nfu=None):
         if len(program.variables) > BANK_WORDS * len(BANKS):
@@ -494,7 +494,7 @@ class Codegen:
         if "rs2" in row.operands:
             self.load("a1", op.rs2)
         if self.soft is not None:
-            from spikekal.compiler import nfu_soft
+            from spikekal.nfu import software as nfu_soft
             for line in nfu_soft.call(nfu_soft.key_of(row), "a0" if op.rd is not None else None,
                                       "a0", "a1", op.imm if row.fmt == "I" else None):
                 self.ins(line.strip())

@@ -207,7 +207,7 @@ CSRS = {
 
 # ---------------------------------------------------------------------------
 # The neuromorphic extension "Xnfu" (custom-0 / custom-1); semantics in
-# spikekal.nfu.golden, reference in docs/isa.md.
+# spikekal.nfu.semantics, reference in docs/isa.md.
 #
 # custom-0 (0x0B), R-type, funct3 = 0, funct7 = operation: whole-range/layer ops.
 # custom-1 (0x2B): R-type field access (funct3 0/1 neuron get/set, 2/3 synapse

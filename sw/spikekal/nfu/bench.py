@@ -15,7 +15,7 @@ import numpy as np
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU, W
+from spikekal.nfu.semantics import NFU, W
 
 ROUND = 5000
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.wiring import In, Out
 
-from spikekal.iss.outcome import Cause
+from spikekal.machine.outcome import Cause
 
 
 # Cycles from reset to the first instruction's execute cycle (fetch address, fetch).
@@ -74,7 +74,7 @@ def _halt_body(namespace):
     namespace["__module__"] = __name__
     namespace["__doc__"] = """Why the run ends at this instruction (NONE: it does not end the run).
 
-    The members and numbers of ``spikekal.iss.outcome.Cause``, which names each one's
+    The members and numbers of ``spikekal.machine.outcome.Cause``, which names each one's
     reason and detail text. EXIT is the exit store to the host device (it retires);
     every other cause but NONE is a trap: the instruction has no architectural effect.
     """

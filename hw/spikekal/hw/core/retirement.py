@@ -12,8 +12,8 @@ from dataclasses import make_dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
-from spikekal.iss.outcome import Cause, Illegal, Outcome, Reason
-from spikekal.trace import MEM_LOAD, MEM_NONE, MEM_STORE
+from spikekal.machine.outcome import Cause, Illegal, Outcome, Reason
+from spikekal.machine.trace import MEM_LOAD, MEM_NONE, MEM_STORE
 
 # (name, bit offset, mask) of each field of the raw record
 FIELDS = [(name, Retirement[name].offset, (1 << Retirement[name].width) - 1)
@@ -55,7 +55,7 @@ def start_cycle(record: Retired) -> int:
 
 
 def trace_row(record: Retired) -> tuple:
-    """The commit-trace row (``spikekal.trace.ROW_FIELDS``) of a retired, non-trapping record.
+    """The commit-trace row (``spikekal.machine.trace.ROW_FIELDS``) of a retired, non-trapping record.
 
     An NFU instruction's latency is its wait: accepted in its first execute cycle, its
     result comes ``latency`` cycles later (docs/hardware.md).

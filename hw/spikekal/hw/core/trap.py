@@ -10,7 +10,7 @@ from amaranth import Mux
 
 from spikekal.hw.core.layouts import Halt, Unit
 from spikekal.isa.table import ECALL_EXIT
-from spikekal.iss.outcome import Illegal
+from spikekal.machine.outcome import Illegal
 
 
 def _conditions(memory_map, fx, addr, target, redirect, csr_known, csr_writes):

@@ -16,7 +16,7 @@ from dataclasses import replace
 from spikekal.hw.nfu.testbench import Operation, op, run_differential
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFU as GoldenNFU
 from spikekal.nfu.registers import LAYER_BASE, index_of
 
 INPUTS, OUTPUTS = 6, 8
@@ -24,7 +24,7 @@ NEURONS = INPUTS + OUTPUTS
 INPUT_MASK = (1 << INPUTS) - 1
 
 # Fixed-point constants of the demonstration network (1.0 = 2^12 in V and I); decay shifts
-# follow spikekal.config (membrane 3, current 2, traces 2, eligibility 6).
+# follow spikekal.models.config (membrane 3, current 2, traces 2, eligibility 6).
 SETTINGS = {"K_V": 3, "K_I": 2, "K_IV": 0, "K_TR": 2, "K_DEC": 3, "K_E": 6, "V_TH": 1 << 12,
             "V_RESET": 0, "V_REST": 0, "A_TR": 1 << 10, "A_DEC": 1 << 10, "A_PLUS": 16,
             "A_MINUS": 16, "E_SHIFT": 4, "LR_SHIFT": 8}

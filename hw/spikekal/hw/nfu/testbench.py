@@ -24,7 +24,7 @@ from spikekal.hw.nfu.unit import NFU
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS, Instr
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.golden import NFU as GoldenNFU, NFUState
+from spikekal.nfu.semantics import NFU as GoldenNFU, NFUState
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, register_map
 
 

@@ -16,7 +16,7 @@ import os
 import tempfile
 import time
 
-from spikekal.asm import assemble
+from spikekal.toolchain.asm import assemble
 from spikekal.hw.pysim_bench import LOOP, LOOP_BODY, LOOP_SETUP
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.hw.verilator.build import ModelConfig, model_library
@@ -76,7 +76,7 @@ def bench_verilator(args):
     """``spikekal bench verilator``: simulated cycles per wall and per CPU second of each
     workload, one sample per repetition (the workloads interleaved, so a slow stretch
     of a shared machine spreads over all of them), the loop's CPI, and with ``--build``
-    the build time of each model (the ``spikekal.bench.TARGETS`` interface)."""
+    the build time of each model (the ``spikekal.commands.bench.TARGETS`` interface)."""
     for _, nfu, _ in WORKLOADS:   # build (or find) and load the models first
         measure(10, nfu)
     runs: dict[str, list] = {name: [] for name, _, _ in WORKLOADS}

@@ -8,7 +8,7 @@ under a hash of the package's Python sources and the Amaranth versions.
 
 ``view_header`` is ``soc_view.h``, generated from the Python sources that define
 each fact: the retirement record's fields (``layouts.Retirement``), the halt that
-means "none" (``layouts.Halt``), the commit-trace row (``spikekal.trace``), the
+means "none" (``layouts.Halt``), the commit-trace row (``spikekal.machine.trace``), the
 pipeline fill, the RAM.
 """
 from __future__ import annotations
@@ -91,7 +91,7 @@ def config_file() -> str:
 def view_header(ram_size: int) -> str:
     """``soc_view.h``: the harness's view of the SoC, generated from the Python sources."""
     from spikekal.hw.core.layouts import PIPELINE_FILL, Halt, Retirement
-    from spikekal.trace import MEM_LOAD, MEM_NONE, MEM_STORE, ROW_FIELDS, TRACE_DTYPE
+    from spikekal.machine.trace import MEM_LOAD, MEM_NONE, MEM_STORE, ROW_FIELDS, TRACE_DTYPE
 
     prefix = f"V{TOP}"
     lines = [
@@ -120,7 +120,7 @@ def view_header(ram_size: int) -> str:
         f"constexpr unsigned RAM_WORDS = {ram_size // 4};",
         f"constexpr unsigned MEM_NONE = {MEM_NONE}, MEM_LOAD = {MEM_LOAD}, "
         f"MEM_STORE = {MEM_STORE};",
-        "// spikekal.trace.TRACE_DTYPE, packed",
+        "// spikekal.machine.trace.TRACE_DTYPE, packed",
         "#pragma pack(push, 1)",
         "struct Row {",
     ]

@@ -4,7 +4,7 @@ The model (``build.model_library``) is loaded into this process with ctypes, onc
 configuration; a run creates a model instance with the program's RAM image and entry
 point, runs it in chunks of cycles (so console lines appear as they are written and
 Ctrl-C is seen between chunks) and drains its buffers after each: console bytes, host
-trace words, commit-trace rows in ``spikekal.trace.TRACE_DTYPE`` layout and their
+trace words, commit-trace rows in ``spikekal.machine.trace.TRACE_DTYPE`` layout and their
 Spike text lines, both made in C++. The halting (or stopped) retirement record comes
 back raw and becomes the ISS's ``Outcome`` through ``spikekal.hw.core.retirement``,
 as in the pysim engine: both RTL engines report a run with one piece of code.
@@ -24,10 +24,10 @@ from spikekal.hw.core.retirement import Retired, outcome
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
-from spikekal.iss import DEFAULT_MAX_INSNS
-from spikekal.iss.outcome import Outcome, misaligned_entry
+from spikekal.engines.iss import DEFAULT_MAX_INSNS
+from spikekal.machine.outcome import Outcome, misaligned_entry
 from spikekal.nfu.config import NFUConfig
-from spikekal.trace import TRACE_DTYPE, TraceWriter
+from spikekal.machine.trace import TRACE_DTYPE, TraceWriter
 
 CHUNK_CYCLES = 1 << 20            # cycles per call into the model, at most
 NO_LIMIT = (1 << 64) - 1
@@ -102,7 +102,7 @@ def run_program(entry: int, segments, *, ram_size: int = DEFAULT_RAM_SIZE,
                 max_insns: int = DEFAULT_MAX_INSNS, max_cycles: int | None = None,
                 trace: bool = False, sink=None, console=None, waveform: str | None = None,
                 progress=None) -> VerilatorRun:
-    """Run the image ``(entry, segments)`` (``spikekal.elf.load_image`` gives them) on
+    """Run the image ``(entry, segments)`` (``spikekal.toolchain.elf.load_image`` gives them) on
     the SoC with ``ram_size`` bytes of RAM and the NFU ``nfu`` (None: none; ``lanes``
     replaces its LANES), under the ISS's limits: stop before the first instruction
     that would start at or after cycle ``max_cycles``, or after ``max_insns``.

@@ -1,0 +1,208 @@
+"""Spike-Kal: a Kalman-form filter whose gain comes from a two-layer spiking network.
+
+Per step (docs/spikekal.md): prior ``xh = f(x)``; the network, driven by the coded
+prior, gives the gain K; posterior ``x = xh + K dy``. For the first ``n_train`` steps
+the scenario's mismatched KF/EKF runs alongside as teacher: its gain updates the state
+and trains the network (R-STDP with a per-output reward from the gain error, LMS on
+the decoder constants). After it the network gives K alone, and the decoder constants
+of the elements the innovation identifies keep adapting without a teacher by the
+recursive prediction-error method.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from spikekal.models.config import NetworkConfig
+from spikekal.errors import UserError
+from spikekal.models import structure
+from spikekal.models.fixedpoint import formats
+from spikekal.models.filters.base import missing
+from spikekal.models.snn.network import GainNetwork
+from spikekal.models.snn.pem import PredictionErrorAdapter
+
+VARIANTS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
+
+
+class SpikeKal:
+    """The filter (filterpy convention: ``x, P, Q, R, F, H, K``, ``predict()``, ``update(z)``).
+
+    ``model`` supplies ``f(x)``, ``jacobian(x)``, ``sensitivity_jacobian(x)`` and ``H``;
+    ``teacher`` is a KF/EKF object with the same convention, started at the same x.
+    Variants (ablations): ``full`` network + adaptation; ``teacher-only`` network trained
+    by the teacher, no adaptation (the paper's method); ``decoder-only`` K from decoder
+    constants alone (no spiking network), adapted like ``full``; ``frozen-teacher`` K
+    frozen at the teacher's final gain.
+    """
+
+    def __init__(self, model, teacher, cfg: NetworkConfig, variant: str = "full"):
+        if variant not in VARIANTS:
+            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of "
+                            f"{', '.join(VARIANTS)}")
+        self.model, self.teacher, self.cfg, self.variant = model, teacher, cfg, variant
+        n, m = cfg.n_state, cfg.n_obs
+        self.H = np.asarray(model.H, dtype=float)
+        self.x = np.array(teacher.x, dtype=float).reshape(n)
+        self.xh = self.x.copy()
+        self.F = np.eye(n)
+        self.K = np.zeros((n, m))
+        self.t = 0
+        self.net = GainNetwork(cfg) if variant in ("full", "teacher-only") else None
+        self.elements = np.array(cfg.gain_elements, dtype=int)
+        self.c = np.zeros(len(self.elements))      # decoder constants of the decoder-only variant
+        self.adapter = (PredictionErrorAdapter(cfg, self.H)
+                        if cfg.adapt and variant in ("full", "decoder-only") else None)
+        adapted = np.array(cfg.adapted_elements, dtype=int)
+        self._adapted = np.searchsorted(self.elements, adapted)   # their output index
+        self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
+        self.box: tuple[np.ndarray, np.ndarray] | None = None  # (lo, hi) per output, parity frame
+        self.network_share = np.zeros(n * m)       # the network's part of the last K (flat)
+        self.gain_error: list[float] = []          # max |K - K*| per teacher step
+        self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
+        self._slopes_set = False
+
+    @property
+    def training(self) -> bool:
+        return self.t < self.cfg.n_train
+
+    # Spike-Kal keeps no covariance: P, Q, R are the teacher's (its P stops at N_train).
+    @property
+    def P(self):
+        return self.teacher.P
+
+    @property
+    def Q(self):
+        return self.teacher.Q
+
+    @property
+    def R(self):
+        return self.teacher.R
+
+    def predict(self):
+        """Prior ``xh = f(x)``; the teacher predicts too while it is active."""
+        self.F = self.model.jacobian(self.x)
+        self.xh = self.model.f(self.x)
+        if self.adapter is not None:
+            self.adapter.predict(self.model.sensitivity_jacobian(self.x))
+        if self.training:
+            self.teacher.predict()
+
+    def update(self, z):
+        """Posterior from the observation z (None or NaN: predict-only step)."""
+        if missing(z):
+            self._skip()
+            return
+        n, m = self.cfg.n_state, self.cfg.n_obs
+        dy = np.asarray(z, dtype=float).reshape(m) - self.H @ self.xh
+        k, parity = self._network_gain()
+        if self.training:
+            self.teacher.update(z)
+            target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
+            self._teach(k, target, parity)
+            self.K = target.reshape(n, m)
+            x = np.array(self.teacher.x, dtype=float).reshape(n)
+        else:
+            if self.variant == "frozen-teacher":
+                k = self._frozen
+            elif self.box is not None:
+                lo, hi = self.box
+                k = k.copy()
+                k[self.elements] = parity * np.clip(parity * k[self.elements], lo, hi)
+            self.K = k.reshape(n, m)
+            x = self.xh + self.K @ dy
+        if self.adapter is not None:
+            since = None if self.training else self.t - self.cfg.n_train
+            step = self.adapter.step(dy, self.K, parity[self._adapted], since)
+            if step is not None and not self.training:
+                self._adapt(step)
+        self.x = x
+        self._next_step()
+
+    def _network_gain(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flat gain and the parity of each output (decoder constants alone without a network)."""
+        if self.net is None:
+            out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
+            out[self.elements] = self.c
+            return out, np.ones(len(self.elements))
+        k = self.net.run(self.xh, learn=self.training)
+        self.network_share = self.net.network_part()
+        return k, self.net.parity
+
+    def _teach(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray):
+        """Teacher phase: LMS on the decoder constants, R-STDP from the gain error."""
+        cfg = self.cfg
+        self.gain_error.append(float(np.max(np.abs(target - k))))
+        error = parity * (target - k)[self.elements]         # in the parity frame
+        if self.net is None:
+            self.c += 2.0 ** -cfg.k_lr_settle * error
+            return
+        dec = self.net.decoder
+        if self.t < cfg.n_settle:       # the teacher's start-up transient: constants only
+            dec.c += 2.0 ** -cfg.k_lr_settle * error * ~dec.odd
+            self._settle_power += target[self.elements] ** 2
+            return
+        if not self._slopes_set:        # read-out slopes (docs/spikekal.md, "Decoder"), at
+            self._slopes_set = True     # the first observed step from n_settle on
+            rms = np.sqrt(self._settle_power / max(cfg.n_settle, 1))
+            size = np.where(dec.odd, rms, np.asarray(cfg.gain_scale or rms))
+            dec.set_slope(size, self.net.pop.dec[self.net.post])
+        dec.c += 2.0 ** -cfg.k_lr_c * error * ~dec.odd
+        self.net.reinforce(error * 2.0 ** cfg.k_reward)
+
+    def _adapt(self, step: np.ndarray):
+        """Teacher-free phase: the prediction-error step moves the decoder constants,
+        kept so that the applied gain stays inside the box (no wind-up at its edge)."""
+        c = self.c if self.net is None else self.net.decoder.c
+        c[self._adapted] += step
+        if self.box is not None:
+            lo, hi = self.box
+            share = (np.zeros(len(self.elements)) if self.net is None
+                     else self.net.decoder.network_part(self.net.pop.dec[self.net.post]))
+            np.clip(c, lo - share, hi - share, out=c)
+
+    def _next_step(self):
+        """Count the step; at the end of the teacher phase freeze its gain (for
+        ``frozen-teacher``) and set the box the applied gain stays in."""
+        self.t += 1
+        if self.t == self.cfg.n_train:
+            last = np.asarray(self.teacher.K, dtype=float).reshape(-1)
+            self._frozen = last.copy()
+            parity = self.net.parity if self.net is not None else np.ones(len(self.elements))
+            k = parity * last[self.elements]
+            b = 2.0 ** self.cfg.k_box
+            odd = np.isin(self.elements, self.cfg.odd_elements)
+            lo = np.where(odd, 0.0, np.minimum(k / b, k * b))     # an odd element may reach 0
+            self.box = (lo, np.maximum(k / b, k * b))
+
+    def _skip(self):
+        """Missed observation: the posterior is the prior; sensitivities just propagate."""
+        if self.training:
+            self.teacher.update(None)
+        if self.adapter is not None:
+            self.adapter.skip()
+        self.x = self.xh.copy()
+        self._next_step()
+
+
+def config_for(scenario, **overrides) -> NetworkConfig:
+    """The network configuration of a scenario: its structure (spikekal.models.structure),
+    its data-dependent fixed-point formats and the tuned constants (docs/spikekal.md)."""
+    fields = structure.derive(scenario)
+    fields.update(formats.derive(scenario))
+    fields.update(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
+    fields.update(overrides)
+    return NetworkConfig(n_state=scenario.n, n_obs=scenario.m, **fields)
+
+
+# Tuned per scenario on seeds 100-109 (docs/spikekal.md says why each differs).
+SCENARIO_CONSTANTS: dict[str, dict] = {
+    "linear": {"k_pem_mu": 10, "k_pem_ridge": 6},
+    "lorenz": {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15},
+    "uav": {"k_pem_mu": 8, "k_pem_ridge": 15},
+}
+
+
+def make_spikekal(scenario, variant: str = "full", **overrides) -> SpikeKal:
+    """Spike-Kal for a scenario, its mismatched KF/EKF as teacher."""
+    from spikekal.models.filters.kalman import make_kf
+
+    return SpikeKal(scenario.model, make_kf(scenario), config_for(scenario, **overrides), variant)

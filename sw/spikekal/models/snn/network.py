@@ -1,0 +1,80 @@
+"""The gain network of Spike-Kal: direct-current input neurons (the coded state
+components, then a bias neuron), one output neuron per gain element that is not
+structurally zero, one fully connected layer between them, its eligibility and the
+decoder. The tick sequence is the firmware's: ``nfu.tick``, ``nfu.prop``, and while
+learning ``nfu.elig``."""
+from __future__ import annotations
+
+import numpy as np
+
+from spikekal.models.config import NetworkConfig
+from spikekal.models.snn.decoder import Decoder
+from spikekal.models.snn.lif import Population
+from spikekal.models.snn.plasticity import Eligibility, reward_update
+
+
+class GainNetwork:
+    """Maps the prior xh to the flat gain vector (row-major n x m) in T ticks."""
+
+    def __init__(self, cfg: NetworkConfig):
+        self.cfg = cfg
+        n_in, n_out = cfg.n_inputs, cfg.n_outputs
+        self.elements = np.array(cfg.gain_elements, dtype=int)
+        self.odd = np.isin(self.elements, cfg.odd_elements)
+        self.pop = Population(n_in + n_out, cfg.k_mem, cfg.k_cur, cfg.k_trace, cfg.k_dec,
+                              cfg.v_th, cfg.v_sat)
+        self.pre, self.post = slice(0, n_in), slice(n_in, n_in + n_out)
+        # the bias neuron is the last input; an odd output has no constant, so no synapse from it
+        self.plastic = np.ones((n_out, n_in))
+        self.plastic[self.odd, n_in - 1] = 0.0
+        self.weights = np.full((n_out, n_in), cfg.w_init)
+        self.weights[:, n_in - 1] = cfg.w_bias
+        self.weights *= self.plastic
+        self.elig = Eligibility(n_out, n_in, cfg.k_elig, cfg.a_plus, cfg.a_minus)
+        self.decoder = Decoder(n_out, cfg.k_dec, self.odd)
+        self.components = list(cfg.state_inputs)
+        self.input_scale = cfg.drive_max / np.asarray(cfg.input_range, dtype=float)
+        self.pop.bias[n_in - 1] = cfg.bias_drive
+        self.parity = np.ones(n_out)
+        self.counts = np.zeros(n_in + n_out)   # spikes per neuron in the last step
+
+    def encode(self, xh: np.ndarray) -> np.ndarray:
+        """Direct-current drive of the state inputs: |x_c| scaled, saturated at drive_max."""
+        return np.minimum(np.abs(xh[self.components]) * self.input_scale, self.cfg.drive_max)
+
+    def parities(self, xh: np.ndarray) -> np.ndarray:
+        """p_j: sign(x_parity) (1 at 0) for the odd elements, 1 for the others."""
+        if self.odd.any():
+            sign = -1.0 if xh[self.cfg.parity_state] < 0 else 1.0
+            return np.where(self.odd, sign, 1.0)
+        return self.parity
+
+    def run(self, xh: np.ndarray, learn: bool) -> np.ndarray:
+        """T ticks with the coded prior as input current; returns the flat gain (n*m)."""
+        pop, pre, post, w = self.pop, self.pre, self.post, self.weights
+        pop.bias[:len(self.components)] = self.encode(xh)
+        self.counts[:] = 0.0
+        for _ in range(self.cfg.ticks):
+            s = pop.tick()
+            self.counts += s
+            pop.propagate(w, pre, post)
+            if learn:
+                self.elig.advance(s[pre], pop.tr[pre], s[post], pop.tr[post])
+        self.parity = self.parities(xh)
+        return self.flat(self.decoder.gain(pop.dec[post], self.parity))
+
+    def flat(self, values: np.ndarray) -> np.ndarray:
+        """Per-output values placed at their gain elements of the flat n*m vector."""
+        out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
+        out[self.elements] = values
+        return out
+
+    def network_part(self) -> np.ndarray:
+        """The network's share of each gain element (flat, applied frame): p_j a_j r_j."""
+        return self.flat(self.parity * self.decoder.network_part(self.pop.dec[self.post]))
+
+    def reinforce(self, reward: np.ndarray) -> None:
+        """R-STDP with a per-output-neuron reward (in the parity frame)."""
+        cfg = self.cfg
+        reward_update(self.weights, self.elig.e, reward, cfg.k_lr_w, cfg.w_min, cfg.w_max,
+                      self.plastic)
