@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from spikekal.commands.compare import first_divergence, report
 from spikekal.errors import UserError
 from spikekal.engines.iss.builder import Builder, execute
-from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.machine.trace import TRACE_DTYPE, TraceWriter, format_row, read_trace
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 

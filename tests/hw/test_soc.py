@@ -13,8 +13,10 @@ from spikekal.hw.core.divider import EXTRA_CYCLES as DIVIDE_EXTRA
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import run
-from spikekal.hw.soc import RAM_BASE, SoC, check_entry, ram_words
-from spikekal.engines.iss import DEFAULT_TIMING, Cause, TimingModel
+from spikekal.hw.soc import SoC, check_entry, ram_words
+from spikekal.machine.memory_map import RAM_BASE
+from spikekal.engines.iss import DEFAULT_TIMING, TimingModel
+from spikekal.machine.outcome import Cause
 from spikekal.nfu.config import NFUConfig
 from spikekal.commands.sim import run_iss, run_pysim
 from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm

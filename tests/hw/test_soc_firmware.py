@@ -6,7 +6,8 @@ import pytest
 from spikekal.toolchain.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome, run
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE, SoC
+from spikekal.hw.soc import SoC
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFU as GoldenNFU

@@ -15,8 +15,8 @@ from spikekal.commands.cli import main
 from spikekal.toolchain.elf import load_image
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome as pysim_outcome
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
-from spikekal.engines.iss import Cause
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.machine.outcome import Cause
 from spikekal.nfu.config import NFUConfig
 from spikekal.commands.sim import run_iss, run_verilator
 from spikekal.machine.trace import TRACE_DTYPE, format_row

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from spikekal.toolchain.elf import load_image
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from tests.support.core_asm import image
 from tests.support.random_programs import Generator, random_program

@@ -1,7 +1,8 @@
 """Helpers for the core and SoC tests: assemble a snippet, run it on the SoC under pysim."""
 from spikekal.toolchain.asm import assemble
 from spikekal.hw.pysim_engine import run
-from spikekal.hw.soc import RAM_BASE, SoC
+from spikekal.hw.soc import SoC
+from spikekal.machine.memory_map import RAM_BASE
 
 TEST_RAM = 16 * 1024  # small RAM: the simulator initialises every word at start-up
 

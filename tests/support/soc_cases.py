@@ -2,7 +2,7 @@
 engine cases, and the ISS's commit trace of a program (tests/hw/test_soc.py states
 what each checks)."""
 from spikekal.hw.core.layouts import Halt
-from spikekal.hw.soc import RAM_BASE
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFU as GoldenNFU

@@ -12,7 +12,7 @@ import pytest
 
 from spikekal.commands.compare import first_divergence
 from spikekal.errors import UserError
-from spikekal.hw.soc import DEFAULT_RAM_SIZE
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFU as GoldenNFU

@@ -8,7 +8,7 @@ import pytest
 
 from spikekal.commands.cli import main
 from spikekal.engines.iss.builder import Builder
-from spikekal.engines.iss.machine import RAM_BASE
+from spikekal.machine.memory_map import RAM_BASE
 
 DATA = RAM_BASE + 0x1000
 

@@ -13,7 +13,7 @@ from spikekal.isa import headers as firmware_gen
 from spikekal.toolchain.asm import assemble
 from spikekal.toolchain.disasm import source_text
 from spikekal.toolchain.elf import read_elf
-from spikekal.engines.iss.machine import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from tests.support.bits import signed32
 from tests.support.gnu import assert_matches_objdump
 

@@ -4,7 +4,7 @@ from dataclasses import replace
 
 from spikekal.engines.iss import TimingModel
 from spikekal.engines.iss.builder import Builder, execute
-from spikekal.engines.iss.machine import RAM_BASE
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFU

@@ -5,7 +5,7 @@ import pytest
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.engines.iss.builder import Builder, execute
-from spikekal.engines.iss.machine import RAM_BASE
+from spikekal.machine.memory_map import RAM_BASE
 
 DATA = RAM_BASE + 0x1000
 

@@ -6,7 +6,7 @@ from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, CSRS
 from spikekal.engines.iss import Machine, TimingModel, run
 from spikekal.engines.iss.builder import Builder, execute
-from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 
 DATA = RAM_BASE + 0x1000
 

@@ -3,7 +3,8 @@ views."""
 import numpy as np
 import pytest
 
-from spikekal.nfu.arith import clamp, leak, leak_inplace, rshr, sext32
+from spikekal.machine.words import signed32
+from spikekal.nfu.arith import clamp, leak, leak_inplace, rshr
 
 
 @pytest.mark.parametrize("x, k, expected", [
@@ -96,10 +97,10 @@ def test_rshr_vectorised_equals_scalar():
 
 
 def test_sext32_and_clamp():
-    assert sext32(0xFFFF_FFFF) == -1
-    assert sext32(0x7FFF_FFFF) == (1 << 31) - 1
-    assert sext32(0x8000_0000) == -(1 << 31)
-    assert sext32(-5) == -5
-    assert sext32(1 << 32 | 7) == 7
+    assert signed32(0xFFFF_FFFF) == -1
+    assert signed32(0x7FFF_FFFF) == (1 << 31) - 1
+    assert signed32(0x8000_0000) == -(1 << 31)
+    assert signed32(-5) == -5
+    assert signed32(1 << 32 | 7) == 7
     assert clamp(5, 0, 3) == 3 and clamp(-5, 0, 3) == 0 and clamp(2, 0, 3) == 2
     assert clamp(1, 5, 3) == 3                      # min(max(x, lo), hi) when lo > hi

@@ -26,7 +26,7 @@ from spikekal.toolchain.elf import read_elf
 from spikekal.hw.nfu.testbench import RandomOps, op, suite_configs
 from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
 from spikekal.engines.iss import Machine, run
-from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
 from spikekal.nfu.semantics import NFU
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_CFG, STATUS_LAYER,

@@ -11,7 +11,7 @@ from spikekal.toolchain.asm import assemble
 from spikekal.commands.cli import main
 from spikekal.toolchain.elf import write_elf
 from spikekal.engines.iss.builder import Builder
-from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.machine.outcome import STATUS
 from spikekal.machine.trace import read_trace
 

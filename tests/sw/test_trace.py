@@ -5,7 +5,7 @@ import pytest
 
 from spikekal.errors import UserError
 from spikekal.engines.iss.builder import Builder, execute
-from spikekal.engines.iss.machine import HOST_BASE, RAM_BASE
+from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.nfu.semantics import NFU
 from spikekal.machine.trace import (COMPARED_FIELDS, TRACE_DTYPE, TraceWriter, format_row,
                                     parse_line, read_trace)

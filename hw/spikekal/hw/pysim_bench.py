@@ -19,7 +19,8 @@ from spikekal.toolchain.asm import assemble
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import outcome, run
-from spikekal.hw.soc import RAM_BASE, SoC
+from spikekal.hw.soc import SoC
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.nfu.config import NFUConfig
 
 LOOP = """

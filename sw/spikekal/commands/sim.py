@@ -30,7 +30,8 @@ parse_size = parse_ram_size
 
 
 def add_arguments(parser) -> None:
-    from spikekal.engines.iss import DEFAULT_MAX_INSNS, DEFAULT_RAM_SIZE
+    from spikekal.machine.outcome import DEFAULT_MAX_INSNS
+    from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 
     parser.add_argument("program", help="ELF32 RISC-V executable (or a raw image with --raw)")
     parser.add_argument("--raw", action="store_true",
@@ -151,7 +152,8 @@ def _disassemble(word: int, pc: int) -> str:
 def run(args) -> int:
     from spikekal.toolchain.elf import load_image
     from spikekal.files import Outputs
-    from spikekal.engines.iss import DEFAULT_MAX_INSNS, RAM_BASE
+    from spikekal.machine.outcome import DEFAULT_MAX_INSNS
+    from spikekal.machine.memory_map import RAM_BASE
 
     if args.max_insns < 0:
         raise UserError(f"--max-insns {args.max_insns}: must be 0 or more")

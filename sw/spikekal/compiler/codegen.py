@@ -19,6 +19,7 @@ from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.executor import SHIFT_RANGE
 from spikekal.isa.table import NFU as NFU_ROWS
 from spikekal.machine.memory_map import HOST_EXIT, HOST_TRACE
+from spikekal.machine.words import signed32
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import register_map
 
@@ -181,7 +182,7 @@ class Codegen:
         for a, c in exact:
             self._term(a, c, False, True)
         if k:
-            self.ins(f"li t4, {_lo32(k)}")
+            self.ins(f"li t4, {signed32(k)}")
             self.ins(f"li t5, {_hi32(k)}")
             self._accumulate(True, negative=False)
         self._saturate()
@@ -262,7 +263,7 @@ class Codegen:
             self._term(a, b, negative, started)
             started = True
         if constant:
-            self.ins(f"li t4, {_lo32(constant)}")
+            self.ins(f"li t4, {signed32(constant)}")
             self.ins(f"li t5, {_hi32(constant)}")
             self._accumulate(started, negative=False)
             started = True
@@ -603,13 +604,8 @@ def _name(a) -> str:
     return a.name if isinstance(a, ir.Var) else str(a)
 
 
-def _lo32(v: int) -> int:
-    v &= (1 << 32) - 1
-    return v - (1 << 32) if v >> 31 else v
-
-
 def _hi32(v: int) -> int:
-    return _lo32(v >> 32)
+    return signed32(v >> 32)
 
 
 # The subroutines every program links (a0-a3, t0-t6 only; ra returns).

@@ -14,6 +14,10 @@ from enum import IntEnum, StrEnum
 
 from spikekal.isa.table import ECALL_EXIT
 
+# Every engine stops after this many instructions unless told otherwise: a run that does
+# not halt is a reported outcome (``Reason.LIMIT``), not a hang.
+DEFAULT_MAX_INSNS = 100_000_000
+
 
 class Reason(StrEnum):
     """Why a run ended: the value is the name reports use; ``status`` the process exit

@@ -8,15 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-WORD = 0xFFFFFFFF
 SIGN_SHIFT = np.array(63, dtype=np.int64)  # x >> 63: -1 for negative int64 x, else 0 (a 0-d
                                            # array: a cheaper ufunc operand than the int 63)
-
-
-def sext32(value: int) -> int:
-    """A register value (any int) read as a signed 32-bit number."""
-    value &= WORD
-    return value - (1 << 32) if value >> 31 else value
 
 
 def leak(x, k):

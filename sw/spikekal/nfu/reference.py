@@ -12,16 +12,11 @@ from __future__ import annotations
 
 from spikekal.isa.table import BY_NAME, NEURON_FIELDS, NEURON_SCHEMA, SYNAPSE_FIELDS, SYNAPSE_SCHEMA
 from spikekal.nfu.config import MASK_BITS, NFUConfig
+from spikekal.machine.words import signed32
 from spikekal.nfu.registers import (LAYER_FIELDS, STATUS_CFG, STATUS_LAYER, STATUS_RANGE,
                                     index_of, register_map)
 
 M32 = 0xFFFF_FFFF
-
-
-def s32(x: int) -> int:
-    """A register value read as a signed 32-bit number."""
-    x &= M32
-    return x - (1 << 32) if x & 1 << 31 else x
 
 
 def leak(x: int, k: int) -> int:
@@ -153,7 +148,7 @@ class Reference:
                 self.status |= STATUS_RANGE
                 pre = 0
         bits = self.c.reward_bits
-        rw = min(max(s32(value), -(1 << (bits - 1))), (1 << (bits - 1)) - 1)
+        rw = min(max(signed32(value), -(1 << (bits - 1))), (1 << (bits - 1)) - 1)
         for i in range(pre):
             w = self.s["w"][wb + i][j] + rshr(rw * self.s["e"][wb + i][j], self.r("LR_SHIFT"))
             self.s["w"][wb + i][j] = min(max(w, self.r("W_MIN")), self.r("W_MAX"))
@@ -164,7 +159,7 @@ class Reference:
         if neuron >= self.c.neurons:
             self.status |= STATUS_RANGE
         else:
-            self.n["bias"][neuron] = self.sat("bias", rshr(s32(value), self.r("IN_SHIFT")))
+            self.n["bias"][neuron] = self.sat("bias", rshr(signed32(value), self.r("IN_SHIFT")))
         return None, 1
 
     def clear(self, base: int, count: int):
@@ -192,7 +187,7 @@ class Reference:
         elif index == index_of("STATUS"):
             self.status &= ~value
         else:
-            value = s32(value) if reg.lo < 0 else value
+            value = signed32(value) if reg.lo < 0 else value
             self.cfg[index] = min(max(value, reg.lo), reg.hi)
             if self.cfg[index] != value:
                 self.status |= STATUS_CFG
@@ -208,7 +203,7 @@ class Reference:
         seq, idx = (self.n[f], index) if neuron else (self.s[f][index // cols], index % cols)
         if kind == "get":
             return seq[idx] & M32, 2
-        seq[idx] = self.sat(f, s32(value) if f in self.signed else value)
+        seq[idx] = self.sat(f, signed32(value) if f in self.signed else value)
         return None, 1
 
     # ---- instruction interface ------------------------------------------------------

@@ -19,7 +19,8 @@ from spikekal.isa.encoding import imm_i
 from spikekal.isa.table import (NEURON_FIELDS, NEURON_SCHEMA, NFU as NFU_ROWS, SYNAPSE_FIELDS,
                                 Instr)
 from spikekal.nfu import latency
-from spikekal.nfu.arith import WORD, clamp, leak_inplace, rshr, sext32
+from spikekal.machine.words import WORD_MASK, signed32
+from spikekal.nfu.arith import clamp, leak_inplace, rshr
 # the field rows (V .. CNT, W, E) are exported from here as well, for the models' users
 from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig,  # noqa: F401
                                  V, W)
@@ -140,7 +141,7 @@ class NFU:
         """The cycles ``execute`` will report for these operands in the current state, without
         executing (for latency checks of an implementation before it runs the operation)."""
         op, lanes = instr.extra["op"], self.lanes
-        rs1, rs2 = rs1_value & WORD, rs2_value & WORD
+        rs1, rs2 = rs1_value & WORD_MASK, rs2_value & WORD_MASK
         if op == "tick":
             return latency.tick(lanes, self.span_count(rs1, rs2, MASK_BITS))
         if op == "clear":
@@ -165,7 +166,7 @@ class NFU:
         or sat(V' - (V_TH - V_RESET)) (RESET_MODE 1); tr, dec: leak then + A_TR / A_DEC
         on a spike (saturating); cnt += spike (saturating).
         """
-        p = self._plans.tick(self, base & WORD, count & WORD)
+        p = self._plans.tick(self, base & WORD_MASK, count & WORD_MASK)
         if p.flag:
             self._flag(p.flag)
         if p.n == 0:
@@ -208,7 +209,7 @@ class NFU:
 
         The sum is exact and saturated once (order-free). Mask bits >= pre are ignored.
         """
-        p = self._plans.layer(self, layer & WORD)
+        p = self._plans.layer(self, layer & WORD_MASK)
         if p.flag:
             self._flag(p.flag)
         bits = mask & p.pre_mask
@@ -229,7 +230,7 @@ class NFU:
     def elig(self, layer: int):
         """e[w_base+i, j] = sat(leak(e, K_E) + spk_post[j] * rshr(A_PLUS * tr_pre[i], E_SHIFT)
         - spk_pre[i] * rshr(A_MINUS * tr_post[j], E_SHIFT)), from the stored flags and traces."""
-        p = self._plans.layer(self, layer & WORD)
+        p = self._plans.layer(self, layer & WORD_MASK)
         if p.flag:
             self._flag(p.flag)
         if p.pre == 0 or p.post == 0:
@@ -257,7 +258,7 @@ class NFU:
     def reward(self, target: int, value: int):
         """On post neuron j = target[31:8] of layer target[7:0]: w = min(max(w + rshr(R * e,
         LR_SHIFT), W_MIN), W_MAX) for every pre row, R = value saturated to reward_bits."""
-        target &= WORD
+        target &= WORD_MASK
         layer, j = target & 0xFF, target >> 8
         p = self._plans.layer(self, layer)
         if p.flag:
@@ -268,7 +269,7 @@ class NFU:
             return None, latency.reward(self.lanes, 0)
         if p.pre == 0:
             return None, latency.reward(self.lanes, 0)
-        p.reward[...] = clamp(sext32(value), self.reward_lo, self.reward_hi)
+        p.reward[...] = clamp(signed32(value), self.reward_lo, self.reward_hi)
         step = np.multiply(p.e_columns[j], p.reward, out=p.reward_step)
         if p.lr:
             step += p.lr_half
@@ -281,19 +282,19 @@ class NFU:
 
     def inject(self, neuron: int, value: int):
         """Injected current of ``neuron`` = sat(rshr(value, IN_SHIFT)); it drives V every tick."""
-        neuron &= WORD
+        neuron &= WORD_MASK
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
         else:
-            scaled = rshr(sext32(value), self.state.cfg[R["IN_SHIFT"]])
+            scaled = rshr(signed32(value), self.state.cfg[R["IN_SHIFT"]])
             self.state.neurons[BIAS, neuron] = clamp(scaled, self.neuron_lo[BIAS],
                                                      self.neuron_hi[BIAS])
         return None, latency.SINGLE["inject"]
 
     def clear(self, base: int, count: int):
         """Neurons base .. base+count-1: V = V_REST; I, tr, dec, spk, cnt = 0; bias kept."""
-        base &= WORD
-        n = self._span(base, count & WORD, self.config.neurons)
+        base &= WORD_MASK
+        n = self._span(base, count & WORD_MASK, self.config.neurons)
         if n:
             x = self.state.neurons[:, base:base + n]
             bias = x[BIAS].copy()
@@ -305,43 +306,43 @@ class NFU:
     # ---- field and configuration access ---------------------------------------
     def get_neuron(self, field: int, neuron: int):
         """rd = field ``field`` of ``neuron`` (0 and STATUS.RANGE if beyond memory)."""
-        neuron &= WORD
+        neuron &= WORD_MASK
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
             return 0, latency.SINGLE["get_n"]
-        return int(self.state.neurons[field, neuron]) & WORD, latency.SINGLE["get_n"]
+        return int(self.state.neurons[field, neuron]) & WORD_MASK, latency.SINGLE["get_n"]
 
     def set_neuron(self, field: int, neuron: int, value: int):
         """Field ``field`` of ``neuron`` = value (read signed or unsigned as the field),
         saturated."""
-        neuron &= WORD
+        neuron &= WORD_MASK
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
         else:
-            value = sext32(value) if SIGNED_NEURON[field] else value & WORD
+            value = signed32(value) if SIGNED_NEURON[field] else value & WORD_MASK
             self.state.neurons[field, neuron] = clamp(value, self.neuron_lo[field],
                                                       self.neuron_hi[field])
         return None, latency.SINGLE["set_n"]
 
     def get_synapse(self, field: int, index: int):
         """rd = field of synapse ``index`` = row * syn_cols + col (0 and RANGE if beyond)."""
-        index &= WORD
+        index &= WORD_MASK
         if index >= self.config.synapses:
             self._flag(STATUS_RANGE)
             return 0, latency.SINGLE["get_s"]
         value = self.state.synapses[field, index >> self._col_bits,
                                     index & (self.config.syn_cols - 1)]
-        return int(value) & WORD, latency.SINGLE["get_s"]
+        return int(value) & WORD_MASK, latency.SINGLE["get_s"]
 
     def set_synapse(self, field: int, index: int, value: int):
-        """Field of synapse ``index`` = sext32(value) saturated to the field width."""
-        index &= WORD
+        """Field of synapse ``index`` = signed32(value) saturated to the field width."""
+        index &= WORD_MASK
         if index >= self.config.synapses:
             self._flag(STATUS_RANGE)
         else:
             self.state.synapses[field, index >> self._col_bits,
                                 index & (self.config.syn_cols - 1)] = clamp(
-                sext32(value), self.synapse_lo[field], self.synapse_hi[field])
+                signed32(value), self.synapse_lo[field], self.synapse_hi[field])
         return None, latency.SINGLE["set_s"]
 
     def cfg_read(self, index: int):
@@ -350,7 +351,7 @@ class NFU:
         if reg is None:
             self._flag(STATUS_CFG)
             return 0, latency.SINGLE["cfgr"]
-        return self.state.cfg[index] & WORD, latency.SINGLE["cfgr"]
+        return self.state.cfg[index] & WORD_MASK, latency.SINGLE["cfgr"]
 
     def cfg_write(self, index: int, value: int):
         """Register ``index`` = value read with its signedness, clamped to its range.
@@ -364,7 +365,7 @@ class NFU:
         elif reg.kind == "w1c":
             cfg[index] &= ~value & STATUS_BITS
         else:
-            value = sext32(value) if reg.signed else value & WORD
+            value = signed32(value) if reg.signed else value & WORD_MASK
             clamped = clamp(value, reg.lo, reg.hi)
             cfg[index] = clamped
             if clamped != value:

@@ -1,4 +1,4 @@
-"""``spikekal disasm``: RV32IM + Zicsr + NFU disassembler in GNU objdump's output style.
+"""The RV32IM + Zicsr + NFU disassembler, in GNU objdump's output style.
 
 Instructions are decoded with ``spikekal.isa.table.decode`` and printed from the
 table's operand lists, so custom (NFU) rows need nothing here. The default style
@@ -17,8 +17,6 @@ from spikekal.errors import UserError
 from spikekal.files import read_bytes
 from spikekal.isa.encoding import imm_b, imm_i, imm_j, imm_s, imm_u
 from spikekal.isa.table import ABI_NAMES, CSRS, OP_AUIPC, OP_LUI, decode
-
-HELP = "disassemble an ELF (or raw binary) in objdump's style, custom instructions by name"
 
 CSR_NAMES = {number: name for name, number in CSRS.items()}
 # CSRs with an ``rdNAME rd`` pseudo-instruction (unprivileged spec, Zicntr).
@@ -462,41 +460,13 @@ def source_text(path, aliases: bool = True) -> str:
     return "\n".join(out) + "\n"
 
 
-def add_arguments(parser) -> None:
-    parser.add_argument("file", help="ELF32 executable, or a raw binary with --raw")
-    parser.add_argument("-M", dest="options", default="",
-                        help="objdump-style options: no-aliases (canonical mnemonics only)")
-    parser.add_argument("--raw", action="store_true", help="treat FILE as a raw binary")
-    parser.add_argument("--base", default="0x80000000",
-                        help="load address of a raw binary (default 0x80000000)")
-    parser.add_argument("--asm", action="store_true",
-                        help="print re-assemblable source (labels for targets) instead")
-
-
-def _parse_options(text: str) -> bool:
-    """``aliases`` flag from a comma-separated -M list."""
-    aliases = True
-    for option in filter(None, (o.strip() for o in text.split(","))):
-        if option != "no-aliases":
-            raise UserError(f"-M {option}: unknown option (allowed: no-aliases)")
-        aliases = False
-    return aliases
-
-
-def run(args) -> int:
-    aliases = _parse_options(args.options)
-    try:
-        base = int(args.base, 0)
-    except ValueError:
-        raise UserError(f"--base {args.base}: not an integer address") from None
-    if not 0 <= base <= 0xFFFFFFFF:
-        raise UserError(f"--base {args.base}: must be a 32-bit address")
-    if args.asm:
-        if args.raw:
-            raise UserError("--asm needs an ELF (sections and symbols), not --raw")
-        if read_bytes(args.file)[:4] != ELF_MAGIC:
-            raise UserError(f"{args.file}: not an ELF file; --asm needs an ELF")
-        print(source_text(args.file, aliases), end="")
-        return 0
-    print(disassemble_file(args.file, aliases, args.raw, base), end="")
-    return 0
+def disassemble(path, *, aliases: bool = True, raw: bool = False, base: int = 0x8000_0000,
+                source: bool = False) -> str:
+    """The disassembly of the ELF (or, ``raw``, the binary image at ``base``) at ``path``:
+    objdump's listing, or with ``source`` re-assemblable assembly (an ELF only: it needs
+    the sections and symbols)."""
+    if source:
+        if raw or read_bytes(path)[:4] != ELF_MAGIC:
+            raise UserError(f"{path}: not an ELF file; re-assemblable source needs an ELF")
+        return source_text(path, aliases)
+    return disassemble_file(path, aliases, raw, base)

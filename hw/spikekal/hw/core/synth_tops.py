@@ -13,7 +13,8 @@ from amaranth.lib.wiring import Out
 
 from spikekal.hw.core.core import Core
 from spikekal.hw.core.layouts import DataBus, FetchBus, Retirement
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE, memory_map
+from spikekal.hw.soc import memory_map
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 
 

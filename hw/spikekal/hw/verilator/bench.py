@@ -18,7 +18,7 @@ import time
 
 from spikekal.toolchain.asm import assemble
 from spikekal.hw.pysim_bench import LOOP, LOOP_BODY, LOOP_SETUP
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, RAM_BASE
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.model import run_program
 from spikekal.nfu.config import NFUConfig

@@ -21,10 +21,11 @@ import numpy as np
 from spikekal.errors import UserError
 from spikekal.hw.core.layouts import Retirement
 from spikekal.hw.core.retirement import Retired, outcome
-from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
+from spikekal.hw.soc import check_entry, ram_image
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
-from spikekal.engines.iss import DEFAULT_MAX_INSNS
+from spikekal.machine.outcome import DEFAULT_MAX_INSNS
 from spikekal.machine.outcome import Outcome, misaligned_entry
 from spikekal.nfu.config import NFUConfig
 from spikekal.machine.trace import TRACE_DTYPE, TraceWriter

@@ -9,7 +9,8 @@ from __future__ import annotations
 import time
 
 from spikekal.engines.iss.builder import Builder
-from spikekal.engines.iss.machine import RAM_BASE, Machine
+from spikekal.engines.iss.machine import Machine
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.machine.outcome import Outcome
 from spikekal.engines.iss.run import run
 from spikekal.nfu.config import NFUConfig

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, ECALL_EXIT, REGISTERS
-from spikekal.engines.iss.machine import RAM_BASE, Machine
+from spikekal.engines.iss.machine import Machine
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.engines.iss.run import run
 
 

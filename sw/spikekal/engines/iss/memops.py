@@ -10,7 +10,8 @@ on invalidate it, so self-modifying code runs correctly.
 from __future__ import annotations
 
 from spikekal.isa.encoding import imm_i, imm_s
-from spikekal.engines.iss.machine import MASK32, RAM_BASE, SINK
+from spikekal.engines.iss.machine import MASK32, SINK
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.engines.iss.template import generate
 
 M = MASK32

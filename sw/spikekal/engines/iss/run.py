@@ -13,8 +13,8 @@ from spikekal.engines.iss.machine import MASK32
 from spikekal.machine.outcome import Halt, Outcome, Reason
 from spikekal.engines.iss.system import NeedsInstret
 from spikekal.engines.iss.translate import translate
+from spikekal.machine.outcome import DEFAULT_MAX_INSNS
 
-DEFAULT_MAX_INSNS = 100_000_000
 CHUNK = 4096
 _LOAD_SIZES = {"lb": 1, "lbu": 1, "lh": 2, "lhu": 2, "lw": 4}
 _STORE_SIZES = {"sb": 1, "sh": 2, "sw": 4}

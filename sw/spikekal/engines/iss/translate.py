@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from spikekal.isa.table import INSTRUCTIONS, decode
 from spikekal.engines.iss import alu, control, memops, system
-from spikekal.engines.iss.machine import RAM_BASE
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.machine.outcome import Cause, Halt
 
 FACTORIES = {**alu.FACTORIES, **memops.FACTORIES, **control.FACTORIES, **system.FACTORIES}

@@ -13,11 +13,11 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
+from spikekal.machine.words import WORD_MASK, signed32
 from spikekal.models.fixedpoint import ir
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import NFU as NFU_ROWS
 
-WORD = 0xFFFFFFFF
 _ROWS = {row.name: row for row in NFU_ROWS}
 SHIFT_RANGE = (-32, 63)          # a dynamic shift is clamped to this range (as in firmware)
 
@@ -25,11 +25,6 @@ SHIFT_RANGE = (-32, 63)          # a dynamic shift is clamped to this range (as 
 def wrap64(v: int) -> int:
     """v as a signed 64-bit integer (two's complement wrap-around)."""
     return ((v + (1 << 63)) & ((1 << 64) - 1)) - (1 << 63)
-
-
-def sext32(v: int) -> int:
-    v &= WORD
-    return v - (1 << 32) if v >> 31 else v
 
 
 class Stats:
@@ -104,7 +99,7 @@ class Compiled:
         lines.append("    return None")
         scope: dict[str, Any] = {
             "finish": finish, "bitlen": bitlen, "pow2exp": pow2exp, "recip": recip,
-            "abs32": abs32, "sext32": sext32, "clamp_shift": clamp_shift, "WORD": WORD,
+            "abs32": abs32, "signed32": signed32, "clamp_shift": clamp_shift, "WORD_MASK": WORD_MASK,
             **self.constants}
         exec(compile("\n".join(lines), f"<fixed-point {name}>", "exec"), scope)
         return scope[name]
@@ -162,10 +157,10 @@ class Compiled:
             key = f"ROW_{row.name.replace('.', '_')}"
             self.constants[key] = row
             word = encode(row, imm=op.imm) if row.fmt == "I" else 0
-            call = f"nfu.execute({key}, {word}, {R(op.rs1)} & WORD, {R(op.rs2)} & WORD)"
+            call = f"nfu.execute({key}, {word}, {R(op.rs1)} & WORD_MASK, {R(op.rs2)} & WORD_MASK)"
             lines = [f"rd, latency = {call}", "ctx.nfu_ops += 1", "ctx.nfu_latency += latency"]
             if op.rd is not None:
-                lines.append(f"{R(op.rd)} = sext32(rd)")
+                lines.append(f"{R(op.rd)} = signed32(rd)")
             return lines
         if isinstance(op, ir.Emit):
             return [f"ctx.out.append({R(op.a)})"]

@@ -1,7 +1,8 @@
 """Output files besides the ELF: raw binary, ``$readmemh`` hex words and a listing."""
 from __future__ import annotations
 
-from spikekal.toolchain.asm.link import RAM_BASE, Program
+from spikekal.toolchain.asm.link import Program
+from spikekal.machine.memory_map import RAM_BASE
 from spikekal.errors import UserError
 
 
