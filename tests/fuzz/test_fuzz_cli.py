@@ -14,6 +14,7 @@ import pytest
 from hypothesis import strategies as st
 
 from spikekal.toolchain.asm import assemble
+from spikekal.engines.simulate import RTL_ENGINES
 from spikekal.commands.cli import COMMANDS, build_parser
 from spikekal.toolchain.elf import elf_bytes
 from spikekal.files import TEMP_PREFIX
@@ -59,22 +60,24 @@ def _stop(*args, **kwargs):
 
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
+    import spikekal.api
+    import spikekal.api.tables
     import spikekal.commands.bench
-    import spikekal.commands.compile
     import spikekal.hw.synth
-    import spikekal.commands.reproduce
-    import spikekal.api.machine
-    import spikekal.commands.sim
 
-    monkeypatch.setattr(spikekal.commands.reproduce, "_Mapper", _stop)
-    monkeypatch.setattr(spikekal.commands.compile, "compile_firmware", _stop)
-    monkeypatch.setattr(spikekal.api.machine, "run_on_machine", _stop)
+    monkeypatch.setattr(spikekal.api.tables, "_Mapper", _stop)
+    monkeypatch.setattr(spikekal.api, "compile_filter", _stop)
+    monkeypatch.setattr(spikekal.api, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
-    stub = f"{__name__}:_stop"
-    monkeypatch.setattr(spikekal.commands.bench, "TARGETS", dict.fromkeys(spikekal.commands.bench.TARGETS, stub))
-    for engine in spikekal.commands.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes
-        monkeypatch.setitem(spikekal.commands.sim.ENGINES, engine, stub)
+    monkeypatch.setattr(spikekal.commands.bench, "measure", _stop)
+    simulate = spikekal.api.simulate
+
+    def iss_only(entry, segments, *, engine="iss", **options):
+        if engine in RTL_ENGINES:                # pysim, verilator: seconds to minutes
+            raise WorkStarted
+        return simulate(entry, segments, engine=engine, **options)
+    monkeypatch.setattr(spikekal.api, "simulate", iss_only)
 
 
 def _arguments() -> dict:

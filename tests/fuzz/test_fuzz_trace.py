@@ -9,11 +9,11 @@ from typing import Any
 import numpy as np
 from hypothesis import strategies as st
 
-from spikekal.commands.compare import first_divergence, report
+from spikekal.engines.compare import compare_traces, report
 from spikekal.errors import UserError
 from spikekal.engines.iss.builder import Builder, execute
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
-from spikekal.machine.trace import TRACE_DTYPE, TraceWriter, format_row, read_trace
+from spikekal.machine.trace import TRACE_DTYPE, Trace, TraceWriter, format_row, read_trace
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
 
@@ -33,7 +33,7 @@ ROWS, OUTCOME = _rows()
 LINES = [format_row(row) for row in ROWS]
 
 
-def _reference() -> tuple[bytes, object]:
+def _reference() -> tuple[bytes, Trace]:
     """The ``.npz`` trace of the run, as bytes and as read back."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp, "ref.npz")
@@ -115,7 +115,7 @@ def read_or_refuse(data: bytes) -> None:
             assert str(exc).startswith(str(path))
         else:
             assert trace.records.dtype == TRACE_DTYPE and trace.records.ndim == 1
-            d = first_divergence(REFERENCE_TRACE, trace)
+            d = compare_traces(REFERENCE_TRACE, trace)
             if d is not None:
                 report(REFERENCE_TRACE, trace, d, ("a", "b"), 3)
         status, _, err = cli(["compare", reference, path])

@@ -18,7 +18,7 @@ from spikekal.machine.memory_map import RAM_BASE
 from spikekal.engines.iss import DEFAULT_TIMING, TimingModel
 from spikekal.machine.outcome import Cause
 from spikekal.nfu.config import NFUConfig
-from spikekal.commands.sim import run_iss, run_pysim
+from spikekal.engines.simulate import simulate
 from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm
 from tests.support.random_programs import random_program
 from tests.support.soc_cases import (
@@ -133,26 +133,26 @@ def test_commit_trace_equals_the_iss(name):
 
 @pytest.mark.parametrize("name", ENGINE_CASES)
 def test_sim_engine_outcome_console_and_trace_equal_the_iss(name):
-    from argparse import Namespace
-
     source, options = ENGINE_CASES[name]
     options = dict(options)
-    entry_offset = options.pop("entry_offset", 0)
-    args = Namespace(**{"ram_size": str(TEST_RAM), "lanes": None, "max_cycles": None,
-                        "max_insns": 10**6, "vcd": None, **options})
-    entry, segments = image(source)
-    entry += entry_offset
+    entry = image(source)[0] + options.pop("entry_offset", 0)
+    segments = image(source)[1]
+    lanes = options.pop("lanes", None)
+    limits = {"max_insns": 10**6, "max_cycles": None, **options}
+    nfu = NFUConfig() if lanes is None else NFUConfig(lanes=lanes)
     runs = {}
-    for engine in (run_iss, run_pysim):
+    for engine in ("iss", "pysim"):
         console, rows = bytearray(), []
-        outcome, host_trace = engine(args, entry, segments, console.append, rows)
-        runs[engine] = (outcome, bytes(console), host_trace, [tuple(r) for r in rows])
-    for got, want in zip(runs[run_pysim], runs[run_iss], strict=True):
+        run = simulate(entry, segments, engine=engine, ram_size=TEST_RAM, nfu=nfu,
+                       console=console.append, trace=rows, **limits)
+        runs[engine] = (run.outcome, bytes(console), run.host_trace, [tuple(r) for r in rows])
+    for got, want in zip(runs["pysim"], runs["iss"], strict=True):
         assert got == want
     # without a commit trace the engine sleeps through quiet cycles: the same outcome
     console = bytearray()
-    outcome, host_trace = run_pysim(args, entry, segments, console.append, None)
-    assert (outcome, bytes(console), host_trace) == runs[run_iss][:3]
+    run = simulate(entry, segments, engine="pysim", ram_size=TEST_RAM, nfu=nfu,
+                   console=console.append, **limits)
+    assert (run.outcome, bytes(console), run.host_trace) == runs["iss"][:3]
 
 
 # ---- random programs ------------------------------------------------------------------

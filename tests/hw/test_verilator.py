@@ -6,7 +6,6 @@ Every comparison is of whole runs: commit rows (``cycle`` included), outcome, co
 and host trace. The ISS runs with its default timing model (the core's cycle model),
 so equal rows mean the compiled RTL retires the same instructions in the same cycles.
 """
-from argparse import Namespace
 
 import numpy as np
 import pytest
@@ -18,7 +17,7 @@ from spikekal.hw.pysim_engine import outcome as pysim_outcome
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.machine.outcome import Cause
 from spikekal.nfu.config import NFUConfig
-from spikekal.commands.sim import run_iss, run_verilator
+from spikekal.engines.simulate import simulate
 from spikekal.machine.trace import TRACE_DTYPE, format_row
 from tests.support.core_asm import EXIT, TEST_RAM, image, run_asm
 from tests.support.isa_suite import SUITE_FILE
@@ -79,15 +78,15 @@ def test_sim_engine_equals_the_iss(name):
     source, options = ENGINE_CASES[name]
     options = {key: value for key, value in options.items() if key != "lanes"}
     entry_offset = options.pop("entry_offset", 0)
-    args = Namespace(**{"ram_size": str(DEFAULT_RAM_SIZE), "lanes": None, "max_cycles": None,
-                        "max_insns": 10**6, "vcd": None, **options})
+    limits = {"max_insns": 10**6, "max_cycles": None, **options}
     entry, segments = image(source)
     runs = {}
-    for engine in (run_iss, run_verilator):
+    for engine in ("iss", "verilator"):
         console, rows = bytearray(), []
-        outcome, host_trace = engine(args, entry + entry_offset, segments, console.append, rows)
-        runs[engine] = (outcome, bytes(console), host_trace, [tuple(r) for r in rows])
-    assert runs[run_verilator] == runs[run_iss]
+        run = simulate(entry + entry_offset, segments, engine=engine, ram_size=DEFAULT_RAM_SIZE,
+                       console=console.append, trace=rows, **limits)
+        runs[engine] = (run.outcome, bytes(console), run.host_trace, [tuple(r) for r in rows])
+    assert runs["verilator"] == runs["iss"]
 
 
 @pytest.mark.parametrize("nfu", [False, True], ids=["rv32im", "nfu"])

@@ -10,7 +10,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from spikekal.commands.compare import first_divergence
+from spikekal.engines.compare import compare_traces
 from spikekal.errors import UserError
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.engines.iss import Machine, run as iss_run
@@ -53,7 +53,7 @@ def on_verilator(entry, segments, nfu: NFUConfig | None = NFUConfig(), *,
 def assert_same_run(a, b, label: str) -> None:
     """Two (records, outcome, console, host trace) equal; else the first divergence."""
     (rows_a, outcome_a, console_a, host_a), (rows_b, outcome_b, console_b, host_b) = a, b
-    divergence = first_divergence(Trace(rows_a, has_cycles=True), Trace(rows_b, has_cycles=True))
+    divergence = compare_traces(Trace(rows_a, has_cycles=True), Trace(rows_b, has_cycles=True))
     assert divergence is None, (
         f"{label}: first divergence at instruction {divergence.index}, field "
         f"{divergence.field}: {divergence.a} against {divergence.b}"

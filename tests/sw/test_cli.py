@@ -62,11 +62,11 @@ def test_ctrl_c_while_the_commands_are_imported_is_status_130():
 
 
 def test_ctrl_c_during_a_run_is_status_130(monkeypatch, capsys):
-    import spikekal.toolchain.disasm
+    import spikekal.commands.disasm
 
     def interrupted(args):
         raise KeyboardInterrupt
-    monkeypatch.setattr(spikekal.toolchain.disasm, "run", interrupted)
+    monkeypatch.setattr(spikekal.commands.disasm, "run", interrupted)
     assert main(["disasm", "x"]) == 130
     assert capsys.readouterr().err == "spikekal disasm: interrupted\n"
 

@@ -105,7 +105,7 @@ def _other(b: Builder, rng: random.Random, words, dst):
 
 def _program(seed: int):
     rng = random.Random(seed)
-    p = ir.Program(quantities={"q": 0})
+    p = ir.IntProgram(quantities={"q": 0})
     b = Builder(p)
     words = [b.var(f"w{i}", "q", _word(rng)) for i in range(24)]
     words += [b.var(f"s{i}", "q", rng.randint(-40, 70)) for i in range(4)]

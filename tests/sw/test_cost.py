@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from spikekal.analysis.opcount import CONST, ONE, VAR, ZERO, KalmanCost, mul, pattern, step_costs
-from spikekal.models.filters.spikekal import config_for
+from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
 from spikekal.models.scenarios.base import Scenario
 from spikekal.models.scenarios.models import (LinearModel, constant_velocity,

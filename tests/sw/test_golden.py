@@ -10,10 +10,11 @@ import pytest
 
 from spikekal.models.filters.base import run as run_filter
 from spikekal.models.filters.kalman import make_kf
-from spikekal.models.filters.spikekal import config_for, make_spikekal
+from spikekal.models.filters.spikekal import make_spikekal
+from spikekal.models.config import config_for
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.executor import Stats, finish, pow2exp, recip
-from spikekal.models.fixedpoint.golden import run_golden
+from spikekal.models.fixedpoint.golden import build_program, run_golden
 from spikekal.models.scenarios import make
 from spikekal.models.snn.pem import pow2_exponent
 
@@ -64,7 +65,7 @@ def test_golden_tracks_the_float_model(name):
     steps, ratios = 600, []
     for seed in (0, 1):
         scenario = make(name, seed)
-        golden = run_golden(scenario, steps=steps)
+        golden = run_golden(build_program(scenario, steps=steps))
         assert golden.saturations == {}, f"{name} seed {seed}: {golden.saturations}"
         est = run_filter(make_spikekal(scenario), scenario)[0]
         ratios.append(mse(golden.x, scenario, steps) / mse(est, scenario, steps))
@@ -78,7 +79,7 @@ def test_golden_within_two_percent_of_the_float_model_over_ten_seeds(name):
     fixed, floating = [], []
     for seed in range(10):
         scenario = make(name, seed)
-        golden = run_golden(scenario)
+        golden = run_golden(build_program(scenario))
         assert golden.saturations == {}, f"{name} seed {seed}: {golden.saturations}"
         fixed.append(mse(golden.x, scenario, scenario.T))
         est = run_filter(make_spikekal(scenario), scenario)[0]
@@ -90,7 +91,7 @@ def test_golden_within_two_percent_of_the_float_model_over_ten_seeds(name):
 @pytest.mark.parametrize("name", ("linear", "lorenz"))
 def test_the_kf_variant_is_the_teacher_in_fixed_point(name):
     scenario = make(name, 3)
-    golden = run_golden(scenario, steps=600, variant="kf")
+    golden = run_golden(build_program(scenario, steps=600, variant="kf"))
     est = run_filter(make_kf(scenario), scenario)[0]
     ratio = mse(golden.x, scenario, 600) / mse(est, scenario, 600)
     assert np.all(np.abs(ratio - 1) < 0.01), ratio.round(4)
@@ -100,7 +101,7 @@ def test_the_kf_variant_is_the_teacher_in_fixed_point(name):
 def test_trace_words_are_x_and_the_gain_elements_per_step_then_the_learnt_state():
     scenario = make("linear", 0)
     cfg = config_for(scenario)
-    golden = run_golden(scenario, steps=120)
+    golden = run_golden(build_program(scenario, steps=120))
     layout = golden.layout
     assert layout.per_step == scenario.n + len(cfg.gain_elements)
     assert len(golden.words) == layout.words == 120 * layout.per_step + len(layout.final)
@@ -115,11 +116,11 @@ def test_trace_words_are_x_and_the_gain_elements_per_step_then_the_learnt_state(
 def test_formats_are_fields_of_the_network_configuration():
     scenario = make("lorenz", 0)
     cfg = config_for(scenario)
-    run = run_golden(scenario, cfg, steps=2)
+    run = run_golden(build_program(scenario, cfg, steps=2))
     program = run.program
     assert program.quantities["state"] == cfg.q_x and program.quantities["gain"] == cfg.q_k
     assert program.quantities["nfu.v"] == cfg.q_v and program.quantities["psi"] == cfg.q_psi
-    other = run_golden(scenario, config_for(scenario, q_k=22), steps=2)
+    other = run_golden(build_program(scenario, config_for(scenario, q_k=22), steps=2))
     assert other.program.quantities["gain"] == 22
     assert other.words != run.words
 

@@ -143,7 +143,7 @@ def test_filter_states_its_column_limit_before_any_work(tmp_path, capfd):
 def test_the_column_limit_is_the_networks_state_limit():
     from spikekal.models.config import NetworkConfig
     from spikekal.errors import UserError
-    from spikekal.commands.filter import MAX_CV_COLUMNS
+    from spikekal.models.observations import MAX_CV_COLUMNS
 
     def config(columns):
         n, m = 2 * columns, columns
@@ -404,13 +404,13 @@ def test_sim_trace_dash_is_standard_output(tmp_path, capfd, loop_elf, monkeypatc
 
 def test_an_interrupted_traced_run_keeps_text_and_npz_alike(tmp_path, capfd, loop_elf,
                                                             monkeypatch):
-    import spikekal.commands.sim
+    import spikekal.api
 
-    def engine(args, entry, segments, console, trace):
+    def engine(entry, segments, *, trace, **options):
         for k in range(70_000):          # more than one chunk of rows, then Ctrl-C
             trace.append((entry, 0x6F, 0, 0, 0, 0, 0, 0, 0, 0, 2 * k))
         raise KeyboardInterrupt
-    monkeypatch.setattr(spikekal.commands.sim, "_engine", lambda name: engine)
+    monkeypatch.setattr(spikekal.api, "simulate", engine)
     trace = tmp_path / "run.trace"
     status, _, err = run(capfd, "sim", loop_elf, "--trace", trace)
     assert (status, err) == (130, "spikekal sim: interrupted\n")

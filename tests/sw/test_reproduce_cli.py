@@ -100,7 +100,7 @@ def test_sweep_writes_one_table_per_setting(tmp_path, capsys):
                          "--jobs", "1", "--out", str(tmp_path))
     assert status == 0
     data = json.loads((tmp_path / "linear-sweep.json").read_text())
-    from spikekal.commands.reproduce import SWEEP
+    from spikekal.api.tables import SWEEP
     assert [(s["q_mismatch"], s["r_mismatch"]) for s in data["settings"]] == list(SWEEP)
     assert "SNN Kalman" not in data["settings"][0]["methods"]
     assert "mismatch sweep" in out
@@ -205,7 +205,7 @@ def test_filter_a_csv_with_truth_and_missed_frames(tmp_path, capsys):
 
 
 def test_cv_noise_estimate_recovers_q_and_r():
-    from spikekal.commands.filter import estimate_cv_noise
+    from spikekal.models.observations import estimate_cv_noise
 
     s = make("linear", 0, q=1.5, r=1.6, steps=20000)
     q, r = estimate_cv_noise("sim", s.obs, s.dt)

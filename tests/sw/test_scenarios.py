@@ -5,7 +5,7 @@ import pytest
 from spikekal.errors import UserError
 from spikekal.models.filters.base import run
 from spikekal.models.filters.kalman import make_kf
-from spikekal.commands.reproduce import PAPER
+from spikekal.api.tables import PAPER
 from spikekal.models.scenarios import NAMES, make
 from spikekal.models.scenarios.models import white_noise_acceleration
 

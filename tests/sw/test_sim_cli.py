@@ -93,7 +93,8 @@ def test_vcd_needs_an_rtl_engine(capfd, hello_elf, tmp_path):
 
 
 def test_iss_engine_does_not_import_amaranth(hello_elf):
-    code = ("import sys; from spikekal.commands.cli import main; status = main(['sim', sys.argv[1]]); "
+    code = ("import sys; from spikekal.commands.cli import main; "
+            "status = main(['sim', sys.argv[1]]); "
             "print(status, any(m.split('.')[0] == 'amaranth' for m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code, str(hello_elf)], capture_output=True,
                           text=True, check=True)

@@ -7,7 +7,8 @@ import pytest
 from spikekal.models.config import NetworkConfig
 from spikekal.errors import UserError
 from spikekal.models import structure
-from spikekal.models.filters.spikekal import VARIANTS, config_for, make_spikekal
+from spikekal.models.filters.spikekal import VARIANTS, make_spikekal
+from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
 from spikekal.models.scenarios.models import LinearModel, LorenzModel
 from spikekal.models.snn.pem import (PredictionErrorAdapter, block_solve, pow2_exponent,

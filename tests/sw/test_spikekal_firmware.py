@@ -10,19 +10,20 @@ import numpy as np
 import pytest
 
 from spikekal.commands.cli import main
-from spikekal.commands.compile import compile_firmware
+from spikekal.api.compile import compile_filter
 from spikekal.api.bench import step_cost
 from spikekal.toolchain.elf import load_image
 from spikekal.errors import UserError
 from spikekal.models.filters.base import run as run_filter
-from spikekal.models.filters.spikekal import config_for, make_spikekal
+from spikekal.models.filters.spikekal import make_spikekal
+from spikekal.models.config import config_for
 from spikekal.models.fixedpoint import kernels
 from spikekal.models.fixedpoint.executor import execute
-from spikekal.models.fixedpoint.golden import run_golden
+from spikekal.models.fixedpoint.golden import build_program, run_golden
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFU
-from spikekal.api.machine import describe_word, first_divergence, run_on_machine
+from spikekal.api.machine import describe_word, first_word_divergence, run_on_machine
 from spikekal.models.scenarios import make
 
 SCENARIOS = ("linear", "lorenz", "uav")
@@ -37,9 +38,8 @@ def assert_equal(run):
 def test_firmware_equals_the_golden_model_through_and_after_the_teacher(name):
     run = run_on_machine(make(name, 1), steps=200)
     assert_equal(run)
-    phases = run.costs["phases"]
-    assert phases["teacher phase"]["steps"] == 100 and phases["after training"]["steps"] == 100
-    assert 0 < run.costs["nfu_share"] < 0.2
+    assert run.costs.teacher_phase.steps == 100 and run.costs.after_training.steps == 100
+    assert 0 < run.costs.nfu_share < 0.2
 
 
 @pytest.mark.slow
@@ -58,8 +58,8 @@ def test_the_network_in_software_gives_the_same_words():
     assert_equal(software)
     assert (software.words[:len(software.golden.words)]
             == hardware.words[:len(hardware.golden.words)])
-    assert software.costs["nfu_share"] == 0
-    source = software.firmware.source.splitlines()
+    assert software.costs.nfu_share == 0
+    source = software.build.source.splitlines()
     assert "nfu." not in "".join(line.split("#")[0] for line in source
                                  if not line.lstrip().startswith("#"))
 
@@ -157,16 +157,16 @@ def test_a_divergence_names_step_quantity_index_and_both_values(monkeypatch, cap
 
 def test_describe_word_walks_the_layout():
     scenario = make("lorenz", 0)
-    golden = run_golden(scenario, steps=3)
+    golden = run_golden(build_program(scenario, steps=3))
     layout, cfg = golden.layout, config_for(scenario)
-    assert describe_word(0, layout, cfg)["quantity"] == "x"
-    k = describe_word(layout.n, layout, cfg)
-    assert (k["step"], k["quantity"]) == (0, "K")
-    assert describe_word(3 * layout.per_step, layout, cfg)["quantity"].startswith("w")
+    assert describe_word(0, layout, cfg)[1] == "x"
+    step, quantity, _, _ = describe_word(layout.n, layout, cfg)
+    assert (step, quantity) == (0, "K")
+    assert describe_word(3 * layout.per_step, layout, cfg)[1].startswith("w")
     expected = list(golden.words)
     got = list(expected)
     got[layout.per_step + 2] ^= 1
-    assert first_divergence(expected, got, layout, cfg, None)["step"] == 1
+    assert first_word_divergence(expected, got, layout, cfg, None).step == 1
 
 
 def test_compile_writes_an_elf_and_readable_assembly(tmp_path, capsys):
@@ -177,8 +177,8 @@ def test_compile_writes_an_elf_and_readable_assembly(tmp_path, capsys):
     source = asm.read_text()
     for comment in ("# ---- one step", "xh[0]", "nfu.tick", "# ---- final"):
         assert comment in source
-    firmware, _ = compile_firmware(make("lorenz", 0), steps=50)
-    assert firmware.source == source
+    build = compile_filter(make("lorenz", 0), steps=50)
+    assert build.source == source
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -203,6 +203,6 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, 
     assert not (tmp_path / "x.elf").exists()
 
 
-def test_compile_firmware_refuses_a_program_past_the_ram():
+def test_compile_filter_refuses_a_program_past_the_ram():
     with pytest.raises(UserError, match="does not fit"):
-        compile_firmware(make("uav", 0), ram_size=32 * 1024)
+        compile_filter(make("uav", 0), ram_size=32 * 1024)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from spikekal.measurement import Measurement
 from spikekal.toolchain.asm import assemble
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
@@ -78,19 +79,19 @@ def measure(iterations: int = 2000, nfu: NFUConfig | None = None,
     }
 
 
-def bench_pysim(args):
+def bench_pysim(repeat: int = 5) -> list[Measurement]:
     """``spikekal bench pysim``: simulated SoC cycles per wall second and per CPU second
     (which a shared machine's load disturbs less) without and with the (idle) NFU, and
-    with the NFU and a commit trace, one sample per repetition, and the loop's CPI
-    (the ``spikekal.commands.bench.TARGETS`` interface)."""
+    with the NFU and a commit trace, one sample per repetition, and the loop's CPI."""
     results = []
     for name, nfu, traced in (("SoC loop", None, False), ("SoC + NFU loop", NFUConfig(), False),
                               ("SoC + NFU, traced", NFUConfig(), True)):
-        runs = [measure(BENCH_ITERATIONS, nfu, traced) for _ in range(args.repeat)]
-        results.append((name, "cycles/s", [run["cycles_per_s"] for run in runs]))
-        results.append((f"{name}, CPU time", "cycles/CPU-s",
-                        [run["cycles_per_cpu_s"] for run in runs]))
-        results.append((f"{name} CPI", "cycles/instruction", [run["cpi"] for run in runs]))
+        runs = [measure(BENCH_ITERATIONS, nfu, traced) for _ in range(repeat)]
+        results.append(Measurement(name, "cycles/s", [run["cycles_per_s"] for run in runs]))
+        results.append(Measurement(f"{name}, CPU time", "cycles/CPU-s",
+                                   [run["cycles_per_cpu_s"] for run in runs]))
+        results.append(Measurement(f"{name} CPI", "cycles/instruction",
+                                   [run["cpi"] for run in runs]))
     return results
 
 

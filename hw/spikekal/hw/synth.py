@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 from spikekal.errors import UserError
 from spikekal.hw import yosys_flows
+from spikekal.nfu.config import LANES
 
 HELP = ("synthesise the NFU or the core with Yosys and print LUTs, flip-flops, block RAMs "
         "and DSPs")
 
 TARGETS = tuple(yosys_flows.STANDARD)
-LANES_CHOICES = (1, 2, 4, 8)
 
 
 @dataclass(frozen=True)
@@ -138,7 +138,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("unit", choices=["nfu", "core"],
                         help="nfu: the neuromorphic unit; core: the core without and with its "
                              "retirement port, and with the NFU attached")
-    parser.add_argument("--lanes", type=int, action="append", choices=LANES_CHOICES,
+    parser.add_argument("--lanes", type=int, action="append", choices=LANES,
                         help="LANES setting (repeatable; default: 1, 2, 4 and 8 for nfu, "
                              "1 for the NFU attached to the core)")
     parser.add_argument("--target", action="append", choices=sorted(TARGETS),
@@ -162,7 +162,7 @@ def format_row(design: str, lanes: int | None, target: str, r: Resources) -> str
 def designs(unit: str, lanes_list: list[int] | None):
     """The (design, lanes, RTLIL thunk) rows that ``spikekal synth UNIT`` reports."""
     if unit == "nfu":
-        for lanes in lanes_list or LANES_CHOICES:
+        for lanes in lanes_list or LANES:
             yield "nfu", lanes, lambda lanes=lanes: nfu_rtlil(lanes)
         return
     yield "core", None, lambda: core_rtlil("core")

@@ -1,0 +1,98 @@
+"""The public Python API: every command's job as a function of plain values with a typed
+result, importable from here (``from spikekal.api import run_on_machine``).
+
+A name is imported from its module the first time it is used, so a command that needs
+the ISS does not load Amaranth, NumPy's filters or matplotlib; type checkers and editors
+see the ordinary imports below.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+# public name -> the module that defines it
+EXPORTS = {
+    # scenarios and observations
+    "Scenario": "spikekal.models.scenarios.base",
+    "make_scenario": "spikekal.api.scenario",
+    "read_observations": "spikekal.api.scenario",
+    "choose_scenario": "spikekal.api.scenario",
+    # the methods and the paper's tables
+    "reproduce": "spikekal.api.tables",
+    "reproduce_each": "spikekal.api.tables",
+    "Reproduction": "spikekal.api.tables",
+    "filter_observations": "spikekal.api.filtering",
+    "Filtered": "spikekal.api.filtering",
+    # programs: assemble, disassemble, compile, run on an engine, compare traces
+    "assemble": "spikekal.toolchain.asm",
+    "LinkedProgram": "spikekal.toolchain.asm.link",
+    "disassemble": "spikekal.toolchain.disasm",
+    "compile_filter": "spikekal.api.compile",
+    "Build": "spikekal.compiler.build",
+    "simulate": "spikekal.engines.simulate",
+    "Simulation": "spikekal.engines.simulate",
+    "read_trace": "spikekal.machine.trace",
+    "compare_traces": "spikekal.engines.compare",
+    "TraceDivergence": "spikekal.engines.compare",
+    # the equivalence chain and the machine's costs
+    "build_program": "spikekal.models.fixedpoint.golden",
+    "run_golden": "spikekal.models.fixedpoint.golden",
+    "GoldenRun": "spikekal.models.fixedpoint.golden",
+    "run_on_machine": "spikekal.api.machine",
+    "MachineRun": "spikekal.api.machine",
+    "step_cost": "spikekal.api.bench",
+    "StepCost": "spikekal.api.bench",
+    "bench_costs": "spikekal.api.bench",
+    "BenchCosts": "spikekal.api.bench",
+    "full_run_seconds": "spikekal.api.bench",
+    "bench_iss": "spikekal.engines.iss.bench",
+    "bench_nfu": "spikekal.nfu.bench",
+    "bench_pysim": "spikekal.hw.pysim_bench",
+    "bench_verilator": "spikekal.hw.verilator.bench",
+}
+
+__all__ = sorted(EXPORTS)
+
+
+def __getattr__(name: str):
+    module = EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'spikekal.api' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:  # the same names, for type checkers and editors
+    from spikekal.api.bench import (BenchCosts as BenchCosts, StepCost as StepCost,
+                                    bench_costs as bench_costs,
+                                    full_run_seconds as full_run_seconds, step_cost as step_cost)
+    from spikekal.api.compile import compile_filter as compile_filter
+    from spikekal.api.filtering import (Filtered as Filtered,
+                                        filter_observations as filter_observations)
+    from spikekal.api.machine import MachineRun as MachineRun, run_on_machine as run_on_machine
+    from spikekal.api.scenario import (choose_scenario as choose_scenario,
+                                       make_scenario as make_scenario,
+                                       read_observations as read_observations)
+    from spikekal.api.tables import (Reproduction as Reproduction, reproduce as reproduce,
+                                     reproduce_each as reproduce_each)
+    from spikekal.compiler.build import Build as Build
+    from spikekal.engines.compare import (TraceDivergence as TraceDivergence,
+                                          compare_traces as compare_traces)
+    from spikekal.engines.iss.bench import bench_iss as bench_iss
+    from spikekal.engines.simulate import Simulation as Simulation, simulate as simulate
+    from spikekal.hw.pysim_bench import bench_pysim as bench_pysim
+    from spikekal.hw.verilator.bench import bench_verilator as bench_verilator
+    from spikekal.machine.trace import read_trace as read_trace
+    from spikekal.models.fixedpoint.golden import (GoldenRun as GoldenRun,
+                                                   build_program as build_program,
+                                                   run_golden as run_golden)
+    from spikekal.models.scenarios.base import Scenario as Scenario
+    from spikekal.nfu.bench import bench_nfu as bench_nfu
+    from spikekal.toolchain.asm import assemble as assemble
+    from spikekal.toolchain.asm.link import LinkedProgram as LinkedProgram
+    from spikekal.toolchain.disasm import disassemble as disassemble

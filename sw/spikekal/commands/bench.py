@@ -1,28 +1,25 @@
 """``spikekal bench TARGET``: speed figures printed by a command, not by timed tests.
 
-``TARGETS`` maps a target name to ``"module:function"``; the function takes the parsed
-arguments and returns a list of (workload name, unit, samples) which are printed as
-min / median / max. Other engines add their target to ``TARGETS``.
+``iss``, ``nfu``, ``pysim`` and ``verilator`` measure simulation speed, printed as
+min / median / max over repetitions; ``run`` measures the firmware's cycles per filter
+step (``spikekal.api.bench_costs``) and the wall time of a full linear run.
 """
 from __future__ import annotations
 
-import importlib
 import platform
 import statistics
 
 from spikekal.errors import UserError
+from spikekal.measurement import Measurement
 
 HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/median/max "
         "over repetitions) or the firmware's cycles per filter step (run)")
 
-TARGETS = {"iss": "spikekal.engines.iss.bench:bench_iss", "nfu": "spikekal.commands.bench:bench_nfu",
-           "pysim": "spikekal.hw.pysim_bench:bench_pysim",
-           "verilator": "spikekal.hw.verilator.bench:bench_verilator",
-           "run": "spikekal.api.bench:bench_run"}
+TARGETS = ("iss", "nfu", "pysim", "run", "verilator")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
+    parser.add_argument("target", choices=TARGETS, help="what to measure")
     parser.add_argument("--repeat", type=int, default=5, help="repetitions (default 5)")
     parser.add_argument("--insns", type=int, default=1_000_000,  # iss only (pysim: fixed loop)
                         help="instructions per ALU-loop repetition, roughly (default 1000000); "
@@ -33,13 +30,72 @@ def add_arguments(parser) -> None:
                         help="run only: also write the figures as JSON")
 
 
-def bench_nfu(args):
-    """Microseconds per golden NFU operation (``spikekal.nfu.bench``), one sample per
-    repetition, so the spread shows next to the ISS figures."""
-    from spikekal.nfu.bench import measure
+def measure(args) -> list[Measurement]:
+    """The target's figures (``run`` prints its tables and writes ``--out`` on the way)."""
+    from spikekal import api
 
-    runs = [measure(1) for _ in range(args.repeat)]
-    return [(name, "us/op", [run[k][1] for run in runs]) for k, (name, _) in enumerate(runs[0])]
+    if args.target == "iss":
+        return api.bench_iss(args.repeat, args.insns)
+    if args.target == "nfu":
+        return api.bench_nfu(args.repeat)
+    if args.target == "pysim":
+        return api.bench_pysim(args.repeat)
+    if args.target == "verilator":
+        return api.bench_verilator(args.repeat, args.build)
+    return bench_run(args.repeat, args.out)
+
+
+def bench_run(repeat: int, out: str | None) -> list[Measurement]:
+    """``spikekal bench run``: the cost tables, then the full-run wall time as samples."""
+    import json
+
+    from spikekal import api
+    from spikekal.files import write_file
+
+    figures = api.bench_costs(progress=lambda text: print(f"bench run: {text}", flush=True))
+    times = api.full_run_seconds(repeat)
+    print(report(figures))
+    if out is not None:
+        data = figures.to_json()
+        data["full_linear_run_seconds"] = times
+        write_file(out, json.dumps(data, indent=2) + "\n")
+        print(f"wrote {out}")
+    return [Measurement("spikekal run linear (3000 steps, ISS)", "s", times)]
+
+
+def report(figures) -> str:
+    """The tables of ``spikekal bench run`` (a ``BenchCosts``)."""
+    lanes = list(next(iter(figures.scenarios.values())).lanes)
+    lines = [f"cycles per filter step after the teacher phase (mean of {figures.after_steps} "
+             "steps, seed 0; the ISS's timing model, equal to the RTL's)", ""]
+    head = (f"{'scenario':<10}" + "".join(f"{'L' + str(k):>8}" for k in lanes)
+            + f"{'no NFU':>9}{'KF/EKF':>9}{'vs KF':>7}{'dearest':>9}{'KF/EKF':>8}")
+    lines += [head]
+    for name, row in figures.scenarios.items():
+        one, kf = row.lanes[1], row.kf
+        lines.append(f"{name:<10}" + "".join(f"{row.lanes[k].cycles:8.0f}" for k in lanes)
+                     + f"{row.no_nfu.cycles:9.0f}{kf.cycles:9.0f}"
+                     f"{one.cycles / kf.cycles:6.2f}x{one.worst:9.0f}{kf.worst:8.0f}")
+    lines += ["", "dearest: the most cycles of any one of those steps (LANES 1), beside the "
+              "KF/EKF's"]
+    lines += ["", "the step's parts (cycles), LANES 1: network = coding, ticks, decoder reads "
+              "on the NFU; adaptation = the teacher-free prediction-error method", "",
+              f"{'scenario':<10}{'network':>9}{'no NFU':>9}{'NFU gain':>10}{'adaptation':>12}"
+              f"{'rest':>7}"]
+    for name, row in figures.scenarios.items():
+        one, soft = row.lanes[1], row.no_nfu
+        rest = one.cycles - one.network - one.adaptation
+        lines.append(f"{name:<10}{one.network:9.0f}{soft.network:9.0f}"
+                     f"{soft.network / one.network:9.1f}x{one.adaptation:12.0f}{rest:7.0f}")
+    lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
+              f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
+              f"{'without adaptation':>20}"]
+    for scale in figures.scaling:
+        sk, kf = scale.spikekal, scale.kf
+        lines.append(f"{scale.axes:<6}{scale.n:3d}{scale.m:3d}{sk.cycles:11.0f}"
+                     f"{kf.cycles:8.0f}{sk.cycles / kf.cycles:7.2f}x"
+                     f"{sk.cycles - sk.adaptation:20.0f}")
+    return "\n".join(lines)
 
 
 def _figure(value: float) -> str:
@@ -59,8 +115,7 @@ def run(args) -> int:
         raise UserError(f"--repeat {args.repeat}: must be at least 1")
     if args.insns < 1000:
         raise UserError(f"--insns {args.insns}: must be at least 1000")
-    module_name, function = TARGETS[args.target].split(":")
-    results = getattr(importlib.import_module(module_name), function)(args)
+    results = measure(args)
     print(f"spikekal bench {args.target}: {args.repeat} repetitions; {_machine_line()}")
     for name, unit, samples in results:
         print(f"  {name:<28} min {_figure(min(samples)):>12}  median "

@@ -24,13 +24,13 @@ COMMANDS = {
     "reproduce": "spikekal.commands.reproduce",
     "filter": "spikekal.commands.filter",
     "asm": "spikekal.commands.asm",
-    "disasm": "spikekal.toolchain.disasm",
+    "disasm": "spikekal.commands.disasm",
     "sim": "spikekal.commands.sim",
     "bench": "spikekal.commands.bench",
     "synth": "spikekal.hw.synth",
     "compare": "spikekal.commands.compare",
     "compile": "spikekal.commands.compile",
-    "run": "spikekal.api.machine",
+    "run": "spikekal.commands.run",
 }
 
 INTERRUPTED = 130      # 128 + SIGINT, what a shell reports for a command stopped by Ctrl-C

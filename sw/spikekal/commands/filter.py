@@ -1,37 +1,24 @@
-"""``spikekal filter FILE.csv``: run every method that needs no true noise on a user's observations.
-
-The CSV has a header row. A column ``t`` (optional) gives the time of each row; columns
-``true_<name>`` (optional) give ground truth; every other column is an observation.
-An empty observation cell is a missed frame (predict only). Model ``cv`` (default):
-constant velocity, one position per observation column, velocities estimated;
-model ``lorenz``: one observation column (X1) of the Lorenz system. Unless ``--q``/``--r``
-are given, the CV filters' noise comes from the observations by the method of moments
-of their second differences at several lags (``estimate_cv_noise``); there is no oracle
-row, since the true noise of user data is unknown.
+"""``spikekal filter FILE.csv``: every method that needs no true noise, on a user's
+observations (``spikekal.api.filter_observations``; the CSV's form is in
+``spikekal.models.observations``). There is no oracle row: the true noise of user data
+is unknown.
 """
 from __future__ import annotations
 
-import csv
-import math
 import sys
 
 import numpy as np
 
-from spikekal.errors import UserError
 from spikekal.files import STDIO
+from spikekal.models.observations import MODELS, check_noise_levels
 
 HELP = "filter a CSV of observations (optional true_* columns) with every method"
-
-TIME_COLUMN = "t"
-TRUTH_PREFIX = "true_"
-# Methods that need the true noise (the oracle) are left out for user data.
-METHODS = ("KF", "EKF", "Adaptive KF", "SNN Kalman", "Spike-Kal")
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("file", help="CSV file with a header row")
     parser.add_argument("--dt", type=float, help="time step in s (default: from the t column)")
-    parser.add_argument("--model", choices=("cv", "lorenz"), default="cv",
+    parser.add_argument("--model", choices=MODELS, default="cv",
                         help="state model: constant velocity (default) or Lorenz (X1 observed)")
     parser.add_argument("--q", type=float, help="process-noise level the filters assume")
     parser.add_argument("--r", type=float, help="observation-noise std the filters assume (> 0)")
@@ -39,302 +26,41 @@ def add_arguments(parser) -> None:
                         "output, the report then goes to standard error)")
 
 
-# Spike-Kal's network takes at most 16 states (spikekal.models.config, n_state) and the CV model
-# has two per observation column; the filters' cost grows with the cube of the state.
-MAX_CV_COLUMNS = 8
-# Covariances square the data and some filters square those: past these magnitudes the
-# fourth powers overflow or underflow.
-MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
-
-
 def run(args) -> int:
+    from spikekal.api import filter_observations
     from spikekal.files import Outputs
+    from spikekal.models.observations import write_estimates
 
-    if args.q is not None and not (math.isfinite(args.q) and args.q >= 0):
-        raise UserError(f"--q must be a finite noise level >= 0, got {args.q}")
-    if args.r is not None and not (math.isfinite(args.r) and args.r > 0):
-        raise UserError(f"--r must be a finite noise level > 0 (the filters need some "
-                        f"observation noise), got {args.r}")
+    check_noise_levels(args.q, args.r)
     with Outputs(inputs=[args.file]) as outputs:
         out = (outputs.add("--out", args.out, "w", newline="")
                if args.out is not None else None)
         report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
-        header, rows = read_csv(args.file)
-        scenario = build_scenario(args.file, header, rows, args)
-        estimates = _run_methods(scenario)
+        result = filter_observations(args.file, model=args.model, dt=args.dt, q=args.q,
+                                     r=args.r)
+        for warning in result.warnings:
+            print(f"spikekal filter: warning: {warning}", file=sys.stderr)
+        scenario = result.scenario
         print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model {args.model}, "
               f"filters' q {scenario.params['q']:.4g}, r {scenario.params['r']:.4g}",
               file=report)
         if scenario.truth is not None:
-            _print_errors(scenario, estimates, report)
+            _print_errors(result, report)
         if out is not None:
-            write_estimates(out.file, rows.get(TIME_COLUMN), scenario.state_names, estimates)
+            write_estimates(out.file, scenario.times, scenario.state_names,
+                            {name: (e.neurons, e.x) for name, e in result.methods.items()})
             print(f"wrote {args.out}", file=report)
         else:
             print("(use --out FILE.csv to save the estimates)", file=report)
     return 0
 
 
-def _run_methods(scenario) -> dict:
-    """Every method's (neurons, estimates), in table order. A method that diverges (a
-    non-finite estimate) is reported in one warning line and its estimates from there
-    on are left empty; the KF diverging is an error, since Spike-Kal learns from it.
-    NumPy's overflow warnings are not shown: the check says it once."""
-    from spikekal.models.filters.base import run as run_filter
-    from spikekal.models.structure import steady_gain
-    from spikekal.models.methods import methods_for
-
-    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
-        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
-            raise UserError("the filters' steady-state Kalman gain diverges on this data "
-                            "(the model linearised at the first observation, dt "
-                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
-    estimates: dict[str, tuple[int | None, np.ndarray]] = {}  # name -> (neurons, estimates)
-    for name, factory in methods_for(scenario, ablations=False).items():
-        if name not in METHODS:
-            continue
-        with np.errstate(all="ignore"):
-            filt = factory(scenario)
-            est = run_filter(filt, scenario)[0]
-        bad = ~np.isfinite(est).all(axis=1)
-        if bad.any():
-            step = int(np.flatnonzero(bad)[0])
-            if not estimates:
-                raise UserError(f"{name} diverged on this data at step {step} (non-finite "
-                                "estimate), and the other filters learn from it; check the "
-                                "model (--model) and give other --q/--r")
-            print(f"spikekal filter: warning: {name} diverged at step {step} (non-finite "
-                  "estimate); its estimates from there on are left empty", file=sys.stderr)
-            est = est.copy()
-            est[step:] = np.nan
-        estimates[name] = (filt.neurons, est)
-    return estimates
-
-
-def _print_errors(scenario, estimates: dict, report) -> None:
-    from spikekal.analysis import metrics
-
-    states = scenario.reported_names
+def _print_errors(result, report) -> None:
+    states = result.scenario.reported_names
     print(f"{'Method':14s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states),
           file=report)
-    for name, (neurons, est) in estimates.items():
-        mse = metrics.run_summary(metrics.run_errors(est, scenario.truth, scenario.reported),
-                                  0)["mse"]
+    for (name, estimates), mse in zip(result.methods.items(), result.mse().values(),
+                                      strict=True):
+        neurons = estimates.neurons
         cells = "".join(f"{v:14.4g}" if np.isfinite(v) else f"{'diverged':>14s}" for v in mse)
         print(f"{name:14s}{'-' if neurons is None else neurons:>8}" + cells, file=report)
-
-
-def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
-    """Header and numeric columns; any problem is a UserError naming file, line and column
-    (a UTF-8 byte-order mark, as spreadsheets write, is accepted)."""
-    from spikekal.files import read_text
-
-    text = read_text(path)
-    reader = csv.reader(text.splitlines())
-    try:
-        lines = list(reader)
-    except csv.Error as exc:
-        raise UserError(f"{path}:{reader.line_num}: {exc}") from None
-    numbered = [(i + 1, row) for i, row in enumerate(lines) if any(cell.strip() for cell in row)]
-    if not numbered:
-        raise UserError(f"{path}:1: empty file; expected a header row")
-    header_line, header = numbered[0]
-    header = [h.strip() for h in header]
-    for col, name in enumerate(header, 1):
-        if not name:
-            raise UserError(f"{path}:{header_line}:{col}: empty column name in the header")
-        if header.index(name) != col - 1:
-            raise UserError(f"{path}:{header_line}:{col}: duplicate column name {name!r}")
-    data = numbered[1:]
-    if len(data) < 2:
-        raise UserError(f"{path}: needs at least 2 data rows, found {len(data)}")
-    values = np.empty((len(data), len(header)))
-    for r, (line, row) in enumerate(data):
-        if len(row) != len(header):
-            raise UserError(f"{path}:{line}: expected {len(header)} fields, got {len(row)}")
-        for c, cell in enumerate(row):
-            values[r, c] = _number(path, line, c + 1, header[c], cell.strip())
-    columns = {name: values[:, c] for c, name in enumerate(header)}
-    t = columns.get(TIME_COLUMN)
-    if t is not None and np.isnan(t).any():
-        line = data[int(np.flatnonzero(np.isnan(t))[0])][0]
-        raise UserError(f"{path}:{line}:{header.index(TIME_COLUMN) + 1}: empty time cell")
-    return header, columns
-
-
-def _number(path, line, col, name, cell) -> float:
-    """A cell as a float; empty is NaN (a missed frame); anything else non-numeric is an error."""
-    if cell == "":
-        return math.nan
-    try:
-        value = float(cell)
-    except ValueError:
-        raise UserError(f"{path}:{line}:{col}: not a number: {cell!r} (column {name!r})") from None
-    if not math.isfinite(value):
-        raise UserError(f"{path}:{line}:{col}: not a finite number: {cell!r} (column {name!r})")
-    return value
-
-
-def build_scenario(path, header: list[str], columns: dict, args):
-    """A Scenario (no true Q/R) from the CSV columns and the command-line options."""
-    from spikekal.models.scenarios.base import Scenario
-    from spikekal.models.scenarios.models import (LinearModel, LorenzModel, constant_velocity,
-                                           white_noise_acceleration)
-
-    obs_names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
-    if not obs_names:
-        raise UserError(f"{path}: no observation columns (every column is t or true_*)")
-    obs = np.column_stack([columns[name] for name in obs_names])
-    if np.isnan(obs).all():
-        raise UserError(f"{path}: every observation cell is empty")
-    k = len(obs_names)
-    if args.model == "cv" and k > MAX_CV_COLUMNS:
-        raise UserError(f"{path}: {k} observation columns; model cv takes at most "
-                        f"{MAX_CV_COLUMNS} (Spike-Kal's network has at most "
-                        f"{2 * MAX_CV_COLUMNS} states, two per column)")
-    for name, column in zip(obs_names, obs.T, strict=True):
-        _check_scale(path, name, column)
-    dt = _time_step(path, columns.get(TIME_COLUMN), args.dt)
-    cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
-    state_names = ("X1", "X2", "X3") if args.model == "lorenz" else cv_names
-    truth, reported = _truth(path, columns, state_names, len(obs))
-    model: LinearModel | LorenzModel
-    if args.model == "lorenz":
-        if k != 1:
-            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
-                            f"got {k}")
-        from spikekal.models.scenarios import lorenz
-        model = LorenzModel(dt)
-        q = lorenz.DEFAULTS["q"] if args.q is None else args.q
-        r = lorenz.DEFAULTS["r"] if args.r is None else args.r
-        Q, R = q ** 2 * np.eye(3), np.array([[r ** 2]])
-        first = obs[~np.isnan(obs[:, 0])][0]
-        x0, P0 = np.array([first[0], 0.0, 0.0]), np.diag([r ** 2, 100.0, 100.0])
-    else:
-        model = LinearModel(constant_velocity(dt, k), np.hstack([np.eye(k), np.zeros((k, k))]))
-        q, r = args.q, args.r
-        if q is None or r is None:
-            q_est, r_est = estimate_cv_noise(path, obs, dt, obs_names)
-            q, r = (q_est if q is None else q), (r_est if r is None else r)
-        Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
-        first = np.array([col[~np.isnan(col)][0] for col in obs.T])
-        span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
-        duration = dt * len(obs)
-        x0 = np.concatenate([first, np.zeros(k)])
-        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
-                                     (span / duration) ** 2 + 1e-12]))
-    return Scenario(name="csv", state_names=state_names, dt=dt, model=model, Q=Q, R=R,
-                    Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
-                    reported=reported, burn_in=0, params={"q": float(q), "r": float(r)})
-
-
-def _time_step(path, t, dt) -> float:
-    if dt is not None:
-        if not math.isfinite(dt) or dt <= 0:
-            raise UserError(f"--dt must be a finite time step > 0, got {dt}")
-        return dt
-    if t is None:
-        raise UserError(f"{path}: no column {TIME_COLUMN!r}; give the time step with --dt")
-    steps = np.diff(t)
-    step = float(np.median(steps))
-    if step <= 0 or np.abs(steps - step).max() > 0.01 * step:
-        raise UserError(f"{path}: column {TIME_COLUMN!r} is not evenly spaced and increasing; "
-                        "resample it or give --dt")
-    return step
-
-
-def _truth(path, columns, state_names, T):
-    """Ground truth from true_<state> columns: states without one are NaN and not reported."""
-    present = [i for i, s in enumerate(state_names) if TRUTH_PREFIX + s in columns]
-    if not present:
-        return None, tuple(range(len(state_names)))
-    truth = np.full((T, len(state_names)), np.nan)
-    for i in present:
-        column = columns[TRUTH_PREFIX + state_names[i]]
-        if np.isnan(column).any():
-            raise UserError(f"{path}: column {TRUTH_PREFIX + state_names[i]!r} has empty cells")
-        truth[:, i] = column
-    return truth, tuple(present)
-
-
-def _check_scale(path, name: str, column: np.ndarray) -> None:
-    """The filters' covariances square the data: refuse magnitudes they cannot hold."""
-    values = column[~np.isnan(column)]
-    if values.size == 0:
-        raise UserError(f"{path}: column {name!r} has no values")
-    largest, spread = float(np.abs(values).max()), float(np.ptp(values))
-    if largest > MAX_MAGNITUDE:
-        raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the filters square "
-                        f"the data, so values must stay within {MAX_MAGNITUDE:g} (rescale the "
-                        "column, e.g. to other units)")
-    if 0 < spread < MIN_SPREAD:
-        raise UserError(f"{path}: column {name!r} varies by only {spread:.3g}; the filters "
-                        f"square the data, so it must vary by {MIN_SPREAD:g} or more (rescale "
-                        "the column, e.g. to other units)")
-
-
-def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[float, float]:
-    """(q, r) of a white-noise-acceleration CV model, fitted to the observations.
-
-    Per axis, the lag-L second difference y_{t+L} - 2 y_t + y_{t-L} has variance
-    6 r^2 + (2/3) q^2 (L dt)^3; fitting that line in (L dt)^3 over L = 1, 2, 4, ...
-    (least squares on relative error) gives r^2 from the intercept and q^2 from the
-    slope. At a fast sample rate the process term only shows at long lags, hence the
-    range of L. Each axis is fitted in units of its own spread (so any scale the
-    data has works alike); axes are averaged; the result is clipped to small positive
-    values. An axis with nothing to fit (constant, or a straight line: every second
-    difference zero) is a UserError naming the column, suggesting --q and --r.
-    """
-    r2, q2 = [], []
-    T = obs.shape[0]
-    lags = [L for L in (2 ** k for k in range(16)) if L <= max(1, T // 8)]
-    names = names or [f"column {j + 1}" for j in range(obs.shape[1])]
-    for name, y in zip(names, obs.T, strict=True):
-        scale = float(np.nanmax(y) - np.nanmin(y))
-        if not scale > 0:
-            raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
-                            "estimate; give --q and --r")
-        y = y / scale
-        points = []
-        for L in lags:
-            d2 = y[2 * L:] - 2 * y[L:-L] + y[:-2 * L]
-            d2 = d2[~np.isnan(d2)]
-            if d2.size >= 10:
-                points.append(((L * dt) ** 3, float(np.mean(d2 ** 2))))
-        if len(points) >= 2 and not any(v > 1e-24 for _, v in points):
-            raise UserError(f"{path}: column {name!r} is a straight line (every second "
-                            "difference is zero): there is no noise to estimate; give --q "
-                            "and --r")
-        points = [(x, v) for x, v in points if v > 0]
-        if len(points) < 2:
-            continue
-        x, v = np.array(points).T
-        A = np.column_stack([np.ones_like(x), x]) / v[:, None]
-        intercept, slope = np.linalg.lstsq(A, np.ones_like(v), rcond=None)[0]
-        r2.append(max(intercept / 6, 0.0) * scale ** 2)
-        q2.append(max(1.5 * slope, 0.0) * scale ** 2)
-    if not r2:
-        raise UserError(f"{path}: too few consecutive observations to estimate the noise; "
-                        "give --q and --r")
-    r2_mean, q2_mean = float(np.mean(r2)), float(np.mean(q2))
-    return math.sqrt(max(q2_mean, 1e-12)), math.sqrt(max(r2_mean, 1e-12))
-
-
-def _cell(value: float) -> str:
-    """An estimate as written: empty where the method had diverged (NaN)."""
-    return f"{value:.9g}" if np.isfinite(value) else ""
-
-
-def write_estimates(file, t, state_names, estimates: dict) -> None:
-    """One column per (method, state), ``t`` first when the input had it, into the open
-    text ``file``."""
-    names = list(estimates)
-    header = (([TIME_COLUMN] if t is not None else [])
-              + [f"{m}:{s}" for m in names for s in state_names])
-    T = next(iter(estimates.values()))[1].shape[0]
-    writer = csv.writer(file)
-    writer.writerow(header)
-    for i in range(T):
-        row = ([repr(float(t[i]))] if t is not None else [])
-        row += [_cell(estimates[m][1][i, j]) for m in names for j in range(len(state_names))]
-        writer.writerow(row)

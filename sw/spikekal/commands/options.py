@@ -1,19 +1,15 @@
-"""The scenario a firmware is compiled for: a named scenario and seed, or the model of
-a scenario with the observations of the user's CSV (read as ``spikekal filter`` reads
-it; empty cells are missed frames)."""
+"""The options several commands share: the data ``compile`` and ``run`` work on (a named
+scenario and seed, or a user's CSV of observations with that scenario's model), and the
+NFU's LANES."""
 from __future__ import annotations
 
-import math
-from types import SimpleNamespace
-
-from spikekal.errors import UserError
-
-SCENARIOS = ("linear", "lorenz", "uav")
+from spikekal.models.scenarios import NAMES
+from spikekal.nfu.config import LANES
 
 
-def add_arguments(parser) -> None:
+def add_data_arguments(parser) -> None:
     """The options ``compile`` and ``run`` share for choosing the data."""
-    parser.add_argument("scenario", choices=SCENARIOS + tuple(s + "-step" for s in SCENARIOS),
+    parser.add_argument("scenario", choices=NAMES,
                         help="scenario (with --obs: its model, cv for linear/uav)")
     parser.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     parser.add_argument("--steps", type=int, help="filter steps (default: the whole run)")
@@ -27,32 +23,16 @@ def add_arguments(parser) -> None:
                         help="with --obs: observation-noise std the filters assume")
 
 
-def scenario_from(args):
-    """The scenario of the command line: (scenario, its name for reports)."""
-    if args.steps is not None and args.steps < 1:
-        raise UserError(f"--steps must be at least 1, got {args.steps}")
-    if args.obs is None:
-        for flag in ("dt", "q", "r"):
-            if getattr(args, flag) is not None:
-                raise UserError(f"--{flag} goes with --obs (a named scenario has its own)")
-        from spikekal.models.scenarios import make
-        if args.seed < 0:
-            raise UserError(f"--seed must be >= 0, got {args.seed}")
-        scenario = make(args.scenario, args.seed)
-        if args.steps is not None and args.steps > scenario.T:
-            raise UserError(f"--steps {args.steps}: scenario {args.scenario} has "
-                            f"{scenario.T} steps")
-        return scenario, f"{args.scenario} seed {args.seed}"
-    from spikekal.commands.filter import build_scenario, read_csv
+def add_lanes_argument(parser, default: int | None, help: str) -> None:
+    """``--lanes``, one of the NFU's LANES."""
+    parser.add_argument("--lanes", type=int, choices=LANES, default=default, help=help)
 
-    for flag in ("q", "r"):
-        value = getattr(args, flag)
-        if value is not None and (not math.isfinite(value) or value <= 0):
-            raise UserError(f"--{flag} must be a finite noise level > 0, got {value}")
-    model = "lorenz" if args.scenario.startswith("lorenz") else "cv"
-    header, columns = read_csv(args.obs)
-    options = SimpleNamespace(model=model, dt=args.dt, q=args.q, r=args.r)
-    scenario = build_scenario(args.obs, header, columns, options)
-    if args.steps is not None and args.steps > scenario.T:
-        raise UserError(f"--steps {args.steps}: {args.obs} has {scenario.T} rows")
-    return scenario, str(args.obs)
+
+def scenario_from(args):
+    """The scenario of the command line, and its name for reports."""
+    from spikekal.api import choose_scenario
+
+    scenario = choose_scenario(args.scenario, seed=args.seed, steps=args.steps, obs=args.obs,
+                               dt=args.dt, q=args.q, r=args.r)
+    what = str(args.obs) if args.obs else f"{args.scenario} seed {args.seed}"
+    return scenario, what

@@ -1,32 +1,22 @@
-"""``spikekal sim``: run a program (ELF32 or raw image) on a simulation engine.
+"""``spikekal sim``: run a program (ELF32 or raw image) on a simulation engine
+(``spikekal.engines.simulate``: the ISS, or the RTL under pysim or Verilator).
 
 The program's console output goes to stdout as it is written; a summary goes to
 stderr; the exit status is the program's exit code or the status of the halt reason
-(docs/iss.md, "Outcomes and exit statuses"). Engines are looked up in ``ENGINES``:
-``iss`` (the instruction-set simulator), ``pysim`` (the RTL SoC under Amaranth's
-simulator, docs/core.md) and ``verilator`` (the same SoC compiled by Verilator),
-imported only when chosen so the ISS never loads amaranth.
+(docs/iss.md, "Outcomes and exit statuses"). pysim stops at ``DEFAULT_MAX_CYCLES``
+unless told otherwise, so an endless loop ends in minutes, not days.
 """
 from __future__ import annotations
 
-import importlib
 import sys
 
+from spikekal.engines.simulate import ENGINES, RTL_ENGINES
 from spikekal.errors import UserError
 from spikekal.machine.memory_map import parse_ram_size
 
 HELP = ("run a program on the ISS or the RTL (--engine pysim or verilator); "
         "exit status = program exit code")
 
-# engine name -> "module:function"; the function is (args, entry, segments, console,
-# trace) -> (Outcome, host trace words).
-ENGINES = {"iss": "spikekal.commands.sim:run_iss", "pysim": "spikekal.commands.sim:run_pysim",
-           "verilator": "spikekal.commands.sim:run_verilator"}
-# engines that simulate the RTL and so can write a waveform (--vcd)
-RTL_ENGINES = ("pysim", "verilator")
-
-# A RAM size is parsed the same way by every command (``spikekal asm --ram-size`` too).
-parse_size = parse_ram_size
 
 
 def add_arguments(parser) -> None:
@@ -37,7 +27,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--raw", action="store_true",
                         help="PROGRAM is a raw binary image, loaded at 0x80000000 and run "
                              "from there")
-    parser.add_argument("--engine", default="iss", choices=sorted(ENGINES),
+    parser.add_argument("--engine", default="iss", choices=ENGINES,
                         help="simulation engine (default: iss)")
     parser.add_argument("--trace", metavar="FILE",
                         help="write the commit trace (Spike --log-commits format; '-' for "
@@ -73,64 +63,29 @@ def _console():
     return emit
 
 
-def make_nfu(lanes: int | None):
-    """The golden NFU with the default configuration (and ``lanes`` when given)."""
+def nfu_config(lanes: int | None):
+    """The NFU configuration of ``--lanes`` (the default one when not given)."""
     from dataclasses import replace
 
     from spikekal.nfu.config import NFUConfig
-    from spikekal.nfu.semantics import NFU
 
-    config = NFUConfig() if lanes is None else replace(NFUConfig(), lanes=lanes)
-    return NFU(config)
-
-
-def run_iss(args, entry, segments, console, trace):
-    """The ``iss`` engine: build a Machine, load the image, run it."""
-    from spikekal.engines.iss import Machine, run
-
-    machine = Machine(parse_size(args.ram_size), nfu=make_nfu(args.lanes), console=console)
-    machine.load(entry, segments)
-    return run(machine, args.max_insns, trace, args.max_cycles), machine.host_trace
-
-
-def run_pysim(args, entry, segments, console, trace):
-    """The ``pysim`` engine: the RTL SoC under Amaranth's simulator, with the ISS's limits
-    and a default cycle limit (``DEFAULT_MAX_CYCLES``: an endless loop ends in minutes)."""
-    from spikekal.hw.pysim_engine import DEFAULT_MAX_CYCLES, simulate
-
-    max_cycles = DEFAULT_MAX_CYCLES if args.max_cycles is None else args.max_cycles
-    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
-                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
-                    max_cycles=max_cycles, vcd=args.vcd, console=console, trace=trace)
-
-
-def run_verilator(args, entry, segments, console, trace):
-    """The ``verilator`` engine: the SoC compiled by Verilator (``spikekal.hw.verilator``)."""
-    from spikekal.hw.verilator.model import simulate
-
-    return simulate(entry, segments, ram_size=parse_size(args.ram_size),
-                    nfu=make_nfu(args.lanes).config, max_insns=args.max_insns,
-                    max_cycles=args.max_cycles, vcd=args.vcd, console=console, trace=trace)
-
-
-def _engine(name: str):
-    module_name, function = ENGINES[name].split(":")
-    return getattr(importlib.import_module(module_name), function)
+    return NFUConfig() if lanes is None else replace(NFUConfig(), lanes=lanes)
 
 
 def _plan_outputs(args, outputs):
     """Check every output before the run (``spikekal.files``): the trace writer and the
-    host-trace file; ``args.vcd`` becomes the temporary file the engine writes the
-    waveform to. The traces and the waveform are kept when the run is interrupted,
+    host-trace file; (trace writer, host-trace file, the temporary file the engine writes
+    the waveform to). The traces and the waveform are kept when the run is interrupted,
     with what it did so far."""
     from spikekal.machine.trace import TraceWriter
 
+    vcd = None
     if args.vcd is not None:         # the engine opens it itself (Verilator's harness does)
-        args.vcd = outputs.add("--vcd", args.vcd, keep_on_interrupt=True, by_name=True).name
+        vcd = outputs.add("--vcd", args.vcd, keep_on_interrupt=True, by_name=True).name
     host = (outputs.add("--host-trace", args.host_trace, "w").file
             if args.host_trace is not None else None)
     if args.trace is None:
-        return None, host
+        return None, host, vcd
     if args.trace == "-" and args.trace_format != "text":
         raise UserError("--trace -: standard output takes only the text trace; add "
                         "--trace-format text")
@@ -140,7 +95,7 @@ def _plan_outputs(args, outputs):
     if args.trace_format in ("npz", "both"):
         path = args.trace if args.trace_format == "npz" else args.trace + ".npz"
         npz = outputs.add("--trace", path, "wb", keep_on_interrupt=True).file
-    return TraceWriter(text, npz), host
+    return TraceWriter(text, npz), host, vcd
 
 
 def _disassemble(word: int, pc: int) -> str:
@@ -150,8 +105,9 @@ def _disassemble(word: int, pc: int) -> str:
 
 
 def run(args) -> int:
-    from spikekal.toolchain.elf import load_image
+    from spikekal.api import simulate
     from spikekal.files import Outputs
+    from spikekal.toolchain.elf import load_image
     from spikekal.machine.outcome import DEFAULT_MAX_INSNS
     from spikekal.machine.memory_map import RAM_BASE
 
@@ -162,16 +118,25 @@ def run(args) -> int:
     if args.vcd is not None and args.engine not in RTL_ENGINES:
         raise UserError(f"--vcd needs an RTL engine (--engine {' or '.join(RTL_ENGINES)}): "
                         f"the {args.engine} engine has no signals to record")
-    ram_size = parse_size(args.ram_size)
+    ram_size = parse_ram_size(args.ram_size)
+    if args.engine == "pysim" and args.max_cycles is None:
+        from spikekal.hw.pysim_engine import DEFAULT_MAX_CYCLES
+
+        max_cycles = DEFAULT_MAX_CYCLES
+    else:
+        max_cycles = args.max_cycles
     with Outputs(inputs=[args.program]) as outputs:
-        trace, host = _plan_outputs(args, outputs)
+        trace, host, vcd = _plan_outputs(args, outputs)
         entry, segments = load_image(args.program, RAM_BASE, ram_size, raw=args.raw)
         try:
-            outcome, host_trace = _engine(args.engine)(args, entry, segments, _console(), trace)
+            run = simulate(entry, segments, engine=args.engine, ram_size=ram_size,
+                           nfu=nfu_config(args.lanes), max_insns=args.max_insns,
+                           max_cycles=max_cycles, vcd=vcd, console=_console(), trace=trace)
         except KeyboardInterrupt:
             if trace is not None:        # the instructions run so far, both forms alike
                 trace.close()
             raise
+        outcome, host_trace = run.outcome, run.host_trace
         if trace is not None:
             trace.close(outcome, host_trace)
         if host is not None:

@@ -1,23 +1,24 @@
-"""Compile a scenario's Spike-Kal (or its teacher alone) to firmware: the fixed-point
-program, its assembly, and the ELF our assembler links from it."""
+"""A fixed-point program compiled for the machine: its assembly (``codegen``) and the
+program our assembler links from it (``spikekal.toolchain.asm``), the observations in a
+table of its data."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from spikekal.toolchain.asm import Program, assemble
+from spikekal.toolchain.asm import LinkedProgram, assemble
 from spikekal.compiler.codegen import Codegen
 from spikekal.models.fixedpoint import ir
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 
 
 @dataclass
-class Firmware:
-    """The compiled program: assembly text, the linked program (``spikekal.toolchain.asm.Program``)
-    and the fixed-point program it came from."""
+class Build:
+    """A compiled program: the assembly text, the linked program and the fixed-point
+    program it came from (the one the golden model runs)."""
 
     source: str
-    linked: Program
-    program: ir.Program
+    linked: LinkedProgram
+    program: ir.IntProgram
 
     @property
     def segments(self) -> list[tuple[int, bytes]]:
@@ -37,15 +38,15 @@ class Firmware:
         return out
 
 
-def compile_program(program: ir.Program, *, no_nfu: bool = False, nfu_config=None,
-                    ram_size: int = DEFAULT_RAM_SIZE, filename: str = "spikekal.s") -> Firmware:
+def compile_program(program: ir.IntProgram, *, no_nfu: bool = False,
+                    ram_size: int = DEFAULT_RAM_SIZE, filename: str = "spikekal.s") -> Build:
     """Generate the assembly of ``program`` and link it (``no_nfu``: the NFU instructions
-    computed by the software library instead)."""
+    computed by the software NFU, for the NFU the program was built for, instead)."""
     soft = None
     if no_nfu:
         from spikekal.nfu import software as nfu_soft
         from spikekal.nfu.config import NFUConfig
 
-        soft = nfu_soft.library(nfu_config or NFUConfig())
+        soft = nfu_soft.library(program.nfu or NFUConfig())
     source = Codegen(program, soft).emit()
-    return Firmware(source, assemble([(filename, source)], ram_size=ram_size), program)
+    return Build(source, assemble([(filename, source)], ram_size=ram_size), program)

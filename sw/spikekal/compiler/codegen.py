@@ -41,7 +41,7 @@ class Codegen:
     """Emits the assembly of one program; ``soft_nfu`` replaces NFU instructions by calls
     to the software library (``spikekal.nfu.software``)."""
 
-    def __init__(self, program: ir.Program, soft_nfu=None):
+    def __init__(self, program: ir.IntProgram, soft_nfu=None):
         if len(program.variables) > BANK_WORDS * len(BANKS):
             raise ValueError(f"{len(program.variables)} variables: more than the "
                              f"{BANK_WORDS * len(BANKS)} the code generator addresses")

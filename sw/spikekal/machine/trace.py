@@ -11,13 +11,32 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.isa.table import decode
 
-ROW_FIELDS = ("pc", "insn", "rd", "rd_value", "mem", "mem_addr", "mem_size", "mem_data",
-              "nfu", "nfu_latency", "cycle")
+
+
+class CommitRow(NamedTuple):
+    """One commit-trace row with its fields by name (``cycle`` None where a row has none:
+    a text trace)."""
+
+    pc: int
+    insn: int
+    rd: int                          # 0: no register write
+    rd_value: int
+    mem: int                         # MEM_NONE, MEM_LOAD or MEM_STORE
+    mem_addr: int
+    mem_size: int
+    mem_data: int
+    nfu: int                         # 1 on NFU instructions
+    nfu_latency: int
+    cycle: int | None = None         # cycles before it
+
+
+ROW_FIELDS = CommitRow._fields
 TRACE_DTYPE = np.dtype([
     ("pc", "<u4"), ("insn", "<u4"),
     ("rd", "u1"), ("rd_value", "<u4"),            # rd = 0: no register write
@@ -26,6 +45,11 @@ TRACE_DTYPE = np.dtype([
     ("nfu", "u1"), ("nfu_latency", "<u4"),        # nfu = 1 on NFU instructions
     ("cycle", "<u8"),                             # cycles before it (npz only)
 ])
+def row_fields(row) -> CommitRow:
+    """A row tuple in ``ROW_FIELDS`` order, with its fields by name."""
+    return CommitRow(*row)
+
+
 # What two engines must agree on; ``cycle`` is compared only when both carry it.
 COMPARED_FIELDS = ROW_FIELDS[:-1]
 MEM_NONE, MEM_LOAD, MEM_STORE = 0, 1, 2

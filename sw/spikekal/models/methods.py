@@ -1,8 +1,8 @@
 """The methods compared per scenario: table name -> factory(scenario) -> filter.
 
 Rows in table order. The Kalman rows are called EKF for a nonlinear scenario (lorenz).
-``Spike-Kal (fixed point)`` is the golden integer model (``spikekal.models.fixedpoint.golden``), the filter
-the firmware computes bit for bit.
+``Spike-Kal (fixed point)`` is the golden integer model
+(``spikekal.models.fixedpoint.golden``), the filter the firmware computes bit for bit.
 The ablation rows are Spike-Kal with parts removed (docs/spikekal.md): ``teacher only``
 is the paper's method (teacher-guided training, no teacher-free adaptation), ``decoder
 only`` gives K from the decoder constants without the spiking network, ``frozen

@@ -12,6 +12,7 @@ import timeit
 
 import numpy as np
 
+from spikekal.measurement import Measurement
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
@@ -63,6 +64,14 @@ def measure(repeat: int = 5) -> list[tuple[str, float]]:
         nfu.state = state
         out.append((name, best / ROUND * 1e6))
     return out
+
+
+def bench_nfu(repeat: int = 5) -> list[Measurement]:
+    """Microseconds per golden NFU operation, one sample per repetition (``spikekal bench
+    nfu``), so the spread shows next to the ISS figures."""
+    runs = [measure(1) for _ in range(repeat)]
+    return [Measurement(name, "us/op", [run[k][1] for run in runs])
+            for k, (name, _) in enumerate(runs[0])]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -38,6 +38,9 @@ _RANGES = {
     "amp_bits": (1, 16, None, "unsigned STDP amplitude width (A_PLUS, A_MINUS)"),
 }
 
+# Every LANES an NFU can have: the co-design knob of cycles against area.
+LANES = tuple(v for v in range(_RANGES["lanes"][0], _RANGES["lanes"][1] + 1) if not v & (v - 1))
+
 
 @dataclass(frozen=True)
 class NFUConfig:

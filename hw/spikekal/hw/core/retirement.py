@@ -55,7 +55,8 @@ def start_cycle(record: Retired) -> int:
 
 
 def trace_row(record: Retired) -> tuple:
-    """The commit-trace row (``spikekal.machine.trace.ROW_FIELDS``) of a retired, non-trapping record.
+    """The commit-trace row (``spikekal.machine.trace.ROW_FIELDS``) of a retired,
+    non-trapping record.
 
     An NFU instruction's latency is its wait: accepted in its first execute cycle, its
     result comes ``latency`` cycles later (docs/hardware.md).

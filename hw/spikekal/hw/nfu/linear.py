@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from spikekal.hw.nfu.testbench import Operation, op, run_differential
 from spikekal.nfu import latency
-from spikekal.nfu.config import NFUConfig
+from spikekal.nfu.config import LANES, NFUConfig
 from spikekal.nfu.semantics import NFU as GoldenNFU
 from spikekal.nfu.registers import LAYER_BASE, index_of
 
@@ -119,7 +119,7 @@ def main(argv=None) -> int:
     print("| LANES | model, 0 input spikes | per extra input spike | model, 6 spikes | "
           "simulated ticks | mean input spikes | mean cycles/tick (sim) | model at those spikes |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for lanes in (1, 2, 4, 8):
+    for lanes in LANES:
         pairs = measured_tick_cycles(replace(NFUConfig(), lanes=lanes), steps=args.steps)
         model = [tick_cycles(lanes, s) for s, _ in pairs]
         sim = [c for _, c in pairs]

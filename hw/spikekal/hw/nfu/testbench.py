@@ -23,7 +23,7 @@ from spikekal.hw.nfu.banks import neuron_place, synapse_place
 from spikekal.hw.nfu.unit import NFU
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS, Instr
-from spikekal.nfu.config import NFUConfig
+from spikekal.nfu.config import LANES, NFUConfig
 from spikekal.nfu.semantics import NFU as GoldenNFU, NFUState
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, register_map
 
@@ -418,12 +418,12 @@ def main(argv=None) -> int:
     """Measure pysim throughput of the random differential workload (operations/s)."""
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--ops", type=int, default=500, help="operations per LANES setting")
-    parser.add_argument("--lanes", type=int, action="append", choices=(1, 2, 4, 8))
+    parser.add_argument("--lanes", type=int, action="append", choices=LANES)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-state", action="store_true",
                         help="compare results and latencies only, not the whole state")
     args = parser.parse_args(argv)
-    for lanes in args.lanes or (1, 2, 4, 8):
+    for lanes in args.lanes or LANES:
         config = suite_configs(lanes)[0]
         ops = RandomOps(config, args.seed).sequence(args.ops)
         start = time.perf_counter()

@@ -16,6 +16,7 @@ import os
 import tempfile
 import time
 
+from spikekal.measurement import Measurement
 from spikekal.toolchain.asm import assemble
 from spikekal.hw.pysim_bench import LOOP, LOOP_BODY, LOOP_SETUP
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
@@ -72,24 +73,25 @@ def build_seconds(nfu: NFUConfig | None) -> float:
                 os.environ["SPIKEKAL_CACHE"] = saved
 
 
-def bench_verilator(args):
+def bench_verilator(repeat: int = 5, build: bool = False) -> list[Measurement]:
     """``spikekal bench verilator``: simulated cycles per wall and per CPU second of each
     workload, one sample per repetition (the workloads interleaved, so a slow stretch
-    of a shared machine spreads over all of them), the loop's CPI, and with ``--build``
-    the build time of each model (the ``spikekal.commands.bench.TARGETS`` interface)."""
+    of a shared machine spreads over all of them), the loop's CPI, and with ``build``
+    the build time of each model from nothing."""
     for _, nfu, _ in WORKLOADS:   # build (or find) and load the models first
         measure(10, nfu)
     runs: dict[str, list] = {name: [] for name, _, _ in WORKLOADS}
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         for name, nfu, traced in WORKLOADS:
             runs[name].append(measure(BENCH_ITERATIONS, nfu, traced))
     results = []
     for name, samples in runs.items():
-        results.append((name, "cycles/s", [run["cycles_per_s"] for run in samples]))
-        results.append((f"{name}, CPU time", "cycles/CPU-s",
-                        [run["cycles_per_cpu_s"] for run in samples]))
-    results.append(("loop CPI", "cycles/instruction", [run["cpi"] for run in samples]))
-    if getattr(args, "build", False):
+        results.append(Measurement(name, "cycles/s", [run["cycles_per_s"] for run in samples]))
+        results.append(Measurement(f"{name}, CPU time", "cycles/CPU-s",
+                                   [run["cycles_per_cpu_s"] for run in samples]))
+    results.append(Measurement("loop CPI", "cycles/instruction",
+                               [run["cpi"] for run in samples]))
+    if build:
         for label, nfu in (("build, SoC", None), ("build, SoC + NFU", NFUConfig())):
-            results.append((label, "s", [build_seconds(nfu)]))
+            results.append(Measurement(label, "s", [build_seconds(nfu)]))
     return results

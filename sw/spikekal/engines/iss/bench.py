@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+from spikekal.measurement import Measurement
 from spikekal.engines.iss.builder import Builder
 from spikekal.engines.iss.machine import Machine
 from spikekal.machine.memory_map import RAM_BASE
@@ -109,10 +110,10 @@ def time_program(builder: Builder, nfu=None) -> tuple[float, Outcome]:
     return time.perf_counter() - start, outcome
 
 
-def _samples(args, make, iterations, check, nfu_factory=None):
-    """Instructions/s of ``args.repeat`` runs, and the instructions of one run."""
+def _samples(repeat, make, iterations, check, nfu_factory=None):
+    """Instructions/s of ``repeat`` runs, and the instructions of one run."""
     rates = []
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         seconds, outcome = time_program(make(iterations), nfu_factory() if nfu_factory else None)
         if outcome.reason != "exit" or not check(outcome):
             raise RuntimeError(f"benchmark program went wrong: {outcome}")
@@ -120,15 +121,18 @@ def _samples(args, make, iterations, check, nfu_factory=None):
     return rates, outcome.instret
 
 
-def bench_iss(args):
-    """Instructions per second on both loops (``spikekal bench iss``)."""
-    alu_iterations = max(1, args.insns // ALU_BODY)
+def bench_iss(repeat: int = 5, insns: int = 1_000_000) -> list[Measurement]:
+    """Instructions per second on both loops of about ``insns`` instructions (the NFU loop
+    a tenth of that), one sample per repetition (``spikekal bench iss``)."""
+    alu_iterations = max(1, insns // ALU_BODY)
     expected = alu_checksum(alu_iterations)
-    alu, alu_insns = _samples(args, alu_loop, alu_iterations, lambda o: o.code == expected)
-    nfu_iterations = max(1, args.insns // NFU_BODY // 10)
+    alu, alu_insns = _samples(repeat, alu_loop, alu_iterations, lambda o: o.code == expected)
+    nfu_iterations = max(1, insns // NFU_BODY // 10)
     mask_sum = nfu_expected(nfu_iterations)
-    nfu, nfu_insns = _samples(args, nfu_loop, nfu_iterations, lambda o: o.code == mask_sum,
+    nfu, nfu_insns = _samples(repeat, nfu_loop, nfu_iterations, lambda o: o.code == mask_sum,
                               nfu_factory=NFU)
-    return [(f"ALU/branch loop ({alu_insns:,} insns)", "insns/s", alu),
-            (f"NFU loop ({nfu_insns:,} insns, {NFU_OPS} of {NFU_BODY} NFU)", "insns/s", nfu),
-            ("NFU loop, NFU operations", "NFU ops/s", [r * NFU_OPS / NFU_BODY for r in nfu])]
+    return [Measurement(f"ALU/branch loop ({alu_insns:,} insns)", "insns/s", alu),
+            Measurement(f"NFU loop ({nfu_insns:,} insns, {NFU_OPS} of {NFU_BODY} NFU)",
+                        "insns/s", nfu),
+            Measurement("NFU loop, NFU operations", "NFU ops/s",
+                        [r * NFU_OPS / NFU_BODY for r in nfu])]

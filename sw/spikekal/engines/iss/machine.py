@@ -1,7 +1,8 @@
 """Machine state of the ISS: registers, RAM, the host device, counters and the code cache.
 
-The memory map is ``spikekal.machine.memory_map`` (docs/iss.md, "Machine"): RAM at ``RAM_BASE`` (size a
-parameter), the host device at ``HOST_BASE``; any other address is a bus error. RAM is
+The memory map is ``spikekal.machine.memory_map`` (docs/iss.md, "Machine"): RAM at
+``RAM_BASE`` (size a parameter), the host device at ``HOST_BASE``; any other address is a
+bus error. RAM is
 one bytearray with typed memoryviews over it so that aligned loads and stores are a
 single index operation in the translated instructions.
 """

@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from spikekal.models.config import NetworkConfig
+from spikekal.models.config import NetworkConfig, config_for
 from spikekal.errors import UserError
-from spikekal.models import structure
-from spikekal.models.fixedpoint import formats
 from spikekal.models.filters.base import missing
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
@@ -181,24 +179,6 @@ class SpikeKal:
             self.adapter.skip()
         self.x = self.xh.copy()
         self._next_step()
-
-
-def config_for(scenario, **overrides) -> NetworkConfig:
-    """The network configuration of a scenario: its structure (spikekal.models.structure),
-    its data-dependent fixed-point formats and the tuned constants (docs/spikekal.md)."""
-    fields = structure.derive(scenario)
-    fields.update(formats.derive(scenario))
-    fields.update(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
-    fields.update(overrides)
-    return NetworkConfig(n_state=scenario.n, n_obs=scenario.m, **fields)
-
-
-# Tuned per scenario on seeds 100-109 (docs/spikekal.md says why each differs).
-SCENARIO_CONSTANTS: dict[str, dict] = {
-    "linear": {"k_pem_mu": 10, "k_pem_ridge": 6},
-    "lorenz": {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15},
-    "uav": {"k_pem_mu": 8, "k_pem_ridge": 15},
-}
 
 
 def make_spikekal(scenario, variant: str = "full", **overrides) -> SpikeKal:

@@ -11,7 +11,7 @@ class Builder:
     """Appends operations to the block being written; folds what is known at build time
     (a term with a zero factor is dropped)."""
 
-    def __init__(self, program: ir.Program):
+    def __init__(self, program: ir.IntProgram):
         self.p = program
         self.ops: list | None = None
         self._last_if: ir.If | None = None

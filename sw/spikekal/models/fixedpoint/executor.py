@@ -86,7 +86,7 @@ def clamp_shift(s: int) -> int:
 class Compiled:
     """The program's blocks as Python functions ``f(S, nfu, ctx)``."""
 
-    def __init__(self, program: ir.Program):
+    def __init__(self, program: ir.IntProgram):
         self.program = program
         self.constants: dict[str, object] = {}
         self.init = self._function("init", program.init)
@@ -99,7 +99,8 @@ class Compiled:
         lines.append("    return None")
         scope: dict[str, Any] = {
             "finish": finish, "bitlen": bitlen, "pow2exp": pow2exp, "recip": recip,
-            "abs32": abs32, "signed32": signed32, "clamp_shift": clamp_shift, "WORD_MASK": WORD_MASK,
+            "abs32": abs32, "signed32": signed32, "clamp_shift": clamp_shift,
+            "WORD_MASK": WORD_MASK,
             **self.constants}
         exec(compile("\n".join(lines), f"<fixed-point {name}>", "exec"), scope)
         return scope[name]
@@ -189,7 +190,7 @@ class Context:
         self.nfu_latency = 0
 
 
-def execute(program: ir.Program, nfu, progress=None) -> tuple[list[int], Context]:
+def execute(program: ir.IntProgram, nfu, progress=None) -> tuple[list[int], Context]:
     """Run ``program`` on the golden ``nfu``; returns the final words and the context
     (host trace words in ``ctx.out``, statistics in ``ctx.stats``). ``progress(t, ctx)``
     is called after each step."""

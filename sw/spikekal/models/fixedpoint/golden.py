@@ -1,19 +1,22 @@
 """The golden fixed-point Spike-Kal: the filter in integers, exactly as the firmware
 computes it.
 
-``run_golden(scenario)`` builds the fixed-point program (``spikekal.models.fixedpoint``),
-runs it in Python on the golden NFU model (the functions the ISS calls) and decodes
-its host-trace words: each step's posterior x and gain elements, and at the end the
-learnt weights, decoder constants and read-out exponents. The same words are what the
-firmware writes to the host trace port, so a run on the machine is checked against
+``build_program(scenario)`` builds the fixed-point program (``kernels``);
+``run_golden(program)`` runs it in Python on the golden NFU semantics (the functions the
+ISS calls) and decodes its host-trace words: each step's posterior x and gain elements,
+and at the end the learnt weights, decoder constants and read-out exponents. The same
+words are what the firmware writes to the host trace port, so a run on the machine is
+checked against
 ``GoldenRun.words`` word for word.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from spikekal.errors import UserError
+from spikekal.machine.words import signed32_array
 from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir, kernels
 from spikekal.models.fixedpoint.executor import execute
@@ -51,11 +54,11 @@ class GoldenRun:
     layout: Layout
     saturations: dict[str, int]
     peaks: dict[str, float]
-    program: ir.Program
+    program: ir.IntProgram
     nfu: dict[str, tuple[int, int]] = field(default_factory=dict)   # phase -> (ops, latency)
 
 
-def layout_of(program: ir.Program, scenario, cfg: NetworkConfig) -> Layout:
+def layout_of(program: ir.IntProgram) -> Layout:
     """The trace layout of a program: the steps' words, then the final block's Emits."""
     final = [op.a.name if isinstance(op.a, ir.Var) else str(op.a)
              for op in ir.walk(program.final) if isinstance(op, ir.Emit)]
@@ -67,57 +70,78 @@ def layout_of(program: ir.Program, scenario, cfg: NetworkConfig) -> Layout:
             w += 1
         else:
             names.append(name)
-    return Layout(scenario.n, scenario.m, tuple(cfg.gain_elements), program.steps, names)
+    n, m = program.shape
+    return Layout(n, m, tuple(_config(program).gain_elements), program.steps, names)
 
 
-def decode(words, layout: Layout, cfg: NetworkConfig):
+def decode(words, layout: Layout, config: NetworkConfig):
     """(x, K, final) from trace words (signed, or as the machine's unsigned words); K's
     structural zeros are 0."""
     n, m, per = layout.n, layout.m, layout.per_step
-    signed = (np.asarray(words, dtype=np.int64) & 0xFFFFFFFF).astype(np.uint32).view(np.int32)
-    body = signed[:layout.steps * per].astype(np.int64).reshape(layout.steps, per)
-    x = body[:, :n] / 2.0 ** cfg.q_x
+    signed = signed32_array(words)
+    body = signed[:layout.steps * per].reshape(layout.steps, per)
+    x = body[:, :n] / 2.0 ** config.q_x
     K = np.zeros((layout.steps, n * m))
-    K[:, list(layout.elements)] = body[:, n:] / 2.0 ** cfg.q_k
+    K[:, list(layout.elements)] = body[:, n:] / 2.0 ** config.q_k
     # a run that stopped early leaves names out (its caller compares the words)
     final = dict(zip(layout.final, (int(v) for v in signed[layout.steps * per:]), strict=False))
     return x, K.reshape(layout.steps, n, m), final
 
 
-def program_for(scenario, cfg: NetworkConfig | None = None, nfu: NFUConfig | None = None,
-                steps: int | None = None, variant: str = "spikekal") -> ir.Program:
-    """The fixed-point program of a scenario (its configuration unless one is given)."""
-    from spikekal.models.filters.spikekal import config_for
+def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConfig = NFUConfig(),
+                  variant: str = "spikekal", steps: int | None = None) -> ir.IntProgram:
+    """The fixed-point program of a scenario's first ``steps`` observations (all of them by
+    default) with its network configuration (``config_for(scenario)`` unless given), for
+    an NFU of ``nfu``'s sizes: Spike-Kal, or with ``variant="kf"`` its teacher KF/EKF
+    alone. The golden model runs it, the compiler lowers it: one object, two meanings."""
+    from spikekal.models.config import config_for
 
-    cfg = cfg or config_for(scenario)
-    return kernels.build(scenario, cfg, nfu or NFUConfig(), variant, steps)
+    if variant not in kernels.VARIANTS:
+        raise UserError(f"unknown program variant {variant!r}; choose one of "
+                        f"{', '.join(kernels.VARIANTS)}")
+    if steps is not None and not 1 <= steps <= scenario.T:
+        raise UserError(f"steps must be in [1, {scenario.T}] for {scenario.name}, got {steps}")
+    try:
+        return kernels.build(scenario, config or config_for(scenario), nfu, variant, steps)
+    except ValueError as exc:
+        raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
 
 
-def run_golden(scenario, cfg: NetworkConfig | None = None, nfu: NFUConfig | None = None,
-               steps: int | None = None, variant: str = "spikekal", progress=None) -> GoldenRun:
-    """Run the golden fixed-point model on a scenario's observations."""
-    from spikekal.models.filters.spikekal import config_for
+def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
+               progress=None) -> GoldenRun:
+    """Run the golden fixed-point model: ``program`` in Python on the golden NFU
+    semantics, with ``nfu``'s LANES (its sizes must be the program's; by default the
+    NFU it was built for). ``progress(t, context)`` after each step."""
     from spikekal.nfu.semantics import NFU
 
-    cfg = cfg or config_for(scenario)
-    nfu = nfu or NFUConfig()
-    program = kernels.build(scenario, cfg, nfu, variant, steps)
+    config = _config(program)
+    nfu = nfu or program.nfu or NFUConfig()
+    if program.nfu is not None and replace(nfu, lanes=program.nfu.lanes) != program.nfu:
+        raise UserError("the program was built for another NFU (sizes or widths differ from "
+                        "the run's); build it for this one")
     teacher = [(0, 0)]
 
     def step_done(t, ctx):
-        if t + 1 == cfg.n_train:
+        if t + 1 == config.n_train:
             teacher[0] = (ctx.nfu_ops, ctx.nfu_latency)
         if progress is not None:
             progress(t, ctx)
 
     _, ctx = execute(program, NFU(nfu), step_done)
-    layout = layout_of(program, scenario, cfg)
-    x, K, final = decode(ctx.out, layout, cfg)
+    layout = layout_of(program)
+    x, K, final = decode(ctx.out, layout, config)
     peaks = {q: v / 2.0 ** program.quantities[q] for q, v in ctx.stats.peak.items()}
-    ops, latency = teacher[0] if program.steps >= cfg.n_train else (ctx.nfu_ops, ctx.nfu_latency)
+    trained = program.steps >= config.n_train
+    ops, latency = teacher[0] if trained else (ctx.nfu_ops, ctx.nfu_latency)
     phases = {"teacher": (ops, latency), "after": (ctx.nfu_ops - ops, ctx.nfu_latency - latency)}
     return GoldenRun(x, K, final, list(ctx.out), layout, dict(ctx.stats.saturations), peaks,
                      program, phases)
+
+
+def _config(program: ir.IntProgram) -> NetworkConfig:
+    if program.config is None:
+        raise ValueError("a program built without a network configuration cannot be decoded")
+    return program.config
 
 
 class FixedPointSpikeKal:
@@ -125,11 +149,8 @@ class FixedPointSpikeKal:
     runs the whole scenario once, then replays x and K step by step."""
 
     def __init__(self, scenario):
-        from spikekal.models.filters.spikekal import config_for
-
-        cfg = config_for(scenario)
-        self.run = run_golden(scenario, cfg)
-        self.neurons = cfg.neurons
+        self.run = run_golden(build_program(scenario))
+        self.neurons = _config(self.run.program).neurons
         self.t = -1
         n, m = scenario.n, scenario.m
         self.x = np.asarray(scenario.x0, dtype=float)

@@ -27,6 +27,11 @@ range and saturations are reported under, ``fixed-point.md``). The operations:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from spikekal.models.config import NetworkConfig
+    from spikekal.nfu.config import NFUConfig
 
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 
@@ -164,7 +169,7 @@ Op = (Dot | Clamp | Select | Compare | Abs | Bitlen | Pow2Exp | Recip | If | Nfu
 
 
 @dataclass
-class Program:
+class IntProgram:
     """``init`` runs once, ``step`` once per observation row, ``final`` once at the end.
     ``values`` holds every variable's initial value (constants of the model included)."""
 
@@ -176,6 +181,11 @@ class Program:
     quantities: dict[str, int] = field(default_factory=dict)   # quantity -> fraction bits
     steps: int = 0
     obs: list = field(default_factory=list)                    # rows of m ints, None = missed
+    # what it computes, for whoever runs, lowers or decodes it
+    config: NetworkConfig | None = None     # the network configuration it was built from
+    nfu: NFUConfig | None = None            # the NFU it was built for (sizes and widths)
+    shape: tuple[int, int] = (0, 0)         # (n states, m observations)
+    variant: str = "spikekal"               # spikekal, or kf: the teacher KF/EKF alone
 
     def var(self, name: str, quantity: str, value: int = 0) -> Var:
         if quantity not in self.quantities:

@@ -42,11 +42,12 @@ def quantities(cfg: NetworkConfig) -> dict[str, int]:
 
 
 def build(scenario, cfg: NetworkConfig, nfu: NFUConfig, variant: str = "spikekal",
-          steps: int | None = None) -> ir.Program:
+          steps: int | None = None) -> ir.IntProgram:
     """The program for ``scenario``'s observations (the first ``steps`` rows)."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown program variant {variant!r}")
-    program = ir.Program(quantities=quantities(cfg))
+    program = ir.IntProgram(quantities=quantities(cfg), config=cfg, nfu=nfu,
+                            shape=(scenario.n, scenario.m), variant=variant)
     _Kernels(program, scenario, cfg, nfu, variant).build()
     rows = np.asarray(scenario.obs, dtype=float)[:steps]
     program.obs = [None if np.any(np.isnan(r)) else [to_fixed(v, cfg.q_x, "observation") for v in r]

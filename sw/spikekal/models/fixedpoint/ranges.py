@@ -17,9 +17,9 @@ def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None) -> dict:
     """scenario -> quantity -> {"q": fraction bits seen, "peak": largest magnitude,
     "headroom": least log2(limit / peak) of a seed, "saturations"} over seeds 0..seeds-1.
     The data-dependent formats (q_x, q_p, q_psi, q_n) may differ between seeds."""
-    from spikekal.models.filters.spikekal import config_for
+    from spikekal.models.config import config_for
     from spikekal.models.fixedpoint.kernels import quantities
-    from spikekal.models.fixedpoint.golden import run_golden
+    from spikekal.models.fixedpoint.golden import build_program, run_golden
     from spikekal.models.scenarios import make
 
     out = {}
@@ -30,7 +30,7 @@ def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None) -> dict:
                 progress(f"{name} seed {seed}")
             scenario = make(name, seed)
             cfg = config_for(scenario)
-            run = run_golden(scenario, cfg)
+            run = run_golden(build_program(scenario, cfg))
             for quantity, q in quantities(cfg).items():
                 row = table.setdefault(quantity, {"q": set(), "peak": 0.0, "headroom": math.inf,
                                                   "saturations": 0})

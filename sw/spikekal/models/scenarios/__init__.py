@@ -17,7 +17,8 @@ from spikekal.models.scenarios.base import Scenario
 
 GENERATORS = {"linear": linear, "lorenz": lorenz, "uav": uav}
 STEP_SUFFIX = "-step"
-NAMES = tuple(GENERATORS) + tuple(name + STEP_SUFFIX for name in GENERATORS)
+BASE_NAMES = tuple(GENERATORS)
+NAMES = BASE_NAMES + tuple(name + STEP_SUFFIX for name in BASE_NAMES)
 
 # Allowed range per option, checked on every element of a scalar or tuple value.
 _NONNEGATIVE = {"q", "r", "p0", "v0", "init_spread", "step_q", "step_r", "outlier_std",
@@ -96,4 +97,4 @@ def _checked(key: str, value, default):
     return float(value)
 
 
-__all__ = ["NAMES", "Scenario", "defaults", "make"]
+__all__ = ["BASE_NAMES", "NAMES", "STEP_SUFFIX", "Scenario", "defaults", "make"]

@@ -35,6 +35,7 @@ class Scenario:
     burn_in: int                    # steps excluded from the "after convergence" metrics
     seed: int | None = None
     params: dict = field(default_factory=dict)   # the constants that built it (for docs/tables)
+    times: np.ndarray | None = None  # the time of each step, where the data gave it (a CSV's t)
 
     @property
     def n(self) -> int:

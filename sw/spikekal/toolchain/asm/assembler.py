@@ -16,7 +16,7 @@ from spikekal.toolchain.asm.diagnostics import AsmError, Diagnostics, SourceErro
 from spikekal.toolchain.asm.fixups import Fixups
 from spikekal.toolchain.asm.forms import Form, MachineOp, parse_operand, table_forms
 from spikekal.toolchain.asm.lexer import Statement, Token, tokenize
-from spikekal.toolchain.asm.link import Program, link, linker_symbols
+from spikekal.toolchain.asm.link import LinkedProgram, link, linker_symbols
 from spikekal.toolchain.asm.operands import Operand, split_operands
 from spikekal.toolchain.asm.pseudo import PSEUDO_FORMS, long_branch
 from spikekal.toolchain.asm.sections import Chunk, SectionBuffer, code_padding, default_align
@@ -39,8 +39,8 @@ SHAPE_WORDS = {"reg": "a register", "mem": "an address 'offset(register)'",
 
 
 def assemble(sources: list[tuple[str, str]], *, text_base: int = RAM_BASE,
-             ram_size: int | None = DEFAULT_RAM_SIZE) -> Program:
-    """Assemble and link ``(filename, text)`` sources into a Program; raise AsmError.
+             ram_size: int | None = DEFAULT_RAM_SIZE) -> LinkedProgram:
+    """Assemble and link ``(filename, text)`` sources into a LinkedProgram; raise AsmError.
 
     The sections may take the RAM from ``text_base`` on (``ram_size`` None: the rest of
     the 32-bit address space); the assembly stops as soon as they pass it, or another
@@ -445,15 +445,15 @@ class Assembler:
             self.emit_bytes(bytes([fill or 0]) * pad)
 
     # ---- link and pass 2 ---------------------------------------------------------
-    def finish(self, text_base: int, ram_size: int | None) -> Program:
-        """Link, run pass 2 and collect the Program (errors are left in ``diags``)."""
+    def finish(self, text_base: int, ram_size: int | None) -> LinkedProgram:
+        """Link, run pass 2 and collect the LinkedProgram (errors are left in ``diags``)."""
         self.export_globals()
         self.bases, outputs = link(self.buffers, text_base, ram_size, self.diags)
         for name, value in linker_symbols(outputs, ram_size).items():
             self.symtab.linker[name] = SymbolDef(name, None, None, 0, value=(value, None))
         fixups = Fixups(self.symtab, self.bases, self.diags, self.deferred_env, self.buffers)
         contents = {buf.key: fixups.section_bytes(buf) for buf in self.buffers}
-        return Program.build(fixups, outputs, contents, self.rows, text_base)
+        return LinkedProgram.build(fixups, outputs, contents, self.rows, text_base)
 
     def export_globals(self) -> None:
         """Globals visible to every file; a strong definition replaces a weak one."""

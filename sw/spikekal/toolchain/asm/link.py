@@ -1,4 +1,4 @@
-"""The link step: place sections in the memory map and build the finished Program.
+"""The link step: place sections in the memory map and build the finished LinkedProgram.
 
 Input sections are grouped as GNU ld does by default (``.text*`` into ``.text``,
 ``.rodata*``, ``.data*``/``.sdata*``, ``.bss*``/``.sbss*``), each file's piece at
@@ -85,8 +85,9 @@ def linker_symbols(outputs: list[OutputSection], ram_size: int | None) -> dict[s
 
 
 @dataclass
-class Program:
-    """An assembled, linked program: what ``spikekal.toolchain.elf.write_elf`` takes, plus a listing."""
+class LinkedProgram:
+    """An assembled, linked program: what ``spikekal.toolchain.elf.write_elf`` takes, plus a
+    listing."""
 
     sections: list[Section]
     symbols: list[Symbol]
@@ -108,7 +109,7 @@ class Program:
 
     @staticmethod
     def build(fix, outputs: list[OutputSection], contents: dict, rows: list,
-              text_base: int) -> Program:
+              text_base: int) -> LinkedProgram:
         """Collect sections, symbols, entry and listing once pass 2 (``fix``) is done."""
         sections = []
         section_of = {}
@@ -126,7 +127,7 @@ class Program:
         symbols = _symbols(fix, section_of)
         entry = _entry(fix, text_base)
         listing = [_row(fix, contents, *row) for row in rows]
-        return Program(sections, symbols, entry, listing, fix.diags.warnings)
+        return LinkedProgram(sections, symbols, entry, listing, fix.diags.warnings)
 
 
 def _has_symbols(fix, out: OutputSection) -> bool:

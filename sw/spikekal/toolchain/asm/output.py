@@ -1,17 +1,17 @@
 """Output files besides the ELF: raw binary, ``$readmemh`` hex words and a listing."""
 from __future__ import annotations
 
-from spikekal.toolchain.asm.link import Program
+from spikekal.toolchain.asm.link import LinkedProgram
 from spikekal.machine.memory_map import RAM_BASE
 from spikekal.errors import UserError
 
 
-def raw_binary(program: Program) -> bytes:
+def raw_binary(program: LinkedProgram) -> bytes:
     """The loadable bytes from the lowest section address on (bss not included)."""
     return program.image()[1]
 
 
-def readmemh(program: Program, base: int = RAM_BASE) -> str:
+def readmemh(program: LinkedProgram, base: int = RAM_BASE) -> str:
     """The image as 32-bit little-endian words, one per line, after ``@index``: the word
     index from ``base`` (what a Verilog ``reg [31:0] mem[]`` starting at ``base`` uses)."""
     start, data = program.image()
@@ -24,7 +24,7 @@ def readmemh(program: Program, base: int = RAM_BASE) -> str:
     return "\n".join(lines) + "\n"
 
 
-def listing(program: Program) -> str:
+def listing(program: LinkedProgram) -> str:
     """Address, the words produced, and the source line of every statement."""
     out = []
     for row in program.listing:

@@ -1,0 +1,86 @@
+"""Every method that needs no true noise, run on a user's observations: the job of
+``spikekal filter``."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spikekal.errors import UserError
+from spikekal.models.observations import read_observations
+from spikekal.models.scenarios.base import Scenario
+
+# Methods that need the true noise (the oracle) are left out for user data.
+METHODS = ("KF", "EKF", "Adaptive KF", "SNN Kalman", "Spike-Kal")
+
+
+@dataclass
+class Estimates:
+    """One method's state estimates (T x n); NaN from the step it diverged at, if it did."""
+
+    neurons: int | None
+    x: np.ndarray
+    diverged_at: int | None = None
+
+
+@dataclass
+class Filtered:
+    """The methods' estimates on a scenario, in table order, and what went wrong on the
+    way (a method that diverged: one line each)."""
+
+    scenario: Scenario
+    methods: dict[str, Estimates]
+    warnings: list[str] = field(default_factory=list)
+
+    def mse(self) -> dict[str, np.ndarray]:
+        """Per method, the whole-run MSE of each reported state (the scenario needs truth)."""
+        from spikekal.analysis import metrics
+
+        truth, reported = self.scenario.truth, self.scenario.reported
+        if truth is None:
+            raise UserError("these observations have no true_* columns: there is no error "
+                            "to measure")
+        return {name: metrics.run_summary(metrics.run_errors(e.x, truth, reported), 0)["mse"]
+                for name, e in self.methods.items()}
+
+
+def filter_observations(path, *, model: str = "cv", dt: float | None = None,
+                        q: float | None = None, r: float | None = None) -> Filtered:
+    """Read a user's CSV (``read_observations``) and run every method on it."""
+    return filter_scenario(read_observations(path, model=model, dt=dt, q=q, r=r))
+
+
+def filter_scenario(scenario: Scenario) -> Filtered:
+    """Every method of ``METHODS`` on ``scenario``. A method that diverges (a non-finite
+    estimate) gives a warning and empty estimates from there on; the KF diverging is an
+    error, since Spike-Kal learns from it. NumPy's overflow warnings are not shown: the
+    check says it once."""
+    from spikekal.models.filters.base import run as run_filter
+    from spikekal.models.methods import methods_for
+    from spikekal.models.structure import steady_gain
+
+    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
+        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
+            raise UserError("the filters' steady-state Kalman gain diverges on this data "
+                            "(the model linearised at the first observation, dt "
+                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
+    result = Filtered(scenario, {})
+    for name, factory in methods_for(scenario, ablations=False).items():
+        if name not in METHODS:
+            continue
+        with np.errstate(all="ignore"):
+            filt = factory(scenario)
+            x = run_filter(filt, scenario)[0]
+        bad = ~np.isfinite(x).all(axis=1)
+        step = int(np.flatnonzero(bad)[0]) if bad.any() else None
+        if step is not None:
+            if not result.methods:
+                raise UserError(f"{name} diverged on this data at step {step} (non-finite "
+                                "estimate), and the other filters learn from it; check the "
+                                "model (--model) and give other --q/--r")
+            result.warnings.append(f"{name} diverged at step {step} (non-finite estimate); "
+                                   "its estimates from there on are left empty")
+            x = x.copy()
+            x[step:] = np.nan
+        result.methods[name] = Estimates(filt.neurons, x, step)
+    return result
