@@ -7,7 +7,7 @@ import pytest
 
 from spikekal.hw.nfu.testbench import (Divergence, RandomOps, op, run_differential,
                                        run_gateware, suite_configs)
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
@@ -43,7 +43,7 @@ def test_random_sequences_exercise_every_behaviour(which):
     """The generator is not vacuous: on the golden model its sequences fire neurons, move
     weights, saturate fields and raise every STATUS flag."""
     config = suite_configs(4)[which]
-    golden = GoldenNFU(config)
+    golden = NFUModel(config)
     seen = collections.Counter()
     lo_w, hi_w = config.signed_range(config.w_bits)
     lo_e, hi_e = config.signed_range(config.e_bits)
@@ -71,7 +71,7 @@ def test_random_sequences_exercise_every_behaviour(which):
 def test_divergence_names_seed_op_field_values_and_writes_vcd():
     """A golden model whose state was tampered with is caught after the first operation."""
     config = suite_configs(1)[0]
-    golden = GoldenNFU(config)
+    golden = NFUModel(config)
     golden.state.synapses[0, 0, 5] = 1
     ops = [op("nfu.set.w", rs1=6, rs2=20000)]
     with pytest.raises(Divergence) as info:
@@ -91,7 +91,7 @@ def test_full_read_of_the_final_state_matches_golden(lanes):
     config = suite_configs(lanes)[1]
     ops = RandomOps(config, 7 + lanes).sequence(400)
     _, final = run_gateware(config, ops)
-    golden = GoldenNFU(config)
+    golden = NFUModel(config)
     for operation in ops:
         golden.execute(operation.instr, operation.word, operation.rs1, operation.rs2)
     assert final == golden.state
@@ -101,7 +101,7 @@ def test_full_read_of_the_final_state_matches_golden(lanes):
 def test_random_sequences_fire_in_both_reset_modes(which):
     """The generator sets RESET_MODE and changes it: spiking ticks run under both resets."""
     config = suite_configs(4)[which]
-    golden = GoldenNFU(config)
+    golden = NFUModel(config)
     mode = index_of("RESET_MODE")
     seen = collections.Counter()
     for operation in RandomOps(config, 100 * which + 4).sequence(DEFAULT_OPS):

@@ -6,7 +6,7 @@ from tests.support.lanes import LANES
 from spikekal.hw.nfu.testbench import RandomOps, op, run_gateware, suite_configs
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE
 
 
@@ -38,7 +38,7 @@ def test_latency_formula_over_random_operands(lanes):
     ops = RandomOps(config, 500 + lanes).sequence(600)
     results, _ = run_gateware(config, ops)
     # replay the operations to know the layer descriptors at each operation
-    shadow = GoldenNFU(config)
+    shadow = NFUModel(config)
     multi = 0
     for operation, (_, cycles) in zip(ops, results, strict=True):
         n, pre, post, spikes = effective_counts(config, shadow.state.cfg, operation)

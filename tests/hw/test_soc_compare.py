@@ -39,7 +39,7 @@ def write(path, rows, result_outcome=None, text=False):
 
 
 def compare_files(a, b, capsys, context=3):
-    status = compare.run(Namespace(trace_a=a, trace_b=b, context=context))
+    status = compare.run_command(Namespace(trace_a=a, trace_b=b, context=context))
     captured = capsys.readouterr()
     return status, captured.out + captured.err
 
@@ -87,4 +87,4 @@ def test_unreadable_trace_is_a_user_error(tmp_path, runs):
     bad = tmp_path / "bad.txt"
     bad.write_text("not a trace\n")
     with pytest.raises(UserError, match="not a commit line"):
-        compare.run(Namespace(trace_a=str(bad), trace_b=str(bad), context=3))
+        compare.run_command(Namespace(trace_a=str(bad), trace_b=str(bad), context=3))

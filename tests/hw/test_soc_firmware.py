@@ -10,13 +10,13 @@ from spikekal.hw.soc import SoC
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 
 
 def check_example(gcc, tmp_path, name: str):
     entry, segments = load_image(gcc.example(tmp_path, name), RAM_BASE, DEFAULT_RAM_SIZE)
     console, rows = bytearray(), list[tuple]()
-    machine = Machine(DEFAULT_RAM_SIZE, nfu=GoldenNFU(NFUConfig()), console=console.append)
+    machine = Machine(DEFAULT_RAM_SIZE, nfu=NFUModel(NFUConfig()), console=console.append)
     machine.load(entry, segments)
     iss_outcome = iss_run(machine, trace=rows)
     result = run(SoC(entry, segments, nfu=NFUConfig()), 2_000_000)

@@ -5,7 +5,7 @@ from spikekal.hw.core.layouts import Halt
 from spikekal.machine.memory_map import RAM_BASE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 from tests.support.core_asm import EXIT, TEST_RAM, image
 
 PRINT_AFTER = """
@@ -90,7 +90,7 @@ PROGRAMS = {
 def iss_trace(source: str, nfu: NFUConfig | None = None, console=None):
     """(rows, outcome, host trace) of ``source`` on the ISS with its default timing model."""
     entry, segments = image(source)
-    machine = Machine(TEST_RAM, nfu=GoldenNFU(nfu) if nfu else None, console=console)
+    machine = Machine(TEST_RAM, nfu=NFUModel(nfu) if nfu else None, console=console)
     machine.load(entry, segments)
     rows: list[tuple] = []
     outcome = iss_run(machine, trace=rows)

@@ -15,7 +15,7 @@ from spikekal.errors import UserError
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.engines.iss import Machine, run as iss_run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.machine.trace import TRACE_DTYPE, Trace
 
 
@@ -34,7 +34,7 @@ def on_iss(entry, segments, nfu: NFUConfig | None = NFUConfig(), *,
            ram_size: int = DEFAULT_RAM_SIZE, **limits):
     """(records, outcome, console, host trace) of the image on the ISS, default timing."""
     console, rows = bytearray(), list[tuple]()
-    machine = Machine(ram_size, nfu=GoldenNFU(nfu) if nfu else None, console=console.append)
+    machine = Machine(ram_size, nfu=NFUModel(nfu) if nfu else None, console=console.append)
     machine.load(entry, segments)
     outcome = iss_run(machine, trace=rows, **limits)
     return np.array(rows, dtype=TRACE_DTYPE), outcome, bytes(console), machine.host_trace

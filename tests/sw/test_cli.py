@@ -38,7 +38,7 @@ def test_a_bug_is_one_line_with_its_place_and_status_70(monkeypatch, capsys):
 
     def broken(args):
         raise ValueError("negative count")
-    monkeypatch.setattr(spikekal.commands.compare, "run", broken)
+    monkeypatch.setattr(spikekal.commands.compare, "run_command", broken)
     assert main(["compare", "a", "b"]) == 70
     assert capsys.readouterr().err == (
         "spikekal compare: internal error: ValueError: negative count "
@@ -66,7 +66,7 @@ def test_ctrl_c_during_a_run_is_status_130(monkeypatch, capsys):
 
     def interrupted(args):
         raise KeyboardInterrupt
-    monkeypatch.setattr(spikekal.commands.disasm, "run", interrupted)
+    monkeypatch.setattr(spikekal.commands.disasm, "run_command", interrupted)
     assert main(["disasm", "x"]) == 130
     assert capsys.readouterr().err == "spikekal disasm: interrupted\n"
 

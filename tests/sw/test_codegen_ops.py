@@ -18,7 +18,7 @@ from spikekal.models.fixedpoint.executor import execute
 from spikekal.engines.iss import Machine, run
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 
 EDGES = (ir.INT32_MIN, ir.INT32_MIN + 1, -(1 << 30), -65536, -2, -1, 0, 1, 2, 3, 65535,
          1 << 30, ir.INT32_MAX - 1, ir.INT32_MAX)
@@ -123,7 +123,7 @@ def _program(seed: int):
 
 def _machine_words(program) -> list[int]:
     fw = compile_program(program)
-    machine = Machine(DEFAULT_RAM_SIZE, nfu=NFU(NFUConfig()))
+    machine = Machine(DEFAULT_RAM_SIZE, nfu=NFUModel(NFUConfig()))
     machine.load(fw.entry, fw.segments)
     outcome = run(machine, 10_000_000)
     assert outcome.reason == "exit" and outcome.code == 0, outcome
@@ -133,7 +133,7 @@ def _machine_words(program) -> list[int]:
 @pytest.mark.parametrize("seed", range(12))
 def test_every_operation_equals_the_golden_executor(seed):
     program, ops = _program(seed)
-    _, ctx = execute(program, NFU(NFUConfig()))
+    _, ctx = execute(program, NFUModel(NFUConfig()))
     expected = [w & 0xFFFFFFFF for w in ctx.out]
     got = _machine_words(program)
     assert len(got) >= len(expected), f"seed {seed}: {len(got)} words, {len(expected)} expected"

@@ -8,7 +8,7 @@ saturation anywhere.
 import numpy as np
 import pytest
 
-from spikekal.models.filters.base import run as run_filter
+from spikekal.models.filters.base import run_filter
 from spikekal.models.filters.kalman import make_kf
 from spikekal.models.filters.spikekal import make_spikekal
 from spikekal.models.config import config_for

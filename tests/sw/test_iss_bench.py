@@ -5,7 +5,7 @@ from types import SimpleNamespace
 from spikekal.engines.iss.bench import (alu_checksum, alu_loop, bench_iss, nfu_expected, nfu_loop,
                                  time_program)
 from spikekal.engines.iss.translate import missing_factories
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 
 
 def test_every_non_nfu_table_row_has_a_closure_factory():
@@ -19,7 +19,7 @@ def test_alu_loop_exits_with_the_checksum_computed_in_python():
 
 
 def test_nfu_loop_exits_with_the_spike_mask_sum_of_the_golden_model():
-    _, outcome = time_program(nfu_loop(200), NFU())
+    _, outcome = time_program(nfu_loop(200), NFUModel())
     assert (outcome.reason, outcome.code) == ("exit", nfu_expected(200))
     assert outcome.code > 0   # the injected currents make the output neurons fire
 

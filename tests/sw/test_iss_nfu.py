@@ -7,7 +7,7 @@ from spikekal.engines.iss.builder import Builder, execute
 from spikekal.machine.memory_map import RAM_BASE
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import index_of
 
 NO_PENALTIES = TimingModel(branch_taken=0, jal=0, jalr=0, load_use=0, mul=0, div=0, nfu_issue=0)
@@ -30,9 +30,9 @@ def network_program() -> Builder:
     return b.exit("zero")
 
 
-def reference_nfu(config=None) -> NFU:
+def reference_nfu(config=None) -> NFUModel:
     """The same operations called on the golden model directly."""
-    ref = NFU(config)
+    ref = NFUModel(config)
     ref.configure(V_TH=100)
     ref.set_layer(0, 0, 4, 4, 4, 0)
     ref.set_synapse(0, 1 * ref.config.syn_cols + 2, (-50) & 0xFFFF_FFFF)
@@ -44,7 +44,7 @@ def reference_nfu(config=None) -> NFU:
 
 def test_nfu_program_matches_the_golden_model():
     ref = reference_nfu()
-    m, outcome = execute(network_program(), nfu=NFU())
+    m, outcome = execute(network_program(), nfu=NFUModel())
     assert outcome.reason == "exit", outcome
     assert m.nfu.state == ref.state
     expected_mask = int(ref.get_neuron(5, 1)[0]) << 1          # spk flag of neuron 1
@@ -66,7 +66,7 @@ def _nfu_extra_cycles(lanes: int) -> int:
 def test_nfu_latency_enters_the_cycle_count_and_only_it_depends_on_lanes():
     runs = {}
     for lanes in (1, 2, 4, 8):
-        nfu = NFU(replace(NFUConfig(), lanes=lanes))
+        nfu = NFUModel(replace(NFUConfig(), lanes=lanes))
         m, outcome = execute(network_program(), nfu=nfu, timing=NO_PENALTIES)
         runs[lanes] = (m.regs[:32], outcome.instret)
         assert outcome.cycles == outcome.instret + _nfu_extra_cycles(lanes)
@@ -74,8 +74,8 @@ def test_nfu_latency_enters_the_cycle_count_and_only_it_depends_on_lanes():
 
 
 def test_nfu_issue_overhead_is_per_nfu_instruction():
-    _, base = execute(network_program(), nfu=NFU(), timing=NO_PENALTIES)
-    _, more = execute(network_program(), nfu=NFU(), timing=replace(NO_PENALTIES, nfu_issue=3))
+    _, base = execute(network_program(), nfu=NFUModel(), timing=NO_PENALTIES)
+    _, more = execute(network_program(), nfu=NFUModel(), timing=replace(NO_PENALTIES, nfu_issue=3))
     assert more.cycles - base.cycles == 3 * 13
 
 

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from spikekal.models.filters.base import missing, run
+from spikekal.models.filters.base import missing, run_filter
 from spikekal.models.filters.kalman import KalmanFilter, OracleKalmanFilter, make_oracle
 from spikekal.models.scenarios import make
 from spikekal.models.scenarios.models import LinearModel, LorenzModel, lorenz_flow
@@ -122,7 +122,7 @@ def test_run_records_each_steps_estimate_and_gain():
             self.K = self.x.reshape(1, 1) * 10
 
     scenario = SimpleNamespace(T=3, n=1, m=1, obs=np.zeros((3, 1)))
-    est, gains = run(Counting(), scenario)
+    est, gains = run_filter(Counting(), scenario)
     assert est[:, 0].tolist() == [1.0, 2.0, 3.0] and gains[:, 0, 0].tolist() == [10.0, 20.0, 30.0]
 
 
@@ -183,14 +183,14 @@ def test_oracle_follows_the_true_noise_schedule():
     scenario = make("linear-step", 0, steps=40)
     oracle = make_oracle(scenario)
     assert isinstance(oracle, OracleKalmanFilter)
-    run(oracle, scenario)
+    run_filter(oracle, scenario)
     np.testing.assert_array_equal(oracle.Q, scenario.Q_true[-1])
     assert not np.array_equal(scenario.Q_true[0], scenario.Q_true[-1])
 
 
 def test_run_returns_estimates_and_gains():
     scenario = make("uav", 0, steps=60)
-    est, gains = run(KalmanFilter(scenario.model, scenario.Q, scenario.R, scenario.x0, scenario.P0),
-                     scenario)
+    kf = KalmanFilter(scenario.model, scenario.Q, scenario.R, scenario.x0, scenario.P0)
+    est, gains = run_filter(kf, scenario)
     assert est.shape == (60, 4) and gains.shape == (60, 4, 2)
     assert np.isfinite(est).all()

@@ -15,7 +15,7 @@ import pytest
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import NFU as ROWS
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.reference import M32, Reference
 from spikekal.nfu.registers import index_of, register_map
 
@@ -93,7 +93,7 @@ def test_golden_equals_reference_for_every_lanes(config, seed):
     by_name = {r.name: r for r in ROWS}
     for lanes in (1, 2, 4, 8):
         c = dataclasses.replace(config, lanes=lanes)
-        nfu, ref = NFU(c), Reference(c)
+        nfu, ref = NFUModel(c), Reference(c)
         trace = []
         for step, (name, rs1, rs2, imm) in enumerate(program):
             row = by_name[name]
@@ -115,7 +115,7 @@ def test_golden_equals_reference_for_every_lanes(config, seed):
 def test_random_programs_exercise_spikes_and_flags():
     """The random programs above are not trivial: neurons fire, weights move, flags rise."""
     c = CONFIGS[0]
-    nfu = NFU(c)
+    nfu = NFUModel(c)
     by_name = {r.name: r for r in ROWS}
     masks = []
     for name, rs1, rs2, imm in _program(1, c, 250):

@@ -5,7 +5,8 @@ import pytest
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import BIAS, CNT, DEC, E, I, NFU, SPK, TR, V, W
+from spikekal.nfu.semantics import NFUModel
+from spikekal.nfu.config import BIAS, CNT, DEC, E, I, SPK, TR, V, W
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 VMAX, VMIN = (1 << 23) - 1, -(1 << 23)
@@ -28,7 +29,7 @@ def neuron(nfu, n):
 # ---- nfu.tick --------------------------------------------------------------------------
 @pytest.fixture
 def ticker():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(K_V=2, K_I=1, K_IV=1, V_TH=100, V_RESET=-10, V_REST=5, A_TR=50, A_DEC=30,
                   K_TR=1, K_DEC=2)
     put(nfu, 1, v=45, i=21, bias=10, tr=9, dec=7, cnt=3)      # stays below threshold
@@ -59,7 +60,7 @@ def test_tick_execute_matches_method(ticker):
 
 
 def test_tick_saturates_both_bounds():
-    nfu = NFU()                                   # K_V = 0: V' = V_REST + rshr(I + bias, 0)
+    nfu = NFUModel()                                   # K_V = 0: V' = V_REST + rshr(I + bias, 0)
     put(nfu, 0, i=VMAX, bias=VMAX)
     put(nfu, 1, i=VMIN, bias=VMIN)
     put(nfu, 2, tr=65535, dec=65535, cnt=65535, i=VMAX, bias=VMAX)
@@ -87,7 +88,7 @@ def test_tick_reset_by_subtraction_hand_vector(ticker):
 def test_tick_reset_by_subtraction_saturates_above():
     """The subtraction saturates to the V range: V' is clamped first, then V' - (V_TH -
     V_RESET); the result is at least V_RESET, so only the upper bound can bind."""
-    nfu = NFU()                                   # K_V = K_I = 0: V' = V_REST + bias
+    nfu = NFUModel()                                   # K_V = K_I = 0: V' = V_REST + bias
     nfu.configure(RESET_MODE=1, V_TH=0, V_RESET=VMAX - 5)
     put(nfu, 0, bias=10)                          # 10 - (0 - (VMAX - 5)) = VMAX + 5 -> VMAX
     put(nfu, 1, bias=0)                           # at threshold: V_RESET
@@ -103,14 +104,14 @@ def test_tick_reset_by_subtraction_saturates_above():
 
 
 def test_tick_threshold_at_minimum_fires_everything():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(V_TH=VMIN)
     put(nfu, 0, v=VMIN, bias=VMIN)
     assert nfu.tick(0, 32)[0] == 0xFFFF_FFFF
 
 
 def test_tick_decay_reaches_rest_exactly():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(K_V=4, V_REST=-20)
     put(nfu, 0, v=-20 + 15)                       # 15 above rest: x -= x >> 4 would stall here
     put(nfu, 1, v=-20 - 15)
@@ -124,7 +125,7 @@ def test_tick_decay_reaches_rest_exactly():
     (64, 1, 0, True), (64, 0, 0, False), (0xFFFF_FFFF, 5, 0, True),
 ])
 def test_tick_range_rules(base, count, n, flagged):
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(V_TH=VMIN)                      # every processed neuron fires
     mask, cycles = nfu.tick(base, count)
     assert mask == (1 << n) - 1 and cycles == 2 + n
@@ -135,7 +136,7 @@ def test_tick_range_rules(base, count, n, flagged):
 # ---- nfu.prop ----------------------------------------------------------------------------
 @pytest.fixture
 def layered():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.set_layer(0, pre_base=0, pre_count=3, post_base=10, post_count=4, w_base=2)
     nfu.state.synapses[W, 2:5, :4] = [[1, 2, 3, 4], [10, 20, 30, 40], [100, 200, 300, 400]]
     nfu.state.neurons[I, 10:14] = [5, -5, 0, 7]
@@ -144,7 +145,7 @@ def layered():
 
 @pytest.mark.parametrize("lanes, cycles", [(1, 10), (2, 6), (4, 4), (8, 4)])
 def test_prop_hand_vector(layered, lanes, cycles):
-    nfu = NFU(NFUConfig(lanes=lanes))
+    nfu = NFUModel(NFUConfig(lanes=lanes))
     nfu.state = layered.state.copy()
     assert nfu.prop(0, 0b101 | 1 << 5) == (None, cycles)   # bit 5 is beyond pre: ignored
     assert nfu.state.neurons[I, 10:14].tolist() == [106, 197, 303, 411]
@@ -172,7 +173,7 @@ def test_prop_sums_exactly_then_saturates_once(layered):
 
 
 def test_prop_full_mask_and_maximum_counts():
-    nfu = NFU(NFUConfig(lanes=4, syn_cols=16))
+    nfu = NFUModel(NFUConfig(lanes=4, syn_cols=16))
     nfu.set_layer(1, 0, 32, 32, 16, 0)
     nfu.state.synapses[W, :32, :16] = np.arange(32 * 16).reshape(32, 16) - 200
     _, cycles = nfu.prop(1, 0xFFFF_FFFF)
@@ -196,7 +197,7 @@ def test_prop_bad_layer_and_clipped_layer(layered):
 
 # ---- nfu.elig ----------------------------------------------------------------------------
 def _elig_fixture(lanes=1):
-    nfu = NFU(NFUConfig(lanes=lanes))
+    nfu = NFUModel(NFUConfig(lanes=lanes))
     nfu.configure(K_E=1, A_PLUS=3, A_MINUS=2, E_SHIFT=1)
     nfu.set_layer(0, 0, 2, 2, 2, 0)
     nfu.state.neurons[SPK, :4] = [1, 0, 1, 0]
@@ -243,7 +244,7 @@ def rewarded(layered):
 
 @pytest.mark.parametrize("lanes, cycles", [(1, 5), (2, 4), (4, 3), (8, 3)])
 def test_reward_hand_vector(rewarded, lanes, cycles):
-    nfu = NFU(NFUConfig(lanes=lanes))
+    nfu = NFUModel(NFUConfig(lanes=lanes))
     nfu.state = rewarded.state.copy()
     w_before = nfu.state.synapses[W].copy()
     assert nfu.reward(0 | 1 << 8, 3) == (None, cycles)
@@ -285,14 +286,14 @@ def test_reward_out_of_range_post_and_layer(rewarded):
     (0, 0x8000_0000, VMIN), (31, 0x4000_0000, 1), (2, 22, 6),
 ])
 def test_inject(shift, value, stored):
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(IN_SHIFT=shift)
     assert nfu.inject(5, value) == (None, 1)
     assert nfu.state.neurons[BIAS, 5] == stored and status(nfu) == 0
 
 
 def test_inject_drives_every_tick_and_beyond_memory_flags():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(K_V=1, V_TH=1000)
     nfu.inject(0, 100)
     nfu.tick(0, 1)
@@ -304,7 +305,7 @@ def test_inject_drives_every_tick_and_beyond_memory_flags():
 
 
 def test_clear():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(V_REST=7)
     nfu.state.neurons[:, 58:64] = 99
     assert nfu.clear(59, 3) == (None, 1 + 3)
@@ -315,7 +316,7 @@ def test_clear():
 
 
 def test_neuron_field_access_saturates_and_views_32_bits():
-    nfu = NFU()
+    nfu = NFUModel()
     set_v, get_v = BY_NAME["nfu.set.v"], BY_NAME["nfu.get.v"]
     assert nfu.execute(set_v, encode(set_v, 0, 1, 2), 3, 0xFFFF_FFFF) == (None, 1)
     assert nfu.execute(get_v, encode(get_v, 5, 1), 3, 0) == (0xFFFF_FFFF, 2)
@@ -330,7 +331,7 @@ def test_neuron_field_access_saturates_and_views_32_bits():
 
 
 def test_synapse_field_access():
-    nfu = NFU()
+    nfu = NFUModel()
     set_w, get_e = BY_NAME["nfu.set.w"], BY_NAME["nfu.get.e"]
     nfu.execute(set_w, 0, 3 * 8 + 5, 40000)                 # row 3, column 5 of 64 x 8
     assert nfu.state.synapses[W, 3, 5] == 32767
@@ -345,7 +346,7 @@ def test_synapse_field_access():
 
 
 def test_config_registers():
-    nfu = NFU()
+    nfu = NFUModel()
     cfgr, cfgw = BY_NAME["nfu.cfgr"], BY_NAME["nfu.cfgw"]
     v_th = index_of("V_TH")
     assert nfu.execute(cfgw, encode(cfgw, 0, 5, imm=v_th), 100, 0) == (None, 1)
@@ -363,7 +364,7 @@ def test_config_registers():
 
 
 def test_config_status_and_bad_indices():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.tick(64, 1)
     nfu.cfg_read(5)
     assert status(nfu) == STATUS_RANGE | STATUS_CFG
@@ -385,7 +386,7 @@ def test_config_status_and_bad_indices():
 
 
 def test_reset_values():
-    nfu = NFU(NFUConfig(w_bits=10))
+    nfu = NFUModel(NFUConfig(w_bits=10))
     assert nfu.cfg_read(index_of("V_TH"))[0] == VMAX
     assert nfu.cfg_read(index_of("W_MIN"))[0] == (-512) & 0xFFFF_FFFF
     assert nfu.cfg_read(index_of("W_MAX"))[0] == 511

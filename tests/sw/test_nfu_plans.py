@@ -8,7 +8,8 @@ import numpy as np
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import I, NFU, SPK, TR, V, W
+from spikekal.nfu.semantics import NFUModel
+from spikekal.nfu.config import I, SPK, TR, V, W
 from spikekal.nfu.registers import index_of
 
 OPS = ("nfu.tick", "nfu.prop", "nfu.elig", "nfu.reward", "nfu.cfgw", "nfu.set.spk", "nfu.set.e")
@@ -16,7 +17,7 @@ OPS = ("nfu.tick", "nfu.prop", "nfu.elig", "nfu.reward", "nfu.cfgw", "nfu.set.sp
 
 def fresh_result(config, state, name, rs1, rs2, imm):
     """(result, state after) of one operation on an NFU that has never run anything."""
-    nfu = NFU(config)
+    nfu = NFUModel(config)
     nfu.state = state.copy()
     row = BY_NAME[name]
     return nfu.execute(row, encode(row, 5, 6, 7, imm), rs1, rs2), nfu.state
@@ -27,7 +28,7 @@ def test_reused_plans_equal_fresh_model_on_random_operations():
     (working copy), registers rewritten between operations."""
     config = NFUConfig(neurons=24, syn_rows=16, syn_cols=8, layers=2)
     rng = random.Random(11)
-    nfu = NFU(config)
+    nfu = NFUModel(config)
     nfu.configure(K_V=3, K_I=2, K_TR=2, K_DEC=4, K_E=3, V_TH=600, A_TR=90, A_DEC=40,
                   A_PLUS=3, A_MINUS=2, E_SHIFT=2, LR_SHIFT=3)
     nfu.set_layer(0, 0, 6, 6, 8, 0)      # post == syn_cols
@@ -59,7 +60,7 @@ def test_reused_plans_equal_fresh_model_on_random_operations():
 
 
 def test_register_written_directly_in_state_is_seen():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(V_TH=100, K_V=15)            # V leaks by 1 per tick at these values
     nfu.state.neurons[V, :4] = [50, 100, 101, 150]
     assert nfu.tick(0, 4)[0] == 0b1100
@@ -69,7 +70,7 @@ def test_register_written_directly_in_state_is_seen():
 
 
 def test_replaced_state_is_the_one_updated():
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(K_I=1)
     nfu.state.neurons[I, 0] = 64
     nfu.tick(0, 1)
@@ -83,7 +84,7 @@ def test_replaced_state_is_the_one_updated():
 
 
 def test_elig_reads_flags_and_traces_written_after_the_plan():
-    nfu = NFU(NFUConfig(syn_cols=8))
+    nfu = NFUModel(NFUConfig(syn_cols=8))
     nfu.configure(A_PLUS=2, A_MINUS=1, K_E=0)
     nfu.set_layer(0, 0, 2, 2, 3, 0)          # post < syn_cols: working copy
     nfu.elig(0)

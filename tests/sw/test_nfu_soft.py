@@ -28,7 +28,7 @@ from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
 from spikekal.engines.iss import Machine, run
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_CFG, STATUS_LAYER,
                                     STATUS_RANGE, index_of)
 
@@ -120,7 +120,7 @@ def run_table(config: NFUConfig, table: Table, soft: bool):
     if soft:
         sources.append(("nfu_soft.s", library_text(config)))
     program = assemble(sources, ram_size=RAM)
-    m = Machine(RAM, nfu=None if soft else NFU(config))
+    m = Machine(RAM, nfu=None if soft else NFUModel(config))
     m.load(program.entry, [program.image()])
     address = {s.name: s.value for s in program.symbols}["ops"]
     data = table.words()
@@ -137,7 +137,7 @@ def soft_state(config: NFUConfig, m: Machine, program):
 
 def golden_run(config: NFUConfig, ops):
     """(rd values, final state) of the golden model executing ``ops`` directly."""
-    golden = NFU(config)
+    golden = NFUModel(config)
     results = [golden.execute(o.instr, o.word, o.rs1, o.rs2)[0] for o in ops]
     return results, golden.state
 
@@ -571,7 +571,7 @@ def test_the_state_starts_at_the_golden_reset_state(config):
     table = Table([], seed=0)
     outcome, m, program = run_table(config, table, soft=True)
     assert outcome.reason == "exit"
-    assert soft_state(config, m, program) == NFU(config).reset_state()
+    assert soft_state(config, m, program) == NFUModel(config).reset_state()
 
 
 def test_every_operation_has_a_global_subroutine_and_every_field_an_array():
@@ -582,7 +582,7 @@ def test_every_operation_has_a_global_subroutine_and_every_field_an_array():
         sym = symbols[f"nfu_soft_{key}"]
         assert (sym.binding, sym.kind, sym.section_name) == ("global", "func", ".text")
     sizes = dict.fromkeys(NEURON_FIELDS, c.neurons) | dict.fromkeys(SYNAPSE_FIELDS, c.synapses)
-    sizes["cfg"] = len(NFU(c).reset_state().cfg)
+    sizes["cfg"] = len(NFUModel(c).reset_state().cfg)
     base = symbols["nfu_soft_v"].value
     for k, f in enumerate(NEURON_FIELDS):          # contiguous, in field order
         assert symbols[f"nfu_soft_{f}"].value == base + 4 * c.neurons * k

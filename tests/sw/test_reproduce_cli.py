@@ -71,7 +71,7 @@ def test_reproduce_lorenz_rows_are_ekf_and_seeds_run_in_a_pool(tmp_path, capsys)
 
 def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):
     # The JSON's KF figures are those of running the KF directly on the same seeds.
-    from spikekal.models.filters.base import run
+    from spikekal.models.filters.base import run_filter
     from spikekal.models.filters.kalman import make_kf
 
     cli(capsys, "reproduce", "uav", "--seeds", "2", "--steps", "150", "--jobs", "1",
@@ -80,7 +80,7 @@ def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):
     mse = []
     for seed in range(2):
         s = make("uav", seed, steps=150)
-        est, _ = run(make_kf(s), s)
+        est, _ = run_filter(make_kf(s), s)
         mse.append(np.mean((est - s.truth)[:, :2] ** 2, axis=0))
     got = [data["methods"]["KF"]["mse"][k] for k in ("Horizontal", "Vertical")]
     np.testing.assert_allclose(got, np.mean(mse, axis=0), rtol=1e-12)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from spikekal.errors import UserError
-from spikekal.models.filters.base import run
+from spikekal.models.filters.base import run_filter
 from spikekal.models.filters.kalman import make_kf
 from spikekal.api.tables import PAPER
 from spikekal.models.scenarios import NAMES, make
@@ -84,7 +84,7 @@ def test_uav_has_missed_frames_and_outliers():
     assert abs(missed.mean() - s.params["miss_prob"]) < 0.015
     err = np.abs(s.obs[~missed] - s.truth[~missed, :2])
     assert (err > 6 * np.array(s.params["r"])).any(axis=1).mean() > 0.005
-    est, _ = run(make_kf(s), s)                 # missed frames are predict-only, no NaN leaks
+    est, _ = run_filter(make_kf(s), s)          # missed frames are predict-only, no NaN leaks
     assert np.isfinite(est).all()
 
 
@@ -117,6 +117,6 @@ def test_mismatched_kf_sits_in_the_papers_range(name):
     mse = []
     for seed in range(10):
         s = make(name, seed)
-        est, _ = run(make_kf(s), s)
+        est, _ = run_filter(make_kf(s), s)
         mse.append(np.mean((est - s.truth)[:, list(s.reported)] ** 2, axis=0))
     np.testing.assert_allclose(np.mean(mse, axis=0), paper_kf, rtol=0.15)

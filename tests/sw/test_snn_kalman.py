@@ -4,7 +4,7 @@ gain toward the KF's and finite, in-track runs on the default scenarios."""
 import numpy as np
 import pytest
 
-from spikekal.models.filters.base import run
+from spikekal.models.filters.base import run_filter
 from spikekal.models.filters.snn_kalman import W_MAX, W_MIN, SNNKalman, make_snn_kalman
 from spikekal.models.structure import steady_gain
 from spikekal.models.scenarios import make
@@ -64,7 +64,7 @@ def test_constant_reward_moves_weights_within_the_published_bounds():
 def test_gain_moves_toward_the_kalman_steady_gain_on_a_short_linear_run():
     scenario = make("linear", 0, steps=1500)
     K_kf, _ = steady_gain(scenario)
-    _, gains = run(make_snn_kalman(scenario), scenario)
+    _, gains = run_filter(make_snn_kalman(scenario), scenario)
     assert np.all(np.isfinite(gains))
     used = K_kf != 0
     start = np.abs(K_kf[used]).sum()                       # the SNN starts from K = 0
@@ -76,7 +76,7 @@ def _worst_innovation_sigmas(name, seed, **options):
     """Largest |innovation| over the run in the KF's predicted innovation sigmas."""
     scenario = make(name, seed, **options)
     _, S = steady_gain(scenario)
-    est, _ = run(make_snn_kalman(scenario), scenario)
+    est, _ = run_filter(make_snn_kalman(scenario), scenario)
     assert np.all(np.isfinite(est))
     prior = np.array([scenario.model.f(x) for x in est[:-1]]) @ scenario.H.T
     dy = scenario.obs[1:] - prior

@@ -14,7 +14,7 @@ from spikekal.api.compile import compile_filter
 from spikekal.api.bench import step_cost
 from spikekal.toolchain.elf import load_image
 from spikekal.errors import UserError
-from spikekal.models.filters.base import run as run_filter
+from spikekal.models.filters.base import run_filter
 from spikekal.models.filters.spikekal import make_spikekal
 from spikekal.models.config import config_for
 from spikekal.models.fixedpoint import kernels
@@ -22,7 +22,7 @@ from spikekal.models.fixedpoint.executor import execute
 from spikekal.models.fixedpoint.golden import build_program, run_golden
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.api.machine import describe_word, first_word_divergence, run_on_machine
 from spikekal.models.scenarios import make
 
@@ -120,7 +120,7 @@ def test_a_missed_frame_at_the_settling_step_still_sets_the_read_out_slopes():
     run_filter(spikekal, scenario)
     assert np.all(spikekal.net.decoder.a > 0)                      # the float model
     program = kernels.build(scenario, cfg, NFUConfig())
-    words, _ = execute(program, NFU(NFUConfig()))
+    words, _ = execute(program, NFUModel(NFUConfig()))
     a_on = next(v for v in program.variables if v.name == "a_on")
     assert words[a_on.index] == 1                                   # the golden model
     assert run_on_machine(scenario).equal                           # and the machine

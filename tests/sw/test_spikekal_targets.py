@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from spikekal.analysis import metrics
-from spikekal.models.filters.base import run
+from spikekal.models.filters.base import run_filter
 from spikekal.models.methods import methods_for
 from spikekal.models.scenarios import make
 
@@ -21,7 +21,7 @@ def _one(task):
     for method, factory in methods_for(scenario).items():
         row = method.replace("EKF", "KF")
         if row in ROWS:
-            est, _ = run(factory(scenario), scenario)
+            est, _ = run_filter(factory(scenario), scenario)
             err = metrics.run_errors(est, scenario.truth, scenario.reported)
             out[row] = (err ** 2).mean(axis=0), err ** 2
     return out
@@ -94,7 +94,7 @@ def test_after_a_noise_change_spikekal_ends_closer_to_the_oracle_than_the_kf(nam
         out = []
         for seed in (0, 1, 2):
             scenario = make(name, seed)
-            est, _ = run(factory(scenario), scenario)
+            est, _ = run_filter(factory(scenario), scenario)
             err = metrics.run_errors(est, scenario.truth, scenario.reported) ** 2
             out.append(err[-len(err) // 4:].mean(axis=0))
         return np.mean(out, axis=0)

@@ -6,7 +6,7 @@ import pytest
 from spikekal.errors import UserError
 from spikekal.engines.iss.builder import Builder, execute
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.machine.trace import (COMPARED_FIELDS, TRACE_DTYPE, TraceWriter, format_row,
                                     parse_line, read_trace)
 
@@ -43,7 +43,7 @@ def test_lines_follow_spikes_format():
 def test_nfu_instructions_carry_their_latency():
     b = Builder().li("s1", 8).op("nfu.tick", "s2", "zero", "s1").op("nfu.get.v", "t0", "zero")
     b.op("nfu.inject", rs1="zero", rs2="s1").exit("zero")
-    rows, _, _ = traced(b, nfu=NFU())
+    rows, _, _ = traced(b, nfu=NFUModel())
     lines = [format_row(r) for r in rows]
     assert lines[2] == "core   0: 3 0x80000008 (0x0090090b) x18 0x00000000 nfu 10"
     assert lines[3] == "core   0: 3 0x8000000c (0x000002ab) x5  0x00000000 nfu 2"
@@ -59,7 +59,7 @@ def _sample_program():
 
 
 def test_text_and_npz_read_back_to_the_same_records(tmp_path):
-    rows, m, outcome = traced(_sample_program(), nfu=NFU())
+    rows, m, outcome = traced(_sample_program(), nfu=NFUModel())
     writer = TraceWriter(tmp_path / "t.log", tmp_path / "t.npz")
     for row in rows:
         writer.append(row)
@@ -76,7 +76,7 @@ def test_text_and_npz_read_back_to_the_same_records(tmp_path):
 
 
 def test_trace_records_the_timing_models_cycles():
-    rows, _, _outcome = traced(_sample_program(), nfu=NFU())
+    rows, _, _outcome = traced(_sample_program(), nfu=NFUModel())
     cycles = [r[-1] for r in rows]
     assert cycles[0] == 0 and cycles == sorted(cycles)
     csr_row = next(r for r in rows if r[1] & 0x7F == 0x73)
@@ -84,8 +84,8 @@ def test_trace_records_the_timing_models_cycles():
 
 
 def test_traced_and_fast_runs_agree():
-    _, traced_m, traced_out = traced(_sample_program(), nfu=NFU())
-    fast_m, fast_out = execute(_sample_program(), nfu=NFU())
+    _, traced_m, traced_out = traced(_sample_program(), nfu=NFUModel())
+    fast_m, fast_out = execute(_sample_program(), nfu=NFUModel())
     assert traced_out == fast_out
     assert traced_m.regs == fast_m.regs and traced_m.ram == fast_m.ram
     assert traced_m.nfu.state == fast_m.nfu.state

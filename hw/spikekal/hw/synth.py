@@ -171,7 +171,7 @@ def designs(unit: str, lanes_list: list[int] | None):
         yield "core+retire+nfu", lanes, lambda lanes=lanes: core_rtlil("core+retire+nfu", lanes)
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     targets = args.target or ["ice40", "xilinx"]
     print(HEADER)
     for design, lanes, make_rtlil in designs(args.unit, args.lanes):

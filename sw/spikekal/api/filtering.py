@@ -55,7 +55,7 @@ def filter_scenario(scenario: Scenario) -> Filtered:
     estimate) gives a warning and empty estimates from there on; the KF diverging is an
     error, since Spike-Kal learns from it. NumPy's overflow warnings are not shown: the
     check says it once."""
-    from spikekal.models.filters.base import run as run_filter
+    from spikekal.models.filters.base import run_filter
     from spikekal.models.methods import methods_for
     from spikekal.models.structure import steady_gain
 

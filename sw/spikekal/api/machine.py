@@ -279,7 +279,7 @@ def accuracy_table(run: MachineRun) -> dict[str, list[float]]:
 
     from dataclasses import replace
 
-    from spikekal.models.filters.base import run as run_filter
+    from spikekal.models.filters.base import run_filter
     from spikekal.models.filters.kalman import make_kf, make_oracle
     from spikekal.models.filters.spikekal import make_spikekal
     from spikekal.models.fixedpoint.golden import decode

@@ -180,7 +180,7 @@ def scenario_options(steps, q, r, q_mismatch, r_mismatch) -> dict:
 def run_seed(task) -> tuple:
     """Run every method on one (scenario, setting, seed); picklable for the process pool."""
     from spikekal.analysis import metrics
-    from spikekal.models.filters.base import run as run_filter
+    from spikekal.models.filters.base import run_filter
     from spikekal.models.methods import methods_for
     from spikekal.models.scenarios import make
 

@@ -58,7 +58,7 @@ def _read_sources(names: list[str]) -> list[tuple[str, str]]:
             for name in names]
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.toolchain.asm import AsmError, assemble
 
     ram_size = parse_ram_size(args.ram_size)

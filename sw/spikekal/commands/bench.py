@@ -110,7 +110,7 @@ def _machine_line() -> str:
             + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     if args.repeat < 1:
         raise UserError(f"--repeat {args.repeat}: must be at least 1")
     if args.insns < 1000:

@@ -1,9 +1,9 @@
 """The ``spikekal`` command: one subcommand per module, listed in COMMANDS.
 
 Each command module provides ``HELP`` (one line), ``add_arguments(parser)`` and
-``run(args) -> int``; it reads its inputs with ``spikekal.files.read_*`` and writes
+``run_command(args) -> int``; it reads its inputs with ``spikekal.files.read_*`` and writes
 every output through ``spikekal.files.Outputs``. Modules keep heavy imports
-(amaranth, matplotlib) inside ``run`` so that ``spikekal --help`` stays fast.
+(amaranth, matplotlib) inside ``run_command`` so that ``spikekal --help`` stays fast.
 
 ``main`` turns every way a run can end into one line on stderr and a documented
 exit status (docs/architecture.md, "Command line"): a ``UserError`` is
@@ -69,7 +69,7 @@ def build_parser():
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.set_defaults(_run_command=module.run_command)
     return parser
 
 
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         prog = f"spikekal {args.command}"
         with files.guarded_stdout():
-            return int(args._run(args) or 0)
+            return int(args._run_command(args) or 0)
     except UserError as exc:
         _say(f"{prog}: error: {exc}")
         return exc.status

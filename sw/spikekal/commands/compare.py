@@ -18,7 +18,7 @@ def add_arguments(parser) -> None:
                         help="rows shown before the divergence (default 3)")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import compare_traces, read_trace
     from spikekal.engines.compare import report
 

@@ -24,7 +24,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("-S", dest="assembly", metavar="FW.s", help="also write the assembly")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import compile_filter
     from spikekal.files import Outputs
     from spikekal.toolchain.elf import elf_bytes

@@ -28,7 +28,7 @@ def _parse_options(text: str) -> bool:
     return aliases
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import disassemble
 
     aliases = _parse_options(args.options)

@@ -26,7 +26,7 @@ def add_arguments(parser) -> None:
                         "output, the report then goes to standard error)")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import filter_observations
     from spikekal.files import Outputs
     from spikekal.models.observations import write_estimates

@@ -39,7 +39,7 @@ def add_arguments(parser) -> None:
                         help="worker processes (default 2)")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api.tables import (SWEEP, format_sweep, format_tables, reproduce_each,
                                      scenario_names, scenario_options, sweep_json, table_json)
     from spikekal.commands.progress import RunCounter

@@ -29,7 +29,7 @@ def add_arguments(parser) -> None:
                         help="with --out: also the trajectories (PNG)")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import run_on_machine
     from spikekal.api.machine import accuracy_table
     from spikekal.commands.progress import StageLines

@@ -104,7 +104,7 @@ def _disassemble(word: int, pc: int) -> str:
     return disassemble_word(word, pc).replace("\t", " ")
 
 
-def run(args) -> int:
+def run_command(args) -> int:
     from spikekal.api import simulate
     from spikekal.files import Outputs
     from spikekal.toolchain.elf import load_image

@@ -72,8 +72,8 @@ def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAU
 
 def _on_iss(entry, segments, ram_size, nfu, max_insns, max_cycles, console, trace):
     from spikekal.engines.iss import Machine, run
-    from spikekal.nfu.semantics import NFU
+    from spikekal.nfu.semantics import NFUModel
 
-    machine = Machine(ram_size, nfu=NFU(nfu), console=console)
+    machine = Machine(ram_size, nfu=NFUModel(nfu), console=console)
     machine.load(entry, segments)
     return run(machine, max_insns, trace, max_cycles), machine.host_trace

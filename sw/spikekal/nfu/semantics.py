@@ -21,9 +21,8 @@ from spikekal.isa.table import (NEURON_FIELDS, NEURON_SCHEMA, NFU as NFU_ROWS, S
 from spikekal.nfu import latency
 from spikekal.machine.words import WORD_MASK, signed32
 from spikekal.nfu.arith import clamp, leak_inplace, rshr
-# the field rows (V .. CNT, W, E) are exported from here as well, for the models' users
-from spikekal.nfu.config import (BIAS, CNT, DEC, MASK_BITS, SPK, TR, E, I, NFUConfig,  # noqa: F401
-                                 V, W)
+from spikekal.nfu.config import (BIAS, MASK_BITS, NFUConfig,
+                                 V)
 from spikekal.nfu.plans import SELECTORS_MAX, Plans
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_BITS, STATUS_CFG,
                                     STATUS_LAYER, STATUS_RANGE, index_of, register_map)
@@ -57,7 +56,7 @@ class NFUState:
                 and np.array_equal(self.synapses, other.synapses))
 
 
-class NFU:
+class NFUModel:
     """One neuromorphic functional unit with its state, executing Xnfu operations."""
 
     def __init__(self, config: NFUConfig | None = None):

@@ -1281,7 +1281,7 @@ def cycle_table(config: NFUConfig | None = None) -> list[tuple[str, str, int, in
 
     from spikekal.toolchain.asm import assemble
     from spikekal.engines.iss import Machine, run
-    from spikekal.nfu.semantics import NFU
+    from spikekal.nfu.semantics import NFUModel
 
     config = config or NFUConfig()
     measured = {}
@@ -1289,7 +1289,7 @@ def cycle_table(config: NFUConfig | None = None) -> list[tuple[str, str, int, in
         c = replace(config, lanes=lanes)
         sources = [("cycles.s", _scenario(soft))] + ([("nfu_soft.s", library(c))] if soft else [])
         program = assemble(sources)
-        m = Machine(nfu=None if soft else NFU(c))
+        m = Machine(nfu=None if soft else NFUModel(c))
         m.load(program.entry, [program.image()])
         outcome = run(m)
         if outcome.reason != "exit":

@@ -16,7 +16,7 @@ from dataclasses import replace
 from spikekal.hw.nfu.testbench import Operation, op, run_differential
 from spikekal.nfu import latency
 from spikekal.nfu.config import LANES, NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import LAYER_BASE, index_of
 
 INPUTS, OUTPUTS = 6, 8
@@ -55,7 +55,7 @@ def setup_ops(seed: int = 1) -> list[Operation]:
     return ops
 
 
-def filter_step(golden: GoldenNFU, inputs, rewards,
+def filter_step(golden: NFUModel, inputs, rewards,
                 ticks: int) -> tuple[list[Operation], list[int]]:
     """Operations of one filter step, executed on ``golden`` as they are made (each prop's
     mask is the preceding tick's result); returns them and the input spikes of each tick."""
@@ -83,7 +83,7 @@ def workload(config: NFUConfig, steps: int, ticks: int, seed: int = 1):
     """Operations of ``steps`` training filter steps with random inputs and rewards,
     and the input spike count of every tick."""
     rng = random.Random(seed)
-    golden = GoldenNFU(config)
+    golden = NFUModel(config)
     ops = setup_ops(seed)
     for operation in ops:
         golden.execute(operation.instr, operation.word, operation.rs1, operation.rs2)

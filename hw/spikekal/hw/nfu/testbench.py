@@ -24,7 +24,7 @@ from spikekal.hw.nfu.unit import NFU
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME, NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS, Instr
 from spikekal.nfu.config import LANES, NFUConfig
-from spikekal.nfu.semantics import NFU as GoldenNFU, NFUState
+from spikekal.nfu.semantics import NFUModel, NFUState
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, register_map
 
 
@@ -174,13 +174,13 @@ def _simulate(config: NFUConfig, operations, check, vcd_path=None):
 
 
 def run_differential(config: NFUConfig, operations, seed=None, compare_state=True,
-                     golden: GoldenNFU | None = None) -> list[tuple[int | None, int]]:
+                     golden: NFUModel | None = None) -> list[tuple[int | None, int]]:
     """Execute on gateware and golden model, comparing result, latency and whole state after
     every operation; return the gateware's (rd value, cycles) per operation; raise
     ``Divergence`` on a difference.
 
     ``golden`` defaults to a fresh golden NFU of the same configuration."""
-    golden = golden or GoldenNFU(config)
+    golden = golden or NFUModel(config)
     results = []
 
     def check(k, operation, result, bench, ctx):
@@ -429,7 +429,7 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         run_differential(config, ops, seed=args.seed, compare_state=not args.no_state)
         elapsed = time.perf_counter() - start
-        golden = GoldenNFU(config)
+        golden = NFUModel(config)
         cycles = sum(golden.execute(o.instr, o.word, o.rs1, o.rs2)[1] + 1 for o in ops)
         print(f"LANES {lanes}: {len(ops)} ops, {cycles} cycles in {elapsed:.2f} s: "
               f"{len(ops) / elapsed:.0f} ops/s, {cycles / elapsed:.0f} cycles/s"

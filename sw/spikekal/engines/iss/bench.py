@@ -15,7 +15,7 @@ from spikekal.machine.memory_map import RAM_BASE
 from spikekal.machine.outcome import Outcome
 from spikekal.engines.iss.run import run
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.semantics import NFU
+from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import index_of
 
 ALU_BODY = 11   # instructions per ALU loop iteration (10 when the inner branch is taken)
@@ -87,7 +87,7 @@ def nfu_loop(iterations: int) -> Builder:
 def nfu_expected(iterations: int) -> int:
     """The exit code of ``nfu_loop`` (sum of output spike masks), from the same operations
     called on the golden model directly."""
-    nfu = NFU()
+    nfu = NFUModel()
     nfu.configure(**dict(NETWORK))
     for row in range(7):
         nfu.set_synapse(0, row * nfu.config.syn_cols + row, WEIGHT)
@@ -130,7 +130,7 @@ def bench_iss(repeat: int = 5, insns: int = 1_000_000) -> list[Measurement]:
     nfu_iterations = max(1, insns // NFU_BODY // 10)
     mask_sum = nfu_expected(nfu_iterations)
     nfu, nfu_insns = _samples(repeat, nfu_loop, nfu_iterations, lambda o: o.code == mask_sum,
-                              nfu_factory=NFU)
+                              nfu_factory=NFUModel)
     return [Measurement(f"ALU/branch loop ({alu_insns:,} insns)", "insns/s", alu),
             Measurement(f"NFU loop ({nfu_insns:,} insns, {NFU_OPS} of {NFU_BODY} NFU)",
                         "insns/s", nfu),

@@ -43,7 +43,7 @@ def missing(z) -> bool:
     return z is None or bool(np.isnan(np.asarray(z, dtype=float)).any())
 
 
-def run(filt: Filter, scenario, shares: bool = False):
+def run_filter(filt: Filter, scenario, shares: bool = False):
     """Filter every observation of ``scenario``; returns estimates (T x n) and gains (T x n x m),
     and with ``shares`` also the spiking network's part of each gain (T x n x m; zero for a
     filter without one, read from its ``network_share``).

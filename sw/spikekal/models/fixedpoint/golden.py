@@ -112,7 +112,7 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
     """Run the golden fixed-point model: ``program`` in Python on the golden NFU
     semantics, with ``nfu``'s LANES (its sizes must be the program's; by default the
     NFU it was built for). ``progress(t, context)`` after each step."""
-    from spikekal.nfu.semantics import NFU
+    from spikekal.nfu.semantics import NFUModel
 
     config = _config(program)
     nfu = nfu or program.nfu or NFUConfig()
@@ -127,7 +127,7 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
         if progress is not None:
             progress(t, ctx)
 
-    _, ctx = execute(program, NFU(nfu), step_done)
+    _, ctx = execute(program, NFUModel(nfu), step_done)
     layout = layout_of(program)
     x, K, final = decode(ctx.out, layout, config)
     peaks = {q: v / 2.0 ** program.quantities[q] for q, v in ctx.stats.peak.items()}
