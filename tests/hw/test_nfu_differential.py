@@ -56,7 +56,7 @@ def test_random_sequences_exercise_every_behaviour(which):
             seen["spiking tick"] += 1
         if name in ("nfu.prop", "nfu.elig", "nfu.reward") and golden.state != before:
             seen[name] += 1
-        flags = golden.state.cfg[0] & ~before.cfg[0]
+        flags = golden.state.registers[0] & ~before.registers[0]
         for bit, label in ((STATUS_RANGE, "RANGE"), (STATUS_CFG, "CFG"), (STATUS_LAYER, "LAYER")):
             if flags & bit:
                 seen[label] += 1
@@ -107,5 +107,5 @@ def test_random_sequences_fire_in_both_reset_modes(which):
     for operation in RandomOps(config, 100 * which + 4).sequence(DEFAULT_OPS):
         value, _ = golden.execute(operation.instr, operation.word, operation.rs1, operation.rs2)
         if operation.instr.name == "nfu.tick" and value:
-            seen[golden.state.cfg[mode]] += 1
+            seen[golden.state.registers[mode]] += 1
     assert seen[0] >= 5 and seen[1] >= 5, seen

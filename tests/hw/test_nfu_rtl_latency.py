@@ -41,7 +41,7 @@ def test_latency_formula_over_random_operands(lanes):
     shadow = NFUModel(config)
     multi = 0
     for operation, (_, cycles) in zip(ops, results, strict=True):
-        n, pre, post, spikes = effective_counts(config, shadow.state.cfg, operation)
+        n, pre, post, spikes = effective_counts(config, shadow.state.registers, operation)
         want = latency.cycles(operation.instr.name, lanes, n=n, pre=pre, post=post,
                               spikes=spikes)
         assert cycles == want, (operation, n, pre, post, spikes)

@@ -125,4 +125,4 @@ def test_random_programs_exercise_spikes_and_flags():
             masks.append(value)
     assert sum(1 for m in masks if m) >= 5
     assert nfu.state.synapses[1].any() and nfu.state.neurons[6].any()
-    assert nfu.state.cfg[0] == 0b111
+    assert nfu.state.registers[0] == 0b111

@@ -64,7 +64,7 @@ def test_register_written_directly_in_state_is_seen():
     nfu.configure(V_TH=100, K_V=15)            # V leaks by 1 per tick at these values
     nfu.state.neurons[V, :4] = [50, 100, 101, 150]
     assert nfu.tick(0, 4)[0] == 0b1100
-    nfu.state.cfg[index_of("V_TH")] = 40      # not through cfg_write
+    nfu.state.registers[index_of("V_TH")] = 40      # not through cfg_write
     nfu.state.neurons[V, :4] = [50, 40, 0, 0]
     assert nfu.tick(0, 4)[0] == 0b0001
 

@@ -144,11 +144,11 @@ def golden_run(config: NFUConfig, ops):
 
 def state_difference(a, b) -> str | None:
     """'field[index]: a=.. b=..' of the first element where two NFUStates differ."""
-    for index, (x, y) in enumerate(zip(a.cfg, b.cfg, strict=False)):
+    for index, (x, y) in enumerate(zip(a.registers, b.registers, strict=False)):
         if x != y:
             return f"cfg[{index}]: {x} != {y}"
-    if len(a.cfg) != len(b.cfg):
-        return f"cfg length {len(a.cfg)} != {len(b.cfg)}"
+    if len(a.registers) != len(b.registers):
+        return f"registers length {len(a.registers)} != {len(b.registers)}"
     for names, xs, ys in ((NEURON_FIELDS, a.neurons, b.neurons),
                           (SYNAPSE_FIELDS, a.synapses, b.synapses)):
         diff = np.argwhere(xs != ys)
@@ -562,7 +562,7 @@ def test_configuration_by_hand(model):
                   # from cfgr -1); STATUS is write-one-to-clear
                   0, STATUS_RANGE | STATUS_LAYER | cfg, STATUS_RANGE | STATUS_LAYER,
                   STATUS_RANGE | STATUS_LAYER, 0]
-    assert st.cfg[index_of("NEURONS")] == 64 and st.cfg[index_of("V_REST")] == -5
+    assert st.registers[index_of("NEURONS")] == 64 and st.registers[index_of("V_REST")] == -5
 
 
 # ---- layout, symbols, calling convention ------------------------------------------------------
@@ -582,7 +582,7 @@ def test_every_operation_has_a_global_subroutine_and_every_field_an_array():
         sym = symbols[f"nfu_soft_{key}"]
         assert (sym.binding, sym.kind, sym.section_name) == ("global", "func", ".text")
     sizes = dict.fromkeys(NEURON_FIELDS, c.neurons) | dict.fromkeys(SYNAPSE_FIELDS, c.synapses)
-    sizes["cfg"] = len(NFUModel(c).reset_state().cfg)
+    sizes["cfg"] = len(NFUModel(c).reset_state().registers)
     base = symbols["nfu_soft_v"].value
     for k, f in enumerate(NEURON_FIELDS):          # contiguous, in field order
         assert symbols[f"nfu_soft_{f}"].value == base + 4 * c.neurons * k

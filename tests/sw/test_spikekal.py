@@ -1,13 +1,13 @@
 """Spike-Kal: the structure derived from the model (structural zeros, parity, the
 adaptation gate), the prediction-error sensitivities and block solve, the teacher
-phase, the ablation variants and configuration validation."""
+phase, the ablations and configuration validation."""
 import numpy as np
 import pytest
 
 from spikekal.models.config import NetworkConfig
 from spikekal.errors import UserError
 from spikekal.models import structure
-from spikekal.models.filters.spikekal import VARIANTS, make_spikekal
+from spikekal.models.filters.spikekal import ABLATIONS, make_spikekal
 from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
 from spikekal.models.scenarios.models import LinearModel, LorenzModel
@@ -231,12 +231,12 @@ def test_adapted_gain_stays_in_the_box_around_the_teachers():
     assert np.all(filt.c >= lo - 1e-12) and np.all(filt.c <= hi + 1e-12)   # no wind-up
 
 
-def test_decoder_only_has_no_network_and_unknown_variant_is_refused():
+def test_decoder_only_has_no_network_and_unknown_ablation_is_refused():
     scenario = make("linear", 0, steps=10)
     filt = make_spikekal(scenario, "decoder-only")
     assert filt.net is None and filt.neurons is None
-    assert set(VARIANTS) == {"full", "teacher-only", "decoder-only", "frozen-teacher"}
-    with pytest.raises(UserError, match="variant"):
+    assert set(ABLATIONS) == {"full", "teacher-only", "decoder-only", "frozen-teacher"}
+    with pytest.raises(UserError, match="ablation"):
         make_spikekal(scenario, "nonsense")
 
 

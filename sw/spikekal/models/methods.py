@@ -19,7 +19,7 @@ from spikekal.models.filters.spikekal import make_spikekal
 from spikekal.models.fixedpoint.golden import make_fixed_point
 
 MAIN_ROWS = ("KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal", "Spike-Kal (fixed point)")
-ABLATIONS = {
+ABLATION_ROWS = {
     "Spike-Kal (teacher only)": "teacher-only",
     "Spike-Kal (decoder only)": "decoder-only",
     "Spike-Kal (frozen teacher)": "frozen-teacher",
@@ -42,13 +42,13 @@ def methods_for(scenario, ablations: bool = True) -> dict[str, Callable]:
         "Spike-Kal (fixed point)": make_fixed_point,
     }
     if ablations:
-        for name, variant in ABLATIONS.items():
-            rows[name] = _variant(variant)
+        for name, ablation in ABLATION_ROWS.items():
+            rows[name] = _ablated(ablation)
     return rows
 
 
-def _variant(variant: str) -> Callable:
+def _ablated(ablation: str) -> Callable:
     def factory(scenario):
-        return make_spikekal(scenario, variant=variant)
-    factory.__name__ = f"make_spikekal_{variant.replace('-', '_')}"
+        return make_spikekal(scenario, ablation=ablation)
+    factory.__name__ = f"make_spikekal_{ablation.replace('-', '_')}"
     return factory

@@ -51,31 +51,31 @@ class TickPlan:
         self.cycles = latency.tick(nfu.lanes, n)
         if n == 0:
             return
-        cfg, lo, hi = nfu.state.cfg, nfu.neuron_lo, nfu.neuron_hi
+        registers, lo, hi = nfu.state.registers, nfu.neuron_lo, nfu.neuron_hi
         self.source = nfu.state.neurons[:, base:base + n]
         self.x = x = np.empty((len(NEURON_FIELDS), n), dtype=np.int64)
         self.v, self.i, self.bias, self.spk = x[V], x[I], x[BIAS], x[SPK]
         self.decaying, self.tail = x[V:DEC + 1], x[TR:CNT + 1]
         self.sign = np.empty(self.decaying.shape, dtype=np.int64)
         self.factor, self.shift = decay_factors(
-            [cfg[REG[k]] for k in ("K_V", "K_I", "K_TR", "K_DEC")], n)
+            [registers[REG[k]] for k in ("K_V", "K_I", "K_TR", "K_DEC")], n)
         self.drive = np.empty(n, dtype=np.int64)
         self.fired = np.empty(n, dtype=bool)
         self.step = np.empty(self.tail.shape, dtype=np.int64)
-        self.step_amp = np.array([[cfg[REG["A_TR"]]], [cfg[REG["A_DEC"]]], [0], [0], [1]],
-                                 dtype=np.int64).repeat(n, axis=1)
+        self.step_amp = np.array([[registers[REG["A_TR"]]], [registers[REG["A_DEC"]]], [0], [0],
+                                  [1]], dtype=np.int64).repeat(n, axis=1)
         self.tail_hi = np.array([[hi[f]] for f in range(TR, CNT + 1)],
                                 dtype=np.int64).repeat(n, axis=1)
         self.pow2 = np.left_shift(1, np.arange(n, dtype=np.int64))
-        self.kiv = cfg[REG["K_IV"]]
-        self.vrest = cfg[REG["V_REST"]]
+        self.kiv = registers[REG["K_IV"]]
+        self.vrest = registers[REG["V_REST"]]
         self.kiv_c, self.half = const(self.kiv), const((1 << self.kiv) >> 1)
         self.vrest_c, self.vlo = const(self.vrest), const(lo[V])
-        self.vth, self.vreset = const(cfg[REG["V_TH"]]), const(cfg[REG["V_RESET"]])
+        self.vth, self.vreset = const(registers[REG["V_TH"]]), const(registers[REG["V_RESET"]])
         # RESET_MODE 1 (subtraction): a spiking V' is reduced by V_TH - V_RESET, saturated
-        self.subtract = cfg[REG["RESET_MODE"]] == 1
+        self.subtract = registers[REG["RESET_MODE"]] == 1
         self.vhi = const(hi[V])
-        self.vstep = const(cfg[REG["V_TH"]] - cfg[REG["V_RESET"]])
+        self.vstep = const(registers[REG["V_TH"]] - registers[REG["V_RESET"]])
         self.reduced = np.empty(n, dtype=np.int64)
 
 
@@ -95,7 +95,7 @@ class LayerPlan:
         self.elig_cycles = latency.elig(nfu.lanes, pre, post)
         if pre == 0 or post == 0:
             return
-        st, cfg = nfu.state, nfu.state.cfg
+        st, registers = nfu.state, nfu.state.registers
         nm, syn = st.neurons, st.synapses
         # nfu.prop
         self.current = nm[I, qb:qb + post]
@@ -109,12 +109,13 @@ class LayerPlan:
         self.copy_e = not self.e.flags.c_contiguous
         self.e_work = np.empty((pre, post), dtype=np.int64) if self.copy_e else self.e
         self.sign = np.empty((pre, post), dtype=np.int64)
-        k = cfg[REG["K_E"]]
+        k = registers[REG["K_E"]]
         self.e_factor, self.e_shift = const((1 << k) - 1), const(k)
         self.tr_pre, self.spk_pre = nm[TR, pb:pb + pre], nm[SPK, pb:pb + pre]
         self.tr_post, self.spk_post = nm[TR, qb:qb + post], nm[SPK, qb:qb + post]
-        self.a_plus, self.a_minus = const(cfg[REG["A_PLUS"]]), const(cfg[REG["A_MINUS"]])
-        self.es = cfg[REG["E_SHIFT"]]
+        self.a_plus = const(registers[REG["A_PLUS"]])
+        self.a_minus = const(registers[REG["A_MINUS"]])
+        self.es = registers[REG["E_SHIFT"]]
         self.es_c, self.es_half = const(self.es), const((1 << self.es) >> 1)
         # the STDP update as one rank-2 product e += left @ right with left = [pot | -spk_pre]
         # (pre x 2) and right = [spk_post ; dep] (2 x post), all views of ``stdp`` =
@@ -130,9 +131,9 @@ class LayerPlan:
         self.e_columns = [syn[E, wb:wb + pre, j] for j in range(post)]
         self.reward = const(0)                  # R of the current call, written in place
         self.reward_step = np.empty(pre, dtype=np.int64)
-        self.lr = cfg[REG["LR_SHIFT"]]
+        self.lr = registers[REG["LR_SHIFT"]]
         self.lr_c, self.lr_half = const(self.lr), const((1 << self.lr) >> 1)
-        self.wmin, self.wmax = const(cfg[REG["W_MIN"]]), const(cfg[REG["W_MAX"]])
+        self.wmin, self.wmax = const(registers[REG["W_MIN"]]), const(registers[REG["W_MAX"]])
         self.reward_cycles = latency.reward(nfu.lanes, pre)
 
 
@@ -150,10 +151,10 @@ class Plans:
         (A change of STATUS alone also empties it: flags change rarely, a whole-list
         compare is cheaper than a slice.)
         """
-        if (state.cfg != self._cfg or state.neurons is not self._neurons
+        if (state.registers != self._cfg or state.neurons is not self._neurons
                 or state.synapses is not self._synapses):
             self._neurons, self._synapses = state.neurons, state.synapses
-            self._cfg = list(state.cfg)
+            self._cfg = list(state.registers)
             self.ticks.clear()
             self.layers.clear()
         return self

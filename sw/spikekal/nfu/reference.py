@@ -37,7 +37,7 @@ def ceil_div(a: int, b: int) -> int:
 class Reference:
     """The NFU of docs/isa.md: fields as lists of ints, registers by index.
 
-    ``n[field][neuron]``, ``s[field][row][col]``, ``cfg[index]``, ``status`` (the
+    ``n[field][neuron]``, ``s[field][row][col]``, ``registers[index]``, ``status`` (the
     STATUS register, kept apart). ``run(name, rs1, rs2, imm)`` executes one NFU
     instruction: (rd value or None, latency in cycles).
     """
@@ -49,7 +49,7 @@ class Reference:
         self.n = {f: [0] * c.neurons for f in NEURON_FIELDS}
         self.s = {f: [[0] * c.syn_cols for _ in range(c.syn_rows)] for f in SYNAPSE_FIELDS}
         self.regs = register_map(c)
-        self.cfg = {i: r.reset for i, r in self.regs.items()}
+        self.registers = {i: r.reset for i, r in self.regs.items()}
         self.status = 0
 
     # ---- rules shared by the operations ---------------------------------------------
@@ -60,7 +60,7 @@ class Reference:
 
     def r(self, name: str) -> int:
         """Configuration register ``name``."""
-        return self.cfg[index_of(name)]
+        return self.registers[index_of(name)]
 
     def span(self, base: int, count: int, limit: int) -> int:
         """Neurons base .. base+count-1 clipped to the memory and ``limit``; RANGE if clipped."""
@@ -176,7 +176,7 @@ class Reference:
         if index not in self.regs:
             self.status |= STATUS_CFG
             return 0, 1
-        return (self.status if index == index_of("STATUS") else self.cfg[index]) & M32, 1
+        return (self.status if index == index_of("STATUS") else self.registers[index]) & M32, 1
 
     def cfg_write(self, index: int, value: int):
         """Register ``index`` = value clamped to its range (CFG if clamped, read-only or
@@ -188,8 +188,8 @@ class Reference:
             self.status &= ~value
         else:
             value = signed32(value) if reg.lo < 0 else value
-            self.cfg[index] = min(max(value, reg.lo), reg.hi)
-            if self.cfg[index] != value:
+            self.registers[index] = min(max(value, reg.lo), reg.hi)
+            if self.registers[index] != value:
                 self.status |= STATUS_CFG
         return None, 1
 
@@ -230,9 +230,9 @@ class Reference:
         for k, f in enumerate(SYNAPSE_FIELDS):
             if st.synapses[k].tolist() != self.s[f]:
                 return f, st.synapses[k].tolist(), self.s[f]
-        if st.cfg[0] != self.status:
-            return "STATUS", st.cfg[0], self.status
+        if st.registers[0] != self.status:
+            return "STATUS", st.registers[0], self.status
         for i in self.regs:
-            if i and st.cfg[i] != self.cfg[i]:
-                return self.regs[i].name, st.cfg[i], self.cfg[i]
+            if i and st.registers[i] != self.registers[i]:
+                return self.regs[i].name, st.registers[i], self.registers[i]
         return None

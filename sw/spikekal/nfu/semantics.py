@@ -40,18 +40,18 @@ class NFUState:
 
     ``neurons[f]`` follows ``table.NEURON_FIELDS`` (v, i, tr, dec, bias, spk, cnt);
     ``synapses[f]`` follows ``SYNAPSE_FIELDS`` (w, e); synapse index = row * syn_cols + col.
-    ``cfg[index]`` holds configuration register ``index`` (unmapped indices stay 0).
+    ``registers[index]`` holds configuration register ``index`` (unmapped indices stay 0).
     """
 
     neurons: np.ndarray
     synapses: np.ndarray
-    cfg: list[int]
+    registers: list[int]
 
     def copy(self) -> NFUState:
-        return NFUState(self.neurons.copy(), self.synapses.copy(), list(self.cfg))
+        return NFUState(self.neurons.copy(), self.synapses.copy(), list(self.registers))
 
     def __eq__(self, other) -> bool:
-        return (isinstance(other, NFUState) and self.cfg == other.cfg
+        return (isinstance(other, NFUState) and self.registers == other.registers
                 and np.array_equal(self.neurons, other.neurons)
                 and np.array_equal(self.synapses, other.synapses))
 
@@ -79,12 +79,12 @@ class NFUModel:
     def reset_state(self) -> NFUState:
         """The state after reset: memories 0 (V = V_REST = 0), registers at their reset values."""
         c = self.config
-        cfg = [0] * (LAYER_BASE + LAYER_STRIDE * c.layers)
+        registers = [0] * (LAYER_BASE + LAYER_STRIDE * c.layers)
         for index, reg in self.registers.items():
-            cfg[index] = reg.reset
+            registers[index] = reg.reset
         return NFUState(np.zeros((len(NEURON_FIELDS), c.neurons), dtype=np.int64),
                         np.zeros((len(SYNAPSE_FIELDS), c.syn_rows, c.syn_cols), dtype=np.int64),
-                        cfg)
+                        registers)
 
     def configure(self, **values: int) -> None:
         """Write configuration registers by name (``V_TH=...``, ``L0_PRE_COUNT=...``)."""
@@ -99,7 +99,7 @@ class NFUModel:
             self.cfg_write(base + k, value)
 
     def _flag(self, bit: int) -> None:
-        self.state.cfg[STATUS] |= bit
+        self.state.registers[STATUS] |= bit
 
     # ---- range rules -----------------------------------------------------------
     def span_count(self, base: int, count: int, limit: int) -> int:
@@ -124,7 +124,7 @@ class NFUModel:
         if layer >= c.layers:
             return STATUS_LAYER, 0, 0, 0, 0, 0
         d = LAYER_BASE + LAYER_STRIDE * layer
-        pb, pc, qb, qc, wb = self.state.cfg[d:d + 5]
+        pb, pc, qb, qc, wb = self.state.registers[d:d + 5]
         pre = min(pc, MASK_BITS, max(0, c.neurons - pb), max(0, c.syn_rows - wb))
         post = min(qc, c.syn_cols, max(0, c.neurons - qb))
         return (STATUS_RANGE if pre < pc or post < qc else 0), pb, pre, qb, post, wb
@@ -285,7 +285,7 @@ class NFUModel:
         if neuron >= self.config.neurons:
             self._flag(STATUS_RANGE)
         else:
-            scaled = rshr(signed32(value), self.state.cfg[R["IN_SHIFT"]])
+            scaled = rshr(signed32(value), self.state.registers[R["IN_SHIFT"]])
             self.state.neurons[BIAS, neuron] = clamp(scaled, self.neuron_lo[BIAS],
                                                      self.neuron_hi[BIAS])
         return None, latency.SINGLE["inject"]
@@ -298,7 +298,7 @@ class NFUModel:
             x = self.state.neurons[:, base:base + n]
             bias = x[BIAS].copy()
             x[:] = 0
-            x[V] = self.state.cfg[R["V_REST"]]
+            x[V] = self.state.registers[R["V_REST"]]
             x[BIAS] = bias
         return None, latency.clear(self.lanes, n)
 
@@ -350,7 +350,7 @@ class NFUModel:
         if reg is None:
             self._flag(STATUS_CFG)
             return 0, latency.SINGLE["cfgr"]
-        return self.state.cfg[index] & WORD_MASK, latency.SINGLE["cfgr"]
+        return self.state.registers[index] & WORD_MASK, latency.SINGLE["cfgr"]
 
     def cfg_write(self, index: int, value: int):
         """Register ``index`` = value read with its signedness, clamped to its range.
@@ -358,15 +358,15 @@ class NFUModel:
         STATUS clears the bits written as 1; read-only, unmapped or clamped writes set STATUS.CFG.
         """
         reg = self.registers.get(index)
-        cfg = self.state.cfg
+        registers = self.state.registers
         if reg is None or reg.kind == "ro":
             self._flag(STATUS_CFG)
         elif reg.kind == "w1c":
-            cfg[index] &= ~value & STATUS_BITS
+            registers[index] &= ~value & STATUS_BITS
         else:
             value = signed32(value) if reg.signed else value & WORD_MASK
             clamped = clamp(value, reg.lo, reg.hi)
-            cfg[index] = clamped
+            registers[index] = clamped
             if clamped != value:
                 self._flag(STATUS_CFG)
         return None, latency.SINGLE["cfgw"]

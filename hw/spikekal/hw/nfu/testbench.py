@@ -140,7 +140,7 @@ class Bench:
 
 def first_difference(rtl: NFUState, gold: NFUState) -> str | None:
     """'field[index]: rtl=.. golden=..' for the first differing state element, or None."""
-    for index, (a, b) in enumerate(zip(rtl.cfg, gold.cfg, strict=True)):
+    for index, (a, b) in enumerate(zip(rtl.registers, gold.registers, strict=True)):
         if a != b:
             return f"cfg[{index}]: rtl={a} golden={b}"
     for kind, names, ra, ga in (("neuron", NEURON_FIELDS, rtl.neurons, gold.neurons),

@@ -18,7 +18,7 @@ from spikekal.models.filters.base import missing
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
 
-VARIANTS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
+ABLATIONS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
 
 
 class SpikeKal:
@@ -26,17 +26,17 @@ class SpikeKal:
 
     ``model`` supplies ``f(x)``, ``jacobian(x)``, ``sensitivity_jacobian(x)`` and ``H``;
     ``teacher`` is a KF/EKF object with the same convention, started at the same x.
-    Variants (ablations): ``full`` network + adaptation; ``teacher-only`` network trained
+    Ablations: ``full`` network + adaptation; ``teacher-only`` network trained
     by the teacher, no adaptation (the paper's method); ``decoder-only`` K from decoder
     constants alone (no spiking network), adapted like ``full``; ``frozen-teacher`` K
     frozen at the teacher's final gain.
     """
 
-    def __init__(self, model, teacher, cfg: NetworkConfig, variant: str = "full"):
-        if variant not in VARIANTS:
-            raise UserError(f"unknown Spike-Kal variant {variant!r}; choose one of "
-                            f"{', '.join(VARIANTS)}")
-        self.model, self.teacher, self.cfg, self.variant = model, teacher, cfg, variant
+    def __init__(self, model, teacher, cfg: NetworkConfig, ablation: str = "full"):
+        if ablation not in ABLATIONS:
+            raise UserError(f"unknown Spike-Kal ablation {ablation!r}; choose one of "
+                            f"{', '.join(ABLATIONS)}")
+        self.model, self.teacher, self.cfg, self.ablation = model, teacher, cfg, ablation
         n, m = cfg.n_state, cfg.n_obs
         self.H = np.asarray(model.H, dtype=float)
         self.x = np.array(teacher.x, dtype=float).reshape(n)
@@ -44,11 +44,11 @@ class SpikeKal:
         self.F = np.eye(n)
         self.K = np.zeros((n, m))
         self.t = 0
-        self.net = GainNetwork(cfg) if variant in ("full", "teacher-only") else None
+        self.net = GainNetwork(cfg) if ablation in ("full", "teacher-only") else None
         self.elements = np.array(cfg.gain_elements, dtype=int)
-        self.c = np.zeros(len(self.elements))      # decoder constants of the decoder-only variant
+        self.c = np.zeros(len(self.elements))      # decoder constants of the decoder-only ablation
         self.adapter = (PredictionErrorAdapter(cfg, self.H)
-                        if cfg.adapt and variant in ("full", "decoder-only") else None)
+                        if cfg.adapt and ablation in ("full", "decoder-only") else None)
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
         self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
@@ -99,7 +99,7 @@ class SpikeKal:
             self.K = target.reshape(n, m)
             x = np.array(self.teacher.x, dtype=float).reshape(n)
         else:
-            if self.variant == "frozen-teacher":
+            if self.ablation == "frozen-teacher":
                 k = self._frozen
             elif self.box is not None:
                 lo, hi = self.box
@@ -181,8 +181,8 @@ class SpikeKal:
         self._next_step()
 
 
-def make_spikekal(scenario, variant: str = "full", **overrides) -> SpikeKal:
+def make_spikekal(scenario, ablation: str = "full", **overrides) -> SpikeKal:
     """Spike-Kal for a scenario, its mismatched KF/EKF as teacher."""
     from spikekal.models.filters.kalman import make_kf
 
-    return SpikeKal(scenario.model, make_kf(scenario), config_for(scenario, **overrides), variant)
+    return SpikeKal(scenario.model, make_kf(scenario), config_for(scenario, **overrides), ablation)
