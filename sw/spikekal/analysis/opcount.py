@@ -189,7 +189,8 @@ def adaptation_cost(scenario, cfg, solve: bool) -> float:
 
 def step_costs(scenario, cfg) -> dict[str, dict]:
     """Per method, the operations of one observed step."""
-    kalman = "EKF" if scenario.nonlinear else "KF"
-    return {kalman: KalmanCost(scenario, cfg.gain_elements).step(),
+    from spikekal.models.methods import kalman_name
+
+    return {kalman_name("KF", scenario): KalmanCost(scenario, cfg.gain_elements).step(),
             "Spike-Kal (teacher phase)": spikekal_step(scenario, cfg, training=True),
             "Spike-Kal (after training)": spikekal_step(scenario, cfg, training=False)}

@@ -84,7 +84,9 @@ def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) ->
     gain = traces["gains"]["Spike-Kal"]
     network = traces["shares"]["Spike-Kal"]
     used = [(i, j) for i in range(n) for j in range(m) if np.any(gain[:, i, j] != 0)]
-    kalman = next(k for k in ("KF", "EKF") if k in traces["gains"])
+    from spikekal.models.methods import kalman_name
+
+    kalman = kalman_name("KF", traces["scenario"])
     oracle = "Oracle " + kalman
     fig, axes = plt.subplots(len(used), 1, figsize=(9, 1.9 * len(used)), sharex=True, squeeze=False)
     for ax, (i, j) in zip(axes[:, 0], used, strict=True):

@@ -15,6 +15,7 @@ a0-a3, t0-t6 and ra only.
 """
 from __future__ import annotations
 
+from spikekal.toolchain.asm_writer import AsmWriter
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.executor import SHIFT_RANGE
 from spikekal.isa.table import NFU as NFU_ROWS
@@ -37,7 +38,7 @@ def _is_pow2(c: int) -> int | None:
     return a.bit_length() - 1 if a > 1 and a & (a - 1) == 0 else None
 
 
-class Codegen:
+class Codegen(AsmWriter):
     """Emits the assembly of one program; ``soft_nfu`` replaces NFU instructions by calls
     to the software library (``spikekal.nfu.software``)."""
 
@@ -45,21 +46,13 @@ class Codegen:
         if len(program.variables) > BANK_WORDS * len(BANKS):
             raise ValueError(f"{len(program.variables)} variables: more than the "
                              f"{BANK_WORDS * len(BANKS)} the code generator addresses")
+        super().__init__(comment_column=34)
         self.p = program
         self.soft = soft_nfu
-        self.lines: list[str] = []
-        self._label = 0
 
     # ---- small emitters ----------------------------------------------------------------
-    def ins(self, text: str, comment: str = "") -> None:
-        self.lines.append(f"    {text:<30s}# {comment}" if comment else f"    {text}")
-
-    def label(self, name: str) -> None:
-        self.lines.append(f"{name}:")
-
     def new_label(self, stem: str) -> str:
-        self._label += 1
-        return f".L{stem}{self._label}"
+        return self.numbered(f".L{stem}")
 
     def addr(self, v: ir.Var) -> str:
         bank, slot = divmod(v.index, BANK_WORDS)

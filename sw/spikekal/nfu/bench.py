@@ -20,13 +20,16 @@ from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.config import W
 
 ROUND = 5000
+# The benchmarks' neuron and STDP constants (Spike-Kal-like decays, threshold and
+# amplitudes), shared by every benchmark network so their figures are comparable.
+BENCH_REGISTERS = {"K_V": 3, "K_I": 2, "K_TR": 2, "K_DEC": 4, "K_E": 3, "V_TH": 1000,
+                   "A_TR": 100, "A_DEC": 64, "A_PLUS": 3, "A_MINUS": 2, "E_SHIFT": 2}
 
 
 def spikekal_network(lanes: int = 1, seed: int = 1) -> NFUModel:
     """A configured 6 -> 8 network, warmed up by 20 ticks so traces and spikes are non-trivial."""
     nfu = NFUModel(NFUConfig(lanes=lanes))
-    nfu.configure(K_V=3, K_I=2, K_TR=2, K_DEC=4, K_E=3, V_TH=1000, A_TR=100, A_DEC=64,
-                  A_PLUS=3, A_MINUS=2, E_SHIFT=2, LR_SHIFT=4)
+    nfu.configure(**BENCH_REGISTERS, LR_SHIFT=4)
     nfu.set_layer(0, 0, 6, 6, 8, 0)
     for n in range(6):
         nfu.inject(n, 300 + 50 * n)

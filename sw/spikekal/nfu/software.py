@@ -18,7 +18,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from spikekal.toolchain.asm_writer import AsmWriter
 from spikekal.isa.table import NEURON_SCHEMA, NFU as NFU_ROWS, REGISTERS, SYNAPSE_SCHEMA, Instr
+from spikekal.nfu.bench import BENCH_REGISTERS
 from spikekal.nfu.config import MASK_BITS, NFUConfig
 from spikekal.nfu.registers import (DECAY_SHIFT_MAX, LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE,
                                     SCALAR_NAMES, SHIFT_MAX, STATUS_BITS, STATUS_CFG,
@@ -142,14 +144,13 @@ def library(config: NFUConfig) -> str:
     return _Library(config).text()
 
 
-class _Library:
+class _Library(AsmWriter):
     """Emits the library: constants, subroutines (one method per reference operation), data."""
 
     def __init__(self, c: NFUConfig):
+        super().__init__(comment_column=38, separator=" ")
         self.c = c
         self.regs = register_map(c)
-        self.lines: list[str] = []
-        self._labels = 0
         self.range = {f.name: c.field_range(f) for f in NEURON_SCHEMA + SYNAPSE_SCHEMA}
         self.bits = {f.name: c.field_bits(f) for f in NEURON_SCHEMA + SYNAPSE_SCHEMA}
         self.signed = {f.name: f.signed for f in NEURON_SCHEMA + SYNAPSE_SCHEMA}
@@ -176,29 +177,14 @@ class _Library:
         self.layer_routine()
         self.range_tails()
         self.data()
-        return "\n".join(self.lines) + "\n"
+        return super().text()
 
     def _widths(self) -> str:
         return ", ".join(f"{f.name} {'s' if f.signed else 'u'}{self.bits[f.name]}"
                          for f in NEURON_SCHEMA + SYNAPSE_SCHEMA)
 
-    def raw(self, line: str) -> None:
-        self.lines.append(line)
-
-    def blank(self) -> None:
-        self.lines.append("")
-
-    def op(self, text: str, comment: str = "") -> None:
-        line = f"    {text}"
-        self.lines.append(f"{line:<38} # {comment}" if comment else line)
-
-    def label(self, name: str, comment: str = "") -> None:
-        line = f"{name}:"
-        self.lines.append(f"{line:<38} # {comment}" if comment else line)
-
     def fresh(self, stem: str) -> str:
-        self._labels += 1
-        return f".Lnfu_soft_{stem}_{self._labels}"
+        return self.numbered(f".Lnfu_soft_{stem}_")
 
     def function(self, key: str, comment: str) -> None:
         name = symbol(key)
@@ -252,7 +238,7 @@ class _Library:
                 ("KIND_RW", KIND_RW, "read-write, unsigned"),
                 ("KIND_RW_SIGNED", KIND_RW_SIGNED, "read-write, signed")]
         for name, value, comment in equ:
-            self.op(f".equ NFU_SOFT_{name}, {value}", comment)
+            self.ins(f".equ NFU_SOFT_{name}, {value}", comment)
 
     # ---- small building blocks (one rule each, as in reference.py) ---------------------------
     def reg(self, name: str) -> str:
@@ -261,9 +247,9 @@ class _Library:
 
     def flag(self, bit: str, cfg: str, tmp: str) -> None:
         """STATUS |= bit (``cfg`` holds the address of nfu_soft_cfg)."""
-        self.op(f"lw {tmp}, 0({cfg})", f"STATUS |= {bit}")
-        self.op(f"ori {tmp}, {tmp}, NFU_SOFT_STATUS_{bit}")
-        self.op(f"sw {tmp}, 0({cfg})")
+        self.ins(f"lw {tmp}, 0({cfg})", f"STATUS |= {bit}")
+        self.ins(f"ori {tmp}, {tmp}, NFU_SOFT_STATUS_{bit}")
+        self.ins(f"sw {tmp}, 0({cfg})")
 
     def neuron(self, field: str, ptr: str, ptr_field: str, scratch: str | None = None) -> str:
         """The memory operand of ``field`` of the neuron whose ``ptr_field`` ``ptr`` points at."""
@@ -274,37 +260,37 @@ class _Library:
                 sym += f"-NFU_SOFT_AT_{ptr_field.upper()}"
             return f"{sym}({ptr})" if offset else f"0({ptr})"
         assert scratch is not None, "a far neuron field needs a scratch register"
-        self.op(f"li {scratch}, NFU_SOFT_AT_{field.upper()}-NFU_SOFT_AT_{ptr_field.upper()}",
+        self.ins(f"li {scratch}, NFU_SOFT_AT_{field.upper()}-NFU_SOFT_AT_{ptr_field.upper()}",
                 f"address of {field}")
-        self.op(f"add {scratch}, {scratch}, {ptr}")
+        self.ins(f"add {scratch}, {scratch}, {ptr}")
         return f"0({scratch})"
 
     def leak(self, x: str, k: str, tmp: str, signed: bool = True) -> None:
         """x = leak(x, k) = y - (y >> k) with y = x - (x > 0): x * (1 - 2^-k) truncated
         towards zero (x > 0: x - ceil(x / 2^k) = (x-1) - ((x-1) >> k)); k = 0 gives 0."""
-        self.op(f"{'sgtz' if signed else 'snez'} {tmp}, {x}", f"{x} = leak({x}, {k})")
-        self.op(f"sub {x}, {x}, {tmp}")
-        self.op(f"{'sra' if signed else 'srl'} {tmp}, {x}, {k}")
-        self.op(f"sub {x}, {x}, {tmp}")
+        self.ins(f"{'sgtz' if signed else 'snez'} {tmp}, {x}", f"{x} = leak({x}, {k})")
+        self.ins(f"sub {x}, {x}, {tmp}")
+        self.ins(f"{'sra' if signed else 'srl'} {tmp}, {x}, {k}")
+        self.ins(f"sub {x}, {x}, {tmp}")
 
     def rshr(self, x: str, k: str, tmp: str | None = None, half: str | None = None) -> None:
         """x = rshr(x, k): (x + half) >> k when ``half`` = 2^k >> 1 is in a register (the
         caller checked x + half cannot overflow), else (x >> k) + bit k-1 of x (any x)."""
         if half is not None:
-            self.op(f"add {x}, {x}, {half}", f"{x} = rshr({x}, {k})")
-            self.op(f"sra {x}, {x}, {k}")
+            self.ins(f"add {x}, {x}, {half}", f"{x} = rshr({x}, {k})")
+            self.ins(f"sra {x}, {x}, {k}")
             return
-        self.op(f"slli {tmp}, {x}, 1", f"{x} = rshr({x}, {k}): rounding bit k-1 of {x}")
-        self.op(f"srl {tmp}, {tmp}, {k}")
-        self.op(f"andi {tmp}, {tmp}, 1")
-        self.op(f"sra {x}, {x}, {k}")
-        self.op(f"add {x}, {x}, {tmp}")
+        self.ins(f"slli {tmp}, {x}, 1", f"{x} = rshr({x}, {k}): rounding bit k-1 of {x}")
+        self.ins(f"srl {tmp}, {tmp}, {k}")
+        self.ins(f"andi {tmp}, {tmp}, 1")
+        self.ins(f"sra {x}, {x}, {k}")
+        self.ins(f"add {x}, {x}, {tmp}")
 
     def half(self, dest: str, k: str) -> None:
         """dest = 2^k >> 1 (the rounding constant of rshr; 0 for k = 0)."""
-        self.op(f"li {dest}, 1", f"{dest} = 2^{k} >> 1")
-        self.op(f"sll {dest}, {dest}, {k}")
-        self.op(f"srli {dest}, {dest}, 1")
+        self.ins(f"li {dest}, 1", f"{dest} = 2^{k} >> 1")
+        self.ins(f"sll {dest}, {dest}, {k}")
+        self.ins(f"srli {dest}, {dest}, 1")
 
     def sat(self, x: str, what: str, tmp: str, bits: int | None = None) -> None:
         """x = clamp(x, MIN, MAX) of field or operand ``what``, a two's complement range of
@@ -314,12 +300,12 @@ class _Library:
             return
         done = self.fresh("sat")
         name = what.upper()
-        self.op(f"slli {tmp}, {x}, {32 - bits}", f"{x} = sat_{what}({x})")
-        self.op(f"srai {tmp}, {tmp}, {32 - bits}")
-        self.op(f"beq {tmp}, {x}, {done}")
-        self.op(f"srai {x}, {x}, 31", "-1 below, 0 above the range")
-        self.op(f"li {tmp}, NFU_SOFT_{name}_MAX")
-        self.op(f"xor {x}, {x}, {tmp}", "~MAX = MIN, or MAX")
+        self.ins(f"slli {tmp}, {x}, {32 - bits}", f"{x} = sat_{what}({x})")
+        self.ins(f"srai {tmp}, {tmp}, {32 - bits}")
+        self.ins(f"beq {tmp}, {x}, {done}")
+        self.ins(f"srai {x}, {x}, 31", "-1 below, 0 above the range")
+        self.ins(f"li {tmp}, NFU_SOFT_{name}_MAX")
+        self.ins(f"xor {x}, {x}, {tmp}", "~MAX = MIN, or MAX")
         self.label(done)
 
     def sat_unsigned(self, x: str, what: str, tmp: str) -> None:
@@ -327,109 +313,109 @@ class _Library:
         if self.bits[what] == 32:
             return
         done = self.fresh("sat")
-        self.op(f"li {tmp}, NFU_SOFT_{what.upper()}_MAX", f"{x} = sat_{what}({x})")
-        self.op(f"bleu {x}, {tmp}, {done}")
-        self.op(f"mv {x}, {tmp}")
+        self.ins(f"li {tmp}, NFU_SOFT_{what.upper()}_MAX", f"{x} = sat_{what}({x})")
+        self.ins(f"bleu {x}, {tmp}, {done}")
+        self.ins(f"mv {x}, {tmp}")
         self.label(done)
 
     def min_signed(self, x: str, y: str) -> None:
         done = self.fresh("min")
-        self.op(f"ble {x}, {y}, {done}", f"{x} = min({x}, {y})")
-        self.op(f"mv {x}, {y}")
+        self.ins(f"ble {x}, {y}, {done}", f"{x} = min({x}, {y})")
+        self.ins(f"mv {x}, {y}")
         self.label(done)
 
     def array_span(self, start: str, end: str, count: str, array: str, what: str) -> None:
         """start = &nfu_soft_<array>[start], end = start + 4 * count (both overwritten)."""
         self.element_pointer(start, start, array, "t0")
-        self.op(f"slli {end}, {count}, 2")
-        self.op(f"add {end}, {end}, {start}", f"{end} = &{array}[{what}]")
+        self.ins(f"slli {end}, {count}, 2")
+        self.ins(f"add {end}, {end}, {start}", f"{end} = &{array}[{what}]")
 
     def row_pointer(self, reg: str, array: str, tmp: str) -> None:
         """reg = &nfu_soft_<array>[reg][0] (reg holds a synapse row)."""
-        self.op(f"slli {reg}, {reg}, NFU_SOFT_ROW_SHIFT")
-        self.op(f"la {tmp}, {PREFIX}{array}")
-        self.op(f"add {reg}, {reg}, {tmp}", f"{reg} = &{array}[row][0]")
+        self.ins(f"slli {reg}, {reg}, NFU_SOFT_ROW_SHIFT")
+        self.ins(f"la {tmp}, {PREFIX}{array}")
+        self.ins(f"add {reg}, {reg}, {tmp}", f"{reg} = &{array}[row][0]")
 
     def element_pointer(self, dest: str, index: str, array: str, tmp: str) -> None:
         """dest = &nfu_soft_<array>[index] (``index`` is overwritten)."""
-        self.op(f"slli {index}, {index}, 2")
-        self.op(f"la {tmp}, {PREFIX}{array}")
-        self.op(f"add {dest}, {index}, {tmp}", f"{dest} = &{array}[...]")
+        self.ins(f"slli {index}, {index}, 2")
+        self.ins(f"la {tmp}, {PREFIX}{array}")
+        self.ins(f"add {dest}, {index}, {tmp}", f"{dest} = &{array}[...]")
 
     # ---- 64-bit pairs (lo, hi), for configurations whose intermediates exceed int32 -----------
     def pair_sum(self, lo: str, hi: str, a: str, b: str, tmp: str) -> None:
         """(lo, hi) = a + b, both int32 (lo must differ from a)."""
-        self.op(f"srai {hi}, {a}, 31", f"({lo}, {hi}) = {a} + {b} (64-bit)")
-        self.op(f"srai {tmp}, {b}, 31")
-        self.op(f"add {hi}, {hi}, {tmp}")
-        self.op(f"add {lo}, {a}, {b}")
-        self.op(f"sltu {tmp}, {lo}, {a}", "carry")
-        self.op(f"add {hi}, {hi}, {tmp}")
+        self.ins(f"srai {hi}, {a}, 31", f"({lo}, {hi}) = {a} + {b} (64-bit)")
+        self.ins(f"srai {tmp}, {b}, 31")
+        self.ins(f"add {hi}, {hi}, {tmp}")
+        self.ins(f"add {lo}, {a}, {b}")
+        self.ins(f"sltu {tmp}, {lo}, {a}", "carry")
+        self.ins(f"add {hi}, {hi}, {tmp}")
 
     def pair_difference(self, lo: str, hi: str, a: str, b: str, tmp: str) -> None:
         """(lo, hi) = a - b, both int32."""
-        self.op(f"srai {hi}, {a}, 31", f"({lo}, {hi}) = {a} - {b} (64-bit)")
-        self.op(f"srai {tmp}, {b}, 31")
-        self.op(f"sub {hi}, {hi}, {tmp}")
-        self.op(f"sltu {tmp}, {a}, {b}", "borrow")
-        self.op(f"sub {hi}, {hi}, {tmp}")
-        self.op(f"sub {lo}, {a}, {b}")
+        self.ins(f"srai {hi}, {a}, 31", f"({lo}, {hi}) = {a} - {b} (64-bit)")
+        self.ins(f"srai {tmp}, {b}, 31")
+        self.ins(f"sub {hi}, {hi}, {tmp}")
+        self.ins(f"sltu {tmp}, {a}, {b}", "borrow")
+        self.ins(f"sub {hi}, {hi}, {tmp}")
+        self.ins(f"sub {lo}, {a}, {b}")
 
     def pair_add(self, lo: str, hi: str, b: str, tmp: str) -> None:
         """(lo, hi) += b, an int32 (b must differ from lo)."""
-        self.op(f"add {lo}, {lo}, {b}", f"({lo}, {hi}) += {b}")
-        self.op(f"sltu {tmp}, {lo}, {b}", "carry")
-        self.op(f"add {hi}, {hi}, {tmp}")
-        self.op(f"srai {tmp}, {b}, 31")
-        self.op(f"add {hi}, {hi}, {tmp}")
+        self.ins(f"add {lo}, {lo}, {b}", f"({lo}, {hi}) += {b}")
+        self.ins(f"sltu {tmp}, {lo}, {b}", "carry")
+        self.ins(f"add {hi}, {hi}, {tmp}")
+        self.ins(f"srai {tmp}, {b}, 31")
+        self.ins(f"add {hi}, {hi}, {tmp}")
 
     def pair_add_pair(self, lo: str, hi: str, blo: str, bhi: str, tmp: str) -> None:
-        self.op(f"add {lo}, {lo}, {blo}", f"({lo}, {hi}) += ({blo}, {bhi})")
-        self.op(f"sltu {tmp}, {lo}, {blo}", "carry")
-        self.op(f"add {hi}, {hi}, {bhi}")
-        self.op(f"add {hi}, {hi}, {tmp}")
+        self.ins(f"add {lo}, {lo}, {blo}", f"({lo}, {hi}) += ({blo}, {bhi})")
+        self.ins(f"sltu {tmp}, {lo}, {blo}", "carry")
+        self.ins(f"add {hi}, {hi}, {bhi}")
+        self.ins(f"add {hi}, {hi}, {tmp}")
 
     def pair_sub_pair(self, lo: str, hi: str, blo: str, bhi: str, tmp: str) -> None:
-        self.op(f"sltu {tmp}, {lo}, {blo}", f"({lo}, {hi}) -= ({blo}, {bhi}): borrow")
-        self.op(f"sub {lo}, {lo}, {blo}")
-        self.op(f"sub {hi}, {hi}, {bhi}")
-        self.op(f"sub {hi}, {hi}, {tmp}")
+        self.ins(f"sltu {tmp}, {lo}, {blo}", f"({lo}, {hi}) -= ({blo}, {bhi}): borrow")
+        self.ins(f"sub {lo}, {lo}, {blo}")
+        self.ins(f"sub {hi}, {hi}, {bhi}")
+        self.ins(f"sub {hi}, {hi}, {tmp}")
 
     def pair_shift(self, lo: str, hi: str, k: str, tmp: str) -> None:
         """(lo, hi) >>= k, arithmetic, k in 1..31 (the caller branches around k = 0)."""
-        self.op(f"srl {lo}, {lo}, {k}", f"({lo}, {hi}) >>= {k}")
-        self.op(f"neg {tmp}, {k}", "32 - k (shift amounts are mod 32)")
-        self.op(f"sll {tmp}, {hi}, {tmp}")
-        self.op(f"or {lo}, {lo}, {tmp}")
-        self.op(f"sra {hi}, {hi}, {k}")
+        self.ins(f"srl {lo}, {lo}, {k}", f"({lo}, {hi}) >>= {k}")
+        self.ins(f"neg {tmp}, {k}", "32 - k (shift amounts are mod 32)")
+        self.ins(f"sll {tmp}, {hi}, {tmp}")
+        self.ins(f"or {lo}, {lo}, {tmp}")
+        self.ins(f"sra {hi}, {hi}, {k}")
 
     def pair_rshr(self, lo: str, hi: str, k: str, ta: str, tb: str) -> None:
         """(lo, hi) = rshr((lo, hi), k), k in 0..31: shift, then add bit k-1 of the input."""
         done = self.fresh("rshr")
-        self.op(f"beqz {k}, {done}", f"({lo}, {hi}) = rshr(({lo}, {hi}), {k})")
-        self.op(f"addi {ta}, {k}, -1")
-        self.op(f"srl {ta}, {lo}, {ta}")
-        self.op(f"andi {ta}, {ta}, 1", "rounding bit k-1")
+        self.ins(f"beqz {k}, {done}", f"({lo}, {hi}) = rshr(({lo}, {hi}), {k})")
+        self.ins(f"addi {ta}, {k}, -1")
+        self.ins(f"srl {ta}, {lo}, {ta}")
+        self.ins(f"andi {ta}, {ta}, 1", "rounding bit k-1")
         self.pair_shift(lo, hi, k, tb)
-        self.op(f"add {lo}, {lo}, {ta}")
-        self.op(f"sltu {ta}, {lo}, {ta}", "carry")
-        self.op(f"add {hi}, {hi}, {ta}")
+        self.ins(f"add {lo}, {lo}, {ta}")
+        self.ins(f"sltu {ta}, {lo}, {ta}", "carry")
+        self.ins(f"add {hi}, {hi}, {ta}")
         self.label(done)
 
     def pair_leak(self, lo: str, hi: str, k: str, ta: str, tb: str, qa: str, qb: str) -> None:
         """(lo, hi) = leak((lo, hi), k) = y - (y >> k), y = x - (x > 0), k in 0..31."""
-        self.op(f"seqz {ta}, {hi}", f"({lo}, {hi}) = leak(({lo}, {hi}), {k}): x > 0?")
-        self.op(f"snez {tb}, {lo}")
-        self.op(f"and {ta}, {ta}, {tb}")
-        self.op(f"sgtz {tb}, {hi}")
-        self.op(f"or {ta}, {ta}, {tb}")
-        self.op(f"sltu {tb}, {lo}, {ta}", "y = x - (x > 0)")
-        self.op(f"sub {lo}, {lo}, {ta}")
-        self.op(f"sub {hi}, {hi}, {tb}")
-        self.op(f"mv {qa}, {lo}", f"q = y >> {k}")
-        self.op(f"mv {qb}, {hi}")
+        self.ins(f"seqz {ta}, {hi}", f"({lo}, {hi}) = leak(({lo}, {hi}), {k}): x > 0?")
+        self.ins(f"snez {tb}, {lo}")
+        self.ins(f"and {ta}, {ta}, {tb}")
+        self.ins(f"sgtz {tb}, {hi}")
+        self.ins(f"or {ta}, {ta}, {tb}")
+        self.ins(f"sltu {tb}, {lo}, {ta}", "y = x - (x > 0)")
+        self.ins(f"sub {lo}, {lo}, {ta}")
+        self.ins(f"sub {hi}, {hi}, {tb}")
+        self.ins(f"mv {qa}, {lo}", f"q = y >> {k}")
+        self.ins(f"mv {qb}, {hi}")
         done = self.fresh("leak")
-        self.op(f"beqz {k}, {done}")
+        self.ins(f"beqz {k}, {done}")
         self.pair_shift(qa, qb, k, ta)
         self.label(done)
         self.pair_sub_pair(lo, hi, qa, qb, ta)
@@ -439,14 +425,14 @@ class _Library:
         of hi picks MIN or MAX."""
         wide, done = self.fresh("wide"), self.fresh("sat")
         name = what.upper()
-        self.op(f"srai {tmp}, {lo}, 31", f"{lo} = sat_{what}(({lo}, {hi}))")
-        self.op(f"bne {tmp}, {hi}, {wide}", "beyond int32")
+        self.ins(f"srai {tmp}, {lo}, 31", f"{lo} = sat_{what}(({lo}, {hi}))")
+        self.ins(f"bne {tmp}, {hi}, {wide}", "beyond int32")
         self.sat(lo, what, tmp)
-        self.op(f"j {done}")
+        self.ins(f"j {done}")
         self.label(wide)
-        self.op(f"li {lo}, NFU_SOFT_{name}_MAX")
-        self.op(f"bgez {hi}, {done}")
-        self.op(f"li {lo}, NFU_SOFT_{name}_MIN")
+        self.ins(f"li {lo}, NFU_SOFT_{name}_MAX")
+        self.ins(f"bgez {hi}, {done}")
+        self.ins(f"li {lo}, NFU_SOFT_{name}_MIN")
         self.label(done)
 
     # ---- shared rules: span and layer (reference.span, reference.layer) ---------------------
@@ -454,22 +440,22 @@ class _Library:
         """a2 = n = min(a1, limit, neurons - a0), 0 if a0 >= neurons; RANGE if n < a1.
         a7 = &nfu_soft_cfg; clobbers t0, t1."""
         flagged, clipped = self.fresh("spanok"), self.fresh("clip")
-        self.op("la a7, nfu_soft_cfg")
-        self.op("li a2, 0", "n = 0 when the base is beyond memory")
-        self.op("li t0, NFU_SOFT_NEURONS")
-        self.op(f"bgeu a0, t0, {clipped}")
-        self.op("sub t0, t0, a0", "neurons - base")
-        self.op("mv a2, a1", "n = count")
+        self.ins("la a7, nfu_soft_cfg")
+        self.ins("li a2, 0", "n = 0 when the base is beyond memory")
+        self.ins("li t0, NFU_SOFT_NEURONS")
+        self.ins(f"bgeu a0, t0, {clipped}")
+        self.ins("sub t0, t0, a0", "neurons - base")
+        self.ins("mv a2, a1", "n = count")
         if limit is not None:
-            self.op(f"li t1, {limit}")
+            self.ins(f"li t1, {limit}")
             skip = self.fresh("limit")
-            self.op(f"bleu a2, t1, {skip}", f"at most {limit}")
-            self.op("mv a2, t1")
+            self.ins(f"bleu a2, t1, {skip}", f"at most {limit}")
+            self.ins("mv a2, t1")
             self.label(skip)
-        self.op(f"bleu a2, t0, {clipped}")
-        self.op("mv a2, t0")
+        self.ins(f"bleu a2, t0, {clipped}")
+        self.ins("mv a2, t0")
         self.label(clipped)
-        self.op(f"beq a2, a1, {flagged}", "RANGE if n < count")
+        self.ins(f"beq a2, a1, {flagged}", "RANGE if n < count")
         self.flag("RANGE", "a7", "t0")
         self.label(flagged)
 
@@ -483,60 +469,60 @@ class _Library:
                  "clobbers t0-t3.")
         valid, done, flag = (self.fresh(s) for s in ("valid", "layer", "clipped"))
         self.label(".Lnfu_soft_layer")
-        self.op("la a7, nfu_soft_cfg")
-        self.op("li t0, NFU_SOFT_LAYERS")
-        self.op(f"bltu a0, t0, {valid}")
+        self.ins("la a7, nfu_soft_cfg")
+        self.ins("li t0, NFU_SOFT_LAYERS")
+        self.ins(f"bltu a0, t0, {valid}")
         self.flag("LAYER", "a7", "t0")
-        self.op("li a2, 0", "an invalid layer processes nothing")
-        self.op("li a4, 0")
-        self.op("jr t6")
+        self.ins("li a2, 0", "an invalid layer processes nothing")
+        self.ins("li a4, 0")
+        self.ins("jr t6")
         self.label(valid)
-        self.op("slli t0, a0, NFU_SOFT_LAYER_SHIFT")
-        self.op("add t0, t0, a7")
-        self.op("lw a1, NFU_SOFT_L_PRE_BASE(t0)")
-        self.op("lw t1, NFU_SOFT_L_PRE_COUNT(t0)")
-        self.op("lw a3, NFU_SOFT_L_POST_BASE(t0)")
-        self.op("lw t2, NFU_SOFT_L_POST_COUNT(t0)")
-        self.op("lw a5, NFU_SOFT_L_W_BASE(t0)")
-        self.op("li a2, NFU_SOFT_MASK_BITS",
+        self.ins("slli t0, a0, NFU_SOFT_LAYER_SHIFT")
+        self.ins("add t0, t0, a7")
+        self.ins("lw a1, NFU_SOFT_L_PRE_BASE(t0)")
+        self.ins("lw t1, NFU_SOFT_L_PRE_COUNT(t0)")
+        self.ins("lw a3, NFU_SOFT_L_POST_BASE(t0)")
+        self.ins("lw t2, NFU_SOFT_L_POST_COUNT(t0)")
+        self.ins("lw a5, NFU_SOFT_L_W_BASE(t0)")
+        self.ins("li a2, NFU_SOFT_MASK_BITS",
                 "pre = max(0, min(PRE_COUNT, 32, neurons - PRE_BASE, syn_rows - W_BASE))")
         self.min_signed("a2", "t1")
-        self.op("li t3, NFU_SOFT_NEURONS")
-        self.op("sub t3, t3, a1")
+        self.ins("li t3, NFU_SOFT_NEURONS")
+        self.ins("sub t3, t3, a1")
         self.min_signed("a2", "t3")
-        self.op("li t3, NFU_SOFT_SYN_ROWS")
-        self.op("sub t3, t3, a5")
+        self.ins("li t3, NFU_SOFT_SYN_ROWS")
+        self.ins("sub t3, t3, a5")
         self.min_signed("a2", "t3")
         self.max_zero("a2")
-        self.op("li a4, NFU_SOFT_SYN_COLS",
+        self.ins("li a4, NFU_SOFT_SYN_COLS",
                 "post = max(0, min(POST_COUNT, syn_cols, neurons - POST_BASE))")
         self.min_signed("a4", "t2")
-        self.op("li t3, NFU_SOFT_NEURONS")
-        self.op("sub t3, t3, a3")
+        self.ins("li t3, NFU_SOFT_NEURONS")
+        self.ins("sub t3, t3, a3")
         self.min_signed("a4", "t3")
         self.max_zero("a4")
-        self.op(f"bne a2, t1, {flag}", "RANGE if either was clipped")
-        self.op(f"beq a4, t2, {done}")
+        self.ins(f"bne a2, t1, {flag}", "RANGE if either was clipped")
+        self.ins(f"beq a4, t2, {done}")
         self.label(flag)
         self.flag("RANGE", "a7", "t0")
         self.label(done)
-        self.op("jr t6")
+        self.ins("jr t6")
 
     def max_zero(self, x: str) -> None:
         done = self.fresh("pos")
-        self.op(f"bgez {x}, {done}", f"{x} = max(0, {x})")
-        self.op(f"li {x}, 0")
+        self.ins(f"bgez {x}, {done}", f"{x} = max(0, {x})")
+        self.ins(f"li {x}, 0")
         self.label(done)
 
     def range_tails(self) -> None:
         """Shared ends of the field accesses beyond memory: RANGE, and rd = 0 for a read."""
         self.blank()
         self.label(".Lnfu_soft_range_zero", "index beyond memory: RANGE, rd = 0")
-        self.op("li a0, 0")
+        self.ins("li a0, 0")
         self.label(".Lnfu_soft_range", "index beyond memory: RANGE, nothing changes")
-        self.op("la t0, nfu_soft_cfg")
+        self.ins("la t0, nfu_soft_cfg")
         self.flag("RANGE", "t0", "t1")
-        self.op("ret")
+        self.ins("ret")
 
     # ---- nfu.tick (reference.tick) ------------------------------------------------------
     def tick_narrow(self) -> bool:
@@ -564,22 +550,22 @@ class _Library:
                    "Arithmetic: V' in 64-bit pairs (this configuration's ranges need it)."))
         done = self.fresh("tick_done")
         self.span(MASK_BITS)
-        self.op("mv a5, a2", "a5 = neurons left")
-        self.op("add a6, a0, a2", "a6 = &v[first + n - 1]")
-        self.op("addi a6, a6, -1")
+        self.ins("mv a5, a2", "a5 = neurons left")
+        self.ins("add a6, a0, a2", "a6 = &v[first + n - 1]")
+        self.ins("addi a6, a6, -1")
         self.element_pointer("a6", "a6", "v", "t0")
-        self.op("li a0, 0", "mask")
-        self.op(f"beqz a5, {done}")
+        self.ins("li a0, 0", "mask")
+        self.ins(f"beqz a5, {done}")
         loop, fire, nxt = self.fresh("tick_loop"), self.fresh("tick_fire"), self.fresh("tick_next")
         half = None
         if narrow:
-            self.op(f"lw a1, {self.reg('K_I')}(a7)", "loop invariants")
-            self.op(f"lw a2, {self.reg('K_V')}(a7)")
-            self.op(f"lw a3, {self.reg('V_REST')}(a7)")
-            self.op(f"lw a4, {self.reg('K_IV')}(a7)")
-            self.op(f"lw t1, {self.reg('V_TH')}(a7)")
-            self.op(f"lw t2, {self.reg('K_TR')}(a7)")
-            self.op(f"lw t3, {self.reg('K_DEC')}(a7)")
+            self.ins(f"lw a1, {self.reg('K_I')}(a7)", "loop invariants")
+            self.ins(f"lw a2, {self.reg('K_V')}(a7)")
+            self.ins(f"lw a3, {self.reg('V_REST')}(a7)")
+            self.ins(f"lw a4, {self.reg('K_IV')}(a7)")
+            self.ins(f"lw t1, {self.reg('V_TH')}(a7)")
+            self.ins(f"lw t2, {self.reg('K_TR')}(a7)")
+            self.ins(f"lw t3, {self.reg('K_DEC')}(a7)")
             if self.tick_half():
                 half = "t0"
                 self.half("t0", "a4")
@@ -589,105 +575,105 @@ class _Library:
             self.label(loop)
             self.tick_membrane_wide()
         ad = None if narrow else "a4"
-        self.op("slli a0, a0, 1")
-        self.op(f"bge t4, t1, {fire}", "V' >= V_TH: spike")
-        self.op(f"sw t4, {self.neuron('v', 'a6', 'v', ad)}", "no spike: V = V'")
-        self.op(f"sw zero, {self.neuron('spk', 'a6', 'v', ad)}", "spk = 0")
-        self.op(f"lw t4, {self.neuron('tr', 'a6', 'v', ad)}", "tr = leak(tr, K_TR)")
-        self.op(f"lw t6, {self.neuron('dec', 'a6', 'v', ad)}", "dec = leak(dec, K_DEC)")
+        self.ins("slli a0, a0, 1")
+        self.ins(f"bge t4, t1, {fire}", "V' >= V_TH: spike")
+        self.ins(f"sw t4, {self.neuron('v', 'a6', 'v', ad)}", "no spike: V = V'")
+        self.ins(f"sw zero, {self.neuron('spk', 'a6', 'v', ad)}", "spk = 0")
+        self.ins(f"lw t4, {self.neuron('tr', 'a6', 'v', ad)}", "tr = leak(tr, K_TR)")
+        self.ins(f"lw t6, {self.neuron('dec', 'a6', 'v', ad)}", "dec = leak(dec, K_DEC)")
         self.leak("t4", "t2", "t5", signed=False)
-        self.op(f"sw t4, {self.neuron('tr', 'a6', 'v', ad)}")
+        self.ins(f"sw t4, {self.neuron('tr', 'a6', 'v', ad)}")
         self.leak("t6", "t3", "t5", signed=False)
-        self.op(f"sw t6, {self.neuron('dec', 'a6', 'v', ad)}")
+        self.ins(f"sw t6, {self.neuron('dec', 'a6', 'v', ad)}")
         self.label(nxt)
-        self.op("addi a6, a6, -4")
-        self.op("addi a5, a5, -1")
-        self.op(f"bnez a5, {loop}")
+        self.ins("addi a6, a6, -4")
+        self.ins("addi a5, a5, -1")
+        self.ins(f"bnez a5, {loop}")
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
         self.tick_fire(fire, nxt, ad)
 
     def tick_membrane_narrow(self, half: str | None) -> None:
         """t4 = V' of the neuron a6 points at, I stored (32-bit; invariants in a1-a4, t0)."""
-        self.op(f"lw t4, {self.neuron('i', 'a6', 'v')}", "I' = leak(I, K_I)")
-        self.op(f"lw t6, {self.neuron('v', 'a6', 'v')}")
+        self.ins(f"lw t4, {self.neuron('i', 'a6', 'v')}", "I' = leak(I, K_I)")
+        self.ins(f"lw t6, {self.neuron('v', 'a6', 'v')}")
         self.leak("t4", "a1", "t5")
-        self.op(f"sw t4, {self.neuron('i', 'a6', 'v')}")
-        self.op(f"lw t5, {self.neuron('bias', 'a6', 'v')}", "r = rshr(I' + bias, K_IV)")
-        self.op("sub t6, t6, a3", "V - V_REST")
-        self.op("add t4, t4, t5")
+        self.ins(f"sw t4, {self.neuron('i', 'a6', 'v')}")
+        self.ins(f"lw t5, {self.neuron('bias', 'a6', 'v')}", "r = rshr(I' + bias, K_IV)")
+        self.ins("sub t6, t6, a3", "V - V_REST")
+        self.ins("add t4, t4, t5")
         self.rshr("t4", "a4", "t5", half)
         self.leak("t6", "a2", "t5")
-        self.op("add t6, t6, a3", "V_REST + leak(V - V_REST, K_V)")
-        self.op("add t4, t4, t6", "V' = sat_v(...)")
+        self.ins("add t6, t6, a3", "V_REST + leak(V - V_REST, K_V)")
+        self.ins("add t4, t4, t6", "V' = sat_v(...)")
         self.sat("t4", "v", "t5")
 
     def tick_membrane_wide(self) -> None:
         """t4 = V' of the neuron a6 points at, I stored, t1 = V_TH, t2 = K_TR, t3 = K_DEC
         (64-bit pairs; a4 is the far-field address scratch)."""
         ad = "a4"
-        self.op(f"lw t4, {self.neuron('i', 'a6', 'v', ad)}", "I' = leak(I, K_I)")
-        self.op(f"lw t0, {self.reg('K_I')}(a7)")
+        self.ins(f"lw t4, {self.neuron('i', 'a6', 'v', ad)}", "I' = leak(I, K_I)")
+        self.ins(f"lw t0, {self.reg('K_I')}(a7)")
         self.leak("t4", "t0", "t5")
-        self.op(f"sw t4, {self.neuron('i', 'a6', 'v', ad)}")
-        self.op(f"lw t6, {self.neuron('bias', 'a6', 'v', ad)}", "s = I' + bias (t1, t5)")
+        self.ins(f"sw t4, {self.neuron('i', 'a6', 'v', ad)}")
+        self.ins(f"lw t6, {self.neuron('bias', 'a6', 'v', ad)}", "s = I' + bias (t1, t5)")
         self.pair_sum("t1", "t5", "t4", "t6", "t2")
-        self.op(f"lw t0, {self.reg('K_IV')}(a7)", "r = rshr(s, K_IV)")
+        self.ins(f"lw t0, {self.reg('K_IV')}(a7)", "r = rshr(s, K_IV)")
         self.pair_rshr("t1", "t5", "t0", "t2", "t3")
-        self.op(f"lw a1, {self.neuron('v', 'a6', 'v', ad)}", "d = V - V_REST (a2, a3)")
-        self.op(f"lw t6, {self.reg('V_REST')}(a7)")
+        self.ins(f"lw a1, {self.neuron('v', 'a6', 'v', ad)}", "d = V - V_REST (a2, a3)")
+        self.ins(f"lw t6, {self.reg('V_REST')}(a7)")
         self.pair_difference("a2", "a3", "a1", "t6", "t2")
-        self.op(f"lw t0, {self.reg('K_V')}(a7)")
+        self.ins(f"lw t0, {self.reg('K_V')}(a7)")
         self.pair_leak("a2", "a3", "t0", "t2", "t3", "t4", "a1")
-        self.op("add a2, a2, t6", "V_REST + leak(d, K_V): an int32")
+        self.ins("add a2, a2, t6", "V_REST + leak(d, K_V): an int32")
         self.pair_add("t1", "t5", "a2", "t2")
         self.pair_sat("t1", "t5", "v", "t2")
-        self.op("mv t4, t1", "t4 = V'")
-        self.op(f"lw t1, {self.reg('V_TH')}(a7)")
-        self.op(f"lw t2, {self.reg('K_TR')}(a7)")
-        self.op(f"lw t3, {self.reg('K_DEC')}(a7)")
+        self.ins("mv t4, t1", "t4 = V'")
+        self.ins(f"lw t1, {self.reg('V_TH')}(a7)")
+        self.ins(f"lw t2, {self.reg('K_TR')}(a7)")
+        self.ins(f"lw t3, {self.reg('K_DEC')}(a7)")
 
     def tick_fire(self, fire: str, nxt: str, ad: str | None) -> None:
         """The spiking neuron's reset, trace and count increments (t4 = V', t1 = V_TH)."""
         reset, keep = self.fresh("tick_reset"), self.fresh("tick_keep")
         self.label(fire, "spike")
-        self.op("ori a0, a0, 1")
-        self.op("li t5, 1")
-        self.op(f"sw t5, {self.neuron('spk', 'a6', 'v', ad)}", "spk = 1")
-        self.op(f"lw t5, {self.reg('RESET_MODE')}(a7)")
-        self.op(f"lw t6, {self.reg('V_RESET')}(a7)")
-        self.op(f"beqz t5, {reset}", "RESET_MODE 0: V = V_RESET")
-        self.op("sub t4, t4, t1", "1: V_RESET + (V' - V_TH), at most V_MAX:")
-        self.op("li t5, NFU_SOFT_V_MAX", "overshoot and room are unsigned, < 2^v_bits")
-        self.op("sub t5, t5, t6", "room = V_MAX - V_RESET")
-        self.op(f"bleu t4, t5, {keep}")
-        self.op("mv t4, t5")
+        self.ins("ori a0, a0, 1")
+        self.ins("li t5, 1")
+        self.ins(f"sw t5, {self.neuron('spk', 'a6', 'v', ad)}", "spk = 1")
+        self.ins(f"lw t5, {self.reg('RESET_MODE')}(a7)")
+        self.ins(f"lw t6, {self.reg('V_RESET')}(a7)")
+        self.ins(f"beqz t5, {reset}", "RESET_MODE 0: V = V_RESET")
+        self.ins("sub t4, t4, t1", "1: V_RESET + (V' - V_TH), at most V_MAX:")
+        self.ins("li t5, NFU_SOFT_V_MAX", "overshoot and room are unsigned, < 2^v_bits")
+        self.ins("sub t5, t5, t6", "room = V_MAX - V_RESET")
+        self.ins(f"bleu t4, t5, {keep}")
+        self.ins("mv t4, t5")
         self.label(keep)
-        self.op("add t6, t6, t4")
+        self.ins("add t6, t6, t4")
         self.label(reset)
-        self.op(f"sw t6, {self.neuron('v', 'a6', 'v', ad)}")
+        self.ins(f"sw t6, {self.neuron('v', 'a6', 'v', ad)}")
         for field, k, amp in (("tr", "t2", "A_TR"), ("dec", "t3", "A_DEC")):
-            self.op(f"lw t4, {self.neuron(field, 'a6', 'v', ad)}",
+            self.ins(f"lw t4, {self.neuron(field, 'a6', 'v', ad)}",
                     f"{field} = sat_{field}(leak({field}) + {amp})")
-            self.op(f"lw t6, {self.reg(amp)}(a7)")
+            self.ins(f"lw t6, {self.reg(amp)}(a7)")
             self.leak("t4", k, "t5", signed=False)
-            self.op("add t4, t4, t6")
+            self.ins("add t4, t4, t6")
             if self.bits[field] == 32:
                 ok = self.fresh("nocarry")
-                self.op(f"bgeu t4, t6, {ok}", "a carry saturates")
-                self.op("li t4, -1")
+                self.ins(f"bgeu t4, t6, {ok}", "a carry saturates")
+                self.ins("li t4, -1")
                 self.label(ok)
             else:
                 self.sat_unsigned("t4", field, "t5")
-            self.op(f"sw t4, {self.neuron(field, 'a6', 'v', ad)}")
+            self.ins(f"sw t4, {self.neuron(field, 'a6', 'v', ad)}")
         full = self.fresh("cnt_full")
-        self.op(f"lw t4, {self.neuron('cnt', 'a6', 'v', ad)}", "cnt = sat_cnt(cnt + 1)")
-        self.op("li t5, NFU_SOFT_CNT_MAX")
-        self.op(f"beq t4, t5, {full}")
-        self.op("addi t4, t4, 1")
-        self.op(f"sw t4, {self.neuron('cnt', 'a6', 'v', ad)}")
+        self.ins(f"lw t4, {self.neuron('cnt', 'a6', 'v', ad)}", "cnt = sat_cnt(cnt + 1)")
+        self.ins("li t5, NFU_SOFT_CNT_MAX")
+        self.ins(f"beq t4, t5, {full}")
+        self.ins("addi t4, t4, 1")
+        self.ins(f"sw t4, {self.neuron('cnt', 'a6', 'v', ad)}")
         self.label(full)
-        self.op(f"j {nxt}")
+        self.ins(f"j {nxt}")
 
     # ---- nfu.prop (reference.prop) ------------------------------------------------------
     def prop_narrow(self) -> bool:
@@ -706,16 +692,16 @@ class _Library:
             """ + ("The sums fit an int32: rows are added into I, then I is saturated."
                    if narrow else "Sums in 64-bit pairs, one post neuron at a time."))
         done = self.fresh("prop_done")
-        self.op("mv a6, a1", "a6 = mask")
-        self.op("jal t6, .Lnfu_soft_layer")
-        self.op(f"beqz a2, {done}")
-        self.op(f"beqz a4, {done}")
-        self.op("li t0, 32", "m = mask & (2^pre - 1), pre in 1..32")
-        self.op("sub t0, t0, a2")
-        self.op("li t1, -1")
-        self.op("srl t1, t1, t0")
-        self.op("and a6, a6, t1")
-        self.op(f"beqz a6, {done}", "no spike: nothing changes")
+        self.ins("mv a6, a1", "a6 = mask")
+        self.ins("jal t6, .Lnfu_soft_layer")
+        self.ins(f"beqz a2, {done}")
+        self.ins(f"beqz a4, {done}")
+        self.ins("li t0, 32", "m = mask & (2^pre - 1), pre in 1..32")
+        self.ins("sub t0, t0, a2")
+        self.ins("li t1, -1")
+        self.ins("srl t1, t1, t0")
+        self.ins("and a6, a6, t1")
+        self.ins(f"beqz a6, {done}", "no spike: nothing changes")
         self.array_span("a3", "a4", "a4", "i", "POST_BASE + post")
         self.row_pointer("a5", "w", "t0")
         if narrow:
@@ -723,56 +709,56 @@ class _Library:
         else:
             self.prop_columns()
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
 
     def prop_rows(self, done: str) -> None:
         bit, row, nxt, sat = (self.fresh(s) for s in ("prop_bit", "prop_row", "prop_next",
                                                       "prop_sat"))
         self.label(bit, "for each pre neuron i (mask bit 0 = row a5)")
-        self.op("andi t0, a6, 1")
-        self.op(f"beqz t0, {nxt}")
-        self.op("mv t1, a3")
-        self.op("mv t2, a5")
+        self.ins("andi t0, a6, 1")
+        self.ins(f"beqz t0, {nxt}")
+        self.ins("mv t1, a3")
+        self.ins("mv t2, a5")
         self.label(row, "I[POST_BASE + j] += w[row, j] (exact: the sums fit)")
-        self.op("lw t4, 0(t2)")
-        self.op("lw t3, 0(t1)")
-        self.op("addi t2, t2, 4")
-        self.op("add t3, t3, t4")
-        self.op("sw t3, 0(t1)")
-        self.op("addi t1, t1, 4")
-        self.op(f"bne t1, a4, {row}")
+        self.ins("lw t4, 0(t2)")
+        self.ins("lw t3, 0(t1)")
+        self.ins("addi t2, t2, 4")
+        self.ins("add t3, t3, t4")
+        self.ins("sw t3, 0(t1)")
+        self.ins("addi t1, t1, 4")
+        self.ins(f"bne t1, a4, {row}")
         self.label(nxt)
-        self.op("srli a6, a6, 1")
-        self.op("addi a5, a5, NFU_SOFT_ROW_BYTES")
-        self.op(f"bnez a6, {bit}")
+        self.ins("srli a6, a6, 1")
+        self.ins("addi a5, a5, NFU_SOFT_ROW_BYTES")
+        self.ins(f"bnez a6, {bit}")
         self.label(sat, "then saturate each post current once")
-        self.op("lw t3, 0(a3)")
+        self.ins("lw t3, 0(a3)")
         self.sat("t3", "i", "t4")
-        self.op("sw t3, 0(a3)")
-        self.op("addi a3, a3, 4")
-        self.op(f"bne a3, a4, {sat}")
+        self.ins("sw t3, 0(a3)")
+        self.ins("addi a3, a3, 4")
+        self.ins(f"bne a3, a4, {sat}")
 
     def prop_columns(self) -> None:
         col, bit, skip = self.fresh("prop_col"), self.fresh("prop_bit"), self.fresh("prop_skip")
         self.label(col, "for each post neuron j: acc = I (t3, t4)")
-        self.op("lw t3, 0(a3)")
-        self.op("srai t4, t3, 31")
-        self.op("mv t5, a6", "mask bits left")
-        self.op("mv a0, a5", "&w[W_BASE][j]")
+        self.ins("lw t3, 0(a3)")
+        self.ins("srai t4, t3, 31")
+        self.ins("mv t5, a6", "mask bits left")
+        self.ins("mv a0, a5", "&w[W_BASE][j]")
         self.label(bit)
-        self.op("andi a7, t5, 1")
-        self.op(f"beqz a7, {skip}")
-        self.op("lw a7, 0(a0)")
+        self.ins("andi a7, t5, 1")
+        self.ins(f"beqz a7, {skip}")
+        self.ins("lw a7, 0(a0)")
         self.pair_add("t3", "t4", "a7", "a1")
         self.label(skip)
-        self.op("srli t5, t5, 1")
-        self.op("addi a0, a0, NFU_SOFT_ROW_BYTES")
-        self.op(f"bnez t5, {bit}")
+        self.ins("srli t5, t5, 1")
+        self.ins("addi a0, a0, NFU_SOFT_ROW_BYTES")
+        self.ins(f"bnez t5, {bit}")
         self.pair_sat("t3", "t4", "i", "a1")
-        self.op("sw t3, 0(a3)")
-        self.op("addi a3, a3, 4")
-        self.op("addi a5, a5, 4")
-        self.op(f"bne a3, a4, {col}")
+        self.ins("sw t3, 0(a3)")
+        self.ins("addi a3, a3, 4")
+        self.ins("addi a5, a5, 4")
+        self.ins(f"bne a3, a4, {col}")
 
     # ---- nfu.elig (reference.elig) ------------------------------------------------------
     def elig_bounds(self) -> tuple[int, tuple[int, int]]:
@@ -795,9 +781,9 @@ class _Library:
             """ + ("Arithmetic: 32-bit." if narrow else
                    "Arithmetic: 64-bit pairs (this configuration's ranges need it)."))
         done = self.fresh("elig_done")
-        self.op("jal t6, .Lnfu_soft_layer")
-        self.op(f"beqz a2, {done}")
-        self.op(f"beqz a4, {done}")
+        self.ins("jal t6, .Lnfu_soft_layer")
+        self.ins(f"beqz a2, {done}")
+        self.ins(f"beqz a4, {done}")
         self.array_span("a1", "a2", "a2", "tr", "PRE_BASE + pre")
         self.array_span("a3", "a4", "a4", "tr", "POST_BASE + post")
         self.row_pointer("a5", "e", "t0")
@@ -806,7 +792,7 @@ class _Library:
         else:
             self.elig_wide()
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
 
     def elig_rows(self, pot, synapse) -> None:
         """The loops of nfu.elig: ``pot()`` computes a row's potentiation term, then one of
@@ -816,89 +802,89 @@ class _Library:
                                                         "elig_row_end"))
         self.label(row, "for each pre neuron (a1 = &tr[PRE_BASE + i])")
         pot()
-        self.op(f"lw t5, {self.neuron('spk', 'a1', 'tr', 't5')}", "pre spiked?")
-        self.op("mv t4, a3", "t4 = &tr[POST_BASE + j]")
-        self.op(f"bnez t5, {dep}")
+        self.ins(f"lw t5, {self.neuron('spk', 'a1', 'tr', 't5')}", "pre spiked?")
+        self.ins("mv t4, a3", "t4 = &tr[POST_BASE + j]")
+        self.ins(f"bnez t5, {dep}")
         for label, with_dep in ((plain, False), (dep, True)):
             self.label(label, "for each post neuron" + (" (pre spiked)" if with_dep else ""))
             synapse(with_dep)
-            self.op("addi t4, t4, 4")
-            self.op("addi a5, a5, 4")
-            self.op(f"bne t4, a4, {label}")
+            self.ins("addi t4, t4, 4")
+            self.ins("addi a5, a5, 4")
+            self.ins(f"bne t4, a4, {label}")
             if not with_dep:
-                self.op(f"j {end}")
+                self.ins(f"j {end}")
         self.label(end)
-        self.op("sub t5, a4, a3", "a5 = next synapse row")
-        self.op("sub a5, a5, t5")
-        self.op("addi a5, a5, NFU_SOFT_ROW_BYTES")
-        self.op("addi a1, a1, 4")
-        self.op(f"bne a1, a2, {row}")
+        self.ins("sub t5, a4, a3", "a5 = next synapse row")
+        self.ins("sub a5, a5, t5")
+        self.ins("addi a5, a5, NFU_SOFT_ROW_BYTES")
+        self.ins("addi a1, a1, 4")
+        self.ins(f"bne a1, a2, {row}")
 
     def elig_narrow(self, half: bool) -> None:
         """32-bit: K_E in a6, A_PLUS in a0, A_MINUS in t0, E_SHIFT in a7 (its half in t1)."""
-        self.op(f"lw a6, {self.reg('K_E')}(a7)", "loop invariants")
-        self.op(f"lw a0, {self.reg('A_PLUS')}(a7)")
-        self.op(f"lw t0, {self.reg('A_MINUS')}(a7)")
-        self.op(f"lw a7, {self.reg('E_SHIFT')}(a7)")
+        self.ins(f"lw a6, {self.reg('K_E')}(a7)", "loop invariants")
+        self.ins(f"lw a0, {self.reg('A_PLUS')}(a7)")
+        self.ins(f"lw t0, {self.reg('A_MINUS')}(a7)")
+        self.ins(f"lw a7, {self.reg('E_SHIFT')}(a7)")
         h = None
         if half:
             h = "t1"
             self.half("t1", "a7")
 
         def pot():
-            self.op("lw t2, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT)")
-            self.op("mul t2, t2, a0")
+            self.ins("lw t2, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT)")
+            self.ins("mul t2, t2, a0")
             self.rshr("t2", "a7", "t5", h)
 
         def synapse(with_dep):
             skip = self.fresh("elig_nopot")
-            self.op("lw t3, 0(a5)", "e = leak(e, K_E)")
-            self.op(f"lw t6, {self.neuron('spk', 't4', 'tr', 't6')}")
+            self.ins("lw t3, 0(a5)", "e = leak(e, K_E)")
+            self.ins(f"lw t6, {self.neuron('spk', 't4', 'tr', 't6')}")
             self.leak("t3", "a6", "t5")
-            self.op(f"beqz t6, {skip}", "post spiked: + pot")
-            self.op("add t3, t3, t2")
+            self.ins(f"beqz t6, {skip}", "post spiked: + pot")
+            self.ins("add t3, t3, t2")
             self.label(skip)
             if with_dep:
-                self.op("lw t5, 0(t4)", "- rshr(A_MINUS * tr_post, E_SHIFT)")
-                self.op("mul t5, t5, t0")
+                self.ins("lw t5, 0(t4)", "- rshr(A_MINUS * tr_post, E_SHIFT)")
+                self.ins("mul t5, t5, t0")
                 self.rshr("t5", "a7", "t6", h)
-                self.op("sub t3, t3, t5")
+                self.ins("sub t3, t3, t5")
             self.sat("t3", "e", "t5")
-            self.op("sw t3, 0(a5)")
+            self.ins("sw t3, 0(a5)")
 
         self.elig_rows(pot, synapse)
 
     def elig_wide(self) -> None:
         """64-bit pairs: pot in (a0, a6), dep in (t0, t1), e in (t2, t3); registers reloaded."""
         def pot():
-            self.op("lw t5, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT) (a0, a6)")
-            self.op(f"lw t6, {self.reg('A_PLUS')}(a7)")
-            self.op("mul a0, t5, t6")
-            self.op("mulhu a6, t5, t6")
-            self.op(f"lw t5, {self.reg('E_SHIFT')}(a7)")
+            self.ins("lw t5, 0(a1)", "pot = rshr(A_PLUS * tr_pre, E_SHIFT) (a0, a6)")
+            self.ins(f"lw t6, {self.reg('A_PLUS')}(a7)")
+            self.ins("mul a0, t5, t6")
+            self.ins("mulhu a6, t5, t6")
+            self.ins(f"lw t5, {self.reg('E_SHIFT')}(a7)")
             self.pair_rshr("a0", "a6", "t5", "t6", "t2")
 
         def synapse(with_dep):
             skip = self.fresh("elig_nopot")
             if with_dep:
-                self.op("lw t5, 0(t4)", "dep = rshr(A_MINUS * tr_post, E_SHIFT) (t0, t1)")
-                self.op(f"lw t6, {self.reg('A_MINUS')}(a7)")
-                self.op("mul t0, t5, t6")
-                self.op("mulhu t1, t5, t6")
-                self.op(f"lw t5, {self.reg('E_SHIFT')}(a7)")
+                self.ins("lw t5, 0(t4)", "dep = rshr(A_MINUS * tr_post, E_SHIFT) (t0, t1)")
+                self.ins(f"lw t6, {self.reg('A_MINUS')}(a7)")
+                self.ins("mul t0, t5, t6")
+                self.ins("mulhu t1, t5, t6")
+                self.ins(f"lw t5, {self.reg('E_SHIFT')}(a7)")
                 self.pair_rshr("t0", "t1", "t5", "t6", "t2")
-            self.op("lw t2, 0(a5)", "e = leak(e, K_E) (t2, t3)")
-            self.op(f"lw t5, {self.reg('K_E')}(a7)")
+            self.ins("lw t2, 0(a5)", "e = leak(e, K_E) (t2, t3)")
+            self.ins(f"lw t5, {self.reg('K_E')}(a7)")
             self.leak("t2", "t5", "t6")
-            self.op("srai t3, t2, 31")
-            self.op(f"lw t5, {self.neuron('spk', 't4', 'tr', 't5')}")
-            self.op(f"beqz t5, {skip}", "post spiked: + pot")
+            self.ins("srai t3, t2, 31")
+            self.ins(f"lw t5, {self.neuron('spk', 't4', 'tr', 't5')}")
+            self.ins(f"beqz t5, {skip}", "post spiked: + pot")
             self.pair_add_pair("t2", "t3", "a0", "a6", "t5")
             self.label(skip)
             if with_dep:
                 self.pair_sub_pair("t2", "t3", "t0", "t1", "t5")
             self.pair_sat("t2", "t3", "e", "t5")
-            self.op("sw t2, 0(a5)")
+            self.ins("sw t2, 0(a5)")
 
         self.elig_rows(pot, synapse)
 
@@ -922,30 +908,30 @@ class _Library:
             """ + ("Arithmetic: 32-bit." if narrow else
                    "Arithmetic: 64-bit pairs (this configuration's ranges need it)."))
         done, ok = self.fresh("reward_done"), self.fresh("reward_ok")
-        self.op("mv a6, a1", "a6 = R")
-        self.op("srli t4, a0, 8", "t4 = j")
-        self.op("andi a0, a0, 0xFF", "a0 = layer")
-        self.op("jal t6, .Lnfu_soft_layer")
-        self.op("li t0, NFU_SOFT_LAYERS")
-        self.op(f"bgeu a0, t0, {done}", "no such layer: LAYER only")
-        self.op(f"bltu t4, a4, {ok}")
+        self.ins("mv a6, a1", "a6 = R")
+        self.ins("srli t4, a0, 8", "t4 = j")
+        self.ins("andi a0, a0, 0xFF", "a0 = layer")
+        self.ins("jal t6, .Lnfu_soft_layer")
+        self.ins("li t0, NFU_SOFT_LAYERS")
+        self.ins(f"bgeu a0, t0, {done}", "no such layer: LAYER only")
+        self.ins(f"bltu t4, a4, {ok}")
         self.flag("RANGE", "a7", "t0")
-        self.op("ret")
+        self.ins("ret")
         self.label(ok)
-        self.op(f"beqz a2, {done}")
+        self.ins(f"beqz a2, {done}")
         self.sat("a6", "reward", "t0", self.c.reward_bits)
-        self.op("slli a5, a5, NFU_SOFT_ROW_SHIFT", "a5 = &w[W_BASE][j], a3 = &e[W_BASE][j]")
-        self.op("slli t4, t4, 2")
-        self.op("add a5, a5, t4")
-        self.op(f"la t0, {PREFIX}e")
-        self.op("add a3, a5, t0")
-        self.op(f"la t0, {PREFIX}w")
-        self.op("add a5, a5, t0")
-        self.op("slli a2, a2, NFU_SOFT_ROW_SHIFT")
-        self.op("add a2, a2, a5", "a2 = &w[W_BASE + pre][j]")
-        self.op(f"lw t0, {self.reg('LR_SHIFT')}(a7)")
-        self.op(f"lw t2, {self.reg('W_MIN')}(a7)")
-        self.op(f"lw t3, {self.reg('W_MAX')}(a7)")
+        self.ins("slli a5, a5, NFU_SOFT_ROW_SHIFT", "a5 = &w[W_BASE][j], a3 = &e[W_BASE][j]")
+        self.ins("slli t4, t4, 2")
+        self.ins("add a5, a5, t4")
+        self.ins(f"la t0, {PREFIX}e")
+        self.ins("add a3, a5, t0")
+        self.ins(f"la t0, {PREFIX}w")
+        self.ins("add a5, a5, t0")
+        self.ins("slli a2, a2, NFU_SOFT_ROW_SHIFT")
+        self.ins("add a2, a2, a5", "a2 = &w[W_BASE + pre][j]")
+        self.ins(f"lw t0, {self.reg('LR_SHIFT')}(a7)")
+        self.ins(f"lw t2, {self.reg('W_MIN')}(a7)")
+        self.ins(f"lw t3, {self.reg('W_MAX')}(a7)")
         loop = self.fresh("reward_row")
         if narrow:
             h = None
@@ -953,44 +939,44 @@ class _Library:
                 h = "t1"
                 self.half("t1", "t0")
             self.label(loop, "for each pre row")
-            self.op("lw t4, 0(a3)")
-            self.op("lw t5, 0(a5)")
-            self.op("mul t4, t4, a6", "R * e")
+            self.ins("lw t4, 0(a3)")
+            self.ins("lw t5, 0(a5)")
+            self.ins("mul t4, t4, a6", "R * e")
             self.rshr("t4", "t0", "t6", h)
-            self.op("add t5, t5, t4")
+            self.ins("add t5, t5, t4")
             self.clamp_runtime("t5", "t2", "t3")
-            self.op("sw t5, 0(a5)")
+            self.ins("sw t5, 0(a5)")
         else:
             self.label(loop, "for each pre row")
-            self.op("lw t4, 0(a3)")
-            self.op("mul a0, t4, a6", "R * e (a0, a1)")
-            self.op("mulh a1, t4, a6")
+            self.ins("lw t4, 0(a3)")
+            self.ins("mul a0, t4, a6", "R * e (a0, a1)")
+            self.ins("mulh a1, t4, a6")
             self.pair_rshr("a0", "a1", "t0", "t4", "t5")
-            self.op("lw t5, 0(a5)")
+            self.ins("lw t5, 0(a5)")
             self.pair_add("a0", "a1", "t5", "t4")
             store, wide = self.fresh("reward_store"), self.fresh("reward_wide")
-            self.op("srai t4, a0, 31")
-            self.op(f"bne t4, a1, {wide}", "beyond int32")
+            self.ins("srai t4, a0, 31")
+            self.ins(f"bne t4, a1, {wide}", "beyond int32")
             self.clamp_runtime("a0", "t2", "t3")
-            self.op(f"j {store}")
+            self.ins(f"j {store}")
             self.label(wide)
-            self.op("mv a0, t3", "above: W_MAX")
-            self.op(f"bgez a1, {store}")
-            self.op("mv a0, t2", "below: min(W_MIN, W_MAX)")
+            self.ins("mv a0, t3", "above: W_MAX")
+            self.ins(f"bgez a1, {store}")
+            self.ins("mv a0, t2", "below: min(W_MIN, W_MAX)")
             self.min_signed("a0", "t3")
             self.label(store)
-            self.op("sw a0, 0(a5)")
-        self.op("addi a3, a3, NFU_SOFT_ROW_BYTES")
-        self.op("addi a5, a5, NFU_SOFT_ROW_BYTES")
-        self.op(f"bne a5, a2, {loop}")
+            self.ins("sw a0, 0(a5)")
+        self.ins("addi a3, a3, NFU_SOFT_ROW_BYTES")
+        self.ins("addi a5, a5, NFU_SOFT_ROW_BYTES")
+        self.ins(f"bne a5, a2, {loop}")
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
 
     def clamp_runtime(self, x: str, lo: str, hi: str) -> None:
         """x = min(max(x, lo), hi) (so hi wins when lo > hi)."""
         above = self.fresh("max")
-        self.op(f"bge {x}, {lo}, {above}", f"{x} = min(max({x}, W_MIN), W_MAX)")
-        self.op(f"mv {x}, {lo}")
+        self.ins(f"bge {x}, {lo}, {above}", f"{x} = min(max({x}, W_MIN), W_MAX)")
+        self.ins(f"mv {x}, {lo}")
         self.label(above)
         self.min_signed(x, hi)
 
@@ -1000,15 +986,15 @@ class _Library:
             a0 = neuron, a1 = value: bias = sat_bias(rshr(sext(value), IN_SHIFT));
             a neuron beyond memory: RANGE, nothing changes.
             """)
-        self.op("li t0, NFU_SOFT_NEURONS")
-        self.op("bgeu a0, t0, .Lnfu_soft_range")
-        self.op("la t1, nfu_soft_cfg")
-        self.op(f"lw t0, {self.reg('IN_SHIFT')}(t1)")
+        self.ins("li t0, NFU_SOFT_NEURONS")
+        self.ins("bgeu a0, t0, .Lnfu_soft_range")
+        self.ins("la t1, nfu_soft_cfg")
+        self.ins(f"lw t0, {self.reg('IN_SHIFT')}(t1)")
         self.rshr("a1", "t0", "t2")
         self.sat("a1", "bias", "t2")
         self.element_pointer("t1", "a0", "bias", "t1")
-        self.op("sw a1, 0(t1)")
-        self.op("ret")
+        self.ins("sw a1, 0(t1)")
+        self.ins("ret")
 
     def op_clear(self, key: str) -> None:
         self.function(key, """
@@ -1017,20 +1003,20 @@ class _Library:
             """)
         done, loop = self.fresh("clear_done"), self.fresh("clear_loop")
         self.span(None)
-        self.op(f"beqz a2, {done}")
-        self.op(f"lw t1, {self.reg('V_REST')}(a7)")
+        self.ins(f"beqz a2, {done}")
+        self.ins(f"lw t1, {self.reg('V_REST')}(a7)")
         self.element_pointer("a3", "a0", "v", "t0")
-        self.op("slli a2, a2, 2")
-        self.op("add a2, a2, a3", "a2 = &v[first + n]")
+        self.ins("slli a2, a2, 2")
+        self.ins("add a2, a2, a3", "a2 = &v[first + n]")
         self.label(loop)
-        self.op(f"sw t1, {self.neuron('v', 'a3', 'v', 't0')}", "V = V_REST")
+        self.ins(f"sw t1, {self.neuron('v', 'a3', 'v', 't0')}", "V = V_REST")
         for f in NEURON_SCHEMA:
             if f.name not in ("v", "bias"):
-                self.op(f"sw zero, {self.neuron(f.name, 'a3', 'v', 't0')}", f"{f.name} = 0")
-        self.op("addi a3, a3, 4")
-        self.op(f"bne a3, a2, {loop}")
+                self.ins(f"sw zero, {self.neuron(f.name, 'a3', 'v', 't0')}", f"{f.name} = 0")
+        self.ins("addi a3, a3, 4")
+        self.ins(f"bne a3, a2, {loop}")
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
 
     # ---- field access (reference.field) ---------------------------------------------------
     def op_get(self, key: str) -> None:
@@ -1038,11 +1024,11 @@ class _Library:
         limit = "NFU_SOFT_NEURONS" if ROWS[key].extra["group"] == "neuron" else \
             "NFU_SOFT_SYNAPSES"
         self.function(key, f"a0 = index -> a0 = {field}[a0]; beyond memory: RANGE, a0 = 0.")
-        self.op(f"li t0, {limit}")
-        self.op("bgeu a0, t0, .Lnfu_soft_range_zero")
+        self.ins(f"li t0, {limit}")
+        self.ins("bgeu a0, t0, .Lnfu_soft_range_zero")
         self.element_pointer("t0", "a0", field, "t0")
-        self.op("lw a0, 0(t0)")
-        self.op("ret")
+        self.ins("lw a0, 0(t0)")
+        self.ins("ret")
 
     def op_set(self, key: str) -> None:
         field = ROWS[key].extra["field"]
@@ -1051,15 +1037,15 @@ class _Library:
         kind = "sext(value)" if self.signed[field] else "value (unsigned)"
         self.function(key, f"a0 = index, a1 = value: {field}[a0] = sat_{field}({kind}); "
                            f"beyond memory: RANGE, nothing changes.")
-        self.op(f"li t0, {limit}")
-        self.op("bgeu a0, t0, .Lnfu_soft_range")
+        self.ins(f"li t0, {limit}")
+        self.ins("bgeu a0, t0, .Lnfu_soft_range")
         if self.signed[field]:
             self.sat("a1", field, "t0")
         else:
             self.sat_unsigned("a1", field, "t0")
         self.element_pointer("t0", "a0", field, "t0")
-        self.op("sw a1, 0(t0)")
-        self.op("ret")
+        self.ins("sw a1, 0(t0)")
+        self.ins("ret")
 
     # ---- configuration (reference.cfg_read, reference.cfg_write) ------------------------------
     def op_cfgr(self, key: str) -> None:
@@ -1067,20 +1053,20 @@ class _Library:
             a1 = register index -> a0 = its value; no such register: CFG, a0 = 0.
             """)
         missing = self.fresh("cfgr_missing")
-        self.op("li t0, NFU_SOFT_CFG_WORDS")
-        self.op(f"bgeu a1, t0, {missing}")
-        self.op("la t0, .Lnfu_soft_cfg_kind")
-        self.op("add t0, t0, a1")
-        self.op("lbu t0, 0(t0)")
-        self.op(f"beqz t0, {missing}", "KIND_NONE")
+        self.ins("li t0, NFU_SOFT_CFG_WORDS")
+        self.ins(f"bgeu a1, t0, {missing}")
+        self.ins("la t0, .Lnfu_soft_cfg_kind")
+        self.ins("add t0, t0, a1")
+        self.ins("lbu t0, 0(t0)")
+        self.ins(f"beqz t0, {missing}", "KIND_NONE")
         self.element_pointer("t0", "a1", "cfg", "t0")
-        self.op("lw a0, 0(t0)")
-        self.op("ret")
+        self.ins("lw a0, 0(t0)")
+        self.ins("ret")
         self.label(missing)
-        self.op("li a0, 0")
-        self.op("la t0, nfu_soft_cfg")
+        self.ins("li a0, 0")
+        self.ins("la t0, nfu_soft_cfg")
         self.flag("CFG", "t0", "t1")
-        self.op("ret")
+        self.ins("ret")
 
     def op_cfgw(self, key: str) -> None:
         self.function(key, """
@@ -1090,34 +1076,34 @@ class _Library:
             """)
         refuse, rw, signed, store, done = (self.fresh(s) for s in (
             "cfgw_refuse", "cfgw_rw", "cfgw_signed", "cfgw_store", "cfgw_done"))
-        self.op("la t2, nfu_soft_cfg")
-        self.op("li t0, NFU_SOFT_CFG_WORDS")
-        self.op(f"bgeu a1, t0, {refuse}")
-        self.op("la t0, .Lnfu_soft_cfg_kind")
-        self.op("add t0, t0, a1")
-        self.op("lbu t1, 0(t0)", "t1 = kind")
-        self.op("slli a1, a1, 2")
-        self.op("add t3, t2, a1", "t3 = &cfg[index]")
-        self.op("li t0, NFU_SOFT_KIND_RW")
-        self.op(f"bgeu t1, t0, {rw}")
-        self.op("li t0, NFU_SOFT_KIND_W1C")
-        self.op(f"bne t1, t0, {refuse}", "none or read-only")
-        self.op("lw t0, 0(t2)", "STATUS &= ~value")
-        self.op("not a0, a0")
-        self.op("and t0, t0, a0")
-        self.op("andi t0, t0, NFU_SOFT_STATUS_BITS")
-        self.op("sw t0, 0(t2)")
-        self.op("ret")
+        self.ins("la t2, nfu_soft_cfg")
+        self.ins("li t0, NFU_SOFT_CFG_WORDS")
+        self.ins(f"bgeu a1, t0, {refuse}")
+        self.ins("la t0, .Lnfu_soft_cfg_kind")
+        self.ins("add t0, t0, a1")
+        self.ins("lbu t1, 0(t0)", "t1 = kind")
+        self.ins("slli a1, a1, 2")
+        self.ins("add t3, t2, a1", "t3 = &cfg[index]")
+        self.ins("li t0, NFU_SOFT_KIND_RW")
+        self.ins(f"bgeu t1, t0, {rw}")
+        self.ins("li t0, NFU_SOFT_KIND_W1C")
+        self.ins(f"bne t1, t0, {refuse}", "none or read-only")
+        self.ins("lw t0, 0(t2)", "STATUS &= ~value")
+        self.ins("not a0, a0")
+        self.ins("and t0, t0, a0")
+        self.ins("andi t0, t0, NFU_SOFT_STATUS_BITS")
+        self.ins("sw t0, 0(t2)")
+        self.ins("ret")
         self.label(rw)
-        self.op("la t0, .Lnfu_soft_cfg_lo")
-        self.op("add t0, t0, a1")
-        self.op("lw t4, 0(t0)", "t4 = lo")
-        self.op("la t0, .Lnfu_soft_cfg_hi")
-        self.op("add t0, t0, a1")
-        self.op("lw t5, 0(t0)", "t5 = hi")
-        self.op("mv t6, a0")
-        self.op("li t0, NFU_SOFT_KIND_RW_SIGNED")
-        self.op(f"beq t1, t0, {signed}")
+        self.ins("la t0, .Lnfu_soft_cfg_lo")
+        self.ins("add t0, t0, a1")
+        self.ins("lw t4, 0(t0)", "t4 = lo")
+        self.ins("la t0, .Lnfu_soft_cfg_hi")
+        self.ins("add t0, t0, a1")
+        self.ins("lw t5, 0(t0)", "t5 = hi")
+        self.ins("mv t6, a0")
+        self.ins("li t0, NFU_SOFT_KIND_RW_SIGNED")
+        self.ins(f"beq t1, t0, {signed}")
         # unsigned registers all start at 0 in the map: then only their upper bound can bind
         unsigned_lo = any(r.lo for r in self.regs.values() if r.kind == "rw" and not r.signed)
         for label, suffix in ((None, "u"), (signed, "")):
@@ -1125,22 +1111,22 @@ class _Library:
                 self.label(label)
             up, down = self.fresh("lo"), self.fresh("hi")
             if unsigned_lo or not suffix:
-                self.op(f"bge{suffix} t6, t4, {up}", "clamp" + (" (unsigned)" if suffix else ""))
-                self.op("mv t6, t4")
+                self.ins(f"bge{suffix} t6, t4, {up}", "clamp" + (" (unsigned)" if suffix else ""))
+                self.ins("mv t6, t4")
                 self.label(up)
-            self.op(f"ble{suffix} t6, t5, {down}",
+            self.ins(f"ble{suffix} t6, t5, {down}",
                     "clamp (unsigned; lo = 0)" if suffix and not unsigned_lo else "")
-            self.op("mv t6, t5")
+            self.ins("mv t6, t5")
             self.label(down)
             if suffix:
-                self.op(f"j {store}")
+                self.ins(f"j {store}")
         self.label(store)
-        self.op("sw t6, 0(t3)")
-        self.op(f"beq t6, a0, {done}", "CFG if clamping changed the value")
+        self.ins("sw t6, 0(t3)")
+        self.ins(f"beq t6, a0, {done}", "CFG if clamping changed the value")
         self.label(refuse)
         self.flag("CFG", "t2", "t0")
         self.label(done)
-        self.op("ret")
+        self.ins("ret")
 
     # ---- data ---------------------------------------------------------------------------
     def data(self) -> None:
@@ -1157,12 +1143,12 @@ class _Library:
         self.raw("# per register index: kind, then lo and hi of its range (cfgw clamps to them)")
         self.label(".Lnfu_soft_cfg_kind")
         for start in range(0, words, 16):
-            self.op(".byte " + ", ".join(str(k) for k in kinds[start:start + 16]))
+            self.ins(".byte " + ", ".join(str(k) for k in kinds[start:start + 16]))
         self.raw("    .balign 4")
         for label, values in ((".Lnfu_soft_cfg_lo", lo), (".Lnfu_soft_cfg_hi", hi)):
             self.label(label)
             for start in range(0, words, 8):
-                self.op(".word " + ", ".join(str(v) for v in values[start:start + 8]))
+                self.ins(".word " + ", ".join(str(v) for v in values[start:start + 8]))
         self.blank()
         self.raw("    .data")
         self.raw("# the configuration registers by index, at their reset values "
@@ -1173,7 +1159,7 @@ class _Library:
         self.raw(f"    .size nfu_soft_cfg, {4 * words}")
         self.label("nfu_soft_cfg")
         for index in range(words):
-            self.op(f".word {reset[index]}", f"{index} {names.get(index, '-')}")
+            self.ins(f".word {reset[index]}", f"{index} {names.get(index, '-')}")
         self.blank()
         self.raw("    .bss")
         self.raw("# neuron memory: one array per field, in field order, contiguous; "
@@ -1187,15 +1173,13 @@ class _Library:
             self.raw(f"    .type {name}, @object")
             self.raw(f"    .size {name}, {4 * count}")
             self.label(name, f.text)
-            self.op(f".zero {4 * count}")
+            self.ins(f".zero {4 * count}")
 
 
 # ---- cycle costs (docs/firmware.md, "Software NFU") -------------------------------------
 # Spike-Kal-sized network on the 64-neuron unit: layer 0 = neurons 0-1 -> 2-5 (2 x 4),
 # layer 1 = neurons 0-1 -> 6-8 (2 x 3), reset by subtraction as the Spike-Kal firmware uses.
-_SETUP = [("K_V", 3), ("K_I", 2), ("K_IV", 1), ("K_TR", 2), ("K_DEC", 4), ("K_E", 3),
-          ("V_TH", 1000), ("A_TR", 100), ("A_DEC", 64), ("A_PLUS", 3), ("A_MINUS", 2),
-          ("E_SHIFT", 2), ("LR_SHIFT", 4), ("RESET_MODE", 1),
+_SETUP = [*BENCH_REGISTERS.items(), ("K_IV", 1), ("LR_SHIFT", 4), ("RESET_MODE", 1),
           ("L0_PRE_BASE", 0), ("L0_PRE_COUNT", 2), ("L0_POST_BASE", 2), ("L0_POST_COUNT", 4),
           ("L0_W_BASE", 0), ("L1_PRE_BASE", 0), ("L1_PRE_COUNT", 2), ("L1_POST_BASE", 6),
           ("L1_POST_COUNT", 3), ("L1_W_BASE", 2)]

@@ -14,6 +14,7 @@ from spikekal.engines.iss.machine import Machine
 from spikekal.machine.memory_map import RAM_BASE
 from spikekal.machine.outcome import Outcome
 from spikekal.engines.iss.run import run
+from spikekal.nfu.bench import BENCH_REGISTERS
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import index_of
@@ -22,10 +23,8 @@ ALU_BODY = 11   # instructions per ALU loop iteration (10 when the inner branch 
 NFU_BODY = 12   # instructions per NFU loop iteration, 5 of them NFU operations
 NFU_OPS = 5
 # The NFU loop's network: 7 input neurons (0-6) -> 7 outputs (7-13), Spike-Kal-like decays.
-NETWORK = (("K_V", 3), ("K_I", 2), ("K_TR", 2), ("K_DEC", 4), ("K_E", 3), ("V_TH", 1000),
-           ("A_TR", 100), ("A_DEC", 64), ("A_PLUS", 3), ("A_MINUS", 2), ("E_SHIFT", 2),
-           ("L0_PRE_BASE", 0), ("L0_PRE_COUNT", 7), ("L0_POST_BASE", 7), ("L0_POST_COUNT", 7),
-           ("L0_W_BASE", 0))
+NETWORK = (*BENCH_REGISTERS.items(), ("L0_PRE_BASE", 0), ("L0_PRE_COUNT", 7),
+           ("L0_POST_BASE", 7), ("L0_POST_COUNT", 7), ("L0_W_BASE", 0))
 WEIGHT = 300  # on the diagonal input k -> output 7 + k
 
 
