@@ -5,8 +5,8 @@ import os
 
 import pytest
 
-from spikekal.hw.nfu.testbench import (Divergence, RandomOps, op, run_differential,
-                                       run_gateware, suite_configs)
+from spikekal.hw.nfu.testbench import Divergence, run_differential, run_gateware
+from spikekal.nfu.random_ops import RandomOps, op, suite_configs
 from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 

@@ -7,7 +7,8 @@ from fractions import Fraction
 import pytest
 
 from tests.support.lanes import LANES
-from spikekal.hw.nfu.testbench import op, run_differential, suite_configs
+from spikekal.hw.nfu.testbench import run_differential
+from spikekal.nfu.random_ops import op, suite_configs
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
 

@@ -3,7 +3,8 @@ with the effective counts worked out here from the operands and the range rules.
 import pytest
 
 from tests.support.lanes import LANES
-from spikekal.hw.nfu.testbench import RandomOps, op, run_gateware, suite_configs
+from spikekal.hw.nfu.testbench import run_gateware
+from spikekal.nfu.random_ops import RandomOps, op, suite_configs
 from spikekal.nfu import latency
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFUModel

@@ -23,7 +23,7 @@ from spikekal.toolchain.asm.output import raw_binary
 from spikekal.nfu import software as nfu_soft
 from spikekal.nfu.software import CLOBBERED, ROWS, call, key_of, library, read_state
 from spikekal.toolchain.elf import read_elf
-from spikekal.hw.nfu.testbench import RandomOps, op, suite_configs
+from spikekal.nfu.random_ops import RandomOps, op, suite_configs
 from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
 from spikekal.engines.iss import Machine, run
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE

@@ -13,7 +13,8 @@ import argparse
 import random
 from dataclasses import replace
 
-from spikekal.hw.nfu.testbench import Operation, op, run_differential
+from spikekal.hw.nfu.testbench import run_differential
+from spikekal.nfu.random_ops import Operation, op
 from spikekal.nfu import latency
 from spikekal.nfu.config import LANES, NFUConfig
 from spikekal.nfu.semantics import NFUModel
