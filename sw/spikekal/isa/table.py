@@ -38,7 +38,6 @@ OP_SYSTEM = 0b1110011
 OP_CUSTOM0 = 0b0001011
 OP_CUSTOM1 = 0b0101011
 
-FORMATS = ("R", "I", "S", "B", "U", "J")
 
 # The exit convention of ``ecall`` (Linux's exit system call number): a7 = ECALL_EXIT
 # ends the run with exit code a0; any other a7 halts with the ``ecall`` reason.

@@ -16,11 +16,6 @@ def signed32(value: int) -> int:
     return value - (1 << 32) if value >> 31 else value
 
 
-def unsigned32(value: int) -> int:
-    """The low 32 bits of ``value`` as an unsigned number."""
-    return value & WORD_MASK
-
-
 def signed32_array(words) -> np.ndarray:
     """Words (signed or unsigned ints) as an int64 array of their signed values."""
     return (np.asarray(words, dtype=np.int64) & WORD_MASK).astype(np.uint32).view(

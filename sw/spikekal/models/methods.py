@@ -18,7 +18,6 @@ from spikekal.models.filters.snn_kalman import make_snn_kalman
 from spikekal.models.filters.spikekal import make_spikekal
 from spikekal.models.fixedpoint.golden import make_fixed_point
 
-MAIN_ROWS = ("KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal", "Spike-Kal (fixed point)")
 ABLATION_ROWS = {
     "Spike-Kal (teacher only)": "teacher-only",
     "Spike-Kal (decoder only)": "decoder-only",

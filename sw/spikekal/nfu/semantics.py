@@ -129,13 +129,6 @@ class NFUModel:
         post = min(qc, c.syn_cols, max(0, c.neurons - qb))
         return (STATUS_RANGE if pre < pc or post < qc else 0), pb, pre, qb, post, wb
 
-    def layer_span(self, layer: int) -> tuple[int, int, int, int, int]:
-        """(pre_base, pre, post_base, post, w_base) of ``layer_clip``, raising its STATUS bit."""
-        flag, pb, pre, qb, post, wb = self.layer_clip(layer)
-        if flag:
-            self._flag(flag)
-        return pb, pre, qb, post, wb
-
     def latency_of(self, instr: Instr, rs1_value: int, rs2_value: int) -> int:
         """The cycles ``execute`` will report for these operands in the current state, without
         executing (for latency checks of an implementation before it runs the operation)."""

@@ -37,14 +37,6 @@ def tick_cycles(lanes: int, input_spikes: int) -> int:
             + latency.elig(lanes, INPUTS, OUTPUTS))
 
 
-def step_overhead_cycles(lanes: int, training: bool) -> int:
-    """NFU cycles of a filter step outside its ticks: injects, decoder reads, rewards."""
-    cycles = INPUTS * latency.SINGLE["inject"] + OUTPUTS * latency.SINGLE["get_n"]
-    if training:
-        cycles += OUTPUTS * latency.reward(lanes, INPUTS)
-    return cycles
-
-
 def setup_ops(seed: int = 1) -> list[Operation]:
     """Configuration once: layer 0 descriptor, neuron and learning constants, random weights."""
     rng = random.Random(seed)

@@ -13,7 +13,6 @@ from spikekal.toolchain.asm.diagnostics import SourceError
 from spikekal.toolchain.asm.lexer import Token
 from spikekal.isa.table import CSRS, REGISTERS
 
-REGISTER_KINDS = ("rd", "rs1", "rs2")
 FENCE_BITS = {"i": 8, "o": 4, "r": 2, "w": 1}
 
 
