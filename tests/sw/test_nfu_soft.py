@@ -20,11 +20,12 @@ from tests.support.tools import require_tool
 
 from spikekal.toolchain.asm import assemble
 from spikekal.toolchain.asm.output import raw_binary
-from spikekal.nfu import software as nfu_soft
+from spikekal.nfu.software.bench import cycle_table, format_cycle_table
+from spikekal.nfu.software.library import Library
 from spikekal.nfu.software import CLOBBERED, ROWS, call, key_of, library, read_state
 from spikekal.toolchain.elf import read_elf
 from spikekal.nfu.random_ops import RandomOps, op, suite_configs
-from spikekal.isa.table import NEURON_FIELDS, SYNAPSE_FIELDS
+from spikekal.isa.table import NEURON_FIELDS, NFU as NFU_ROWS, SYNAPSE_FIELDS
 from spikekal.engines.iss import Machine, run
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
@@ -241,8 +242,8 @@ def test_the_configurations_take_both_code_paths():
                 for op in ("tick", "prop", "elig", "reward")}
     assert set(forms(NFUConfig()).values()) == {False}
     assert set(forms(WIDE).values()) == {True}
-    assert nfu_soft._Library(NFUConfig()).fields_reachable
-    assert not nfu_soft._Library(FAR).fields_reachable
+    assert Library(NFUConfig()).fields_reachable
+    assert not Library(FAR).fields_reachable
 
 
 # ---- hand-worked vectors --------------------------------------------------------------------
@@ -589,7 +590,7 @@ def test_every_operation_has_a_global_subroutine_and_every_field_an_array():
     for name, count in sizes.items():
         sym = symbols[f"nfu_soft_{name}"]
         assert (sym.binding, sym.kind, sym.size) == ("global", "object", 4 * count), name
-    assert set(ROWS) == {key_of(row) for row in nfu_soft.NFU_ROWS}
+    assert set(ROWS) == {key_of(row) for row in NFU_ROWS}
     assert {"tick", "prop", "elig", "reward", "inject", "clear", "cfgr", "cfgw", "get_v",
             "set_cnt", "get_w", "set_e"} <= set(ROWS)
 
@@ -723,14 +724,14 @@ def test_the_documented_cycle_table_is_current():
     start = text.index("<!-- BEGIN GENERATED: nfu-soft-cycles -->\n") + len(
         "<!-- BEGIN GENERATED: nfu-soft-cycles -->\n")
     documented = text[start:text.index("<!-- END GENERATED: nfu-soft-cycles -->")]
-    assert documented == nfu_soft.format_cycle_table(nfu_soft.cycle_table()) + "\n", \
-        "docs/firmware.md: paste the table `python -m spikekal.nfu.software` prints"
+    assert documented == format_cycle_table(cycle_table()) + "\n", \
+        "docs/firmware.md: paste the table `python -m spikekal.nfu.software.bench` prints"
 
 
 def test_the_nfu_column_is_one_issue_cycle_plus_the_latency():
     """The cycle scenario measures what it names: the NFU figures equal 1 + the golden
     latency of the same operation in the same state (docs/isa.md formulas)."""
-    rows = nfu_soft.cycle_table()
+    rows = cycle_table()
     by_case = {(name, case): (nfu1, nfu8) for name, case, _, nfu1, nfu8, _ in rows}
     assert by_case[("tick", "9 neurons, all spike")] == (1 + 2 + 9, 1 + 2 + 2)
     assert by_case[("prop", "2 -> 4, 2 spikes")] == (1 + 2 + 2 * 4, 1 + 2 + 2)
