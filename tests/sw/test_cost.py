@@ -3,7 +3,8 @@ constant-velocity model, and Spike-Kal cheaper than the KF/EKF after its teacher
 import numpy as np
 import pytest
 
-from spikekal.analysis.opcount import CONST, ONE, VAR, ZERO, KalmanCost, mul, pattern, step_costs
+from spikekal.analysis.opcount import KalmanCost, step_costs
+from spikekal.models.patterns import CONST, ONE, VAR, ZERO, mul, pattern
 from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
 from spikekal.models.scenarios.base import Scenario

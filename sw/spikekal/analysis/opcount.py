@@ -12,49 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-ZERO, ONE, CONST, VAR = 0, 1, 2, 3
-
-
-def pattern(M, variable: bool = False) -> np.ndarray:
-    """The pattern of a numeric matrix (``variable``: every nonzero entry is a variable)."""
-    M = np.atleast_2d(np.asarray(M, dtype=float))
-    if variable:
-        return np.where(M != 0, VAR, ZERO)
-    return np.where(M == 0, ZERO, np.where(np.abs(M) == 1, ONE, CONST))
-
-
-def variable(shape) -> np.ndarray:
-    """A dense matrix of variables."""
-    return np.full(shape, VAR)
-
-
-def mul(A: np.ndarray, B: np.ndarray, symmetric: bool = False) -> tuple[np.ndarray, int]:
-    """(pattern of A @ B, multiply-accumulates); ``symmetric``: only i <= k is computed."""
-    n, m = A.shape[0], B.shape[1]
-    C = np.zeros((n, m), dtype=int)
-    macs = 0
-    for i in range(n):
-        for k in range(m):
-            if symmetric and k < i:
-                C[i, k] = C[k, i]
-                continue
-            for a, b in zip(A[i], B[:, k], strict=True):
-                if a == ZERO or b == ZERO:
-                    continue
-                C[i, k] = max(C[i, k], VAR if VAR in (a, b) else CONST)
-                if VAR in (a, b) and ONE not in (a, b):
-                    macs += 1
-    return C, macs
-
-
-def add(*patterns: np.ndarray) -> np.ndarray:
-    """Pattern of a sum (additions are not counted)."""
-    out = np.zeros_like(patterns[0])
-    for p in patterns:
-        out = np.where(out == ZERO, p,
-                       np.where(p == ZERO, out, np.maximum(np.maximum(out, p), CONST)))
-    return out
-
+from spikekal.models.patterns import (VAR, ZERO, add, covariance_pattern, gain_pattern, mul,
+                                      pattern, transition_pattern, variable)
 
 def inverse_cost(m: int) -> tuple[int, int]:
     """(MACs, divisions) of the inverse of a symmetric m x m matrix by its adjugate and one
@@ -76,25 +35,14 @@ class KalmanCost:
         n, m = scenario.n, scenario.m
         self.H = pattern(scenario.H)
         self.Q, self.R = pattern(scenario.Q), pattern(scenario.R)
+        self.F = transition_pattern(scenario)
         if scenario.nonlinear:
-            x = np.asarray(scenario.x0, dtype=float) + 1.0
-            self.F = pattern(model.jacobian(x), variable=True)
             self.model_macs = model.jacobian_cost()     # F(x), its derivative, then F(x) x
         else:
-            self.F = pattern(model.F)
             self.model_macs = mul(self.F, variable((n, 1)))[1]
-        self.K = np.zeros(n * m, dtype=int)
-        self.K[list(gain_elements)] = VAR
-        self.K = self.K.reshape(n, m)
+        self.K = gain_pattern(n, m, gain_elements)
         self.n, self.m = n, m
-        P = pattern(scenario.P0, variable=True)
-        for _ in range(2 * n + 2):                      # the pattern reaches its fixed point
-            P_next = self._update(self._predict(P)[0])[0]
-            P_next = add(P, P_next)
-            if np.array_equal(P_next, P):
-                break
-            P = P_next
-        self.P = P
+        self.P = covariance_pattern(scenario, gain_elements)
 
     def _predict(self, P):
         FP, a = mul(self.F, P)

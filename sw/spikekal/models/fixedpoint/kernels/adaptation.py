@@ -1,0 +1,305 @@
+"""The teacher-free adaptation: the prediction-error sensitivities, the summed gradient,
+the decimated normaliser and innovation-variance statistics, and the guarded block
+Gauss-Newton steps on the decoder constants."""
+from __future__ import annotations
+
+import math
+from contextlib import ExitStack, contextmanager
+
+import numpy as np
+
+from spikekal.models.fixedpoint import ir
+from spikekal.models.fixedpoint.linalg import (Form, negate, product,
+                                               sym, times)
+
+from spikekal.models.fixedpoint.kernels.base import KernelBase
+from spikekal.models.fixedpoint.kernels.teacher import adjugate
+
+
+class Adaptation(KernelBase):
+    """The adaptation's part of the program."""
+
+    # ---- the teacher-free adaptation -----------------------------------------------------
+    def _adaptation_state(self):
+        cfg, n, m = self.cfg, self.n, self.m
+        x = np.asarray(self.sc.x0, dtype=float) + 1.0
+        # one step carries psi through (I - K H) and then J_s: the structural nonzeros of both
+        gain = np.zeros(n * m)
+        gain[list(cfg.gain_elements)] = 1.0
+        coupling = np.eye(n) + gain.reshape(n, m) @ (np.abs(np.asarray(self.sc.model.H)) > 0)
+        reach = (np.abs(self.sc.model.sensitivity_jacobian(x)) > 0).astype(float) @ coupling > 0
+        self.adapted = list(cfg.adapted_elements) if cfg.adapt else []
+        self.support = {}
+        for el in self.adapted:
+            s = np.zeros(n, dtype=bool)
+            s[el // m] = True
+            for _ in range(n + 1):
+                s = s | reach[:, s].any(axis=1)
+            self.support[el] = [int(i) for i in np.flatnonzero(s)]
+        self.psi = {el: {k: self.var(f"psi[{el}][{k}]", "psi") for k in self.support[el]}
+                    for el in self.adapted}
+        self.identity = {el: self._identity_rows(el) for el in self.adapted}
+        self.pending = {el: {k: self.var(f"pending[{el}][{k}]", "psi") for k in self.support[el]}
+                        for el in self.adapted if self.identity[el] is None}
+        self.blocks = [[el for el in self.adapted if el % m == j] for j in range(m)]
+        self.blocks = [block for block in self.blocks if block]
+        if any(len(block) > 2 for block in self.blocks):
+            raise ValueError("the fixed-point adaptation solves blocks of at most 2 elements")
+        self.N = {}
+        for block in self.blocks:
+            for ia, a in enumerate(block):
+                for c in block[ia:]:
+                    self.N[(a, c)] = self.N[(c, a)] = self.var(f"N[{a}][{c}]", "normaliser")
+        self.var_e = [self.var(f"var_e[{j}]", "covariance") for j in range(m)]
+        self.var_init = self.var("var_init", "integer")
+        self.pem_steps = self.var("pem_steps", "integer")
+        self.pem_phase = self.var("pem_phase", "integer")
+        self.g_sum = {el: self.var(f"g_sum[{el}]", "normaliser") for el in self.adapted}
+        self.e2_mean = [self.var(f"e2_mean[{j}]", "covariance") for j in range(m)]
+        self.var_lim = [self.var(f"var_lim[{j}]", "covariance") for j in range(m)]
+        self.phases = self._phases()
+        square = cfg.pem_outlier ** 2
+        self.outlier_shift = int(round(math.log2(square)))
+        if 2.0 ** self.outlier_shift != square:
+            raise ValueError(f"pem_outlier^2 = {square:g} must be a power of two in fixed point")
+
+    def _identity_rows(self, el) -> list[int] | None:
+        """The identity rows of J_s on the element's support, when J_s is constant there
+        with rows of two kinds: identity rows, and rows with a 1 on the diagonal whose
+        other entries fall on identity rows (F of a constant-velocity model), and no H psi
+        is a row written before the last (it is read by every row). Then psi <- J_s
+        pending is written in place, one Dot per row (``_posterior_sensitivity``); else
+        None."""
+        J = self.model.constant_transition
+        if J is None:
+            return None
+        support = self.support[el]
+        H = np.asarray(self.sc.model.H, dtype=float)
+        identity = [i for i in support
+                    if J[i][i] == 1.0 and all(J[i][k] == 0.0 for k in support if k != i)]
+        if not all(i in identity or (J[i][i] == 1.0 and all(
+                J[i][k] == 0.0 or k in identity for k in support if k != i)) for i in support):
+            return None
+        order = identity + [k for k in support if k not in identity]
+        read = {k for j in range(self.m) for k in support if H[j][k] != 0.0}
+        return None if read & set(order[:-1]) else identity
+
+    def _h_psi(self, el):
+        out = []
+        for j in range(self.m):
+            f = Form()
+            for k in self.support[el]:
+                f = f + product(self.H[j][k], self.psi[el][k])
+            out.append(self.mat(f, f"Psi[{el}][{j}]", "psi"))
+        return out
+
+    def _adaptation_step(self, e, learning: bool):
+        """Every step: the outlier test, the gradient summed since the last block step
+        (``learning``: after the teacher) and the sensitivities of the posterior. Every
+        D-th step (``pem_every``; channel j at phase j mod D with ``pem_stagger``): the
+        channel's normaliser block and innovation variance, and (``learning``) its guarded
+        block step on the summed gradient."""
+        if not self.adapted:
+            return
+        cfg, b, m = self.cfg, self.b, self.m
+        shift_d = cfg.pem_every.bit_length() - 1
+        b.add(self.pem_steps, self.pem_steps, 1)
+        due = self._due_flags()
+        Psi = {el: self._h_psi(el) for el in self.adapted}
+        e2_shift = 2 * cfg.q_x - cfg.q_p
+        e2, means = [], []
+        for j in range(m):
+            # e^2 / D; its sum over the D steps is their mean (no headroom spent)
+            e2.append(b.dot(self.var(f"e2[{j}]", "covariance"), [(e[j], e[j])], e2_shift + shift_d))
+            means.append(b.add(self.e2_mean[j], self.e2_mean[j], e2[j]) if cfg.pem_every > 1
+                         else e2[j])
+        for phase, channels in self.phases.items():
+            with self._when_due(due, phase):
+                self._statistics(channels, Psi, means)
+        with b.when(self.flag("var_first", self.var_init, "eq", 0)):
+            for j in range(m):
+                b.dot(self.var_e[j], [(e[j], e[j])], e2_shift)
+                self._set_variance_limit(j)
+        b.copy(self.var_init, 1)
+        if learning:
+            with b.when(self.flag("warm", self.pem_steps, "gt", cfg.pem_warmup)):
+                with ExitStack() as inliers:
+                    for j in range(m):      # e^2 <= outlier^2 var_e, as e^2 / D <= var_lim
+                        inliers.enter_context(
+                            b.when(self.flag(f"inlier[{j}]", e2[j], "le", self.var_lim[j])))
+                    for el in self.adapted:
+                        f = sym(self.g_sum[el])
+                        for j in range(m):
+                            f = f + product(Psi[el][j], e[j])
+                        self.mat.assign(f, self.g_sum[el])
+                self._block_steps(due)
+        self._posterior_sensitivity(e, Psi)
+
+    def _statistics(self, channels, Psi, means):
+        """A due phase: the normaliser blocks and innovation variances of its channels,
+        with the forgetting of D steps, and their e^2 sums restarted."""
+        cfg, b, m = self.cfg, self.b, self.m
+        k = cfg.k_pem_lambda - (cfg.pem_every.bit_length() - 1)
+        product_shift = 2 * cfg.q_psi - cfg.q_n
+        for block in self.blocks:
+            if block[0] % m not in channels:
+                continue
+            for ia, a in enumerate(block):
+                for c in block[ia:]:
+                    v = self.N[(a, c)]
+                    terms = [(Psi[a][j], Psi[c][j]) for j in range(m)
+                             if isinstance(Psi[a][j], ir.Var) and isinstance(Psi[c][j], ir.Var)]
+                    b.dot(v, terms + [(v, 1 << product_shift, -1)], k + product_shift, base=v)
+        for j in channels:
+            b.dot(self.var_e[j], [(means[j], 1), (self.var_e[j], 1, -1)], k, base=self.var_e[j])
+            self._set_variance_limit(j)
+            if cfg.pem_every > 1:
+                b.copy(self.e2_mean[j], 0)
+
+    def _set_variance_limit(self, j: int) -> None:
+        """var_lim = var_e outlier^2 / D, what e^2 / D is compared with."""
+        shift = self.outlier_shift - (self.cfg.pem_every.bit_length() - 1)
+        self.b.scale(self.var_lim[j], self.var_e[j], -shift)
+
+    def _phases(self) -> dict[int, list[int]]:
+        """Phase -> the channels whose statistics and block step fall on it."""
+        cfg = self.cfg
+        out: dict[int, list[int]] = {}
+        for j in range(self.m):
+            out.setdefault(j % cfg.pem_every if cfg.pem_stagger else 0, []).append(j)
+        return out
+
+    def _due_flags(self) -> dict[int, ir.Var] | None:
+        """Per phase, whether it is due this step (None: every step)."""
+        cfg, b = self.cfg, self.b
+        if cfg.pem_every == 1:
+            return None
+        # pem_phase = pem_steps mod D, kept by a counter (the program has no bitwise and)
+        b.add(self.pem_phase, self.pem_phase, 1)
+        wrap = self.flag("pem_wrap", self.pem_phase, "eq", cfg.pem_every)
+        b.select(self.pem_phase, wrap, 0, self.pem_phase)
+        return {phase: self.flag(f"pem_due[{phase}]", self.pem_phase, "eq", phase)
+                for phase in self.phases}
+
+    @contextmanager
+    def _when_due(self, due, phase: int):
+        """The operations written inside run when ``phase`` is due."""
+        if due is None:
+            yield
+        else:
+            with self.b.when(due[phase]):
+                yield
+
+    def _mu_exponent(self):
+        """log2(1/mu): k_pem_mu, or the power-of-two 1/t start when pem_t0 > 0."""
+        cfg, b = self.cfg, self.b
+        if not cfg.pem_t0:
+            return cfg.k_pem_mu
+        since = b.add(self.var("pem_since", "integer"), self.t, cfg.pem_t0 - cfg.n_train)
+        exponent = b.pow2exp(self.var("pem_t_exp", "integer"), since)
+        return b.clamp(self.var("pem_mu_exp", "integer"), exponent, 0, cfg.k_pem_mu)
+
+    def _block_steps(self, due):
+        """For each due block: d_B = mu adj(N_B + ridge) g_B / det on the gradient summed
+        since its last step, the determinant a power of two; each step at most D
+        pem_step_max; the constants kept so the applied gain stays in the box."""
+        cfg, b = self.cfg, self.b
+        mu = self._mu_exponent()
+        step_max = self.word(cfg.pem_step_max * cfg.pem_every, "gain", "pem_step_max")
+        for phase, channels in self.phases.items():
+            with self._when_due(due, phase):
+                for block in self.blocks:
+                    if block[0] % self.m in channels:
+                        self._block_step(block, mu, step_max)
+                        for el in block:
+                            b.copy(self.g_sum[el], 0)
+
+    def _block_step(self, block, mu, step_max):
+        """One block's guarded Gauss-Newton step on its summed gradient."""
+        cfg, b, g = self.cfg, self.b, self.g_sum
+        tag, size = block[0], len(block)
+        trace = Form()
+        for el in block:
+            trace = trace + sym(self.N[(el, el)])
+        ridge = self.mat(trace.scaled(2.0 ** -cfg.k_pem_ridge / size), f"ridge[{tag}]",
+                         "normaliser")
+        Nr = [[self.N[(a, c)] for c in block] for a in block]
+        for i in range(size):
+            Nr[i][i] = self.mat(sym(Nr[i][i]) + sym(ridge), f"Nr[{tag}][{i}]", "normaliser")
+        if size == 1:
+            adj, det = [[sym(1.0)]], Nr[0][0]
+        else:
+            adj, det_form = adjugate(Nr)
+            det = self.mat(det_form, f"detN[{tag}]", "normaliser")
+        exponent = b.pow2exp(self.var(f"detN_exp[{tag}]", "integer"), det)
+        shift = b.add(self.var(f"step_shift[{tag}]", "integer"), exponent, mu)
+        with b.when(self.flag(f"detN_ok[{tag}]", exponent, "gt", ir.POW2_NONE)):
+            for i, el in enumerate(block):
+                u = Form()
+                for c, other in enumerate(block):
+                    u = u + times(adj[i][c], g[other])
+                # products normaliser x normaliser; size 1: g times 2^q_n
+                terms = [(a, c2, s) if s < 0 else (a, c2) for a, c2, s in u.quad]
+                terms += [(v, int(round(c2 * 2.0 ** cfg.q_n))) for v, c2 in u.lin]
+                d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
+                          shift_var=shift)
+                b.clamp(d, d, -step_max, step_max)
+                b.add(self.c[el], self.c[el], d)
+                lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
+                hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
+                b.clamp(self.c[el], self.c[el], lo, hi)
+
+    def _posterior_sensitivity(self, e, Psi):
+        """psi <- J_s pending, pending = psi - K (H psi) + e_j u_i with the gain this step
+        used and J_s at the posterior: in place, one Dot per row, where J_s allows it
+        (``_identity_rows``); else pending first, then the product with J_s."""
+        J = self.model.sensitivity_transition(self, self.x)
+        for el in self.adapted:
+            identity = self.identity[el]
+            if identity is None:
+                for k in self.support[el]:
+                    self.mat.assign(self._pending_form(el, k, e, Psi), self.pending[el][k])
+                self._carry(el, J, self.pending[el])
+                continue
+            for k in identity:
+                self.mat.assign(self._pending_form(el, k, e, Psi), self.psi[el][k])
+            for k in self.support[el]:
+                if k not in identity:
+                    f = self._pending_form(el, k, e, Psi)
+                    for c in identity:
+                        f = f + product(J[k][c], self.psi[el][c])
+                    self.mat.assign(f, self.psi[el][k])
+
+    def _pending_form(self, el, k, e, Psi) -> Form:
+        """Row k of the posterior's sensitivity: psi - K (H psi) + e_j u_i."""
+        i0, j0 = divmod(el, self.m)
+        f = sym(self.psi[el][k])
+        for j in range(self.m):
+            f = f + negate(product(self.K[k][j], Psi[el][j]))
+        return f + sym(e[j0]) if k == i0 else f
+
+    def _carry_sensitivity(self):
+        """A missed frame: the posterior is the prior, so psi <- J_s psi."""
+        J = self.model.sensitivity_transition(self, self.x)
+        for el in self.adapted:
+            identity, support = self.identity[el], self.support[el]
+            if identity is not None:        # identity rows stay; the others read only those
+                for k in support:
+                    if k not in identity:
+                        f = sym(self.psi[el][k])
+                        for c in identity:
+                            f = f + product(J[k][c], self.psi[el][c])
+                        self.mat.assign(f, self.psi[el][k])
+                continue
+            for k in support:
+                self.b.copy(self.pending[el][k], self.psi[el][k])
+            self._carry(el, J, self.pending[el])
+
+    def _carry(self, el, J, source):
+        """psi[el] = J_s source on the element's support."""
+        for i in self.support[el]:
+            f = Form()
+            for k in self.support[el]:
+                f = f + product(J[i][k], source[k])
+            self.mat.assign(f, self.psi[el][i])
+

@@ -1,0 +1,118 @@
+"""The teacher KF/EKF: its prior and covariance prediction, the gain K* = P H^T S^-1 with
+S inverted by its adjugate and one reciprocal, and the Joseph-form update."""
+from __future__ import annotations
+
+
+import numpy as np
+
+from spikekal.models.fixedpoint import ir
+from spikekal.models.fixedpoint.linalg import (Form, Sym, matmul, negate, product,
+                                               sym, transpose)
+
+from spikekal.models.fixedpoint.kernels.base import KernelBase
+
+
+def adjugate(S):
+    """(adjugate as forms, determinant form) of a symmetric 2 x 2 matrix of symbols."""
+    a, c, d = S[0][0], S[0][1], S[1][1]
+    adj = [[sym(d), negate(sym(c))], [negate(sym(c)), sym(a)]]
+    return adj, product(a, d) + negate(product(c, c))
+
+
+
+
+class Teacher(KernelBase):
+    """The teacher's part of the program."""
+
+    def _teacher_prior(self):
+        """The teacher's transition J (F, or the EKF's Jacobian), xh = F(x) x, and
+        P <- J P J^T + Q."""
+        J, F = self.model.teacher_transition(self, self.x)
+        for i, f in enumerate(self.mul_vec(F, self.x)):
+            self.mat.assign(f, self.xh[i])
+        self._teacher_predict(J)
+
+    # ---- the teacher KF/EKF ------------------------------------------------------------
+    def _new_cov(self, i, j):
+        if (i, j) not in self._pnew:
+            self._pnew[(i, j)] = self.var(f"Pnew[{i}][{j}]", "covariance")
+        return self._pnew[(i, j)]
+
+    def _set_cov(self, forms):
+        """P <- forms (upper triangle of the structural pattern), through temporaries."""
+        for i in range(self.n):
+            for j in range(i, self.n):
+                if isinstance(self.P[i][j], ir.Var):
+                    self.mat.assign(forms[i][j], self._new_cov(i, j))
+        for i in range(self.n):
+            for j in range(i, self.n):
+                if isinstance(self.P[i][j], ir.Var):
+                    self.b.copy(self.P[i][j], self._new_cov(i, j))
+
+    def _teacher_predict(self, J):
+        JP = self.mat.matrix(matmul(J, self.P), "JP", "covariance")
+        JPJ = matmul(JP, transpose(J))
+        Q = np.asarray(self.sc.Q, dtype=float)
+        self._set_cov([[JPJ[i][j] + sym(float(Q[i, j])) for j in range(self.n)]
+                       for i in range(self.n)])
+
+    def _teacher_update(self, e):
+        """The teacher's gain K*, its posterior and the Joseph-form covariance update."""
+        n, m = self.n, self.m
+        PHt = self.mat.matrix(matmul(self.P, transpose(self.H)), "PHt", "covariance")
+        R = [[float(v) for v in row] for row in np.asarray(self.sc.R, dtype=float)]
+        HPHt = matmul(self.H, PHt)
+        S = self.mat.matrix([[HPHt[a][c] + sym(R[a][c]) for c in range(m)] for a in range(m)],
+                            "S", "covariance", symmetric=True)
+        self._gain(PHt, S)
+        for i in range(n):
+            f = sym(self.xh[i])
+            for j in range(m):
+                f = f + product(self.K[i][j], e[j])
+            self.mat.assign(f, self.x[i])
+        KH = matmul(self.K, self.H)
+        A = self.mat.matrix([[sym(1.0 if i == k else 0.0) + negate(KH[i][k]) for k in range(n)]
+                             for i in range(n)], "IKH", "gain")
+        T = self.mat.matrix(matmul(A, self.P), "T", "covariance")
+        TA = matmul(T, transpose(A))
+        KR = self.mat.matrix(matmul(self.K, R), "KR", "covariance")
+        KRK = matmul(KR, transpose(self.K))
+        self._set_cov([[TA[i][j] + KRK[i][j] for j in range(n)] for i in range(n)])
+
+    def _gain(self, PHt, S):
+        """K = P H^T adj(S) / det(S), 1/det by one reciprocal: K = T r 2^-(30 + e)."""
+        n, m, b, mat = self.n, self.m, self.b, self.mat
+        if m == 1:
+            T, det = PHt, S[0][0]
+        else:
+            if m == 2:
+                adj, det_form = adjugate(S)
+            else:
+                adj, det_form = self._adjugate3(S)
+            adj = mat.matrix(adj, "adjS", "inverse", symmetric=True)
+            det = mat(det_form, "detS", "inverse")
+            T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "inverse")
+        r = self.var("recipS", "reciprocal")
+        exponent = self.var("recipS_exp", "integer")
+        b.recip(r, exponent, det)
+        for i in range(n):
+            for j in range(m):
+                if isinstance(self.K[i][j], ir.Var) and isinstance(T[i][j], ir.Var):
+                    b.dot(self.K[i][j], [(T[i][j], r)], 30 - self.cfg.q_k, shift_var=exponent)
+
+    def _adjugate3(self, S):
+        """Cofactors (materialised) and the determinant of a symmetric 3 x 3 matrix."""
+        cof: list[list[Sym]] = [[0.0] * 3 for _ in range(3)]  # every entry is set below
+        for i in range(3):
+            for j in range(i, 3):
+                r = [k for k in range(3) if k != i]
+                c = [k for k in range(3) if k != j]
+                f = (product(S[r[0]][c[0]], S[r[1]][c[1]])
+                     + negate(product(S[r[0]][c[1]], S[r[1]][c[0]])))
+                cof[i][j] = cof[j][i] = self.mat(f if (i + j) % 2 == 0 else negate(f),
+                                                 f"cofS[{i}][{j}]", "inverse")
+        det = Form()
+        for j in range(3):
+            det = det + product(cof[0][j], S[0][j])
+        return [[sym(cof[i][j]) for j in range(3)] for i in range(3)], det
+
