@@ -20,7 +20,7 @@ from tests.support.gnu import assert_matches_objdump
 CORPUS_DIR = Path(__file__).parent / "corpus"
 CORPUS = sorted(CORPUS_DIR.glob("*.s"))
 
-# The pseudo-instructions and directives issue 3 requires the corpus to cover.
+# The pseudo-instructions and directives the corpus must cover (docs/assembler.md).
 PSEUDOS = ("li la mv not neg nop j jr jal jalr call tail ret beqz bnez blez bgez bltz bgtz "
            "bgt ble bgtu bleu seqz snez sltz sgtz csrr csrw csrs csrc rdcycle rdcycleh "
            "rdinstret rdinstreth").split()

@@ -1,4 +1,4 @@
-"""Every example of issue 13 (hostile input in every command), as the tools handle it now.
+"""Hostile input in every command: each example of docs/robustness.md, as the tools handle it.
 
 One test per row of docs/robustness.md (the table names these tests; a test below
 checks that it still does). Each asserts the documented outcome: one line in the
