@@ -11,13 +11,13 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from spikekal.isa import headers as firmware_gen
+from spikekal.generators import c_headers
 from spikekal.toolchain.disasm import disassemble_file
 from spikekal.isa.table import decode
 from tests.support.tools import require_tool
 
 PREFIX = "riscv64-unknown-elf-"
-FIRMWARE = Path(firmware_gen.include_dir()).parent
+FIRMWARE = Path(c_headers.include_dir()).parent
 LINK_LD = FIRMWARE / "link.ld"
 # binutils 2.40 wants Zicsr named explicitly; the instructions are the same.
 GAS_FLAGS = ["-march=rv32im_zicsr", "-mabi=ilp32", "-mno-relax"]

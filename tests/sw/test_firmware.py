@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.isa import headers as firmware_gen
+from spikekal.generators import c_headers
 from spikekal.toolchain.asm import assemble
 from spikekal.toolchain.disasm import source_text
 from spikekal.toolchain.elf import read_elf
@@ -17,20 +17,21 @@ from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from tests.support.bits import signed32
 from tests.support.gnu import assert_matches_objdump
 
-FIRMWARE = Path(firmware_gen.include_dir()).parent
+FIRMWARE = Path(c_headers.include_dir()).parent
 CFLAGS = ["-march=rv32im", "-mabi=ilp32", "-O2", "-Wall", "-Wextra", "-Werror", "-nostdlib",
           "-ffreestanding"]
 
 
-@pytest.mark.parametrize("name", sorted(firmware_gen.HEADERS))
+@pytest.mark.parametrize("name", sorted(c_headers.HEADERS))
 def test_generated_headers_match_sources(name):
-    text = (firmware_gen.include_dir() / name).read_text()
-    assert text == firmware_gen.HEADERS[name](), (
-        f"firmware/spikekal/firmware/include/{name} drifted; run python -m spikekal.isa.headers")
+    text = (c_headers.include_dir() / name).read_text()
+    assert text == c_headers.HEADERS[name](), (
+        f"firmware/spikekal/firmware/include/{name} drifted; "
+        "run python -m spikekal.generators.c_headers")
 
 
 def test_generator_check_mode_reports_no_drift():
-    assert firmware_gen.main(["--check"]) == 0
+    assert c_headers.main(["--check"]) == 0
 
 
 def test_link_script_matches_memory_map():

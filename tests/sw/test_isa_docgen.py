@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from spikekal.isa import docgen
+from spikekal.generators import isa_docs
 from spikekal.isa.table import INSTRUCTIONS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "isa.md"
@@ -11,11 +11,12 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "isa.md"
 
 def test_docs_isa_md_is_up_to_date():
     text = DOC.read_text()
-    assert docgen.render(text) == text, "docs/isa.md is stale: run python -m spikekal.isa.docgen"
+    assert isa_docs.render(text) == text, \
+        "docs/isa.md is stale: run python -m spikekal.generators.isa_docs"
 
 
 def test_every_instruction_appears_once_in_the_tables():
-    rendered = "".join(docgen.sections().values())
+    rendered = "".join(isa_docs.sections().values())
     for row in INSTRUCTIONS:
         assert rendered.count(f"| `{row.name}` |") == 1, row.name
 
@@ -23,15 +24,15 @@ def test_every_instruction_appears_once_in_the_tables():
 def test_render_replaces_stale_section_and_rejects_missing():
     text = DOC.read_text()
     stale = text.replace("| `nfu.tick` |", "| `nfu.tock` |", 1)
-    assert stale != text and docgen.render(stale) == text
+    assert stale != text and isa_docs.render(stale) == text
     with pytest.raises(ValueError, match="nfu-registers"):
-        docgen.render(text.replace("GENERATED: nfu-registers", "GENERATED: gone"))
+        isa_docs.render(text.replace("GENERATED: nfu-registers", "GENERATED: gone"))
 
 
 def test_main_writes_file(tmp_path, capsys):
     path = tmp_path / "isa.md"
     path.write_text(DOC.read_text().replace("| `add` |", "| `dda` |", 1))
-    assert docgen.main([str(path)]) == 0
+    assert isa_docs.main([str(path)]) == 0
     assert path.read_text() == DOC.read_text()
-    assert docgen.main([str(path)]) == 0
+    assert isa_docs.main([str(path)]) == 0
     assert "up to date" in capsys.readouterr().out

@@ -20,7 +20,7 @@ from tests.support.tools import require_tool
 
 from spikekal.toolchain.asm import assemble
 from spikekal.toolchain.asm.output import raw_binary
-from spikekal.nfu.software.bench import cycle_table, format_cycle_table
+from spikekal.analysis.software_nfu import cycle_table, format_cycle_table
 from spikekal.nfu.software.library import Library
 from spikekal.nfu.software import CLOBBERED, ROWS, call, key_of, library, read_state
 from spikekal.toolchain.elf import read_elf
@@ -725,7 +725,7 @@ def test_the_documented_cycle_table_is_current():
         "<!-- BEGIN GENERATED: nfu-soft-cycles -->\n")
     documented = text[start:text.index("<!-- END GENERATED: nfu-soft-cycles -->")]
     assert documented == format_cycle_table(cycle_table()) + "\n", \
-        "docs/firmware.md: paste the table `python -m spikekal.nfu.software.bench` prints"
+        "docs/firmware.md: paste the table `python -m spikekal.analysis.software_nfu` prints"
 
 
 def test_the_nfu_column_is_one_issue_cycle_plus_the_latency():

@@ -1,5 +1,5 @@
 """The software NFU's cycles per operation beside the NFU's, from the ISS timing model
-(docs/firmware.md, "Software NFU"): ``python -m spikekal.nfu.software.bench``."""
+(docs/firmware.md, "Software NFU"): ``python -m spikekal.analysis.software_nfu``."""
 from __future__ import annotations
 
 from typing import Any

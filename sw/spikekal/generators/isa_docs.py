@@ -2,7 +2,7 @@
 
 The tables sit between ``<!-- BEGIN GENERATED: name -->`` and
 ``<!-- END GENERATED: name -->`` markers; everything else in the file is prose.
-``python -m spikekal.isa.docgen [PATH]`` rewrites the file in place (default
+``python -m spikekal.generators.isa_docs [PATH]`` rewrites the file in place (default
 ``docs/isa.md`` under the current directory: the docs belong to the repository,
 not to the installed package); a test fails when the committed file differs
 from what this module renders.
@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         text = path.read_text()
     except OSError as exc:
-        print(f"spikekal.isa.docgen: error: cannot read {path}: {exc.strerror} "
+        print(f"spikekal.generators.isa_docs: error: cannot read {path}: {exc.strerror} "
               "(run from the repository root or give the path)", file=sys.stderr)
         return 2
     new = render(text)
