@@ -15,7 +15,7 @@ def _definitions(sys_path: list[Path]) -> list[tuple[Path, str]]:
     """Where jedi's go-to-definition takes each name of SOURCE, from a test file."""
     jedi = pytest.importorskip("jedi", reason="jedi is in the check extra (.ci/run installs it)")
     project = jedi.Project(ROOT, sys_path=[str(p) for p in sys_path], smart_sys_path=False)
-    script = jedi.Script(SOURCE, path=ROOT / "tests" / "hw" / "test_nfu_directed.py",
+    script = jedi.Script(SOURCE, path=ROOT / "tests" / "hw" / "nfu" / "test_directed.py",
                          project=project)
     found = []
     for line, column in ((1, 33), (2, 29), (3, 18)):

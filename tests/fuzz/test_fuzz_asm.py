@@ -13,8 +13,9 @@ from spikekal.toolchain.asm.directives import HANDLERS
 from spikekal.toolchain.elf import ELF_MAGIC, elf_bytes, read_elf
 from spikekal.machine.memory_map import RAM_BASE
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
+from tests.support.paths import CORPUS
 
-CORPUS = sorted((Path(__file__).resolve().parents[1] / "sw" / "corpus").glob("*.s"))
+CORPUS_FILES = sorted(CORPUS.glob("*.s"))
 RAM = 64 << 10
 
 WORDS = sorted(FORMS) + sorted(HANDLERS) + [".endr", ".endm", ".rept", ".macro", ".irp", "M"]
@@ -87,7 +88,7 @@ def test_random_sources_assemble_or_report(examples):
 
 @st.composite
 def mutated(draw):
-    data = bytearray(draw(st.sampled_from(CORPUS)).read_bytes())
+    data = bytearray(draw(st.sampled_from(CORPUS_FILES)).read_bytes())
     for _ in range(draw(st.integers(1, 6))):
         kind = draw(st.sampled_from(["insert", "delete", "replace", "duplicate", "byte"]))
         at = draw(st.integers(0, len(data)))

@@ -2,7 +2,6 @@
 exit status and commit trace as ``--engine iss`` for a program that exits and for
 every failure outcome; ``--vcd`` writes a waveform of the run."""
 import re
-from pathlib import Path
 
 import pytest
 
@@ -13,8 +12,9 @@ from spikekal.hw.core.layouts import PIPELINE_FILL
 from spikekal.machine.outcome import STATUS
 from spikekal.machine.trace import read_trace
 from tests.support.core_asm import EXIT
+from tests.support.paths import PROGRAMS
 
-HELLO = (Path(__file__).resolve().parents[1] / "programs" / "hello.s").read_text()
+HELLO = (PROGRAMS / "hello.s").read_text()
 PRINT_OK = "li t1, 0x10000000\nli t2, 'o'\nsb t2, 0(t1)\nli t2, 'k'\nsb t2, 0(t1)\n"
 
 

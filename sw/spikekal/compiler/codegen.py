@@ -8,7 +8,7 @@ a shift for a constant power of two, an add for +-1), rounds and shifts (a subro
 for a shift known only at run time) and saturates to 32 bits. A Dot that cannot wrap
 in 64 bits is cheaper: terms with a coefficient that is a multiple of 2^shift are added
 after the shift, and a copy, -a, a + k or a +- b is computed in 32 bits with an
-overflow test (``_split``; tests/sw/test_codegen_ops.py checks every shape against the
+overflow test (``_split``; tests/compiler/test_codegen.py checks every shape against the
 golden executor on edge values). Registers: s4 the
 observation row, s5 the steps left, s6 the host trace port; the subroutines use
 a0-a3, t0-t6 and ra only.

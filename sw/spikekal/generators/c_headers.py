@@ -5,7 +5,7 @@ with ``.insn`` so stock GNU as accepts it) and the configuration register indice
 the NFU register map; ``spikekal_machine.h`` gets the memory map
 (``spikekal.machine.memory_map``) and one reader per counter CSR of the table. Run
 ``python -m spikekal.generators.c_headers`` after changing either source; ``--check`` only
-reports drift (tests/sw/test_firmware.py fails on drift too).
+reports drift (tests/firmware/test_firmware.py fails on drift too).
 """
 from __future__ import annotations
 

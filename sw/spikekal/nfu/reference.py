@@ -5,7 +5,7 @@
 are written in docs/isa.md: neuron by neuron and synapse by synapse on Python ints,
 one short method per operation, with its own formulation of the rounding rules
 (absolute values and floor division instead of shifts). The fast model is checked
-against it on seeded random programs (tests/sw/test_nfu_model.py), so a speed-up of
+against it on seeded random programs (tests/nfu/test_reference.py), so a speed-up of
 the golden model cannot change what it computes.
 """
 from __future__ import annotations

@@ -9,7 +9,6 @@ import csv
 import os
 import re
 import struct
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +17,9 @@ from spikekal.toolchain.asm import AsmError, assemble
 from spikekal.commands.cli import main
 from spikekal.toolchain.elf import write_elf
 from spikekal.machine.trace import TraceWriter
+from tests.support.paths import DOCS, TESTS
 
-DOCS = Path(__file__).resolve().parents[2] / "docs" / "robustness.md"
+ROBUSTNESS = DOCS / "robustness.md"
 LOOP = "loop: j loop\n"
 
 
@@ -61,15 +61,14 @@ def noisy(n=200, scale=1.0, seed=0):
 
 
 def test_the_robustness_table_names_only_tests_that_exist():
-    names = set(re.findall(r"`(test_[a-z0-9_]+)`", DOCS.read_text()))
-    assert names and names <= set(globals()) | _test_names_elsewhere()
+    names = set(re.findall(r"`(test_[a-z0-9_]+)`", ROBUSTNESS.read_text()))
+    assert names and names <= _test_names()
 
 
-def _test_names_elsewhere() -> set[str]:
-    tests = Path(__file__).resolve().parents[1]
+def _test_names() -> set[str]:
+    """Every test function defined anywhere under tests/."""
     found = set()
-    for path in (tests / "sw" / "test_cli.py", tests / "sw" / "test_files.py",
-                 tests / "hw" / "test_soc_sim_cli.py"):
+    for path in TESTS.rglob("test_*.py"):
         found |= set(re.findall(r"^def (test_\w+)", path.read_text(), re.M))
     return found
 

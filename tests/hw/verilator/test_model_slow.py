@@ -6,7 +6,7 @@ Per program the cost is kept small: one compiled model per configuration, the im
 loaded at run time, both runs compared in-process as NumPy arrays. The RV32IM
 programs are assembled by GNU ``as`` when it is installed (100 times faster than our
 assembler on 2,000 lines; the binary is the same for both engines, and our assembler
-is checked against GNU's in tests/sw), else by ours.
+is checked against GNU's in tests/toolchain), else by ours.
 """
 import shutil
 import subprocess

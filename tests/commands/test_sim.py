@@ -1,7 +1,6 @@
 """``spikekal sim``: console output, summary, exit statuses of every outcome, traces and
 bad input, through the command-line entry point."""
 import subprocess
-from pathlib import Path
 import sys
 
 import numpy as np
@@ -14,8 +13,9 @@ from spikekal.engines.iss.builder import Builder
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
 from spikekal.machine.outcome import STATUS
 from spikekal.machine.trace import read_trace
+from tests.support.paths import PROGRAMS
 
-HELLO = (Path(__file__).resolve().parents[1] / "programs" / "hello.s").read_text()
+HELLO = (PROGRAMS / "hello.s").read_text()
 
 
 def sim(capfd, *argv):

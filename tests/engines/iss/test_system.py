@@ -7,6 +7,7 @@ from spikekal.isa.table import BY_NAME, CSRS
 from spikekal.engines.iss import Machine, TimingModel, run
 from spikekal.engines.iss.builder import Builder, execute
 from spikekal.machine.memory_map import HOST_BASE, RAM_BASE
+from tests.support.paths import DOCS
 
 DATA = RAM_BASE + 0x1000
 
@@ -335,11 +336,10 @@ def test_bad_ram_size_is_a_user_error():
 def test_the_outcome_table_of_docs_iss_lists_every_reason_with_its_status():
     """docs/iss.md's "Outcomes and exit statuses" table is derived from ``Reason``."""
     import re
-    from pathlib import Path
 
     from spikekal.machine.outcome import Reason
 
-    text = (Path(__file__).parents[2] / "docs" / "iss.md").read_text()
+    text = (DOCS / "iss.md").read_text()
     rows = dict(re.findall(r"^\| `([a-z-]+)` \| (\d+|code & 0xFF) \|", text, re.M))
     assert rows == {reason.value: str(reason.status) if reason.status is not None
                     else "code & 0xFF" for reason in Reason}

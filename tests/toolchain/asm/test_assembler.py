@@ -4,6 +4,7 @@ import pytest
 from spikekal.toolchain.asm import AsmError, assemble
 from spikekal.isa.encoding import fields
 from spikekal.isa.table import INSTRUCTIONS, decode
+from tests.support.paths import FIRMWARE
 
 BASE = 0x8000_0000
 
@@ -331,11 +332,10 @@ def test_link_step_defines_what_link_ld_defines():
     """The link step's provided symbols and section order are those of
     firmware/spikekal/firmware/link.ld."""
     import re
-    from pathlib import Path
 
     from spikekal.toolchain.asm.link import linker_symbols
 
-    script = (Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
+    script = (FIRMWARE
               / "link.ld").read_text()
     defined = set(re.findall(r"^\s*(\w+)\s*=", script, re.M))
     assert set(linker_symbols([], 256 * 1024)) == defined

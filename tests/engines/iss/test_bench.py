@@ -1,6 +1,5 @@
 """The benchmark workloads are real programs with checked results (speed itself is
 measured by ``spikekal bench iss``, not here), and every table row has an executor."""
-from types import SimpleNamespace
 
 from spikekal.engines.iss.bench import (alu_checksum, alu_loop, bench_iss, nfu_expected, nfu_loop,
                                  time_program)
@@ -25,7 +24,7 @@ def test_nfu_loop_exits_with_the_spike_mask_sum_of_the_golden_model():
 
 
 def test_bench_iss_reports_three_figures():
-    results = bench_iss(SimpleNamespace(repeat=2, insns=5000))
+    results = bench_iss(repeat=2, insns=5000)
     assert [unit for _, unit, _ in results] == ["insns/s", "insns/s", "NFU ops/s"]
     assert all(len(samples) == 2 and min(samples) > 0 for _, _, samples in results)
 

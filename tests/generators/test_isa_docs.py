@@ -1,12 +1,12 @@
 """docs/isa.md must carry exactly the tables the ISA table generates."""
-from pathlib import Path
 
 import pytest
 
 from spikekal.generators import isa_docs
 from spikekal.isa.table import INSTRUCTIONS
+from tests.support.paths import DOCS
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "isa.md"
+DOC = DOCS / "isa.md"
 
 
 def test_docs_isa_md_is_up_to_date():

@@ -12,7 +12,6 @@ import dataclasses
 import random
 import subprocess
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +31,7 @@ from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, E, I, NFUConfig, V, W
 from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import (LAYER_BASE, LAYER_STRIDE, STATUS_CFG, STATUS_LAYER,
                                     STATUS_RANGE, index_of)
+from tests.support.paths import DOCS, FIRMWARE
 
 RAM = 1 << 20
 OPERANDS = ("a0", "a1", "a2", "a5", "t0", "t3", "t6", "s2", "s3")   # a0/a1 swaps included
@@ -643,7 +643,7 @@ def test_the_subroutines_touch_no_stack_and_no_callee_saved_register():
 
 
 # ---- GNU as --------------------------------------------------------------------------------
-LINK_LD = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware" / "link.ld"
+LINK_LD = FIRMWARE / "link.ld"
 DRIVER = """    .text
     .globl _start
 _start:
@@ -716,7 +716,7 @@ def test_the_tests_execute_every_instruction_of_the_library():
     assert not missed, "library lines never executed:\n" + "\n".join(missed)
 
 
-DOCS = Path(__file__).parents[2] / "docs" / "firmware.md"
+DOCS = DOCS / "firmware.md"
 
 
 def test_the_documented_cycle_table_is_current():

@@ -3,18 +3,18 @@ tools reading our ELF.
 
 The programs here target what GNU does in non-obvious ways: li expansions, code
 alignment, expression precedence, section layout across files. The corpus-wide
-cross-check is tests/sw/test_gnu_crosscheck.py (engineer E).
+cross-check is tests/toolchain/test_gnu_crosscheck.py (engineer E).
 """
 import random
 import subprocess
 from collections.abc import Callable
-from pathlib import Path
 
 import pytest
 
 from spikekal.toolchain.asm import assemble
 from spikekal.toolchain.asm.output import raw_binary
 from spikekal.toolchain.elf import read_elf, write_elf
+from tests.support.paths import FIRMWARE
 
 
 def assert_same_as_gnu(binutils, sources, tmp_path):
@@ -307,7 +307,7 @@ def test_weak_sections_stack_rept_org_equal_gnu(binutils, files, tmp_path):
     assert handlers == (["weak"] if files == ["w.s"] else ["global"])
 
 
-FIRMWARE = Path(__file__).parents[2] / "firmware" / "spikekal" / "firmware"
+FIRMWARE = FIRMWARE
 
 
 @pytest.mark.parametrize("example", sorted(p.stem for p in (FIRMWARE / "examples").glob("*.c")))

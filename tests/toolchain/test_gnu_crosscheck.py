@@ -1,4 +1,4 @@
-"""Cross-check against GNU binutils on the corpus in tests/sw/corpus/.
+"""Cross-check against GNU binutils on the corpus in tests/toolchain/asm/corpus/.
 
 For every corpus file: our assembler's bytes equal those of riscv64-unknown-elf-as + ld
 (firmware/spikekal/firmware/link.ld) + objcopy (NFU rows given to GNU in their table
@@ -16,9 +16,9 @@ from spikekal.toolchain.disasm import disassemble_word, source_text
 from spikekal.toolchain.elf import Section, read_elf, write_elf
 from spikekal.isa.table import BY_NAME, INSTRUCTIONS, insn_form
 from tests.support.gnu import assert_matches_objdump
+from tests.support.paths import CORPUS
 
-CORPUS_DIR = Path(__file__).parent / "corpus"
-CORPUS = sorted(CORPUS_DIR.glob("*.s"))
+CORPUS_FILES = sorted(CORPUS.glob("*.s"))
 
 # The pseudo-instructions and directives the corpus must cover (docs/assembler.md).
 PSEUDOS = ("li la mv not neg nop j jr jal jalr call tail ret beqz bnez blez bgez bltz bgtz "
@@ -106,7 +106,7 @@ def assemble_ours(path: Path):
     return assemble([(path.name, path.read_text())])
 
 
-@pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("src", CORPUS_FILES, ids=lambda p: p.stem)
 def test_bytes_equal_gnu(binutils, src, tmp_path):
     gnu_elf = gnu_build(binutils, src.read_text(), tmp_path, src.stem)
     program = assemble_ours(src)
@@ -117,14 +117,14 @@ def test_bytes_equal_gnu(binutils, src, tmp_path):
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])
-@pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("src", CORPUS_FILES, ids=lambda p: p.stem)
 def test_disassembly_matches_objdump(binutils, src, aliases, tmp_path):
     assert_matches_objdump(binutils, gnu_build(binutils, src.read_text(), tmp_path, src.stem),
                            aliases)
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])
-@pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("src", CORPUS_FILES, ids=lambda p: p.stem)
 def test_gnu_reassembles_our_disassembly(binutils, src, aliases, tmp_path):
     """disasm --asm of GNU's ELF, assembled again by GNU, gives GNU's bytes."""
     elf = gnu_build(binutils, src.read_text(), tmp_path, src.stem)
@@ -133,7 +133,7 @@ def test_gnu_reassembles_our_disassembly(binutils, src, aliases, tmp_path):
 
 
 @pytest.mark.parametrize("aliases", [True, False], ids=["aliases", "no-aliases"])
-@pytest.mark.parametrize("src", CORPUS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("src", CORPUS_FILES, ids=lambda p: p.stem)
 def test_round_trip_through_our_tools(src, aliases, tmp_path):
     """asm -> ELF -> disasm --asm -> asm is byte-identical (our assembler both times)."""
     first = assemble([(src.name, src.read_text())])
@@ -146,7 +146,7 @@ def test_round_trip_through_our_tools(src, aliases, tmp_path):
 
 
 def _corpus_text() -> str:
-    return "\n".join(p.read_text() for p in CORPUS)
+    return "\n".join(p.read_text() for p in CORPUS_FILES)
 
 
 def _mnemonics(text: str) -> set[str]:

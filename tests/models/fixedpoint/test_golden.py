@@ -17,6 +17,7 @@ from spikekal.models.fixedpoint.executor import Stats, finish, pow2exp, recip
 from spikekal.models.fixedpoint.golden import build_program, run_golden
 from spikekal.models.scenarios import make
 from spikekal.models.snn.pem import pow2_exponent
+from tests.support.paths import DOCS
 
 SCENARIOS = ("linear", "lorenz", "uav")
 TOLERANCE = 0.02          # the issue: MSE within 2 % of the float model
@@ -127,12 +128,11 @@ def test_formats_are_fields_of_the_network_configuration():
 
 def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
     from dataclasses import fields
-    from pathlib import Path
 
     from spikekal.models.config import NetworkConfig
     from spikekal.models.fixedpoint.kernels import quantities
 
-    text = Path(__file__).parents[2].joinpath("docs", "fixed-point.md").read_text()
+    text = DOCS.joinpath("fixed-point.md").read_text()
     table = text[text.index("## Formats"):text.index("## Where it rounds")]
     rows = [line.split("|")[1:3] for line in table.splitlines() if line.startswith("| ")]
     documented_fields = {f.strip().strip("`") for f, _ in rows}

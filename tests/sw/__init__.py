@@ -1,1 +1,0 @@
-"""Tests of the software: ISA table, assembler, ISS, golden NFU, filters, commands."""
