@@ -26,7 +26,7 @@ def _definitions(sys_path: list[Path]) -> list[tuple[Path, str]]:
 def test_jedi_resolves_the_package_from_its_three_folders():
     assert _definitions([ROOT / "sw", ROOT / "hw", ROOT / "firmware"]) == [
         (ROOT / "hw" / "spikekal" / "hw" / "nfu" / "unit.py", "NFU"),
-        (ROOT / "sw" / "spikekal" / "iss" / "run.py", "run"),
+        (ROOT / "sw" / "spikekal" / "engines" / "iss" / "run.py", "run"),
         (ROOT / "firmware" / "spikekal" / "firmware" / "__init__.py", "firmware"),
     ]
 
