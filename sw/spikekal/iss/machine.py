@@ -31,16 +31,19 @@ class Machine:
     ``console(byte)`` receives every console write. ``nfu`` is the golden NFU
     (``execute(instr, word, rs1, rs2) -> (value | None, latency)``) or None when the
     program uses no NFU instruction (executing one then is an illegal instruction).
+    ``activity``, a ``spikekal.iss.activity.Counters``, counts what the run does (for the
+    energy model); without it a run pays nothing for counting.
     """
 
     def __init__(self, ram_size: int = DEFAULT_RAM_SIZE, *, timing: TimingModel = DEFAULT_TIMING,
-                 nfu=None, console=None):
+                 nfu=None, console=None, activity=None):
         if ram_size <= 0 or ram_size % 4 or RAM_BASE + ram_size > 1 << 32:
             raise UserError(f"RAM size {ram_size}: must be a positive multiple of 4 bytes "
                             f"of at most {(1 << 32) - RAM_BASE} bytes")
         self.ram_size = ram_size
         self.timing = timing
         self.nfu = nfu
+        self.activity = activity
         self.console = console if console is not None else (lambda byte: None)
         self.regs = [0] * 33
         self.pc = RAM_BASE

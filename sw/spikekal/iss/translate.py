@@ -46,5 +46,7 @@ def translate(m, pc: int):
             if instr.unit == "load" and index + 1 < len(m.watched):
                 m.watched[index + 1] = 1  # its load-use penalty looked at the next word
         m.decoded[pc] = (instr, word)
+        if instr is not None and m.activity is not None:
+            closure = m.activity.wrap(m, instr, word, pc, closure)
     m.code[pc] = closure
     return closure
