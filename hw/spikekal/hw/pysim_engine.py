@@ -51,7 +51,7 @@ class PysimRun:
 
 
 def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
-        console=None, host=None, stop=None, horizon=None) -> PysimRun:
+        console=None, host=None, stop=None, horizon=None, observer=None) -> PysimRun:
     """Simulate ``soc`` until it halts, ``stop(record)`` is true, or ``max_cycles`` cycles.
 
     ``vcd`` (a path or an open text file) receives a waveform of every signal.
@@ -110,9 +110,11 @@ def run(soc: SoC, max_cycles: int, *, vcd=None, keep_retired: bool = True,
         result.seconds = time.perf_counter() - start
         result.cpu_seconds = time.process_time() - cpu_start
 
-    sim = Simulator(soc)
+    sim = Simulator(soc if observer is None else observer.design)
     sim.add_clock(CLOCK_PERIOD)
     sim.add_testbench(testbench)
+    if observer is not None:
+        sim.add_testbench(observer.testbench, background=True)
     if vcd:
         with sim.write_vcd(vcd):
             sim.run()
