@@ -33,6 +33,8 @@ class StepCost:
     worst: float                    # the dearest single step
     network: float                  # cycles from fx_network_begin to fx_network_end (0 for kf)
     adaptation: float               # cycles in the teacher-free adaptation (both of its parts)
+    nj: float = 0.0                 # energy per step, nJ (spikekal.energy: the 45 nm model)
+    nfu_nj: float = 0.0             # the NFU's part of it
 
 
 PARTS = {"network": ("network",), "adaptation": ("adaptation",)}
@@ -74,8 +76,10 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
             total += int(np.sum(cycle[end]) - np.sum(cycle[begin]))
         parts[part] = total / after
     each = np.diff(cycle[starts[-after - 1:]])        # the cycles of each measured step
+    spent = run.costs["energy"]["after training"]     # the same steps (energy.phase_counters)
     return StepCost(float(cycle[b] - cycle[a]) / after, float(b - a) / after,
-                    float(each.max()), **parts)
+                    float(each.max()), **parts, nj=spent["nj_per_step"],
+                    nfu_nj=spent["nfu_nj_per_step"])
 
 
 def bench_costs(scenarios=("linear", "lorenz", "uav"), axes=(1, 2, 3), lanes=LANES,
@@ -145,6 +149,14 @@ def report(figures: dict) -> str:
         lines.append(f"{name:<10}{one['network']:9.0f}{soft['network']:9.0f}"
                      f"{soft['network'] / one['network']:9.1f}x"
                      f"{one['adaptation']:12.0f}{rest:7.0f}")
+    lines += ["", "energy per filter step after the teacher phase (nJ; the 45 nm activity model of "
+              "docs/energy.md, LANES 1)", "",
+              f"{'scenario':<10}{'Spike-Kal':>10}{'its NFU':>9}{'no NFU':>9}{'KF/EKF':>9}"
+              f"{'vs KF':>7}"]
+    for name, row in figures["scenarios"].items():
+        one, soft, kf = row["lanes"]["1"], row["no_nfu"], row["kf"]
+        lines.append(f"{name:<10}{one['nj']:10.1f}{one['nfu_nj']:9.1f}{soft['nj']:9.1f}"
+                     f"{kf['nj']:9.1f}{one['nj'] / kf['nj']:6.2f}x")
     lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
               f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
               f"{'without adaptation':>20}"]

@@ -77,6 +77,7 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
                    no_nfu: bool = False, variant: str = "spikekal", trace: bool = False,
                    progress=None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed."""
+    from spikekal import energy
     from spikekal.compiler.cli import compile_firmware
     from spikekal.golden import run_golden
     from spikekal.nfu.config import NFUConfig
@@ -92,7 +93,9 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     rows: list[tuple] | None = [] if trace else None
-    outcome, words = _engine(engine)(firmware, nfu, rows, _StepCounter(engine, golden.layout, say))
+    counters = energy.phase_counters(firmware, golden.layout.steps, cfg.n_train)
+    outcome, words = _engine(engine, counters)(firmware, nfu, rows,
+                                               _StepCounter(engine, golden.layout, say))
     say(f"{engine}: {outcome.instret} instructions, {outcome.cycles} cycles "
         f"({time.monotonic() - started:.1f} s)")
     if outcome.reason.value != "exit" or outcome.code != 0:
@@ -101,8 +104,13 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     expected = [w & 0xFFFFFFFF for w in golden.words]
     divergence = first_divergence(expected, words[:n_words], golden.layout, cfg, rows)
     profile = _profile(words[n_words:])
+    costs = _costs(profile, golden, cfg, outcome, firmware, no_nfu)
+    if engine != "iss":      # the energy model's counts are the ISS's (exact against the RTL)
+        energy.count_on_iss(firmware, nfu, counters)
+    costs["energy"] = energy.phase_energy(counters, firmware, golden.layout.steps, cfg.n_train,
+                                          nfu)
     return MachineRun(scenario, cfg, golden, firmware, outcome, words, divergence, profile,
-                      _costs(profile, golden, cfg, outcome, firmware, no_nfu), rows=rows)
+                      costs, rows=rows)
 
 
 class _StepCounter:
@@ -122,9 +130,10 @@ class _StepCounter:
                      f"({now - self.start:.0f} s)")
 
 
-def _engine(name: str):
+def _engine(name: str, counters=None):
     """(firmware, nfu config, rows or None, progress) -> (Outcome, host trace words) for
-    an engine; pysim, the slow one, reports progress through the host trace."""
+    an engine; pysim, the slow one, reports progress through the host trace; the ISS
+    keeps the activity ``counters`` (``spikekal.iss.activity``) when given."""
     from spikekal.memory_map import DEFAULT_RAM_SIZE
 
     limit = 2_000_000_000
@@ -133,7 +142,7 @@ def _engine(name: str):
         from spikekal.iss import Machine, run
         from spikekal.nfu.golden import NFU
 
-        machine = Machine(DEFAULT_RAM_SIZE, nfu=NFU(nfu))
+        machine = Machine(DEFAULT_RAM_SIZE, nfu=NFU(nfu), activity=counters)
         machine.load(fw.entry, fw.segments)
         return run(machine, limit, rows), list(machine.host_trace)
 
@@ -332,6 +341,11 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
                      f"{phase['cycles_per_step']:9.0f} cycles/step  ({phase['steps']} steps)")
     lines.append(f"  CPI {costs['cpi']:.2f}, NFU {100 * costs['nfu_share']:.1f} % of the cycles, "
                  f"code {costs['code_bytes']} bytes, data {costs['data_bytes']} bytes")
+    if costs.get("energy"):
+        lines.append("  energy (45 nm activity model, docs/energy.md; counted on the ISS): "
+                     + ", ".join(f"{name} {e['nj_per_step']:.1f} nJ/step (NFU "
+                                 f"{e['nfu_nj_per_step']:.1f})"
+                                 for name, e in costs["energy"].items()))
     if g.saturations:
         lines.append("  saturations: "
                      + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))
