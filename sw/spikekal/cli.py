@@ -28,6 +28,7 @@ COMMANDS = {
     "sim": "spikekal.sim",
     "bench": "spikekal.bench",
     "synth": "spikekal.hw.synth",
+    "export": "spikekal.hw.export",
     "compare": "spikekal.compare",
     "compile": "spikekal.compiler.cli",
     "run": "spikekal.runner",

@@ -61,6 +61,7 @@ def _stop(*args, **kwargs):
 def no_long_work(monkeypatch):
     import spikekal.bench
     import spikekal.compiler.cli
+    import spikekal.hw.export
     import spikekal.hw.synth
     import spikekal.reproduce
     import spikekal.runner
@@ -71,6 +72,7 @@ def no_long_work(monkeypatch):
     monkeypatch.setattr(spikekal.runner, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
+    monkeypatch.setattr(spikekal.hw.export, "design_verilog", _stop)
     stub = f"{__name__}:_stop"
     monkeypatch.setattr(spikekal.bench, "TARGETS", dict.fromkeys(spikekal.bench.TARGETS, stub))
     for engine in spikekal.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes
