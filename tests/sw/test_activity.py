@@ -103,7 +103,7 @@ def test_counting_changes_no_result():
         for counters in (None, Counters()):
             machine = Machine(16 * 1024, nfu=NFU(NFUConfig()), activity=counters)
             machine.load(entry, segments)
-            rows: list = []
+            rows: list[tuple] = []
             outcome = run(machine, trace=rows)
             runs.append((outcome, rows, list(machine.host_trace)))
             if counters is not None:
