@@ -1,11 +1,14 @@
 """``spikekal export``: docs/hardware.md's port tables against the designs' signatures, the
 Verilog's module headers against those ports, usage errors, outputs whole or absent; slow:
 every design's Verilog through Verilator's lint, and a SoC that carries a program."""
+import gc
 import re
 import subprocess
+import warnings
 from pathlib import Path
 
 import pytest
+from amaranth.hdl import UnusedElaboratable
 
 from spikekal.cli import main
 from spikekal.hw.export import DESIGNS, TOP_NAMES, build, design_verilog, port_table, ports
@@ -22,10 +25,14 @@ def header_ports(text: str, top: str) -> dict[str, tuple[str, int]]:
             re.findall(r"^\s*(input|output)\s*(?:\[(\d+):0\])?\s*(\w+);", body[1], re.M)}
 
 
-@pytest.mark.filterwarnings("ignore:.*created but never used")   # built for its signature
 @pytest.mark.parametrize("design", DESIGNS)
 def test_the_docs_list_every_port_of_every_design(design):
-    table = port_table(design, build(design, ram_size=SMALL_RAM))
+    with warnings.catch_warnings():     # built for its signature only, never elaborated
+        warnings.simplefilter("ignore", UnusedElaboratable)
+        component = build(design, ram_size=SMALL_RAM)
+        table = port_table(design, component)
+        del component
+        gc.collect()
     assert table in DOCS.read_text(), (
         f"docs/hardware.md's port table of {design} differs from its signature: paste "
         f"spikekal.hw.export.port_table({design!r}, build({design!r}))")

@@ -54,17 +54,22 @@ def test_lanes_make_banks_smaller():
 
 
 def test_a_run_reports_energy_per_step_for_both_phases():
-    run = run_on_machine(make("linear", 0), steps=104)
+    run = run_on_machine(make("linear", 0), steps=102)
     phases = run.costs["energy"]
     assert set(phases) == {"teacher phase", "after training"}
-    assert phases["teacher phase"]["steps"] == 100 and phases["after training"]["steps"] == 3
+    assert phases["teacher phase"]["steps"] == 100 and phases["after training"]["steps"] == 1
     for phase in phases.values():
         assert 0 < phase["nfu_nj_per_step"] < phase["nj_per_step"]
         assert phase["events_per_step"]["fetch"] > phase["events_per_step"]["insn.alu"]
-    soft = run_on_machine(make("linear", 0), steps=104, no_nfu=True)
+
+
+@pytest.mark.slow
+def test_the_network_in_software_costs_more_and_nothing_on_the_nfu():
+    on_nfu = run_on_machine(make("linear", 0), steps=110).costs["energy"]["after training"]
+    soft = run_on_machine(make("linear", 0), steps=110, no_nfu=True)
     after = soft.costs["energy"]["after training"]
-    assert after["nfu_nj_per_step"] == 0
-    assert after["nj_per_step"] > phases["after training"]["nj_per_step"]
+    assert after["nfu_nj_per_step"] == 0 and after["events_per_step"].get("nfu_busy", 0) == 0
+    assert after["nj_per_step"] > 2 * on_nfu["nj_per_step"]
 
 
 def test_the_docs_carry_the_price_table():
