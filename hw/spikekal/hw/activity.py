@@ -9,8 +9,8 @@ its testbench samples, in every cycle:
   the host device), execute's ``redirect`` (taken branches are the redirects less the
   retired jumps) and the retirement record (instructions by the table's unit);
 - the NFU's port (an operation accepted: its kind; ``ready`` low: busy) and every
-  bank's memory ports: a read enable is a row read, a write with any field enabled a
-  row written; the neuron rows a tick writes are its updates and those written with
+  port of every bank's memories: a read enable is a row read, a write with any field
+  enabled a row written; the neuron rows a tick writes are its updates and those written with
   the spike bit set its spikes, the eligibility fields an elig writes its updates,
   the weights a reward writes its updates. A prop's synaptic operations are the
   currents it writes times the spikes of its mask inside the layer's pre count
@@ -21,6 +21,8 @@ Nothing here adds logic to the design. The ISS's counters
 holds them equal.
 """
 from __future__ import annotations
+
+from typing import Any
 
 from amaranth.hdl import Fragment
 
@@ -49,11 +51,17 @@ class Observer:
         self._op: str | None = None
         self._spikes = 0          # spikes of the running prop inside its layer
         nfu = soc.nfu
-        self._banks = [] if nfu is None else list(zip(
-            nfu.neuron_mem, nfu.pre_mem, nfu.syn_mem, strict=True))
+        # every read port of every bank's memories, and every write port (with its data)
+        self._reads: list[tuple[str, Any]] = []
+        self._writes: list[tuple[str, Any]] = []
         if nfu is not None:
+            for kind, memories in (("neuron", nfu.neuron_mem), ("pre", nfu.pre_mem),
+                                   ("synapse", nfu.syn_mem)):
+                for memory in memories:
+                    self._reads += [(f"{kind}_read", port) for port in memory.read_ports]
+                    self._writes += [(kind, port) for port in memory.write_ports]
             row, syn = nfu.neuron_row, nfu.syn_row
-            self._field = {f: ((1 << row.shapes[f].width) - 1) << row.offsets[f] for f in (I,)}
+            self._current = ((1 << row.shapes[I].width) - 1) << row.offsets[I]
             self._spk_bit = 1 << row.offsets[SPK]
             self._w = ((1 << syn.shapes[W].width) - 1) << syn.offsets[W]
             self._e = ((1 << syn.shapes[E].width) - 1) << syn.offsets[E]
@@ -67,12 +75,9 @@ class Observer:
         if nfu is not None:
             signals += [nfu.port.valid, nfu.port.ready, nfu.port.insn, nfu.port.rs1,
                         nfu.port.rs2]
-            for memories in self._banks:
-                for memory in memories:
-                    signals.append(memory.read_ports[0].en)
-                for memory in memories:
-                    signals.append(memory.write_ports[0].en)
-                signals.append(memories[0].write_ports[0].data)
+            signals += [port.en for _, port in self._reads]
+            for _, port in self._writes:
+                signals += [port.en, port.data]
         return signals
 
     async def testbench(self, ctx):
@@ -124,27 +129,23 @@ class Observer:
             if op == "prop":
                 self._spikes = (rs2 & ((1 << self._pre_count(ctx, rs1)) - 1)).bit_count()
         op = self._op
-        per_bank = 7
-        for b in range(len(self._banks)):
-            n_read, p_read, s_read, n_write, p_write, s_write, n_data = \
-                values[5 + per_bank * b:5 + per_bank * (b + 1)]
-            events["neuron_read"] += n_read
-            events["pre_read"] += p_read
-            events["synapse_read"] += s_read
-            events["pre_write"] += p_write != 0
-            if n_write:
-                events["neuron_write"] += 1
-                if op == "tick":
-                    events["neuron_update"] += 1
-                    events["spike"] += n_data & n_write & self._spk_bit != 0
-                elif op == "prop" and n_write & self._field[I]:
-                    events["sop"] += self._spikes
-            if s_write:
-                events["synapse_write"] += 1
-                if op == "elig" and s_write & self._e:
-                    events["elig_update"] += 1
-                elif op == "reward" and s_write & self._w:
-                    events["weight_update"] += 1
+        reads = len(self._reads)
+        for (event, _), enabled in zip(self._reads, values[5:5 + reads], strict=True):
+            events[event] += enabled
+        for k, (kind, _) in enumerate(self._writes):
+            enabled, data = values[5 + reads + 2 * k:7 + reads + 2 * k]
+            if not enabled:
+                continue
+            events[f"{kind}_write"] += 1
+            if kind == "neuron" and op == "tick":
+                events["neuron_update"] += 1
+                events["spike"] += data & enabled & self._spk_bit != 0
+            elif kind == "neuron" and op == "prop" and enabled & self._current:
+                events["sop"] += self._spikes
+            elif kind == "synapse" and op == "elig" and enabled & self._e:
+                events["elig_update"] += 1
+            elif kind == "synapse" and op == "reward" and enabled & self._w:
+                events["weight_update"] += 1
 
     def _pre_count(self, ctx, layer: int) -> int:
         """The pre count of ``layer`` clipped as docs/isa.md says, from the gateware's
