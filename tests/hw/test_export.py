@@ -17,6 +17,18 @@ DOCS = Path(__file__).resolve().parents[2] / "docs" / "hardware.md"
 SMALL_RAM = 4096
 
 
+def signature_ports(design: str) -> dict[str, tuple[str, int]]:
+    """name -> (direction, width) of ``ports``, from a design built for its signature only
+    (never elaborated, so its unused-elaboratable warnings are silenced here)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnusedElaboratable)
+        component = build(design, ram_size=SMALL_RAM)
+        found = {p.name: (p.direction, p.width) for p in ports(design, component)}
+        del component
+        gc.collect()
+    return found
+
+
 def header_ports(text: str, top: str) -> dict[str, tuple[str, int]]:
     """name -> (direction, width) of the top module's port declarations in Verilog text."""
     body = re.search(rf"^module {top}\(.*?\);(.*?)^endmodule", text, re.S | re.M)
@@ -43,8 +55,7 @@ def test_the_nfu_verilog_has_the_documented_ports_and_plain_module_names(tmp_pat
     out = tmp_path / "nfu.v"
     assert main(["export", "nfu", "-o", str(out)]) == 0
     text = out.read_text()
-    assert header_ports(text, "spikekal_nfu") == {
-        p.name: (p.direction, p.width) for p in ports("nfu", build("nfu"))}
+    assert header_ports(text, "spikekal_nfu") == signature_ports("nfu")
     modules = re.findall(r"^module (\S+?)\s*\(", text, re.M)
     assert modules[0] == "spikekal_nfu" and len(modules) > 5
     assert all(re.fullmatch(r"spikekal_nfu(__\w+)?", name) for name in modules), modules

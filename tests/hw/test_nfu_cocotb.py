@@ -2,7 +2,8 @@
 sequences through the port handshake, every result and the whole state against the
 golden model (tests/hw/nfu_cocotb/nfu_bench.py). The Verilog is what a user takes away;
 the runner is cocotb's own (``cocotb_tools.runner``), with the Verilator the Verilator
-engine uses. Slow: each LANES builds a model (about a minute)."""
+engine uses. Slow: LANES 1 (two seeds; a model build and the run take about two minutes);
+soak, beyond CI's budget: LANES 4 (``pytest -m soak tests/hw/test_nfu_cocotb.py``)."""
 import os
 from pathlib import Path
 
@@ -26,8 +27,8 @@ def verilator_on_path() -> dict:
             "VERILATOR_ROOT": str(tool.root), "MAKEFLAGS": "CFG_CXXFLAGS_PCH_I=-include"}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("lanes", sorted(SEEDS))
+@pytest.mark.parametrize("lanes", [pytest.param(1, marks=pytest.mark.slow),
+                                   pytest.param(4, marks=pytest.mark.soak)])
 def test_random_sequences_on_the_exported_nfu(lanes, verilator, tmp_path, monkeypatch):
     runner_module = pytest.importorskip("cocotb_tools.runner")
     from spikekal.cli import main
