@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-BENCH = Path(__file__).resolve().parent / "nfu_cocotb"
 SEEDS = {1: "1,2", 4: "3"}          # LANES -> the seeds run on a unit of that LANES
 OPERATIONS = 400
 
@@ -40,8 +39,11 @@ def test_random_sequences_on_the_exported_nfu(lanes, verilator, tmp_path, monkey
     runner = runner_module.get_runner("verilator")
     runner.build(sources=[source], hdl_toplevel="spikekal_nfu", build_dir=tmp_path / "build",
                  build_args=["-Wno-fatal", "--x-assign", "0", "--x-initial", "0"])
-    results = runner.test(test_module="nfu_bench", hdl_toplevel="spikekal_nfu",
-                          test_dir=BENCH, build_dir=tmp_path / "build",
+    # the bench by its dotted name (the runner passes this process's path on), run in
+    # tmp_path, where the simulator writes its results
+    results = runner.test(test_module="tests.hw.nfu_cocotb.nfu_bench",
+                          hdl_toplevel="spikekal_nfu", test_dir=tmp_path,
+                          build_dir=tmp_path / "build",
                           extra_env={"SPIKEKAL_SEEDS": SEEDS[lanes],
                                      "SPIKEKAL_OPS": str(OPERATIONS),
                                      "SPIKEKAL_LANES": str(lanes)})
