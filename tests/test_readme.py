@@ -10,7 +10,9 @@ from tests.support.paths import ROOT
 def _snippet() -> str:
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## From Python"):text.index("## Layout")]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    found = re.search(r"```python\n(.*?)```", section, re.S)
+    assert found is not None, "README.md: no python block under From Python"
+    return found.group(1)
 
 
 @pytest.mark.slow

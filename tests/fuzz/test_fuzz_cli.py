@@ -63,6 +63,7 @@ def no_long_work(monkeypatch):
     import spikekal.api
     import spikekal.api.tables
     import spikekal.commands.bench
+    import spikekal.hw.export
     import spikekal.hw.synth
 
     monkeypatch.setattr(spikekal.api.tables, "_Mapper", _stop)
@@ -78,6 +79,7 @@ def no_long_work(monkeypatch):
             raise WorkStarted
         return simulate(entry, segments, engine=engine, **options)
     monkeypatch.setattr(spikekal.api, "simulate", iss_only)
+    monkeypatch.setattr(spikekal.hw.export, "design_verilog", _stop)
 
 
 def _arguments() -> dict:

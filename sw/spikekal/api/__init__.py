@@ -49,6 +49,9 @@ EXPORTS = {
     "bench_nfu": "spikekal.nfu.bench",
     "bench_pysim": "spikekal.hw.pysim_bench",
     "bench_verilator": "spikekal.hw.verilator.bench",
+    # the gateware and the energy model
+    "export_verilog": "spikekal.hw.export",
+    "energy_table": "spikekal.analysis.energy",
 }
 
 __all__ = sorted(EXPORTS)
@@ -85,6 +88,8 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
                                           compare_traces as compare_traces)
     from spikekal.engines.iss.bench import bench_iss as bench_iss
     from spikekal.engines.simulate import Simulation as Simulation, simulate as simulate
+    from spikekal.analysis.energy import energy_table as energy_table
+    from spikekal.hw.export import export_verilog as export_verilog
     from spikekal.hw.pysim_bench import bench_pysim as bench_pysim
     from spikekal.hw.verilator.bench import bench_verilator as bench_verilator
     from spikekal.machine.trace import read_trace as read_trace

@@ -35,6 +35,8 @@ class StepCost:
     worst: float                    # the dearest single step
     network: float                  # cycles from fx_network_begin to fx_network_end (0 for kf)
     adaptation: float               # cycles in the teacher-free adaptation (both of its parts)
+    nj: float = 0.0                 # energy per step, nJ (analysis.energy: the 45 nm model)
+    nfu_nj: float = 0.0             # the NFU's part of it
 
 
 PARTS = {"network": ("network",), "adaptation": ("adaptation",)}
@@ -78,8 +80,10 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
             total += int(np.sum(cycle[end]) - np.sum(cycle[begin]))
         parts[part] = total / after
     each = np.diff(cycle[starts[-after - 1:]])        # the cycles of each measured step
+    spent = run.costs.energy["after training"]        # the same steps (energy.phase_counters)
     return StepCost(float(cycle[b] - cycle[a]) / after, float(b - a) / after,
-                    float(each.max()), **parts)
+                    float(each.max()), **parts, nj=spent.nj_per_step,
+                    nfu_nj=spent.nfu_nj_per_step)
 
 
 @dataclass

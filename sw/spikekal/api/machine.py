@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from spikekal.analysis.energy import PhaseEnergy
 from spikekal.compiler.build import Build
 from spikekal.engines.simulate import ENGINES
 from spikekal.errors import UserError
@@ -53,6 +54,7 @@ class MachineCosts:
     nfu_share: float                # the NFU's cycles over all cycles
     code_bytes: int
     data_bytes: int
+    energy: dict[str, PhaseEnergy] = field(default_factory=dict)   # per phase, counted on the ISS
 
     @property
     def teacher_phase(self) -> PhaseCost | None:
@@ -121,15 +123,17 @@ class MachineRun:
 
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
                    steps: int | None = None, no_nfu: bool = False, variant: str = "spikekal",
-                   trace: bool = False,
+                   trace: bool = False, energy: bool = True,
                    progress: Callable[[str], None] | None = None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed.
 
     ``steps``: the first steps of the scenario (all by default); ``lanes``: the NFU's
     LANES (the same results, other cycles); ``no_nfu``: the network in plain RV32IM;
     ``variant``: ``spikekal`` or ``kf`` (the teacher alone); ``trace``: keep the commit
-    trace (``rows``), to show the instructions before a divergence; ``progress(line)``
-    hears each stage and, on a slow engine, the steps done."""
+    trace (``rows``), to show the instructions before a divergence; ``energy``: count the
+    activity for the energy model (on the ISS: with another engine, a second run on it);
+    ``progress(line)`` hears each stage and, on a slow engine, the steps done."""
+    from spikekal.analysis import energy as energy_model
     from spikekal.api.compile import compile_filter
     from spikekal.engines.simulate import simulate
     from spikekal.models.fixedpoint.golden import run_golden
@@ -148,9 +152,13 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     rows: list[tuple] | None = [] if trace else None
+    steps_run = golden.layout.steps
+    counters = (energy_model.phase_counters(build, steps_run, config.n_train) if energy
+                else None)
     sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu,
                    max_insns=INSTRUCTION_LIMIT, trace=rows,
-                   host=_StepCounter(engine, golden.layout, say))
+                   host=_StepCounter(engine, golden.layout, say),
+                   activity=counters if engine == "iss" else None)
     outcome, words = sim.outcome, sim.host_trace
     say(f"{engine}: {outcome.instret} instructions, {outcome.cycles} cycles "
         f"({time.monotonic() - started:.1f} s)")
@@ -160,9 +168,15 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     expected = [w & 0xFFFFFFFF for w in golden.words]
     divergence = first_word_divergence(expected, words[:n_words], golden.layout, config, rows)
     profile = _profile(words[n_words:])
+    costs = _costs(profile, golden, config, outcome, build, no_nfu)
+    if counters is not None:
+        if engine != "iss":    # the energy model's counts are the ISS's (exact against the RTL)
+            simulate(build.entry, build.segments, nfu=nfu, max_insns=INSTRUCTION_LIMIT,
+                     activity=counters)
+        costs = replace(costs, energy=energy_model.phase_energy(counters, build, steps_run,
+                                                                config.n_train, nfu))
     return MachineRun(scenario, config, golden, build, outcome, engine, lanes, words,
-                      divergence, profile,
-                      _costs(profile, golden, config, outcome, build, no_nfu), rows=rows)
+                      divergence, profile, costs, rows=rows)
 
 
 def _check_options(engine: str, lanes: int, variant: str) -> None:

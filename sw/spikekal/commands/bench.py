@@ -87,6 +87,14 @@ def report(figures) -> str:
         rest = one.cycles - one.network - one.adaptation
         lines.append(f"{name:<10}{one.network:9.0f}{soft.network:9.0f}"
                      f"{soft.network / one.network:9.1f}x{one.adaptation:12.0f}{rest:7.0f}")
+    lines += ["", "energy per filter step after the teacher phase (nJ; the 45 nm activity model "
+              "of docs/energy.md, LANES 1)", "",
+              f"{'scenario':<10}{'Spike-Kal':>10}{'its NFU':>9}{'no NFU':>9}{'KF/EKF':>9}"
+              f"{'vs KF':>7}"]
+    for name, row in figures.scenarios.items():
+        one, soft, kf = row.lanes[1], row.no_nfu, row.kf
+        lines.append(f"{name:<10}{one.nj:10.1f}{one.nfu_nj:9.1f}{soft.nj:9.1f}"
+                     f"{kf.nj:9.1f}{one.nj / kf.nj:6.2f}x")
     lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
               f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
               f"{'without adaptation':>20}"]

@@ -28,6 +28,7 @@ COMMANDS = {
     "sim": "spikekal.commands.sim",
     "bench": "spikekal.commands.bench",
     "synth": "spikekal.hw.synth",
+    "export": "spikekal.commands.export",
     "compare": "spikekal.commands.compare",
     "compile": "spikekal.commands.compile",
     "run": "spikekal.commands.run",

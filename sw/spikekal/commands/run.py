@@ -86,6 +86,11 @@ def report(result, what: str, no_nfu: bool) -> str:
                      f"{phase.cycles_per_step:9.0f} cycles/step  ({phase.steps} steps)")
     lines.append(f"  CPI {costs.cpi:.2f}, NFU {100 * costs.nfu_share:.1f} % of the cycles, "
                  f"code {costs.code_bytes} bytes, data {costs.data_bytes} bytes")
+    if costs.energy:
+        lines.append("  energy (45 nm activity model, docs/energy.md; counted on the ISS): "
+                     + ", ".join(f"{name} {e.nj_per_step:.1f} nJ/step (NFU "
+                                 f"{e.nfu_nj_per_step:.1f})"
+                                 for name, e in costs.energy.items()))
     if g.saturations:
         lines.append("  saturations: "
                      + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))

@@ -33,7 +33,7 @@ def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAU
              nfu: NFUConfig = NFUConfig(), max_insns: int = DEFAULT_MAX_INSNS,
              max_cycles: int | None = None, vcd: str | None = None,
              console: Callable[[int], None] | None = None, trace=None,
-             host: Callable[[list[int]], None] | None = None) -> Simulation:
+             host: Callable[[list[int]], None] | None = None, activity=None) -> Simulation:
     """Run the image ``(entry, segments)`` (``spikekal.toolchain.elf.load_image`` gives
     them) on ``engine`` with ``ram_size`` bytes of RAM and the NFU ``nfu``.
 
@@ -42,19 +42,23 @@ def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAU
     cycles, equal to the core's). Sinks: ``console(byte)`` for each console byte;
     ``trace`` a ``TraceWriter`` or a list that gets every commit-trace row; ``host(words)``
     the host trace so far after each write to it (pysim only: the progress of a slow
-    run); ``vcd`` a waveform file (an RTL engine only).
+    run); ``vcd`` a waveform file (an RTL engine only); ``activity`` the ISS's activity
+    counters (``engines.iss.activity.Counters``, the ISS only: its counts are exact against
+    the RTL's, the energy model's input).
     """
     if engine not in ENGINES:
         raise UserError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     if vcd is not None and engine not in RTL_ENGINES:
         raise UserError(f"a waveform needs an RTL engine ({' or '.join(RTL_ENGINES)}): the "
                         f"{engine} engine has no signals to record")
+    if activity is not None and engine != "iss":
+        raise UserError(f"activity counts are the ISS's; the {engine} engine keeps none")
     if max_insns < 0 or (max_cycles is not None and max_cycles < 0):
         raise UserError(f"the limits must be 0 or more, got {max_insns} instructions and "
                         f"{max_cycles} cycles")
     if engine == "iss":
         outcome, words = _on_iss(entry, segments, ram_size, nfu, max_insns, max_cycles,
-                                 console, trace)
+                                 console, trace, activity)
     elif engine == "pysim":
         from spikekal.hw.pysim_engine import simulate as on_pysim
 
@@ -70,10 +74,10 @@ def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAU
     return Simulation(engine, outcome, list(words))
 
 
-def _on_iss(entry, segments, ram_size, nfu, max_insns, max_cycles, console, trace):
+def _on_iss(entry, segments, ram_size, nfu, max_insns, max_cycles, console, trace, activity):
     from spikekal.engines.iss import Machine, run
     from spikekal.nfu.semantics import NFUModel
 
-    machine = Machine(ram_size, nfu=NFUModel(nfu), console=console)
+    machine = Machine(ram_size, nfu=NFUModel(nfu), console=console, activity=activity)
     machine.load(entry, segments)
     return run(machine, max_insns, trace, max_cycles), machine.host_trace
