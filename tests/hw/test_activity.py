@@ -85,11 +85,11 @@ def test_random_programs_with_nfu_operations(seed, lanes):
 
 @pytest.mark.slow
 def test_two_steps_of_spikekal():
-    from spikekal.commands.compile import compile_firmware
+    from spikekal.api import compile_filter
     from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
     from spikekal.models.scenarios import make
 
-    firmware, _ = compile_firmware(make("linear", 0), steps=2)
+    firmware = compile_filter(make("linear", 0), steps=2)
     counts = assert_same_counts(firmware.entry, firmware.segments, "Spike-Kal, linear, 2 steps",
                                 ram_size=DEFAULT_RAM_SIZE, nfu=NFUConfig())
     assert counts["neuron_update"] and counts["sop"] and counts["elig_update"]

@@ -135,7 +135,7 @@ class Energy:
 
 def energy(events: dict[str, int], table: EnergyTable) -> Energy:
     """The energy of the ``events`` (counts) at the ``table``'s prices."""
-    from spikekal.machine.activity import EVENTS as NFU_EVENTS
+    from spikekal.machine.activity import NFU_EVENTS
 
     by_event = {e: n * table.per_event.get(e, 0.0) for e, n in events.items()}
     return Energy(sum(by_event.values()), by_event,

@@ -25,11 +25,8 @@ Events (each a count over a run):
 from __future__ import annotations
 
 from spikekal.isa.table import NEURON_FIELDS
-from spikekal.machine.activity import NFU_EVENTS
 from spikekal.machine.words import WORD_MASK
 from spikekal.nfu.config import MASK_BITS, SPK, TR
-
-EVENTS = NFU_EVENTS
 
 
 def count(nfu, instr, rs1: int, rs2: int, value: int | None, latency: int,

@@ -20,12 +20,12 @@ from spikekal.engines.iss.control import CONDITIONS
 from spikekal.engines.iss.machine import MASK32, RAM_BASE
 from spikekal.machine.outcome import Halt
 from spikekal.engines.iss.system import NeedsInstret
-from spikekal.machine.activity import EVENTS
+from spikekal.machine.activity import EVENTS, NFU_EVENTS
 from spikekal.nfu import activity as nfu_activity
 
 
 # counters the closures add to as they run (the rest follow from what retired)
-_DYNAMIC = ("branch_taken", "ram_store", "host_store", "nfu_stall", *nfu_activity.EVENTS)
+_DYNAMIC = ("branch_taken", "ram_store", "host_store", "nfu_stall", *NFU_EVENTS)
 # each branch's condition on rs1 and rs2 (the ISS's own rows), to count it taken
 _TEST = {name: eval(f"lambda R, a, b: {condition}", {"SIGN": 0x8000_0000})
          for name, condition in CONDITIONS.items()}
