@@ -54,8 +54,17 @@ def build_parser():
     import argparse
     import importlib
 
+    from spikekal import numerals
+
     class Parser(argparse.ArgumentParser):
-        """argparse that reports usage errors as one line with exit status 2."""
+        """argparse that reports usage errors as one line with exit status 2, and reads
+        ``type=int``/``type=float`` options as plain ASCII numbers (``spikekal.numerals``:
+        not ``1_000``, not other scripts' digits)."""
+
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.register("type", int, numerals.to_int)
+            self.register("type", float, numerals.to_float)
 
         def error(self, message):
             self.exit(2, f"{self.prog}: error: {message}\n")

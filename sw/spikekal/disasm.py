@@ -17,6 +17,7 @@ from spikekal.errors import UserError
 from spikekal.files import read_bytes
 from spikekal.isa.encoding import imm_b, imm_i, imm_j, imm_s, imm_u
 from spikekal.isa.table import ABI_NAMES, CSRS, OP_AUIPC, OP_LUI, decode
+from spikekal.numerals import to_int
 
 HELP = "disassemble an ELF (or raw binary) in objdump's style, custom instructions by name"
 
@@ -486,7 +487,7 @@ def _parse_options(text: str) -> bool:
 def run(args) -> int:
     aliases = _parse_options(args.options)
     try:
-        base = int(args.base, 0)
+        base = to_int(args.base, 0)
     except ValueError:
         raise UserError(f"--base {args.base}: not an integer address") from None
     if not 0 <= base <= 0xFFFFFFFF:

@@ -12,13 +12,16 @@ row, since the true noise of user data is unknown.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import sys
+import time
 
 import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.files import STDIO
+from spikekal.numerals import LARGEST, SMALLEST, in_range, to_float
 
 HELP = "filter a CSV of observations (optional true_* columns) with every method"
 
@@ -126,16 +129,20 @@ def _print_errors(scenario, estimates: dict, report) -> None:
 
 def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
     """Header and numeric columns; any problem is a UserError naming file, line and column
-    (a UTF-8 byte-order mark, as spreadsheets write, is accepted)."""
+    (a UTF-8 byte-order mark, as spreadsheets write, is accepted). Rows end at a line
+    break (``\\n``, ``\\r\\n`` or ``\\r``) only, as the csv module defines them: a form feed
+    or U+2028 is part of its cell."""
     from spikekal.files import read_text
 
     text = read_text(path)
-    reader = csv.reader(text.splitlines())
+    reader = csv.reader(io.StringIO(text, newline=""))
+    numbered = []
     try:
-        lines = list(reader)
+        for row in reader:
+            if any(cell.strip() for cell in row):
+                numbered.append((reader.line_num, row))
     except csv.Error as exc:
         raise UserError(f"{path}:{reader.line_num}: {exc}") from None
-    numbered = [(i + 1, row) for i, row in enumerate(lines) if any(cell.strip() for cell in row)]
     if not numbered:
         raise UserError(f"{path}:1: empty file; expected a header row")
     header_line, header = numbered[0]
@@ -163,11 +170,12 @@ def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
 
 
 def _number(path, line, col, name, cell) -> float:
-    """A cell as a float; empty is NaN (a missed frame); anything else non-numeric is an error."""
+    """A cell as a float; empty is NaN (a missed frame); anything else non-numeric is an
+    error (``spikekal.numerals``: ``1_000`` and other scripts' digits are not numbers)."""
     if cell == "":
         return math.nan
     try:
-        value = float(cell)
+        value = to_float(cell)
     except ValueError:
         raise UserError(f"{path}:{line}:{col}: not a number: {cell!r} (column {name!r})") from None
     if not math.isfinite(value):

@@ -21,13 +21,14 @@ def parse_ram_size(text: str, flag: str = "--ram-size") -> int:
     """A RAM size as every command takes it: bytes, ``0x`` hex, or a ``K``/``M``/``G``
     suffix (``256K``); a positive multiple of 4 of at most MAX_RAM_SIZE (2 GiB)."""
     from spikekal.errors import UserError
+    from spikekal.numerals import to_int
 
     value = text.strip().lower()
     scale = 1
     if value and value[-1] in _SIZE_SUFFIXES:
         value, scale = value[:-1], _SIZE_SUFFIXES[value[-1]]
     try:
-        size = int(value, 0) * scale
+        size = to_int(value, 0) * scale
     except ValueError:
         raise UserError(f"{flag} {text!r}: expected a byte count such as 262144, 0x40000 "
                         "or 256K") from None

@@ -6,13 +6,14 @@ import sys
 from spikekal.errors import UserError
 from spikekal.files import Outputs, read_text
 from spikekal.memory_map import DEFAULT_RAM_SIZE, RAM_BASE, parse_ram_size
+from spikekal.numerals import to_int
 
 HELP = "assemble RV32IM + NFU sources (GNU as syntax) into an ELF executable and images"
 
 
 def _address(text: str) -> int:
     try:
-        value = int(text, 0)
+        value = to_int(text, 0)
     except ValueError:
         raise UserError(f"--text-base {text!r}: expected an address such as 0x80000000") from None
     if value % 4 or not 0 <= value < 1 << 32:

@@ -49,7 +49,7 @@ _TOKEN = re.compile(r"""
   | (?P<reloc>%[A-Za-z_][A-Za-z0-9_]*)
   | (?P<ident>[A-Za-z_.$][A-Za-z0-9_.$]*)
   | (?P<op><<|>>|<=|>=|==|!=|<>|&&|\|\||[-+*/%&|^~!()<>,:;=@\\])
-""", re.VERBOSE)
+""", re.VERBOSE | re.ASCII)    # ASCII: \d is 0-9 only, as GNU as reads digits
 
 
 def unescape(body: str) -> bytes:

@@ -106,6 +106,6 @@ def index_of(name: str) -> int:
             return index
     if name.startswith("L") and "_" in name:
         layer, field = name[1:].split("_", 1)
-        if layer.isdigit() and field in LAYER_FIELDS:
+        if layer.isascii() and layer.isdigit() and field in LAYER_FIELDS:
             return LAYER_BASE + LAYER_STRIDE * int(layer) + LAYER_FIELDS.index(field)
     raise KeyError(name)
