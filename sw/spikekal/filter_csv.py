@@ -45,9 +45,9 @@ def add_arguments(parser) -> None:
 # Spike-Kal's network takes at most 16 states (spikekal.config, n_state) and the CV model
 # has two per observation column; the filters' cost grows with the cube of the state.
 MAX_CV_COLUMNS = 8
-# Covariances square the data and some filters square those: past these magnitudes the
-# fourth powers overflow or underflow.
-MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
+# The CV model's name of the velocity of observation column ``x``.
+VELOCITY_PREFIX = "V"
+PROGRESS_SECONDS = 10.0      # a long run's status line at most this often
 
 
 def run(args) -> int:
@@ -58,13 +58,14 @@ def run(args) -> int:
     if args.r is not None and not (math.isfinite(args.r) and args.r > 0):
         raise UserError(f"--r must be a finite noise level > 0 (the filters need some "
                         f"observation noise), got {args.r}")
+    check_options(args)
     with Outputs(inputs=[args.file]) as outputs:
         out = (outputs.add("--out", args.out, "w", newline="")
                if args.out is not None else None)
         report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
         header, rows = read_csv(args.file)
         scenario = build_scenario(args.file, header, rows, args)
-        estimates = _run_methods(scenario)
+        estimates = _run_methods(scenario, _Progress(scenario.T))
         print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model {args.model}, "
               f"filters' q {scenario.params['q']:.4g}, r {scenario.params['r']:.4g}",
               file=report)
@@ -78,27 +79,39 @@ def run(args) -> int:
     return 0
 
 
-def _run_methods(scenario) -> dict:
+class _Progress:
+    """A status line on stderr for a long run (none for one that ends within
+    PROGRESS_SECONDS): the method, the steps done, the time so far."""
+
+    def __init__(self, steps: int):
+        self.steps, self.start = steps, time.monotonic()
+        self.last, self.method = self.start, ""
+
+    def __call__(self, done: int) -> None:
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_SECONDS:
+            self.last = now
+            print(f"spikekal filter: {self.method}, step {done} of {self.steps} "
+                  f"({now - self.start:.0f} s)", file=sys.stderr, flush=True)
+
+
+def _run_methods(scenario, progress=None) -> dict:
     """Every method's (neurons, estimates), in table order. A method that diverges (a
     non-finite estimate) is reported in one warning line and its estimates from there
     on are left empty; the KF diverging is an error, since Spike-Kal learns from it.
     NumPy's overflow warnings are not shown: the check says it once."""
     from spikekal.filters.base import run as run_filter
-    from spikekal.filters.structure import steady_gain
     from spikekal.methods import methods_for
 
-    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
-        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
-            raise UserError("the filters' steady-state Kalman gain diverges on this data "
-                            "(the model linearised at the first observation, dt "
-                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
     estimates: dict[str, tuple[int | None, np.ndarray]] = {}  # name -> (neurons, estimates)
-    for name, factory in methods_for(scenario, ablations=False).items():
-        if name not in METHODS:
-            continue
+    methods = [(name, factory) for name, factory in
+               methods_for(scenario, ablations=False).items() if name in METHODS]
+    for k, (name, factory) in enumerate(methods, 1):
+        if progress is not None:
+            progress.method = f"{name} ({k} of {len(methods)} methods)"
         with np.errstate(all="ignore"):
             filt = factory(scenario)
-            est = run_filter(filt, scenario)[0]
+            est = run_filter(filt, scenario, progress=progress)[0]
         bad = ~np.isfinite(est).all(axis=1)
         if bad.any():
             step = int(np.flatnonzero(bad)[0])
@@ -183,12 +196,27 @@ def _number(path, line, col, name, cell) -> float:
     return value
 
 
+def check_options(args) -> None:
+    """The magnitudes of --dt, --q and --r, before any file is read: within the range the
+    filters take (``spikekal.numerals``; --q may be 0 for ``filter``)."""
+    for flag in ("dt", "q", "r"):
+        value = getattr(args, flag, None)
+        if value is not None and math.isfinite(value) and value > 0 and not in_range(value):
+            raise UserError(f"--{flag} {value:g}: must be between {SMALLEST:g} and "
+                            f"{LARGEST:g} (the filters square it and some square that)")
+
+
 def build_scenario(path, header: list[str], columns: dict, args):
-    """A Scenario (no true Q/R) from the CSV columns and the command-line options."""
+    """A Scenario (no true Q/R) from the CSV columns and the command-line options.
+
+    Everything the filters would overflow on is refused here, for every command that
+    reads a CSV (filter, compile, run): data, time step and noise past the float range,
+    and a steady-state gain that diverges (Spike-Kal's structure comes from it)."""
     from spikekal.scenarios.base import Scenario
     from spikekal.scenarios.models import (LinearModel, LorenzModel, constant_velocity,
                                            white_noise_acceleration)
 
+    check_options(args)
     obs_names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
     if not obs_names:
         raise UserError(f"{path}: no observation columns (every column is t or true_*)")
@@ -203,8 +231,7 @@ def build_scenario(path, header: list[str], columns: dict, args):
     for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
     dt = _time_step(path, columns.get(TIME_COLUMN), args.dt)
-    cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
-    state_names = ("X1", "X2", "X3") if args.model == "lorenz" else cv_names
+    state_names = ("X1", "X2", "X3") if args.model == "lorenz" else _cv_names(path, obs_names)
     truth, reported = _truth(path, columns, state_names, len(obs))
     model: LinearModel | LorenzModel
     if args.model == "lorenz":
@@ -224,16 +251,52 @@ def build_scenario(path, header: list[str], columns: dict, args):
         if q is None or r is None:
             q_est, r_est = estimate_cv_noise(path, obs, dt, obs_names)
             q, r = (q_est if q is None else q), (r_est if r is None else r)
-        Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
-        first = np.array([col[~np.isnan(col)][0] for col in obs.T])
-        span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
-        duration = dt * len(obs)
-        x0 = np.concatenate([first, np.zeros(k)])
-        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
-                                     (span / duration) ** 2 + 1e-12]))
-    return Scenario(name="csv", state_names=state_names, dt=dt, model=model, Q=Q, R=R,
-                    Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
-                    reported=reported, burn_in=0, params={"q": float(q), "r": float(r)})
+        with np.errstate(all="ignore"):        # checked below, with what made it overflow
+            Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
+            first = np.array([col[~np.isnan(col)][0] for col in obs.T])
+            span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
+            duration = dt * len(obs)
+            x0 = np.concatenate([first, np.zeros(k)])
+            P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
+                                         (span / duration) ** 2 + 1e-12]))
+    scenario = Scenario(name="csv", state_names=state_names, dt=dt, model=model, Q=Q, R=R,
+                        Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
+                        reported=reported, burn_in=0, params={"q": float(q), "r": float(r)})
+    _check_covariances(path, scenario)
+    return scenario
+
+
+def _cv_names(path, obs_names: list[str]) -> tuple[str, ...]:
+    """The CV model's states: each observed position, then its velocity (``V`` + name).
+    A velocity named like an observation column would make that name (and its
+    ``true_`` column) mean two states: refused."""
+    velocities = [VELOCITY_PREFIX + name for name in obs_names]
+    for name, velocity in zip(obs_names, velocities, strict=True):
+        if velocity in obs_names:
+            raise UserError(f"{path}: column {velocity!r} is an observation, and model cv "
+                            f"also names the velocity of column {name!r} {velocity!r} (so "
+                            f"{TRUTH_PREFIX}{velocity} would be both); rename column "
+                            f"{velocity!r}")
+    return tuple(obs_names) + tuple(velocities)
+
+
+def _check_covariances(path, scenario) -> None:
+    """The filters' noise and start, and the steady-state gain, are finite: else the time
+    step, the data's scale and the noise levels together leave the float range."""
+    from spikekal.filters.structure import steady_gain
+
+    params = scenario.params
+    what = (f"dt {scenario.dt:g} s, q {params['q']:.3g} and r {params['r']:.3g}")
+    parts = (scenario.Q, scenario.R, scenario.P0, scenario.x0)
+    if not all(np.isfinite(a).all() for a in parts) or not np.diag(scenario.R).min() > 0:
+        raise UserError(f"{path}: with {what} the filters' covariances leave the "
+                        "floating-point range; rescale the time or the data (other units), "
+                        "or give other --q/--r")
+    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
+        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
+            raise UserError("the filters' steady-state Kalman gain diverges on this data "
+                            "(the model linearised at the first observation, dt "
+                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
 
 
 def _time_step(path, t, dt) -> float:
@@ -243,11 +306,17 @@ def _time_step(path, t, dt) -> float:
         return dt
     if t is None:
         raise UserError(f"{path}: no column {TIME_COLUMN!r}; give the time step with --dt")
-    steps = np.diff(t)
-    step = float(np.median(steps))
-    if step <= 0 or np.abs(steps - step).max() > 0.01 * step:
+    with np.errstate(all="ignore"):        # times 1e308 apart: an infinite step, refused
+        steps = np.diff(t)
+        step = float(np.median(steps))
+        uneven = not step > 0 or not np.abs(steps - step).max() <= 0.01 * step
+    if uneven:
         raise UserError(f"{path}: column {TIME_COLUMN!r} is not evenly spaced and increasing; "
                         "resample it or give --dt")
+    if not in_range(step):
+        raise UserError(f"{path}: column {TIME_COLUMN!r} steps by {step:.3g}; the time step "
+                        f"must be between {SMALLEST:g} and {LARGEST:g} (rescale the column, "
+                        "e.g. to other units, or give --dt)")
     return step
 
 
@@ -258,9 +327,15 @@ def _truth(path, columns, state_names, T):
         return None, tuple(range(len(state_names)))
     truth = np.full((T, len(state_names)), np.nan)
     for i in present:
-        column = columns[TRUTH_PREFIX + state_names[i]]
+        name = TRUTH_PREFIX + state_names[i]
+        column = columns[name]
         if np.isnan(column).any():
-            raise UserError(f"{path}: column {TRUTH_PREFIX + state_names[i]!r} has empty cells")
+            raise UserError(f"{path}: column {name!r} has empty cells")
+        largest = float(np.abs(column).max())
+        if largest > LARGEST:
+            raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the errors square "
+                            f"it, so values must stay within {LARGEST:g} (rescale the column, "
+                            "e.g. to other units)")
         truth[:, i] = column
     return truth, tuple(present)
 
@@ -271,14 +346,18 @@ def _check_scale(path, name: str, column: np.ndarray) -> None:
     if values.size == 0:
         raise UserError(f"{path}: column {name!r} has no values")
     largest, spread = float(np.abs(values).max()), float(np.ptp(values))
-    if largest > MAX_MAGNITUDE:
+    if largest > LARGEST:
         raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the filters square "
-                        f"the data, so values must stay within {MAX_MAGNITUDE:g} (rescale the "
+                        f"the data, so values must stay within {LARGEST:g} (rescale the "
                         "column, e.g. to other units)")
-    if 0 < spread < MIN_SPREAD:
+    if 0 < spread < SMALLEST:
         raise UserError(f"{path}: column {name!r} varies by only {spread:.3g}; the filters "
-                        f"square the data, so it must vary by {MIN_SPREAD:g} or more (rescale "
+                        f"square the data, so it must vary by {SMALLEST:g} or more (rescale "
                         "the column, e.g. to other units)")
+
+
+# The least noise the fit gives, as a share of an axis's spread (see estimate_cv_noise).
+FLOOR = 1e-6
 
 
 def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[float, float]:
@@ -288,9 +367,10 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
     6 r^2 + (2/3) q^2 (L dt)^3; fitting that line in (L dt)^3 over L = 1, 2, 4, ...
     (least squares on relative error) gives r^2 from the intercept and q^2 from the
     slope. At a fast sample rate the process term only shows at long lags, hence the
-    range of L. Each axis is fitted in units of its own spread (so any scale the
-    data has works alike); axes are averaged; the result is clipped to small positive
-    values. An axis with nothing to fit (constant, or a straight line: every second
+    range of L. Each axis is fitted in units of its own spread and of the time step
+    (so any scale the data and the time have works alike); r is at least FLOOR of the
+    axis's spread, q at least what moves it by FLOOR of its spread over the whole run;
+    axes are averaged. An axis with nothing to fit (constant, or a straight line: every second
     difference zero) is a UserError naming the column, suggesting --q and --r.
     """
     r2, q2 = [], []
@@ -308,7 +388,7 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
             d2 = y[2 * L:] - 2 * y[L:-L] + y[:-2 * L]
             d2 = d2[~np.isnan(d2)]
             if d2.size >= 10:
-                points.append(((L * dt) ** 3, float(np.mean(d2 ** 2))))
+                points.append((float(L) ** 3, float(np.mean(d2 ** 2))))
         if len(points) >= 2 and not any(v > 1e-24 for _, v in points):
             raise UserError(f"{path}: column {name!r} is a straight line (every second "
                             "difference is zero): there is no noise to estimate; give --q "
@@ -319,13 +399,13 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
         x, v = np.array(points).T
         A = np.column_stack([np.ones_like(x), x]) / v[:, None]
         intercept, slope = np.linalg.lstsq(A, np.ones_like(v), rcond=None)[0]
-        r2.append(max(intercept / 6, 0.0) * scale ** 2)
-        q2.append(max(1.5 * slope, 0.0) * scale ** 2)
+        with np.errstate(over="ignore"):   # an infinite level is refused with the covariances
+            r2.append(max(intercept / 6, FLOOR ** 2) * scale ** 2)
+            q2.append(max(1.5 * slope, FLOOR ** 2 / T ** 3) * scale ** 2 / dt ** 3)
     if not r2:
         raise UserError(f"{path}: too few consecutive observations to estimate the noise; "
                         "give --q and --r")
-    r2_mean, q2_mean = float(np.mean(r2)), float(np.mean(q2))
-    return math.sqrt(max(q2_mean, 1e-12)), math.sqrt(max(r2_mean, 1e-12))
+    return math.sqrt(float(np.mean(q2))), math.sqrt(float(np.mean(r2)))
 
 
 def _cell(value: float) -> str:

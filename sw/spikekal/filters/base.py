@@ -43,10 +43,14 @@ def missing(z) -> bool:
     return z is None or bool(np.isnan(np.asarray(z, dtype=float)).any())
 
 
-def run(filt: Filter, scenario, shares: bool = False):
+PROGRESS_EVERY = 1024    # steps between calls of ``run``'s progress hook
+
+
+def run(filt: Filter, scenario, shares: bool = False, progress=None):
     """Filter every observation of ``scenario``; returns estimates (T x n) and gains (T x n x m),
     and with ``shares`` also the spiking network's part of each gain (T x n x m; zero for a
-    filter without one, read from its ``network_share``).
+    filter without one, read from its ``network_share``). ``progress(t)`` is called
+    every PROGRESS_EVERY steps with the steps done (for a long run's status line).
 
     The gain recorded at a missed frame is the filter's current K (the last one used).
     """
@@ -61,4 +65,6 @@ def run(filt: Filter, scenario, shares: bool = False):
         gains[t] = filt.K
         if network is not None and hasattr(filt, "network_share"):
             network[t] = filt.network_share.reshape(n, m)
+        if progress is not None and (t + 1) % PROGRESS_EVERY == 0:
+            progress(t + 1)
     return (estimates, gains, network) if shares else (estimates, gains)
