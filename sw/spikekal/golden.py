@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spikekal.config import NetworkConfig
+from spikekal.errors import UserError
 from spikekal.fixedpoint import ir, kernels
 from spikekal.fixedpoint.python import execute
 from spikekal.nfu.config import NFUConfig
@@ -128,7 +129,10 @@ class FixedPointSpikeKal:
         from spikekal.filters.spikekal import config_for
 
         cfg = config_for(scenario)
-        self.run = run_golden(scenario, cfg)
+        try:
+            self.run = run_golden(scenario, cfg)
+        except ir.RangeError as exc:
+            raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
         self.neurons = cfg.neurons
         self.t = -1
         n, m = scenario.n, scenario.m

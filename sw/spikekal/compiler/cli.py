@@ -35,8 +35,8 @@ def compile_firmware(scenario, *, steps=None, no_nfu=False, variant="spikekal", 
     from spikekal.memory_map import DEFAULT_RAM_SIZE
     from spikekal.nfu.config import NFUConfig
 
-    cfg = cfg or config_for(scenario)
     try:
+        cfg = cfg or config_for(scenario)
         program = kernels.build(scenario, cfg, NFUConfig(), variant, steps)
     except ValueError as exc:
         raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None

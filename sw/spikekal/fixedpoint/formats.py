@@ -18,8 +18,13 @@ FRACTION_CAP = 24     # no quantity needs more fraction bits than the gains
 
 
 def fraction_bits(peak: float, cap: int = FRACTION_CAP) -> int:
-    """The most fraction bits that keep MARGIN x ``peak`` inside a signed 32-bit word."""
-    peak = max(float(peak), 1e-9)
+    """The most fraction bits that keep MARGIN x ``peak`` inside a signed 32-bit word (0
+    for a peak past the word's range, infinite included: the program build then says
+    which constant does not fit)."""
+    peak = float(peak)
+    if not MARGIN * peak < 2.0 ** 31:
+        return 0
+    peak = max(peak, 1e-9)
     return max(0, min(cap, 31 - math.ceil(math.log2(MARGIN * peak)) - 1))
 
 
@@ -46,11 +51,13 @@ def inverse_peak(scenario) -> float:
     (s its largest diagonal entry) and |adj| <= s^(m-1)."""
     P0 = np.asarray(scenario.P0, dtype=float)
     H = np.asarray(scenario.H, dtype=float)
-    J = np.asarray(scenario.model.jacobian(np.asarray(scenario.x0, dtype=float)), dtype=float)
-    P1 = J @ P0 @ J.T + np.asarray(scenario.Q, dtype=float)
-    s = float(np.max(np.diag(H @ P1 @ H.T + np.asarray(scenario.R, dtype=float))))
     m = H.shape[0]
-    return max(s ** m, float(np.max(np.abs(P1 @ H.T))) * s ** (m - 1), s ** (m - 1))
+    with np.errstate(all="ignore"):      # past the float range it is inf: 0 fraction bits
+        J = np.asarray(scenario.model.jacobian(np.asarray(scenario.x0, dtype=float)),
+                       dtype=float)
+        P1 = J @ P0 @ J.T + np.asarray(scenario.Q, dtype=float)
+        s = np.max(np.diag(H @ P1 @ H.T + np.asarray(scenario.R, dtype=float)))
+        return float(max(s ** m, np.max(np.abs(P1 @ H.T)) * s ** (m - 1), s ** (m - 1)))
 
 
 def derive(scenario) -> dict:

@@ -31,6 +31,11 @@ from dataclasses import dataclass, field
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 
 
+class RangeError(ValueError):
+    """A value of the scenario that no 32-bit fixed-point word holds (a constant too large
+    or too small for its format): the scenario does not fit the fixed-point Spike-Kal."""
+
+
 @dataclass(frozen=True)
 class Var:
     """A named 32-bit word; ``quantity`` names its format and its report line."""
@@ -187,9 +192,10 @@ class Program:
 
 
 def check32(value: int, what: str) -> int:
-    """``value`` if it is a signed 32-bit integer, else a ValueError naming ``what``."""
+    """``value`` if it is a signed 32-bit integer, else a RangeError naming ``what``."""
     if not isinstance(value, int) or not INT32_MIN <= value <= INT32_MAX:
-        raise ValueError(f"{what} = {value!r} is not a 32-bit integer")
+        shown = f"{value:.3g}" if isinstance(value, int) and abs(value) >= 1 << 40 else repr(value)
+        raise RangeError(f"{what} = {shown} is not a 32-bit integer")
     return value
 
 

@@ -107,6 +107,7 @@ class Materializer:
         """A program constant (a word holding ``value``), shared by every use."""
         key = (quantity, value)
         if key not in self._constants:
+            ir.check32(value, f"a {quantity} constant")
             self._constants[key] = self.b.var(f"const_{quantity}_{value}", quantity, value)
         return self._constants[key]
 
@@ -139,7 +140,7 @@ class Materializer:
             scaled = c * 2.0 ** (pq - self.q(v))
             k = int(round(scaled))
             if k == 0 or abs(k) > ir.INT32_MAX or abs(scaled - k) > 1e-3 * abs(scaled) + 0.5:
-                raise ValueError(f"{name}: constant {c:g} x {v.name} does not fit the product "
+                raise ir.RangeError(f"{name}: constant {c:g} x {v.name} does not fit the product "
                                  f"format (Q{pq - self.q(v)})")
             terms.append((v, k))
         base = None
