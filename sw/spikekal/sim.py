@@ -177,10 +177,20 @@ def run(args) -> int:
     sys.stdout.flush()
     default = (outcome.reason == "limit" and args.max_cycles is None
                and args.max_insns == DEFAULT_MAX_INSNS)
-    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{args.engine}]"
+    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{_engine_name(args)}]"
           + (" (the default limit; --max-insns or --max-cycles sets another)" if default
              else ""), file=sys.stderr)
     return outcome.status
+
+
+def _engine_name(args) -> str:
+    """The engine as the summary names it; for verilator, which Verilator built the model
+    (``verilator: Verilator 5.006 ... at /usr/bin/verilator``)."""
+    if args.engine != "verilator":
+        return args.engine
+    from spikekal.hw.verilator.tools import in_use
+
+    return f"verilator: {in_use()}" if in_use() else args.engine
 
 
 def _cpi(outcome) -> str:

@@ -6,6 +6,7 @@ Every comparison is of whole runs: commit rows (``cycle`` included), outcome, co
 and host trace. The ISS runs with its default timing model (the core's cycle model),
 so equal rows mean the compiled RTL retires the same instructions in the same cycles.
 """
+import re
 from argparse import Namespace
 
 import numpy as np
@@ -45,7 +46,7 @@ def test_isa_suite_through_the_cli_equals_the_iss(tmp_path, capfd):
                        str(tmp_path / f"{engine}.log")])
         out, err = capfd.readouterr()
         assert (status, out) == (0, ""), f"{engine}: {err}"   # exit code = failing check
-        summaries[engine] = err.splitlines()[-1].replace(f"[{engine}]", "")
+        summaries[engine] = re.sub(rf" \[{engine}(: [^]]*)?\]$", "", err.splitlines()[-1])
     assert summaries["iss"] == summaries["verilator"]
     # the C++ harness writes the same Spike text, byte for byte, and the same npz rows
     iss_text, verilator_text = ((tmp_path / f"{e}.log").read_bytes() for e in ("iss", "verilator"))

@@ -70,9 +70,14 @@ def cache_dir() -> Path:
 
 def model_library(config: ModelConfig, progress=None) -> Path:
     """The compiled model of ``config``, built first if the cache has none; the build
-    prints a progress line and its time on ``progress`` (default: stderr)."""
+    prints a progress line and its time on ``progress`` (default: stderr).
+
+    The Verilators of ``tools.candidates`` are tried in turn: when one cannot build the
+    model and a later one can, the cache records the first as unusable (a file naming
+    it and why, so later runs go straight to the one that works: remove it, or the
+    cache, to try again) and the progress line says which one is used instead."""
     progress = sys.stderr if progress is None else progress
-    verilator, cxx = tools.verilator(), tools.compiler()
+    found, cxx = tools.candidates(), tools.compiler()
     cache = cache_dir()
     _make_dir(cache)
     inputs = {
@@ -81,6 +86,35 @@ def model_library(config: ModelConfig, progress=None) -> Path:
         "soc_view.h": export.view_header(config.ram_size),
         "harness.cpp": resources.files(__package__).joinpath("harness.cpp").read_text(),
     }
+    usable = [v for v in found if not _unusable_mark(cache, v).exists()] or list(found[-1:])
+    failed: list[tuple[tools.Verilator, UserError]] = []
+    for verilator in usable:
+        try:
+            library = _library(config, inputs, verilator, cxx, cache, progress)
+        except UserError as exc:
+            if verilator is usable[-1]:
+                raise
+            failed.append((verilator, exc))
+            continue
+        for bad, error in failed:
+            reason = str(error).strip().splitlines()[-1]      # the tool's last word
+            _write_atomic(_unusable_mark(cache, bad), f"{bad.describe()}\n{error}\n")
+            print(f"spikekal: {bad.describe()} cannot build the model ({reason}); using "
+                  f"{verilator.describe()}", file=progress, flush=True)
+        tools.used(verilator)
+        return library
+    raise AssertionError("the last Verilator's failure is raised above")
+
+
+def _unusable_mark(cache: Path, verilator: tools.Verilator) -> Path:
+    """The file that records a Verilator as unable to build the model."""
+    tag = hashlib.sha256(verilator.describe().encode()).hexdigest()[:16]
+    return cache / f"unusable-verilator-{tag}.txt"
+
+
+def _library(config: ModelConfig, inputs: dict, verilator: tools.Verilator,
+             cxx: tuple[str, str], cache: Path, progress) -> Path:
+    """The model built by ``verilator`` (from the cache when there is one)."""
     digest = hashlib.sha256()
     for name, text in sorted(inputs.items()):
         digest.update(name.encode() + b"\0" + text.encode() + b"\0")
@@ -93,8 +127,8 @@ def model_library(config: ModelConfig, progress=None) -> Path:
     with _lock(cache / f"model-{key}.lock"):
         if library.exists():
             return library
-        print(f"spikekal: building the Verilator model ({config.describe()}) ...",
-              file=progress, flush=True)
+        print(f"spikekal: building the Verilator model ({config.describe()}) with "
+              f"{verilator.describe()} ...", file=progress, flush=True)
         start = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=cache, prefix="build-") as work:
             try:

@@ -22,6 +22,7 @@ from spikekal.errors import UserError
 from spikekal.hw.core.layouts import Retirement
 from spikekal.hw.core.retirement import Retired, outcome
 from spikekal.hw.soc import DEFAULT_RAM_SIZE, check_entry, ram_image
+from spikekal.hw.verilator import tools
 from spikekal.hw.verilator.build import ModelConfig, model_library
 from spikekal.hw.verilator.export import words
 from spikekal.iss import DEFAULT_MAX_INSNS
@@ -54,6 +55,7 @@ class Model:
     def __init__(self, config: ModelConfig, progress=None):
         self.config = config
         lib = ctypes.CDLL(str(model_library(config, progress)))
+        self.tool = tools.in_use()          # which Verilator built it
         lib.sk_create.restype = ctypes.c_void_p
         lib.sk_create.argtypes = [ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint32,
                                   ctypes.c_char_p]
@@ -72,10 +74,13 @@ _MODELS: dict[ModelConfig, Model] = {}
 
 
 def model(config: ModelConfig, progress=None) -> Model:
-    """The loaded model of ``config`` (built and loaded once per process)."""
+    """The loaded model of ``config`` (built and loaded once per process); ``tools.in_use``
+    names the Verilator that built it from now on."""
     if config not in _MODELS:
         _MODELS[config] = Model(config, progress)
-    return _MODELS[config]
+    loaded = _MODELS[config]
+    tools.note_in_use(loaded.tool)
+    return loaded
 
 
 @dataclass
