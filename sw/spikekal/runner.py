@@ -76,11 +76,23 @@ class MachineRun:
 def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int | None = None,
                    no_nfu: bool = False, variant: str = "spikekal", trace: bool = False,
                    progress=None) -> MachineRun:
-    """Compile, run the golden model and the engine, compare; nothing is printed."""
+    """Compile, run the golden model and the engine, compare; nothing is printed.
+
+    Every argument is checked first (UserError naming it): ``engine`` one of ENGINES,
+    ``lanes`` 1, 2, 4 or 8, ``steps`` None (the whole run) or 1 up to the scenario's
+    steps, ``variant`` spikekal or kf."""
     from spikekal.compiler.cli import compile_firmware
+    from spikekal.fixedpoint.kernels import VARIANTS, check_steps
     from spikekal.golden import run_golden
     from spikekal.nfu.config import NFUConfig
 
+    if engine not in ENGINES:
+        raise UserError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
+    if lanes not in (1, 2, 4, 8) or isinstance(lanes, bool):
+        raise UserError(f"lanes {lanes!r}: expected 1, 2, 4 or 8")
+    if variant not in VARIANTS:
+        raise UserError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    check_steps(scenario, steps)
     say = progress or (lambda text: None)
     started = time.monotonic()
     firmware, cfg = compile_firmware(scenario, steps=steps, no_nfu=no_nfu, variant=variant)

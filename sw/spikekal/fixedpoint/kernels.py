@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import math
 from contextlib import ExitStack, contextmanager
+from numbers import Integral
 
 import numpy as np
 
 from spikekal.config import NetworkConfig
 from spikekal.cost import KalmanCost
+from spikekal.errors import UserError
 from spikekal.fixedpoint import ir
 from spikekal.fixedpoint.builder import Builder
 from spikekal.fixedpoint.python import clamp_shift
@@ -43,9 +45,11 @@ def quantities(cfg: NetworkConfig) -> dict[str, int]:
 
 def build(scenario, cfg: NetworkConfig, nfu: NFUConfig, variant: str = "spikekal",
           steps: int | None = None) -> ir.Program:
-    """The program for ``scenario``'s observations (the first ``steps`` rows)."""
+    """The program for ``scenario``'s observations (the first ``steps`` rows; None: all).
+    A variant or step count out of range is a UserError naming it."""
     if variant not in VARIANTS:
-        raise ValueError(f"unknown program variant {variant!r}")
+        raise UserError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    check_steps(scenario, steps)
     program = ir.Program(quantities=quantities(cfg))
     _Kernels(program, scenario, cfg, nfu, variant).build()
     rows = np.asarray(scenario.obs, dtype=float)[:steps]
@@ -53,6 +57,17 @@ def build(scenario, cfg: NetworkConfig, nfu: NFUConfig, variant: str = "spikekal
                    for r in rows]
     program.steps = len(program.obs)
     return program
+
+
+def check_steps(scenario, steps) -> None:
+    """``steps`` is None (every step) or a whole number from 1 to the scenario's steps:
+    never a count that slicing would quietly turn into another."""
+    total = len(scenario.obs)
+    if steps is None:
+        return
+    if not isinstance(steps, Integral) or isinstance(steps, bool) or not 1 <= int(steps) <= total:
+        raise UserError(f"steps={steps!r}: must be a whole number from 1 to {total} (the "
+                        f"steps of scenario {scenario.name})")
 
 
 def to_fixed(value: float, q: int, what: str) -> int:
