@@ -8,17 +8,21 @@ every output through ``spikekal.files.Outputs``. Modules keep heavy imports
 ``main`` turns every way a run can end into one line on stderr and a documented
 exit status (docs/architecture.md, "Command line"): a ``UserError`` is
 ``spikekal CMD: error: ...`` (status 2 unless it says otherwise); Ctrl-C at any
-moment, imports included, is ``spikekal CMD: interrupted`` and 130; a standard
-output that cannot take the output (a full disk) is an error naming it; anything
-else is a bug, reported as ``internal error`` with its place and status 70
-(``SPIKEKAL_TRACEBACK=1`` shows the traceback instead).
+moment, imports included, is ``spikekal CMD: interrupted`` and 130, and SIGTERM or
+SIGHUP is ``terminated by SIGTERM`` and 128 + its number, with the outputs cleaned up
+alike; a standard output that cannot take the output (a full disk) is an error naming
+it, and a closed one ends the command only when it has no files left to write
+(``spikekal.files``); anything else is a bug, reported as ``internal error`` with its
+place and status 70 (``SPIKEKAL_TRACEBACK=1`` shows the traceback instead). Warnings
+are held and shown after a run, one line each, unless it ended with an error.
+Options of ``type=int`` or ``type=float`` read plain ASCII numbers (``spikekal.numerals``).
 """
 from __future__ import annotations
 
 import contextlib
 import sys
 
-from spikekal.errors import UserError
+from spikekal.errors import Terminated, UserError
 
 COMMANDS = {
     "reproduce": "spikekal.reproduce",
@@ -85,15 +89,22 @@ def build_parser():
 def main(argv: list[str] | None = None) -> int:
     prog = "spikekal"
     try:
-        from spikekal import files
+        held = _HeldWarnings()
+        with _stop_signals(), held:
+            from spikekal import files
 
-        args = build_parser().parse_args(argv)
-        prog = f"spikekal {args.command}"
-        with files.guarded_stdout():
-            return int(args._run(args) or 0)
+            args = build_parser().parse_args(argv)
+            prog = held.prog = f"spikekal {args.command}"
+            with files.guarded_stdout():
+                status = int(args._run(args) or 0)
+        held.show()
+        return status
     except UserError as exc:
         _say(f"{prog}: error: {exc}")
         return exc.status
+    except Terminated as exc:
+        _say(f"{prog}: terminated by {exc.name}")
+        return 128 + exc.signum
     except KeyboardInterrupt:
         _say(f"{prog}: interrupted")
         return INTERRUPTED
@@ -111,6 +122,63 @@ def main(argv: list[str] | None = None) -> int:
         return INTERNAL_ERROR
 
 
+@contextlib.contextmanager
+def _stop_signals():
+    """While a command runs, SIGTERM and SIGHUP end it as Ctrl-C does (``Terminated`` is a
+    ``KeyboardInterrupt``): its temporary outputs are removed, a kept trace is whole, and
+    the status is 128 + the signal's number. Python's own handlers come back after."""
+    import signal
+
+    def stop(signum, frame):
+        raise Terminated(signum, signal.Signals(signum).name)
+
+    saved = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        number = getattr(signal, name, None)
+        if number is None:
+            continue
+        try:
+            saved[number] = signal.signal(number, stop)
+        except ValueError:           # not the main thread: signals stay as they are
+            break
+    try:
+        yield
+    finally:
+        for number, handler in saved.items():
+            signal.signal(number, handler)
+
+
+class _HeldWarnings(contextlib.AbstractContextManager):
+    """Warnings (NumPy's overflow warnings, say) held while a command runs: shown after a
+    run that ends normally, as ``spikekal CMD: warning: TEXT (FILE:LINE)``, once each;
+    dropped when it ends with an error line, which says what went wrong."""
+
+    def __init__(self):
+        import warnings
+
+        self.prog, self.lines = "spikekal", []
+        self._catch = warnings.catch_warnings()
+
+    def __enter__(self):
+        import warnings
+
+        self._catch.__enter__()
+        warnings.showwarning = self._hold
+        return self
+
+    def __exit__(self, *exc):
+        return self._catch.__exit__(*exc)
+
+    def _hold(self, message, category, filename, lineno, file=None, line=None) -> None:
+        text = f"{self.prog}: warning: {message} ({_short(filename)}:{lineno})"
+        if text not in self.lines:
+            self.lines.append(text)
+
+    def show(self) -> None:
+        for text in self.lines:
+            _say(text)
+
+
 def _say(line: str) -> None:
     with contextlib.suppress(OSError):
         print(line, file=sys.stderr)
@@ -123,6 +191,14 @@ def _place(exc: BaseException) -> str:
     frames = traceback.extract_tb(exc.__traceback__)
     if not frames:
         return "unknown place"
-    filename, line = frames[-1].filename, frames[-1].lineno
-    marker = filename.rfind("spikekal")
-    return f"{filename[marker:] if marker >= 0 else filename}:{line}"
+    return f"{_short(frames[-1].filename)}:{frames[-1].lineno}"
+
+
+def _short(filename: str) -> str:
+    """A source file as a bug report names it: from ``spikekal/`` on, or the part after
+    ``site-packages/`` for another package."""
+    for marker, skip in (("spikekal", 0), ("site-packages/", len("site-packages/"))):
+        at = filename.rfind(marker)
+        if at >= 0:
+            return filename[at + skip:]
+    return filename

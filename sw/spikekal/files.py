@@ -1,7 +1,8 @@
 """The files a command reads and writes: clear errors, and outputs that never destroy data.
 
 Inputs: ``read_bytes``/``read_text`` name the path in every error (missing, a
-directory, unreadable, too large, not UTF-8 at line:col); ``-`` is standard input.
+directory, unreadable, too large, not UTF-8 at line:col, an empty path); ``-`` is
+standard input. ``open_input`` opens one to be streamed (commit traces).
 
 Outputs go through ``Outputs``, which every command uses the same way::
 
@@ -18,12 +19,16 @@ file, nor the same file as an input or another output by identity (device and
 inode, so hard and symbolic links count). The command writes into the temporary
 file (or, with ``by_name``, a tool writes to its name); on success every temporary
 is completed first, then all are renamed over their targets, so a failure leaves an
-existing file as it was and never a partial one; after Ctrl-C only the outputs added
-with ``keep_on_interrupt`` are kept. A target that is not a regular file
+existing file as it was and never a partial one; after Ctrl-C (or SIGTERM, SIGHUP)
+only the outputs added with ``keep_on_interrupt`` are kept, and no signal cuts the
+renames short (``signals_held``). A target that is not a regular file
 (``/dev/null``, a FIFO) is written directly, since a rename would replace the device
 itself. Write errors (a full disk) become a ``UserError`` naming the path.
 ``write_file`` writes one file so; ``check_folder`` checks a directory of results
-before a long command starts.
+before a long command starts, and ``results_folder`` does so for a block that writes
+its files there as it goes. While an ``Outputs`` or a results folder is open, a
+reader that closes standard output does not stop the command (``guarded_stdout``):
+the files are still written, whole.
 """
 from __future__ import annotations
 
@@ -60,6 +65,8 @@ def read_bytes(path, limit: int = DEFAULT_READ_LIMIT) -> bytes:
     """The contents of ``path`` (``-``: standard input), as a ``UserError`` naming it when
     it cannot be read or holds more than ``limit`` bytes."""
     name = "standard input" if str(path) == STDIO else str(path)
+    if name == "":
+        raise UserError("cannot read '': an empty path names no file")
     try:
         if str(path) == STDIO and not hasattr(sys.stdin, "buffer"):
             data = sys.stdin.read(limit + 1).encode("utf-8", "surrogateescape")  # a test's
@@ -116,26 +123,30 @@ def read_text(path, limit: int = DEFAULT_READ_LIMIT, errors: str = "strict") -> 
 class _Guarded:
     """A file whose write errors are ``UserError``s naming the output (``label``).
 
-    For standard output (``stdout``) a closed pipe stays a ``BrokenPipeError`` (the
-    reader went away: not an error), and after a failed write the stream is pointed
-    at /dev/null so that the interpreter's own flush at exit does not fail again."""
+    For standard output and error (``std``) a closed pipe is not an error: the reader
+    went away. The stream is pointed at /dev/null (so that later writes, and the
+    interpreter's own flush at exit, do not fail again); while the command still has
+    files to write (``files_pending``) it goes on, so they are written whole, and
+    otherwise the ``BrokenPipeError`` ends it (status 0: nothing was lost)."""
 
-    def __init__(self, file, label: str, stdout: bool = False):
+    def __init__(self, file, label: str, std: bool = False):
         self._file = file
         self._label = label
-        self._stdout = stdout
+        self._std = std
 
     def _call(self, method, *args):
         try:
             return getattr(self._file, method)(*args)
         except BrokenPipeError:
-            if self._stdout:
-                silence_stdout()
+            if self._std:
+                silence(self._file)
+                if files_pending():
+                    return None
                 raise
             raise UserError(f"{self._label}: cannot write: the reader closed the pipe") from None
         except OSError as exc:
-            if self._stdout:
-                silence_stdout()
+            if self._std:
+                silence(self._file)
             raise UserError(f"{self._label}: cannot write: {_reason(exc)}") from None
 
     def write(self, data):
@@ -152,7 +163,7 @@ class _Guarded:
 
     @property
     def buffer(self):
-        return _Guarded(self._file.buffer, self._label, self._stdout)
+        return _Guarded(self._file.buffer, self._label, self._std)
 
     def __getattr__(self, name):
         return getattr(self._file, name)
@@ -160,25 +171,50 @@ class _Guarded:
 
 @contextmanager
 def guarded_stdout():
-    """While a command runs, a write to standard output that fails (a full disk) is a
-    ``UserError`` naming it; the dispatcher (``spikekal.cli``) runs every command so."""
-    saved = sys.stdout
-    sys.stdout = _Guarded(saved, "standard output", stdout=True)
+    """While a command runs, a write to standard output or error that fails (a full disk)
+    is a ``UserError`` naming it, and a closed pipe ends the command only when it has no
+    files left to write; the dispatcher (``spikekal.cli``) runs every command so."""
+    saved, saved_err = sys.stdout, sys.stderr
+    sys.stdout = _Guarded(saved, "standard output", std=True)
+    sys.stderr = _Guarded(saved_err, "standard error", std=True)
     try:
         yield
         sys.stdout.flush()
     finally:
-        sys.stdout = saved
+        sys.stdout, sys.stderr = saved, saved_err
 
 
-def silence_stdout() -> None:
-    """Point file descriptor 1 at /dev/null (after standard output failed)."""
+def silence(stream) -> None:
+    """Point the file descriptor of ``stream`` at /dev/null (after writing to it failed)."""
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        os.dup2(devnull, stream.fileno())
         os.close(devnull)
     except (OSError, ValueError, AttributeError):
         pass
+
+
+# The outputs of the commands running now (``Outputs`` blocks and result folders), for
+# ``files_pending``.
+_PENDING: list = []
+
+
+def files_pending() -> bool:
+    """Whether a running command still has a file (not standard output) to write."""
+    return any(getattr(p, "pending", True) for p in _PENDING)
+
+
+@contextmanager
+def results_folder(flag: str, path):
+    """``check_folder(flag, path)``, then the block is a command writing files there
+    (a closed standard output does not stop it: ``files_pending``)."""
+    check_folder(flag, path)
+    marker = object()
+    _PENDING.append(marker)
+    try:
+        yield
+    finally:
+        _PENDING.remove(marker)
 
 
 @dataclass
@@ -225,15 +261,25 @@ class Outputs:
     items: list[Output] = field(default_factory=list)
 
     def __enter__(self) -> Outputs:
+        _PENDING.append(self)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.commit()
-        elif issubclass(exc_type, KeyboardInterrupt):
-            self.commit(only_kept=True)
-        else:
-            self.discard()
+        try:
+            if exc_type is None:
+                self.commit()
+            elif issubclass(exc_type, KeyboardInterrupt):   # Ctrl-C, SIGTERM, SIGHUP
+                self.commit(only_kept=True)
+            else:
+                self.discard()
+        finally:
+            if self in _PENDING:
+                _PENDING.remove(self)
+
+    @property
+    def pending(self) -> bool:
+        """Whether a file (not standard output) is still to be written."""
+        return any(o.path != STDIO for o in self.items)
 
     def add(self, flag: str, path, mode: str = "w", *, newline: str | None = None,
             keep_on_interrupt: bool = False, by_name: bool = False) -> Output:
@@ -243,6 +289,8 @@ class Outputs:
         file whose name ends like ``path``, so a tool that goes by the extension can)."""
         path = str(path)
         label = f"{flag} {path}" if flag else path
+        if path == "":
+            raise UserError(f"{flag} '': an empty path names no file".lstrip())
         if path == STDIO:
             if any(o.path == STDIO for o in self.items):
                 raise UserError(f"{label}: only one output can go to standard output")
@@ -322,15 +370,16 @@ class Outputs:
         for o in self.items:
             if o not in chosen:
                 self._remove(o)
-        for o in chosen:
-            if o.temp is not None:
-                assert o.target is not None, "a temporary file has its target"
-                try:
-                    os.replace(o.temp, o.target)
-                except OSError as exc:
-                    self._remove(o)
-                    raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
-                o.temp = None
+        with signals_held():      # a signal now takes effect once every output is in place
+            for o in chosen:
+                if o.temp is not None:
+                    assert o.target is not None, "a temporary file has its target"
+                    try:
+                        os.replace(o.temp, o.target)
+                    except OSError as exc:
+                        self._remove(o)
+                        raise UserError(f"{o.label}: cannot write: {_reason(exc)}") from None
+                    o.temp = None
         self.items = []
 
     def _finish(self, o: Output) -> None:
@@ -367,6 +416,29 @@ class Outputs:
             o.temp = None
 
 
+# The signals a command ends on with its outputs cleaned up (spikekal.cli): Ctrl-C,
+# ``kill`` and a closed terminal.
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+@contextmanager
+def signals_held():
+    """Hold STOP_SIGNALS back for the block (delivered when it ends): renaming a set of
+    outputs into place is not cut in the middle."""
+    import signal
+
+    held = {getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)}
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, OSError, ValueError):
+        old = None
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def write_file(path, data: bytes | str, flag: str = "") -> None:
     """Write one whole file at once through ``Outputs`` (the same checks and rename)."""
     with Outputs() as outputs:
@@ -378,6 +450,8 @@ def check_folder(flag: str, path) -> None:
     """Before a long command starts: ``path`` is (or can be made) a folder that takes
     new files; it is created if missing."""
     label = f"{flag} {path}"
+    if str(path) == "":
+        raise UserError(f"{flag} '': an empty path names no folder")
     if os.path.exists(path) and not os.path.isdir(path):
         raise UserError(f"{label}: exists and is not a directory")
     try:

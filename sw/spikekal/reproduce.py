@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from spikekal.errors import UserError
-from spikekal.files import check_folder, write_file
+from spikekal.files import results_folder, write_file
 
 HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scenario>.json"
 
@@ -85,9 +85,8 @@ def run(args) -> int:
 
     settings = ([dict(options, q_mismatch=q, r_mismatch=r) for q, r in SWEEP]
                 if args.sweep else [options])
-    check_folder("--out", out)                         # before the runs, not after them
     progress = _Progress(len(names) * len(settings) * args.seeds)
-    with _Mapper(args.jobs) as mapper:
+    with results_folder("--out", args.out), _Mapper(args.jobs) as mapper:  # checked before the runs
         for name in names:  # one scenario at a time, so its output comes as soon as it is done
             tasks = [(name, i, setting, seed, args.plot and seed == 0 and not args.sweep,
                       args.sweep)
@@ -190,11 +189,15 @@ class _Mapper:
 
 
 def _ignore_interrupts() -> None:
-    """In a worker: Ctrl-C is the parent's to handle (one message, status 130), not each
-    worker's traceback."""
+    """In a worker: Ctrl-C, SIGTERM and SIGHUP are the parent's to handle (one message,
+    its status, the outputs cleaned up), not each worker's traceback."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from spikekal.files import STOP_SIGNALS
+
+    for name in STOP_SIGNALS:
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
 
 
 class _Progress:
