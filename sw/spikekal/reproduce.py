@@ -19,6 +19,7 @@ import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.files import results_folder, write_file
+from spikekal.numerals import LARGEST, SMALLEST, in_range
 
 HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scenario>.json"
 
@@ -103,7 +104,15 @@ def run(args) -> int:
 
 
 def _report(name: str, args, settings: list, results: dict, out: Path) -> None:
-    """Print one scenario's tables and write its files."""
+    """Print one scenario's tables and write its files (a row left out on some seed is
+    left out of the tables, with a warning saying why)."""
+    left_out: dict[str, tuple[int, str]] = {}
+    for result in results.values():
+        for method, reason in result["skipped"].items():
+            left_out[method] = (left_out.get(method, (0, ""))[0] + 1, reason)
+    for method, (count, reason) in left_out.items():
+        print(f"spikekal reproduce: warning: {name}: row {method} left out ({count} of "
+              f"{len(results)} runs): {reason}", file=sys.stderr)
     if args.sweep:
         sweep = [(setting, _collect(results, name, i, args.seeds))
                  for i, setting in enumerate(settings)]
@@ -127,12 +136,18 @@ def _options(args) -> dict:
         if value is not None:
             if not math.isfinite(value) or value < low:
                 raise UserError(f"{flag} must be a finite noise level >= 0, got {value}")
+            if not in_range(value, zero=True):
+                raise UserError(f"{flag} {value:g}: must be 0 or between {SMALLEST:g} and "
+                                f"{LARGEST:g} (the filters square it and some square that)")
             options[key] = value
     for flag, key in (("--q-mismatch", "q_mismatch"), ("--r-mismatch", "r_mismatch")):
         value = getattr(args, key)
         if value is not None:
             if not math.isfinite(value) or value <= 0:
                 raise UserError(f"{flag} must be a finite factor > 0, got {value}")
+            if not in_range(value):
+                raise UserError(f"{flag} {value:g}: must be between {SMALLEST:g} and "
+                                f"{LARGEST:g}")
             options[key] = value
     if args.steps is not None:
         if args.steps < 2:
@@ -152,25 +167,32 @@ def run_seed(task) -> tuple:
 
     name, setting_index, options, seed, keep_traces, sweep = task
     scenario = make(name, seed, **options)
-    rows = {}
+    rows, skipped = {}, {}
     traces: dict[str, Any] | None = (
         {"scenario": scenario, "estimates": {}, "gains": {}, "shares": {}} if keep_traces else None)
     for method, factory in methods_for(scenario, ablations=not sweep).items():
         if sweep and method in SWEEP_SKIP:
             continue
-        filt = factory(scenario)
-        estimates, gains, shares = run_filter(filt, scenario, shares=True)
+        try:
+            filt = factory(scenario)
+        except UserError as exc:    # a row this scenario cannot have (past the fixed point)
+            skipped[method] = str(exc)
+            continue
+        with np.errstate(all="ignore"):   # a diverging method's figures are inf: "diverged"
+            estimates, gains, shares = run_filter(filt, scenario, shares=True)
         assert scenario.truth is not None, "the paper's scenarios are simulated"
-        errors = metrics.run_errors(estimates, scenario.truth, scenario.reported)
-        rows[method] = {"neurons": filt.neurons,
-                        "summary": metrics.run_summary(errors, scenario.burn_in),
-                        "sq_errors": (errors ** 2).astype(np.float32)}
+        with np.errstate(all="ignore"):
+            errors = metrics.run_errors(estimates, scenario.truth, scenario.reported)
+            rows[method] = {"neurons": filt.neurons,
+                            "summary": metrics.run_summary(errors, scenario.burn_in),
+                            "sq_errors": (errors ** 2).astype(np.float32)}
         if traces is not None:
             traces["estimates"][method] = estimates
             traces["gains"][method] = gains
             traces["shares"][method] = shares
     meta = {"states": scenario.reported_names, "dt": scenario.dt, "costs": method_costs(scenario)}
-    return (name, setting_index, seed), {"rows": rows, "meta": meta, "traces": traces}
+    return (name, setting_index, seed), {"rows": rows, "meta": meta, "traces": traces,
+                                         "skipped": skipped}
 
 
 class _Mapper:
@@ -238,7 +260,7 @@ def method_costs(scenario) -> dict:
 
 def _wins(per_seed: list, method: str, against: str) -> list[int] | None:
     """Per reported state, on how many seeds ``method``'s MSE is below ``against``'s."""
-    if method not in per_seed[0]["rows"] or against not in per_seed[0]["rows"]:
+    if not all(method in r["rows"] and against in r["rows"] for r in per_seed):
         return None
     return [int(v) for v in sum(r["rows"][method]["summary"]["mse"]
                                 < r["rows"][against]["summary"]["mse"]
@@ -252,18 +274,22 @@ def _collect(results: dict, name: str, setting: int, seeds: int) -> dict:
 
     per_seed = [results[(name, setting, s)] for s in range(seeds)]
     meta = per_seed[0]["meta"]
+    methods = [m for m in per_seed[0]["rows"] if all(m in r["rows"] for r in per_seed)]
     table = {"states": meta["states"], "dt": meta["dt"], "methods": {}, "costs": meta["costs"],
              "wins": _wins(per_seed, "Spike-Kal", "Spike-Kal (decoder only)")}
     reference_level = None      # the first row's (KF/EKF) final level, per state
-    for method, row in per_seed[0]["rows"].items():
-        figures = metrics.over_seeds([r["rows"][method]["summary"] for r in per_seed])
-        mean_sq = np.mean([r["rows"][method]["sq_errors"] for r in per_seed], axis=0)
-        if reference_level is None:
-            reference_level = mean_sq[len(mean_sq) // 2:].mean(axis=0)
-        table["methods"][method] = dict(
-            figures, neurons=row["neurons"],
-            convergence_s=_seconds(metrics.convergence_steps(mean_sq), meta["dt"]),
-            to_kf_level_s=_seconds(metrics.steps_to_level(mean_sq, reference_level), meta["dt"]))
+    for method in methods:
+        row = per_seed[0]["rows"][method]
+        with np.errstate(all="ignore"):    # a diverged method: inf and nan figures
+            figures = metrics.over_seeds([r["rows"][method]["summary"] for r in per_seed])
+            mean_sq = np.mean([r["rows"][method]["sq_errors"] for r in per_seed], axis=0)
+            if reference_level is None:
+                reference_level = mean_sq[len(mean_sq) // 2:].mean(axis=0)
+            table["methods"][method] = dict(
+                figures, neurons=row["neurons"],
+                convergence_s=_seconds(metrics.convergence_steps(mean_sq), meta["dt"]),
+                to_kf_level_s=_seconds(metrics.steps_to_level(mean_sq, reference_level),
+                                       meta["dt"]))
     return table
 
 
@@ -310,7 +336,10 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def _fmt(value: float, digits: int = 3, missing: str = "diverged") -> str:
-    return f"{value:.{digits}f}" if math.isfinite(value) else missing
+    """A figure of the tables: fixed point, or three significant digits past a million."""
+    if not math.isfinite(value):
+        return missing
+    return f"{value:.{digits}f}" if abs(value) < 1e6 else f"{value:.3g}"
 
 
 def format_tables(name: str, seeds: int, table: dict) -> str:
