@@ -52,8 +52,7 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     fig.suptitle(f"{name}: truth, observations and estimates (seed {scenario.seed})")
     fig.tight_layout()
     paths = [out / f"{name}-trajectories.png"]
-    fig.savefig(paths[0], dpi=120)
-    plt.close(fig)
+    _save(plt, fig, paths[0])
 
     n, m = scenario.n, scenario.m
     fig, axes = plt.subplots(n, m, figsize=(4.5 * m, 1.8 * n), sharex=True, squeeze=False)
@@ -69,8 +68,7 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     fig.suptitle(f"{name}: gain over time (seed {scenario.seed})")
     fig.tight_layout()
     paths.append(out / f"{name}-gain.png")
-    fig.savefig(paths[1], dpi=120)
-    plt.close(fig)
+    _save(plt, fig, paths[1])
     if "Spike-Kal" in traces.get("shares", {}):
         paths.append(_network_share(plt, out, name, traces, time))
     return paths
@@ -101,14 +99,14 @@ def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) ->
                  f"(seed {scenario.seed})")
     fig.tight_layout()
     path = out / f"{name}-network-share.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(plt, fig, path)
     return path
 
 
-def machine_figure(out: Path, scenario, x_machine: np.ndarray, golden) -> Path:
-    """``run-trajectories.png``: truth, observations and the machine's estimates (the
-    golden model's are the same, word for word) of each reported state."""
+def machine_figure(file, scenario, x_machine: np.ndarray, golden) -> None:
+    """``spikekal run --plot``'s figure, as PNG into the open binary ``file``: truth,
+    observations and the machine's estimates (the golden model's are the same, word for
+    word) of each reported state."""
     plt = pyplot()
     steps = len(x_machine)
     time = np.arange(steps) * scenario.dt
@@ -127,7 +125,17 @@ def machine_figure(out: Path, scenario, x_machine: np.ndarray, golden) -> Path:
     axes[-1, 0].set_xlabel("time (s)")
     fig.suptitle(f"{scenario.name}: Spike-Kal run as firmware ({steps} steps)")
     fig.tight_layout()
-    path = out / "run-trajectories.png"
-    fig.savefig(path, dpi=120)
+    fig.savefig(file, dpi=120, format="png")
     plt.close(fig)
-    return path
+
+
+def _save(plt, fig, path: Path) -> None:
+    """Write the figure as PNG to ``path`` whole (``spikekal.files.write_file``)."""
+    import io
+
+    from spikekal.files import write_file
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format="png")
+    plt.close(fig)
+    write_file(path, buffer.getvalue(), "--out")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -52,6 +53,11 @@ def add_arguments(parser) -> None:
                         help="with --out: also the trajectories (PNG)")
 
 
+# The files ``run --out DIR`` writes (with --plot also PLOT_FILE), and how each is opened.
+OUT_FILES = {"run.json": "w", "steps.csv": "w", "steps.npz": "wb"}
+PLOT_FILE = "run-trajectories.png"
+
+
 @dataclass
 class MachineRun:
     """What ``run_on_machine`` found."""
@@ -67,6 +73,12 @@ class MachineRun:
     costs: dict
     accuracy: dict = field(default_factory=dict)
     rows: list | None = None           # the commit trace (ROW_FIELDS rows), when recorded
+    engine: str = "iss"
+    lanes: int = 1
+    no_nfu: bool = False
+    variant: str = "spikekal"
+    tool: str = ""                     # what simulated it, e.g. the Verilator release
+    notes: list[str] = field(default_factory=list)   # said under the accuracy table
 
     @property
     def equal(self) -> bool:
@@ -104,7 +116,8 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
     rows: list[tuple] | None = [] if trace else None
-    outcome, words = _engine(engine)(firmware, nfu, rows, _StepCounter(engine, golden.layout, say))
+    simulate, tool = _engine(engine)
+    outcome, words = simulate(firmware, nfu, rows, _StepCounter(engine, golden.layout, say))
     say(f"{engine}: {outcome.instret} instructions, {outcome.cycles} cycles "
         f"({time.monotonic() - started:.1f} s)")
     if outcome.reason.value != "exit" or outcome.code != 0:
@@ -114,7 +127,8 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     divergence = first_divergence(expected, words[:n_words], golden.layout, cfg, rows)
     profile = _profile(words[n_words:])
     return MachineRun(scenario, cfg, golden, firmware, outcome, words, divergence, profile,
-                      _costs(profile, golden, cfg, outcome, firmware, no_nfu), rows=rows)
+                      _costs(profile, golden, cfg, outcome, firmware, no_nfu), rows=rows,
+                      engine=engine, lanes=lanes, no_nfu=no_nfu, variant=variant, tool=tool())
 
 
 class _StepCounter:
@@ -135,8 +149,9 @@ class _StepCounter:
 
 
 def _engine(name: str):
-    """(firmware, nfu config, rows or None, progress) -> (Outcome, host trace words) for
-    an engine; pysim, the slow one, reports progress through the host trace."""
+    """(simulate, tool) of an engine: simulate is (firmware, nfu config, rows or None,
+    progress) -> (Outcome, host trace words), and tool() names what simulated the run
+    (after it). pysim, the slow one, reports progress through the host trace."""
     from spikekal.memory_map import DEFAULT_RAM_SIZE
 
     limit = 2_000_000_000
@@ -150,20 +165,21 @@ def _engine(name: str):
         return run(machine, limit, rows), list(machine.host_trace)
 
     if name == "iss":
-        return iss
+        return iss, lambda: ""
     if name == "pysim":
         from spikekal.hw.pysim_engine import simulate as pysim
 
         def on_pysim(fw, nfu, rows, progress):
             return pysim(fw.entry, fw.segments, ram_size=DEFAULT_RAM_SIZE, nfu=nfu,
                          max_insns=limit, trace=rows, host=progress)
-        return on_pysim
+        return on_pysim, lambda: ""
     from spikekal.hw.verilator.model import simulate as verilator
+    from spikekal.hw.verilator.tools import in_use
 
     def on_verilator(fw, nfu, rows, progress):
         return verilator(fw.entry, fw.segments, ram_size=DEFAULT_RAM_SIZE, nfu=nfu,
                          max_insns=limit, trace=rows)
-    return on_verilator
+    return on_verilator, in_use
 
 
 def first_divergence(expected, got, layout, cfg, rows) -> dict | None:
@@ -251,7 +267,8 @@ def _costs(profile, golden, cfg, outcome, firmware, no_nfu) -> dict:
 
 def accuracy(scenario, run: MachineRun, steps: int) -> dict:
     """Per method, the MSE of the reported states over the run's steps (empty without
-    ground truth): the machine, the float Spike-Kal, the KF/EKF, the oracle."""
+    ground truth): the machine, the float Spike-Kal, the KF/EKF, and the oracle when the
+    true noise is known (a simulated scenario; ``run.notes`` says why it is missing)."""
     if scenario.truth is None:
         return {}
     from dataclasses import replace
@@ -261,42 +278,67 @@ def accuracy(scenario, run: MachineRun, steps: int) -> dict:
     from spikekal.filters.spikekal import make_spikekal
     from spikekal.golden import decode
 
-    cut = scenario if steps == scenario.T else replace(
-        scenario, obs=scenario.obs[:steps], truth=scenario.truth[:steps],
-        Q_true=scenario.Q_true[:steps], R_true=scenario.R_true[:steps])
+    def first(a):
+        return None if a is None else a[:steps]
+    cut = replace(scenario, obs=scenario.obs[:steps], truth=scenario.truth[:steps],
+                  Q_true=first(scenario.Q_true), R_true=first(scenario.R_true))
     x_machine, _, _ = decode(run.words, run.golden.layout, run.cfg)
     idx = list(scenario.reported)
     truth = cut.truth[:, idx]
     table = {"Spike-Kal (fixed point, machine)": x_machine[:, idx]}
     kalman = "EKF" if scenario.nonlinear else "KF"
-    for name, factory in (("Spike-Kal (float)", make_spikekal), (kalman, make_kf),
-                          (f"Oracle {kalman}", make_oracle)):
-        table[name] = run_filter(factory(cut), cut)[0][:, idx]
-    return {name: np.mean((est - truth) ** 2, axis=0).tolist() for name, est in table.items()}
+    methods: list[tuple[str, Callable]] = [("Spike-Kal (float)", make_spikekal),
+                                           (kalman, make_kf)]
+    if scenario.Q_true is not None and scenario.R_true is not None:
+        methods.append((f"Oracle {kalman}", make_oracle))
+    else:
+        run.notes.append(f"no Oracle {kalman} row: the oracle is told the true noise of every "
+                         "step, and the true noise of this data is unknown")
+    with np.errstate(all="ignore"):        # a diverging filter's MSE is inf, shown as such
+        for name, factory in methods:
+            table[name] = run_filter(factory(cut), cut)[0][:, idx]
+        return {name: np.mean((est - truth) ** 2, axis=0).tolist()
+                for name, est in table.items()}
 
 
 def run(args) -> int:
     from spikekal.compiler import inputs
+    from spikekal.files import Outputs
+
+    if args.plot and args.out is None:
+        raise UserError("--plot needs --out DIR (the figures are written there)")
+    with Outputs(inputs=[args.obs] if args.obs is not None else []) as outputs:
+        files = _plan(outputs, args.out, args.plot) if args.out is not None else None
+        if args.plot:
+            from spikekal import plots
+            plots.pyplot()
+        scenario, what = inputs.scenario_from(args)
+        steps = args.steps or scenario.T
+        say = _Progress(f"run {what}")
+        result = run_on_machine(scenario, engine=args.engine, lanes=args.lanes,
+                                steps=args.steps, no_nfu=args.no_nfu, trace=args.trace,
+                                progress=say)
+        say.done()
+        result.accuracy = accuracy(scenario, result, steps)
+        print(report(result, what, args.engine, args.lanes, args.no_nfu), flush=True)
+        if files is not None:
+            _write(files, result, args)
+    if files is not None:
+        print(f"wrote {', '.join(o.path for o in files.values())}")
+    return 0 if result.equal else 1
+
+
+def _plan(outputs, folder: str, plot: bool) -> dict:
+    """The outputs of ``--out DIR``, checked before the run (``spikekal.files``): the
+    folder takes new files, and none of them is a directory, read-only or an input."""
+    import os
+
     from spikekal.files import check_folder
 
-    if args.plot and not args.out:
-        raise UserError("--plot needs --out DIR (the figures are written there)")
-    if args.out:
-        check_folder("--out", args.out)
-    if args.plot:
-        from spikekal import plots
-        plots.pyplot()
-    scenario, what = inputs.scenario_from(args)
-    steps = args.steps or scenario.T
-    say = _Progress(f"run {what}")
-    result = run_on_machine(scenario, engine=args.engine, lanes=args.lanes, steps=args.steps,
-                            no_nfu=args.no_nfu, trace=args.trace, progress=say)
-    say.done()
-    result.accuracy = accuracy(scenario, result, steps)
-    print(report(result, what, args.engine, args.lanes, args.no_nfu), flush=True)
-    if args.out:
-        _write(args.out, result, args.plot)
-    return 0 if result.equal else 1
+    check_folder("--out", folder)
+    names = dict(OUT_FILES, **({PLOT_FILE: "wb"} if plot else {}))
+    return {name: outputs.add("--out", os.path.join(folder, name), mode)
+            for name, mode in names.items()}
 
 
 class _Progress:
@@ -315,8 +357,9 @@ class _Progress:
 def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool) -> str:
     """The tables ``spikekal run`` prints."""
     g, costs = result.golden, result.costs
-    lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine {engine}, "
-             f"LANES {lanes}{', network in software' if no_nfu else ''} =="]
+    tool = f" ({result.tool})" if result.tool else ""
+    lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine {engine}"
+             f"{tool}, LANES {lanes}{', network in software' if no_nfu else ''} =="]
     if result.equal:
         lines.append(f"bit for bit: the machine's {len(g.words)} host-trace words (x and K of "
                      "every step, then the learnt state) equal the golden model's")
@@ -336,8 +379,10 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
     if result.accuracy:
         states = result.scenario.reported_names
         lines += ["", f"{'MSE over the run':34s}" + "".join(f"{s:>12s}" for s in states)]
-        lines += [f"{name:34s}" + "".join(f"{v:12.4f}" for v in mse)
+        lines += [f"{name:34s}" + "".join(f"{v:12.4g}" if abs(v) >= 1e6 else f"{v:12.4f}"
+                                          for v in mse)
                   for name, mse in result.accuracy.items()]
+        lines += [f"({note})" for note in result.notes]
     lines += ["", "Cost (cycles from the engine's counters):"]
     for name, phase in costs["phases"].items():
         lines.append(f"  {name:16s} {phase['instructions_per_step']:9.0f} instructions/step "
@@ -350,33 +395,32 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
     return "\n".join(lines)
 
 
-def _write(folder: str, result: MachineRun, plot: bool) -> None:
-    """run.json (summary), steps.csv and steps.npz (per step x and K of the machine)."""
-    from pathlib import Path
+def _write(files: dict, result: MachineRun, args) -> None:
+    """run.json (the run's settings and summary), steps.csv and steps.npz (per step x
+    and K of the machine), and the figure when asked for, into their planned outputs."""
+    import io
 
-    from spikekal.files import write_file
     from spikekal.golden import decode
 
     x, K, final = decode(result.words, result.golden.layout, result.cfg)
-    out = Path(folder)
-    summary = {"scenario": result.scenario.name, "steps": result.golden.layout.steps,
+    scenario = result.scenario
+    summary = {"scenario": args.scenario, "seed": scenario.seed, "obs": args.obs,
+               "steps": result.golden.layout.steps, "engine": result.engine,
+               "engine_tool": result.tool or None, "lanes": result.lanes,
+               "no_nfu": result.no_nfu, "variant": result.variant,
                "equal": result.equal, "divergence": result.divergence,
-               "accuracy": result.accuracy, "costs": result.costs,
+               "accuracy": result.accuracy, "notes": result.notes, "costs": result.costs,
                "saturations": result.golden.saturations, "final": final}
-    write_file(out / "run.json", json.dumps(summary, indent=2, default=str) + "\n")
-    n, m = result.scenario.n, result.scenario.m
-    names = ([f"x_{s}" for s in result.scenario.state_names]
+    files["run.json"].file.write(json.dumps(summary, indent=2, default=str) + "\n")
+    n, m = scenario.n, scenario.m
+    names = ([f"x_{s}" for s in scenario.state_names]
              + [f"K_{i}_{j}" for i in range(n) for j in range(m)])
     table = np.hstack([x, K.reshape(len(K), -1)])
-    text = "step," + ",".join(names) + "\n" + "".join(
-        f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in enumerate(table))
-    write_file(out / "steps.csv", text)
-    import io
+    files["steps.csv"].file.write("step," + ",".join(names) + "\n" + "".join(
+        f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in enumerate(table)))
     buffer = io.BytesIO()
     np.savez(buffer, x=x, K=K, words=np.asarray(result.words, dtype=np.uint32))
-    write_file(out / "steps.npz", buffer.getvalue())
-    print(f"wrote {out / 'run.json'}, {out / 'steps.csv'}, {out / 'steps.npz'}")
-    if plot:
+    files["steps.npz"].file.write(buffer.getvalue())
+    if PLOT_FILE in files:
         from spikekal import plots
-        path = plots.machine_figure(out, result.scenario, x, result.golden)
-        print(f"wrote {path}")
+        plots.machine_figure(files[PLOT_FILE].file, scenario, x, result.golden)

@@ -15,7 +15,7 @@ def add_arguments(parser) -> None:
     """The options ``compile`` and ``run`` share for choosing the data."""
     parser.add_argument("scenario", choices=SCENARIOS + tuple(s + "-step" for s in SCENARIOS),
                         help="scenario (with --obs: its model, cv for linear/uav)")
-    parser.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    parser.add_argument("--seed", type=int, help="scenario seed (default 0; not with --obs)")
     parser.add_argument("--steps", type=int, help="filter steps (default: the whole run)")
     parser.add_argument("--obs", metavar="FILE.csv",
                         help="your observations instead of the scenario's (spikekal filter's CSV)")
@@ -36,13 +36,16 @@ def scenario_from(args):
             if getattr(args, flag) is not None:
                 raise UserError(f"--{flag} goes with --obs (a named scenario has its own)")
         from spikekal.scenarios import make
-        if args.seed < 0:
-            raise UserError(f"--seed must be >= 0, got {args.seed}")
-        scenario = make(args.scenario, args.seed)
+        seed = 0 if args.seed is None else args.seed
+        if seed < 0:
+            raise UserError(f"--seed must be >= 0, got {seed}")
+        scenario = make(args.scenario, seed)
         if args.steps is not None and args.steps > scenario.T:
             raise UserError(f"--steps {args.steps}: scenario {args.scenario} has "
                             f"{scenario.T} steps")
-        return scenario, f"{args.scenario} seed {args.seed}"
+        return scenario, f"{args.scenario} seed {seed}"
+    if args.seed is not None:
+        raise UserError("--seed goes with a named scenario (--obs gives the data itself)")
     from spikekal.filter_csv import build_scenario, read_csv
 
     for flag in ("q", "r"):
