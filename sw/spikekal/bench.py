@@ -19,18 +19,23 @@ TARGETS = {"iss": "spikekal.iss.bench:bench_iss", "nfu": "spikekal.bench:bench_n
            "pysim": "spikekal.hw.pysim_bench:bench_pysim",
            "verilator": "spikekal.hw.verilator.bench:bench_verilator",
            "run": "spikekal.cycles:bench_run"}
+# The options only some targets read (option -> those targets): given to another target,
+# an error, not ignored.
+ONLY_FOR = {"insns": ("iss",), "build": ("verilator",), "out": ("run",)}
+DEFAULT_INSNS = 1_000_000
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     parser.add_argument("--repeat", type=int, default=5, help="repetitions (default 5)")
-    parser.add_argument("--insns", type=int, default=1_000_000,  # iss only (pysim: fixed loop)
-                        help="instructions per ALU-loop repetition, roughly (default 1000000); "
-                             "the NFU loop runs a tenth of that")
+    parser.add_argument("--insns", type=int,
+                        help="iss only: instructions per ALU-loop repetition, roughly (default "
+                             f"{DEFAULT_INSNS}); the NFU loop runs a tenth of that")
     parser.add_argument("--build", action="store_true",
                         help="verilator only: also time a build of each model from nothing")
     parser.add_argument("--out", metavar="FILE.json",
-                        help="run only: also write the figures as JSON")
+                        help="run only: also write the figures as JSON (checked before the "
+                             "work)")
 
 
 def bench_nfu(args):
@@ -55,12 +60,24 @@ def _machine_line() -> str:
 
 
 def run(args) -> int:
+    from spikekal.files import Outputs
+
+    for option, targets in ONLY_FOR.items():
+        if getattr(args, option) not in (None, False) and args.target not in targets:
+            raise UserError(f"--{option} goes with bench {' or '.join(targets)} only "
+                            f"(bench {args.target} does not read it)")
     if args.repeat < 1:
         raise UserError(f"--repeat {args.repeat}: must be at least 1")
+    args.insns = DEFAULT_INSNS if args.insns is None else args.insns
     if args.insns < 1000:
         raise UserError(f"--insns {args.insns}: must be at least 1000")
     module_name, function = TARGETS[args.target].split(":")
-    results = getattr(importlib.import_module(module_name), function)(args)
+    with Outputs() as outputs:   # --out is checked now, not after minutes of work
+        out = outputs.add("--out", args.out, "w") if args.out is not None else None
+        args.json = out.file if out is not None else None   # the target writes its figures
+        results = getattr(importlib.import_module(module_name), function)(args)
+    if out is not None:
+        print(f"wrote {args.out}")
     print(f"spikekal bench {args.target}: {args.repeat} repetitions; {_machine_line()}")
     for name, unit, samples in results:
         print(f"  {name:<28} min {_figure(min(samples)):>12}  median "

@@ -162,11 +162,8 @@ def bench_run(args):
     times = full_run_seconds(args.repeat)
     figures["full_linear_run_seconds"] = times
     print(report(figures))
-    if getattr(args, "out", None):
+    if getattr(args, "json", None) is not None:   # --out, opened by spikekal.bench
         import json
 
-        from spikekal.files import write_file
-
-        write_file(args.out, json.dumps(figures, indent=2) + "\n")
-        print(f"wrote {args.out}")
+        args.json.write(json.dumps(figures, indent=2) + "\n")
     return [("spikekal run linear (3000 steps, ISS)", "s", times)]
