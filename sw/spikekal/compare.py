@@ -1,6 +1,7 @@
 """``spikekal compare TRACE_A TRACE_B``: two commit traces, instruction by instruction.
 
-Either trace may be Spike text or ``.npz`` (``spikekal.trace.read_trace``). Every row
+Either trace may be Spike text or ``.npz`` (``spikekal.trace.TraceReader``), read and
+compared chunk by chunk, so memory does not grow with their length. Every row
 field in ``spikekal.trace.COMPARED_FIELDS`` must agree, ``cycle`` too when both traces
 carry cycles (``.npz``), and so must the outcome and host trace when both carry them.
 Exit status 0 when they agree; otherwise 1 and the first divergence: instruction
@@ -32,24 +33,30 @@ def add_arguments(parser) -> None:
                         help="rows shown before the divergence (default 3)")
 
 
-def first_divergence(a, b) -> Divergence | None:
-    """The first difference between two ``Trace`` objects, or None when they agree."""
-    import numpy as np
-
+def _fields(a, b) -> list[str]:
     from spikekal.trace import COMPARED_FIELDS
 
-    fields = list(COMPARED_FIELDS) + (["cycle"] if a.has_cycles and b.has_cycles else [])
-    n = min(len(a.records), len(b.records))
-    ra, rb = a.records[:n], b.records[:n]
-    differs = np.zeros(n, dtype=bool)
+    return list(COMPARED_FIELDS) + (["cycle"] if a.has_cycles and b.has_cycles else [])
+
+
+def _row_divergence(ra, rb, fields: list[str], offset: int) -> Divergence | None:
+    """The first of the equally long record arrays ``ra``, ``rb`` (instructions
+    ``offset`` on) where a field differs."""
+    import numpy as np
+
+    differs = np.zeros(len(ra), dtype=bool)
     for name in fields:
         differs |= ra[name] != rb[name]
-    if differs.any():
-        index = int(np.flatnonzero(differs)[0])
-        name = next(f for f in fields if ra[f][index] != rb[f][index])
-        return Divergence(index, name, int(ra[name][index]), int(rb[name][index]))
-    if len(a.records) != len(b.records):
-        return Divergence(n, "length", len(a.records), len(b.records))
+    if not differs.any():
+        return None
+    index = int(np.flatnonzero(differs)[0])
+    name = next(f for f in fields if ra[f][index] != rb[f][index])
+    return Divergence(offset + index, name, int(ra[name][index]), int(rb[name][index]))
+
+
+def _end_divergence(n: int, a, b) -> Divergence | None:
+    """After ``n`` agreeing instructions of traces of one length: the outcome, then the
+    host trace, when both carry them."""
     if a.outcome is not None and b.outcome is not None:
         for key in sorted(set(a.outcome) | set(b.outcome)):
             if a.outcome.get(key) != b.outcome.get(key):
@@ -59,6 +66,69 @@ def first_divergence(a, b) -> Divergence | None:
         if words_a != words_b:
             return Divergence(n, "host_trace", words_a, words_b)
     return None
+
+
+def first_divergence(a, b) -> Divergence | None:
+    """The first difference between two ``Trace`` objects, or None when they agree."""
+    n = min(len(a.records), len(b.records))
+    d = _row_divergence(a.records[:n], b.records[:n], _fields(a, b), 0)
+    if d is not None:
+        return d
+    if len(a.records) != len(b.records):
+        return Divergence(n, "length", len(a.records), len(b.records))
+    return _end_divergence(n, a, b)
+
+
+@dataclass
+class Comparison:
+    """What ``compare_files`` found: the divergence (None: the traces agree), the
+    instructions compared, and windows of both traces around the divergence (the
+    ``context`` rows before it and the row at it) for ``report``."""
+
+    divergence: Divergence | None
+    instructions: int
+    a: object
+    b: object
+
+
+def compare_files(path_a, path_b, context: int = 3) -> Comparison:
+    """Compare two trace files chunk by chunk (``spikekal.trace.TraceReader``): memory
+    stays the same whatever their length, and it stops at the first divergence."""
+    import numpy as np
+
+    from spikekal.trace import TRACE_DTYPE, Trace, TraceReader
+
+    empty = np.zeros(0, dtype=TRACE_DTYPE)
+    with TraceReader(path_a) as reader_a, TraceReader(path_b) as reader_b:
+        fields = _fields(reader_a, reader_b)
+        chunks_a, chunks_b = reader_a.chunks(), reader_b.chunks()
+        buf_a, buf_b, done, tail = empty, empty, 0, empty
+        while True:
+            if not len(buf_a):
+                buf_a = next(chunks_a, empty)
+            if not len(buf_b):
+                buf_b = next(chunks_b, empty)
+            n = min(len(buf_a), len(buf_b))
+            if n == 0:
+                break
+            d = _row_divergence(buf_a[:n], buf_b[:n], fields, done)
+            if d is not None:
+                k = d.index - done
+                before = np.concatenate([tail, buf_a[:k]])[-context:] if context else empty
+                return Comparison(d, d.index, Trace(np.concatenate([before, buf_a[k:k + 1]]),
+                                                    start=d.index - len(before)),
+                                  Trace(buf_b[k:k + 1], start=d.index))
+            tail = np.concatenate([tail, buf_a[:n]])[-context:] if context else empty
+            done, buf_a, buf_b = done + n, buf_a[n:], buf_b[n:]
+        if len(buf_a) or len(buf_b):          # one is longer: count the rest of it
+            rest_a = len(buf_a) + sum(len(c) for c in chunks_a)
+            rest_b = len(buf_b) + sum(len(c) for c in chunks_b)
+            d = Divergence(done, "length", done + rest_a, done + rest_b)
+            return Comparison(d, done, Trace(np.concatenate([tail, buf_a[:1]]),
+                                             start=done - len(tail)),
+                              Trace(buf_b[:1], start=done))
+        d = _end_divergence(done, reader_a, reader_b)
+        return Comparison(d, done, Trace(tail, start=done - len(tail)), Trace(empty, start=done))
 
 
 def _value(field: str, value) -> str:
@@ -76,28 +146,28 @@ def report(a, b, d: Divergence, names: tuple[str, str], context: int) -> str:
         lines.append(f"traces agree on {d.index} instructions, then differ in {d.field}: "
                      f"{names[0]} {_value(d.field, d.a)}, {names[1]} {_value(d.field, d.b)}")
     else:
-        pc = int(a.records["pc"][d.index])
+        pc = int(a.records["pc"][d.index - a.start])
         lines.append(f"traces differ at instruction {d.index} (pc 0x{pc:08x}), field "
                      f"{d.field}: {names[0]} {_value(d.field, d.a)}, "
                      f"{names[1]} {_value(d.field, d.b)}")
-    for index in range(max(0, d.index - context), d.index):
-        lines.append(f"  {index:8d}   {format_row(tuple(a.records[index]))}")
+    for index in range(max(a.start, d.index - context), d.index):
+        lines.append(f"  {index:8d}   {format_row(tuple(a.records[index - a.start]))}")
     for label, trace in zip("AB", (a, b), strict=True):
-        if d.index < len(trace.records):
-            lines.append(f"  {d.index:8d} {label} {format_row(tuple(trace.records[d.index]))}")
+        if trace.start <= d.index < trace.start + len(trace.records):
+            row = trace.records[d.index - trace.start]
+            lines.append(f"  {d.index:8d} {label} {format_row(tuple(row))}")
     return "\n".join(lines)
 
 
 def run(args) -> int:
     from spikekal.errors import UserError
-    from spikekal.trace import read_trace
 
     if args.context < 0:
         raise UserError(f"--context {args.context}: must be 0 or more")
-    a, b = read_trace(args.trace_a), read_trace(args.trace_b)
-    d = first_divergence(a, b)
-    if d is None:
-        print(f"traces agree: {len(a.records)} instructions")
+    found = compare_files(args.trace_a, args.trace_b, args.context)
+    if found.divergence is None:
+        print(f"traces agree: {found.instructions} instructions")
         return 0
-    print(report(a, b, d, (args.trace_a, args.trace_b), args.context), file=sys.stderr)
+    print(report(found.a, found.b, found.divergence, (args.trace_a, args.trace_b),
+                 args.context), file=sys.stderr)
     return 1

@@ -84,6 +84,28 @@ def read_bytes(path, limit: int = DEFAULT_READ_LIMIT) -> bytes:
     return data
 
 
+@contextmanager
+def open_input(path):
+    """An input opened for reading in binary, piece by piece (``-``: standard input); a
+    ``UserError`` naming it when it cannot be opened. For readers that stream a large
+    file instead of holding it (commit traces)."""
+    name = str(path)
+    if name == "":
+        raise UserError("cannot read '': an empty path names no file")
+    if name == STDIO:
+        yield getattr(sys.stdin, "buffer", sys.stdin)
+        return
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - closed below, after the caller's block
+        if stat.S_ISDIR(os.fstat(f.fileno()).st_mode):
+            f.close()
+            raise IsADirectoryError
+    except OSError as exc:
+        raise UserError(f"cannot read {name}: {_reason(exc)}") from None
+    with f:
+        yield f
+
+
 def _read_at_most(f, limit: int) -> bytes | None:
     """Up to ``limit + 1`` bytes, None for a regular file known to be larger; read in
     pieces into one buffer (``read(n)`` would reserve n bytes at once)."""
