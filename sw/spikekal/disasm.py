@@ -307,6 +307,12 @@ def _regions(section: str, addr: int, size: int, symbols: list[Symbol]) -> list[
 SKIP_ZEROES, SKIP_ZEROES_AT_END = 8, 3
 
 
+def _next_after(addresses: list[int], pc: int, end: int) -> int:
+    """The first of the sorted ``addresses`` past ``pc``, else ``end``."""
+    i = bisect.bisect_right(addresses, pc)
+    return min(addresses[i], end) if i < len(addresses) else end
+
+
 def _zero_run(data: bytes, pos: int, stop: int) -> int:
     """Number of zero bytes from ``pos`` up to (not past) ``stop``."""
     end = pos
@@ -322,7 +328,12 @@ def disassemble_section(name: str, addr: int, data: bytes, symbols: list[Symbol]
     dis.section = name
     labels = dis.symbols.labels(name)
     regions = _regions(name, addr, len(data), symbols)
-    width = _address_width(addr + len(data))
+    end = addr + len(data)
+    # sorted addresses, looked up by bisection: time linear in the section, whatever
+    # the number of labels and mapping symbols
+    label_at = sorted(labels)
+    region_at = [a for a, _ in regions]
+    width = _address_width(end)
     lines = []
     pos = 0
     while pos < len(data):
@@ -331,16 +342,15 @@ def disassemble_section(name: str, addr: int, data: bytes, symbols: list[Symbol]
             lines += ["", f"{pc:08x} <{labels[pc]}>:"]
         elif pos == 0:
             lines += ["", f"{pc:08x} <{dis.symbols.section_start(pc, name)}>:"]
-        stop = min([a for a in labels if a > pc] + [addr + len(data)]) - addr
+        next_label = _next_after(label_at, pc, end)
+        stop = next_label - addr
         zeros = _zero_run(data, pos, stop)
         if zeros >= SKIP_ZEROES or (pos + zeros == stop and 0 < zeros < SKIP_ZEROES_AT_END):
             lines.append("\t...")
             pos += zeros if pos + zeros == stop else zeros & ~3
             continue
-        starts = [r for r in regions if r[0] <= pc]
-        kind = starts[-1][1]
-        limit = min([a for a in [a for a, _ in regions] + list(labels) if a > pc]
-                    + [addr + len(data)]) - pc
+        kind = regions[bisect.bisect_right(region_at, pc) - 1][1]
+        limit = min(next_label, _next_after(region_at, pc, end)) - pc
         if kind == "data":
             size = 4 if limit >= 4 else 2 if limit >= 2 else 1
             value = int.from_bytes(data[pos:pos + size], "little")
@@ -367,6 +377,9 @@ def disassemble_file(path, aliases: bool = True, raw: bool = False,
     """The full ``objdump -d`` text for an ELF (or a raw binary loaded at ``base``)."""
     data = read_bytes(path)
     if raw:
+        if base + len(data) > 1 << 32:
+            raise UserError(f"--base {base:#x}: the {len(data)}-byte image would run past the "
+                            "32-bit address space")
         body = disassemble_section(".data", base, data, [], aliases)
         return "\n".join([f"\n{path}:     file format binary\n\n", "Disassembly of section .data:",
                           *body]) + "\n"
@@ -434,6 +447,7 @@ def source_text(path, aliases: bool = True) -> str:
             if s.binding != "local" and s.name in names.get(s.value, ())
             and any(a <= s.value < b for a, b in inside)]
     out += [f"    .equ {s.name}, {s.value:#x}" for s in image.symbols if s.section_name is None]
+    named = sorted(names)                 # bisected: linear time in the number of labels
     prev_end = None
     for section in sorted(image.sections, key=lambda s: s.addr):
         directive = {".text": ".text", ".data": ".data", ".bss": ".bss"}.get(section.name)
@@ -444,8 +458,7 @@ def source_text(path, aliases: bool = True) -> str:
         while pos < section.size:
             addr = section.addr + pos
             out += [f"{label}:" for label in names.get(addr, [])]
-            following = [a for a in names if addr < a < section.addr + section.size]
-            end = min(following, default=section.addr + section.size)
+            end = _next_after(named, addr, section.addr + section.size)
             if section.kind == "bss":
                 out.append(f"    .zero {end - addr}")
                 pos = end - section.addr

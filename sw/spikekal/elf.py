@@ -270,6 +270,9 @@ def read_elf(path, raw: bytes | None = None) -> ElfImage:
     for name, (_, sh_type, flags, addr, off, size, *_rest) in zip(names, shdrs, strict=True):
         if not flags & SHF_ALLOC or sh_type == SHT_NULL:
             continue
+        if addr + size > 1 << 32:
+            raise UserError(f"{path}: section {name} at {addr:#x}: {size} bytes run past the "
+                            "32-bit address space")
         if sh_type == SHT_NOBITS:
             sections.append(Section(name, addr, b"", "bss", size))
         else:
