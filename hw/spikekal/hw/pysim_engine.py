@@ -28,6 +28,11 @@ CLOCK_PERIOD = 1e-6
 # ``spikekal sim --engine pysim`` stops here unless --max-cycles says otherwise: about
 # three minutes at the engine's 5,000 cycles/s (docs/hardware.md), not days.
 DEFAULT_MAX_CYCLES = 1_000_000
+# Amaranth's simulator keeps every RAM word as a Python list entry twice (the memory's
+# initial value and its state): 4 bytes of host memory per byte of RAM. At this limit,
+# 1 GiB. The ISS takes any RAM size (one zeroed buffer: the system backs only the pages
+# a program touches).
+MAX_RAM_SIZE = 256 << 20
 
 
 @dataclass
@@ -163,6 +168,11 @@ def simulate(entry: int, segments, *, ram_size: int, nfu: NFUConfig | None,
     ``trace.append(row)`` each commit-trace row. A misaligned entry point is
     the ISS's outcome for it.
     """
+    if ram_size > MAX_RAM_SIZE:
+        raise UserError(f"a RAM of {ram_size} bytes: the pysim engine takes at most "
+                        f"{MAX_RAM_SIZE >> 20}M ({MAX_RAM_SIZE} bytes; Amaranth's simulator "
+                        "holds every word, 4 bytes of memory per byte of RAM); use the iss "
+                        "engine for a larger RAM")
     if entry & 3:  # the core cannot even be reset there; the ISS's outcome for it
         return misaligned_entry(entry), []
 

@@ -34,22 +34,31 @@ def memory_map(ram_size: int) -> MemoryMap:
 
 
 def ram_words(segments, ram_size: int) -> list[int]:
-    """The RAM's initial 32-bit words from ``(addr, bytes)`` segments (must fit the RAM)."""
-    image = ram_image(segments, ram_size)
-    return [int.from_bytes(image[i:i + 4], "little") for i in range(0, ram_size, 4)]
+    """The RAM's initial 32-bit words from ``(addr, bytes)`` segments (must fit the RAM),
+    up to the last one a segment reaches: the rest are zero, and a memory's init may
+    stop short of its depth (so a large RAM costs no word-by-word initial value)."""
+    image = ram_image(segments, ram_size, whole=False)
+    words = [int.from_bytes(image[i:i + 4], "little") for i in range(0, len(image), 4)]
+    while words and words[-1] == 0:
+        words.pop()
+    return words
 
 
-def ram_image(segments, ram_size: int) -> bytearray:
-    """The RAM's initial bytes from ``(addr, bytes)`` segments (must fit the RAM)."""
+def ram_image(segments, ram_size: int, whole: bool = True) -> bytearray:
+    """The RAM's initial bytes from ``(addr, bytes)`` segments (must fit the RAM): all of
+    it, or without ``whole`` up to the last word a segment reaches."""
     if ram_size <= 0 or ram_size % 4:
         raise UserError(f"RAM size {ram_size}: must be a positive multiple of 4 bytes")
-    image = bytearray(ram_size)
+    segments = list(segments)
     for addr, data in segments:
         offset = addr - RAM_BASE
         if offset < 0 or offset + len(data) > ram_size:
             raise UserError(f"segment at {addr:#010x} ({len(data)} bytes) does not fit the "
                             f"RAM [{RAM_BASE:#010x}, {RAM_BASE + ram_size:#010x})")
-        image[offset:offset + len(data)] = data
+    used = max((addr - RAM_BASE + len(data) for addr, data in segments), default=0)
+    image = bytearray(ram_size if whole else -(-used // 4) * 4)
+    for addr, data in segments:
+        image[addr - RAM_BASE:addr - RAM_BASE + len(data)] = data
     return image
 
 
