@@ -75,8 +75,7 @@ def run_asm(tmp_path, capsys, text, *extra):
     (".macro M a\n addi a0, a0, \\a\n.endm\nnop\n  M 5000",
      "t.s:2:15: error: immediate 5000 out of range -2048..2047 (in macro M used at t.s:5)"),
     (".macro M\n M\n.endm\nM", "t.s:2:2: error: macro M nested more than 100 deep (in macro "
-                              "M used at t.s:2)" + " (in macro M used at t.s:2)" * 98
-                              + " (in macro M used at t.s:4)"),
+                              "M used at t.s:2, 99 levels) (in macro M used at t.s:4)"),
     (".bss\n.word 0, 1", "t.s:2:10: error: bss section .bss can hold only zeros"),
     ("addi a0, a0, (1", "t.s:1:16: error: expected ')'"),
 ])

@@ -100,9 +100,9 @@ def test_nested_rept_stops_at_the_real_limit(tmp_path, capfd):
 
 def test_macro_doubling_its_argument_is_bounded_by_text(tmp_path, capfd):
     status, lines = asm_lines(tmp_path, capfd, ".macro M a\nM \\a\\a\n.endm\nM x\n")
-    assert status == 1 and len(lines) == 1
-    assert lines[0].startswith("t.s:2:1: error: macro and .irp expansion produced more than "
-                               "4194304 characters; assembly stopped (in macro M used at t.s:2)")
+    assert (status, lines) == (1, ["t.s:2:1: error: macro and .irp expansion produced more "
+                                   "than 4194304 characters; assembly stopped (in macro M used "
+                                   "at t.s:2, 19 levels) (in macro M used at t.s:4)"])
 
 
 @pytest.mark.parametrize("expression, value", [

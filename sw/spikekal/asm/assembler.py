@@ -51,7 +51,11 @@ def assemble(sources: list[tuple[str, str]], *, text_base: int = RAM_BASE,
             asm.pass1(index, filename, text)
         program = asm.finish(text_base, ram_size)
     except limits.LimitReached as exc:
-        asm.diags.error_at(asm.stmt, exc.col, exc.message)
+        if exc.where is not None:
+            file, line = exc.where
+            asm.diags.error(file, line, exc.col, exc.message)
+        else:
+            asm.diags.error_at(asm.stmt, exc.col, exc.message)
     order: dict[str | None, int] = {name: i for i, (name, _) in enumerate(sources)}
     asm.diags.items.sort(key=lambda d: (order.get(d.file, len(order)), d.line, d.col))
     if asm.diags.errors:
@@ -180,7 +184,8 @@ class Assembler:
         stmt = self.stmt
         self.check_depth(col, what)
         self.budget.expanded(col, sum(len(text) for _, text in lines))
-        where = f" (in {what} used at {stmt.file}:{stmt.line})" + stmt.context
+        where = macros.nested_context(f"in {what} used at {stmt.file}:{stmt.line}",
+                                      stmt.context)
         expanded = []
         for line, text in lines:
             for part in tokenize(stmt.file, text, self.diags, first_line=line):

@@ -20,13 +20,21 @@ class Diagnostic:
 
 
 class Diagnostics:
-    """Collects diagnostics in the order they are found."""
+    """Collects diagnostics in the order they are found. The error that makes
+    ``limits.MAX_ERRORS`` stops the assembly (``LimitReached``), which reports that."""
 
     def __init__(self):
         self.items: list[Diagnostic] = []
+        self.error_count = 0
 
     def error(self, file, line, col, message):
+        from spikekal.asm.limits import MAX_ERRORS, LimitReached
+
         self.items.append(Diagnostic("error", message, file, line, col))
+        self.error_count += 1
+        if self.error_count == MAX_ERRORS:
+            raise LimitReached(col, f"{MAX_ERRORS} errors; assembly stopped (the ones "
+                                    "above first)", (file, line))
 
     def warning(self, file, line, col, message):
         self.items.append(Diagnostic("warning", message, file, line, col))

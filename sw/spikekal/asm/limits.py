@@ -16,15 +16,20 @@ MAX_EXPANDED_TOKENS = 1 << 20
 MAX_EXPANDED_TEXT = 1 << 22
 # A .equ evaluated through others not yet defined where it was set, in a chain.
 MAX_SYMBOL_CHAIN = 100
+# Errors one assembly reports before it stops (a file that is not assembly at all would
+# otherwise give one per line, and a suggestion for each unknown mnemonic takes ~2 ms).
+MAX_ERRORS = 100
 
 
 class LimitReached(Exception):
-    """A bound was passed: the assembly stops here (not caught per statement)."""
+    """A bound was passed: the assembly stops here (not caught per statement), at the
+    statement being assembled, or at ``where`` (file, line) when given."""
 
-    def __init__(self, col: int, message: str):
+    def __init__(self, col: int, message: str, where: tuple | None = None):
         super().__init__(message)
         self.col = col
         self.message = message
+        self.where = where
 
 
 class Budget:

@@ -126,3 +126,13 @@ def _open(tokens: list[Token]) -> bool:
     for tok in tokens:
         depth += (tok.text == "(") - (tok.text == ")")
     return depth > 0
+
+
+def nested_context(use: str, outer: str) -> str:
+    """The ``(in macro M used at FILE:LINE)`` note of a line a macro produced, inside the
+    note ``outer`` of the line that used it: a use repeated level after level (a
+    recursive macro) is said once, with its count."""
+    found = re.match(rf" \({re.escape(use)}(?:, (\d+) levels)?\)", outer)
+    if found is None:
+        return f" ({use})" + outer
+    return f" ({use}, {int(found[1] or 1) + 1} levels)" + outer[found.end():]

@@ -95,7 +95,8 @@ class SymbolTable:
         self.scopes: list[FileScope] = []
         self.exported: dict[str, SymbolDef] = {}
         self.linker: dict[str, SymbolDef] = {}  # defined by the link step (link.ld's names)
-        self._evaluating: set[int] = set()
+        self._evaluating: dict[int, SymbolDef] = {}
+        self._chain_said = False      # a chain past MAX_SYMBOL_CHAIN was reported
 
     def lookup(self, scope: FileScope, name: str, col: int) -> SymbolDef:
         found = scope.symbols.get(name)
@@ -118,13 +119,21 @@ class SymbolTable:
         if id(sym) in self._evaluating:
             raise SourceError(col, f"symbol {name} is defined in terms of itself")
         if len(self._evaluating) >= MAX_SYMBOL_CHAIN:
+            # said once: the assembly fails on this error, so the symbols of this chain
+            # (and of any other too long) take a placeholder instead of more errors
+            for chained in self._evaluating.values():
+                chained.value = (0, None)
+            if self._chain_said:
+                return (0, None)
+            self._chain_said = True
             raise SourceError(col, f"symbol {name} is defined through more than "
                                    f"{MAX_SYMBOL_CHAIN} symbols that are set later in the "
                                    "file; set them before they are used")
-        self._evaluating.add(id(sym))
+        self._evaluating[id(sym)] = sym
         try:
             value = expr.evaluate(sym.node, env_for(sym))
         finally:
-            self._evaluating.discard(id(sym))
-        sym.value = value
+            self._evaluating.pop(id(sym), None)
+        if sym.value is None:
+            sym.value = value
         return value
