@@ -110,7 +110,8 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
     errors go to ``diags``."""
     statements: list[Statement] = []
     in_block = None  # (line, column) of an open /* comment
-    for lineno, line in enumerate(text.splitlines(), start=first_line):
+    for lineno, line in enumerate(text.split("\n"), start=first_line):   # as GNU as: \n only
+        line = line.removesuffix("\r")
         tokens: list[Token] = []
         pos = 0
         if in_block:
@@ -122,10 +123,10 @@ def tokenize(filename: str, text: str, diags: Diagnostics, first_line: int = 1
         while pos < len(line):
             m = _TOKEN.match(line, pos)
             col = pos + 1
-            if m is None:
+            if m is None:                # said once: the line's statements would only
                 diags.error(filename, lineno, col, _bad_character(line[pos]))
-                pos += 1
-                continue
+                tokens = []              # cause follow-on errors
+                break
             kind = m.lastgroup if m.lastgroup != "numtail" else "num"
             assert kind is not None, "every alternative of the token pattern is a named group"
             pos = m.end()
