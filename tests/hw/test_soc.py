@@ -94,6 +94,7 @@ def test_image_that_does_not_fit_is_refused():
     with pytest.raises(UserError, match="entry point"):
         check_entry(0x1000, TEST_RAM)
     assert ram_words([(RAM_BASE + 4, b"\x01\x02\x03\x04\x05")], 12) == [0, 0x04030201, 5]
+    assert ram_words([(RAM_BASE + 4, b"\x01\x00\x00\x00")], 16) == [0, 1]   # then the RAM's zeros
 
 
 def test_default_ram_holds_256_kib():

@@ -130,3 +130,24 @@ def test_pysim_has_a_default_cycle_limit_and_says_so(capfd, tmp_path, monkeypatc
     status, _, err = sim(capfd, elf(tmp_path, "1: j 1b\n"), "--engine", "pysim")
     assert status == STATUS["limit"] and "limit of 300 cycles, after 150 instructions" in err
     assert err.endswith("[pysim] (the default limit; --max-insns or --max-cycles sets another)\n")
+
+
+def test_pysim_refuses_a_ram_past_its_limit_before_building_the_soc(tmp_path, capfd,
+                                                                     monkeypatch):
+    import spikekal.hw.pysim_engine
+
+    monkeypatch.setattr(spikekal.hw.pysim_engine, "SoC", lambda *a, **k: pytest.fail("built"))
+    status, out, err = sim(capfd, elf(tmp_path, EXIT), "--engine", "pysim", "--ram-size", "2G")
+    assert (status, out) == (2, "") and err == (
+        "spikekal sim: error: a RAM of 2147483648 bytes: the pysim engine takes at most 256M "
+        "(268435456 bytes; Amaranth's simulator holds every word, 4 bytes of memory per byte "
+        "of RAM); use the iss engine for a larger RAM\n")
+
+
+def test_a_large_ram_costs_no_per_word_initial_value():
+    """The SoC's RAM image stops at the last word a segment reaches: the rest is the
+    memory's own zero (a 256M RAM took minutes of Amaranth's per-word set-up before)."""
+    from spikekal.hw.soc import RAM_BASE, ram_words
+
+    assert ram_words([(RAM_BASE + 8, b"\x01")], 256 << 20) == [0, 0, 1]
+    assert ram_words([(RAM_BASE, bytes(64))], 1 << 31) == []
