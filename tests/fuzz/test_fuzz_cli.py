@@ -1,13 +1,21 @@
 """Fuzzing the command line: random arguments for every command (taken from the parser, so
-a new command is fuzzed too), over real files, special paths and odd values. Each run
-ends with a documented status and message; a failing run changes no file; no run
-leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, a run on
-an RTL engine, compiling or running Spike-Kal firmware) is replaced by a stub that stops
-the run as soon as it would begin: what
-is fuzzed is everything before it (for synth: before the design is elaborated)."""
+a new command is fuzzed too), over real files, special paths and odd values (extreme
+floats, digits that are not ASCII, ``1_000``). Each run ends with a documented status
+and message; a failing run changes no file; no run leaves a temporary file. Long work
+(a reproduction, a synthesis, a benchmark, a run on an RTL engine, compiling or running
+Spike-Kal firmware) is replaced by a stub that stops the run as soon as it would begin:
+what is fuzzed is everything before it (for synth: before the design is elaborated).
+
+Some examples end otherwise: the stub delivers SIGTERM or SIGHUP to the process where
+the work would begin (status 128 + the signal, one line, no temporary, no file changed
+but a kept trace), or standard output is a pipe whose reader has gone (the files the
+command writes are the same as with an open standard output: a closed pipe loses none).
+"""
 import argparse
 import os
+import signal
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -45,7 +53,8 @@ PATHS = list(FILES) * 2 + ["dir", "missing", "dir/x", "new.out", "missing/x", "-
 RARE_PATHS = ["/dev/full", "/dev/zero"]
 VALUES = ["0", "1", "-1", "8", "1000", "1e400", "nan", "0x10", "256K", "4G", "99999999999",
           "text", "npz", "both", "iss", "pysim", "nfu", "core", "linear", "all", "no-aliases",
-          "ice40", "--", "é"]
+          "ice40", "--", "é", "1e300", "1e-300", "-1e300", "1e75", "1_000", "\u0661\u0662",
+          "\u00b2", "0x1_0", "\uff18", "0xfffffffe"]
 
 
 class WorkStarted(BaseException):
@@ -53,7 +62,17 @@ class WorkStarted(BaseException):
     dispatcher must not report it)."""
 
 
+# How the stubs end a run: raise WorkStarted, or deliver this signal to the process
+# (and say they did).
+ENDING: dict = {"signal": None, "delivered": False}
+SIGNAL_STATUS = {signal.SIGTERM: 143, signal.SIGHUP: 129}
+
+
 def _stop(*args, **kwargs):
+    if ENDING["signal"] is not None:
+        ENDING["delivered"] = True
+        os.kill(os.getpid(), ENDING["signal"])
+        time.sleep(5)                      # the dispatcher's handler raises meanwhile
     raise WorkStarted
 
 
@@ -121,36 +140,75 @@ def command_line(draw):
         words.insert(draw(st.integers(1, len(words))), draw(st.sampled_from(PATHS + VALUES)))
     if command == "sim":
         words += ["--max-insns", "20000"]          # a raw text run never loops for long
-    return words
+    ending = draw(st.sampled_from(USUALLY + ["SIGTERM", "SIGHUP", "closed stdout"]))
+    return words, ending if isinstance(ending, str) else None
 
 
 def _snapshot(root: Path) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 
 
-def ends_as_documented(argv) -> None:
+def _run_in(root: Path, argv, closed: bool = False):
+    """(status, stderr, files after) of ``argv`` run in ``root`` (prepared by _prepare)."""
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        status, _, err = cli(argv, stdin=SOURCE.encode(), closed_stdout=closed)
+    finally:
+        os.chdir(cwd)
+    return status, err, _snapshot(root)
+
+
+def _prepare(root: Path) -> dict[str, bytes]:
+    for name, data in FILES.items():
+        (root / name).write_bytes(data)
+    (root / "dir").mkdir()
+    return _snapshot(root)
+
+
+def ends_as_documented(case) -> None:
+    argv, ending = case
+    signals = {"SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP}
+    ENDING.update(signal=signals.get(ending), delivered=False)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            root = Path(tmp)
+            before = _prepare(root)
+            try:
+                status, err, after = _run_in(root, argv, closed=ending == "closed stdout")
+            except WorkStarted:
+                return
+            assert not [n for n in after if Path(n).name.startswith(TEMP_PREFIX)], after
+            signalled = ENDING["delivered"]
+            if signalled:
+                assert (status, err) == (SIGNAL_STATUS[signals[ending]],
+                                         f"spikekal {argv[0]}: terminated by {ending}\n"), err
+            else:
+                assert_documented_end(argv[0], status, err, STATUSES.get(argv[0], (0, 2)))
+            failed = status == 2 or (argv[0] == "asm" and status == 1) or signalled
+            named = set(argv) | {f"{word}.npz" for word in argv}   # --trace FILE: FILE.npz
+            kept = signalled and argv[0] == "sim"                  # traces kept, whole
+            for name, data in after.items():
+                if (failed and not kept) or name not in named:
+                    assert before.get(name) == data, f"{name} changed by a failing run"
+            if ending == "closed stdout":
+                _same_files_with_an_open_stdout(argv, status, after)
+    finally:
+        ENDING.update(signal=None, delivered=False)
+
+
+def _same_files_with_an_open_stdout(argv, status: int, after: dict[str, bytes]) -> None:
+    """A closed pipe loses no file: the command writes what it writes with an open
+    standard output (its status may be 0 instead, having stopped when nothing was left
+    to write but standard output)."""
     with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp)
-        for name, data in FILES.items():
-            (root / name).write_bytes(data)
-        (root / "dir").mkdir()
-        before = _snapshot(root)
-        cwd = os.getcwd()
-        os.chdir(root)
+        _prepare(Path(tmp))
         try:
-            status, _, err = cli(argv, stdin=SOURCE.encode())
+            open_status, _, open_after = _run_in(Path(tmp), argv)
         except WorkStarted:
             return
-        finally:
-            os.chdir(cwd)
-        assert_documented_end(argv[0], status, err, STATUSES.get(argv[0], (0, 2)))
-        after = _snapshot(root)
-        assert not [name for name in after if Path(name).name.startswith(TEMP_PREFIX)], after
-        failed = status == 2 or (argv[0] == "asm" and status == 1)
-        named = set(argv) | {f"{word}.npz" for word in argv}   # --trace FILE writes FILE.npz
-        for name, data in after.items():
-            if failed or name not in named:
-                assert before.get(name) == data, f"{name} changed by a failing run"
+    assert open_after == after, sorted(set(open_after.items()) ^ set(after.items()))
+    assert status in (open_status, 0), (status, open_status)
 
 
 @budgets(slow=2000)

@@ -1,6 +1,8 @@
 """Fuzzing the ELF reader, the disassembler and the simulator's loader with mutated
 executables: every file is refused with a ``UserError`` or read into an image that
-the ISS can run (a few thousand instructions) and the disassembler can print."""
+the ISS can run (a few thousand instructions) and the disassembler can print. A third
+target gives the disassembler pathological counts of labels, data regions and branch
+targets (up to 10,000 under ``-m slow``), each within the fuzzing bound of time."""
 import struct
 import tempfile
 from pathlib import Path
@@ -9,7 +11,7 @@ from hypothesis import strategies as st
 
 from spikekal.asm import assemble
 from spikekal.disasm import disassemble_file, source_text
-from spikekal.elf import EHDR, PHDR, SHDR, elf_bytes, load_image, read_elf
+from spikekal.elf import EHDR, PHDR, SHDR, Section, Symbol, elf_bytes, load_image, read_elf
 from spikekal.errors import UserError
 from spikekal.iss import Machine, run
 from spikekal.memory_map import RAM_BASE
@@ -104,3 +106,44 @@ def commands_on_a_mutated_elf(data: bytes) -> None:
 @budgets(slow=2000, default=100)
 def test_mutated_elf_files_through_disasm_and_sim(examples):
     run_property("elf-commands", examples, mutated_elf(), commands_on_a_mutated_elf)
+
+
+NOP, BRANCH_8, JUMP_BACK = 0x00000013, 0x00B50463, 0xFFDFF06F   # nop, beq a0,a1,.+8, j .-4
+
+
+@st.composite
+def crowded_elf(draw, most: int):
+    """A text section of up to ``most`` words: nops, branches to the word after next (a
+    synthetic label each for --asm) and data words, with up to ``most`` labels and
+    mapping symbols anywhere in it."""
+    words = draw(st.integers(1, most))
+    kinds = draw(st.lists(st.sampled_from([NOP, BRANCH_8, JUMP_BACK, 0]), min_size=1,
+                          max_size=4))
+    data = b"".join(kinds[k % len(kinds)].to_bytes(4, "little") for k in range(words))
+    every = draw(st.sampled_from([1, 2, 3, 7, 1000]))
+    symbols = [Symbol(f"l{k}", RAM_BASE + 4 * k, 0, ".text", "local")
+               for k in range(0, words, every)]
+    if draw(st.booleans()):                          # $d / $x regions, as GNU as marks them
+        symbols += [Symbol("$d" if k % 2 else "$x", RAM_BASE + 4 * k * every, 0, ".text",
+                           "local") for k in range(words // every)]
+    return elf_bytes(RAM_BASE, [Section(".text", RAM_BASE, data, "text")], symbols)
+
+
+def disassembles_within_the_bound(data: bytes) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp, "c.elf")
+        path.write_bytes(data)
+        for read in (disassemble_file, source_text):
+            try:
+                read(path)
+            except UserError as exc:         # --asm: a layout it cannot reproduce
+                assert str(exc)
+
+
+@budgets(slow=60, default=5, soak=600)
+def test_crowded_programs_disassemble_within_the_bound(examples):
+    # at most 10,000 words: one example in eight runs traced, seven times slower (the
+    # 60,000 labels and branches of the issue: tests/sw/test_hostile_sizes.py)
+    most = 10_000 if examples > 5 else 1_500
+    run_property(f"elf-crowded-{most}", examples, crowded_elf(most),
+                 disassembles_within_the_bound)

@@ -1,6 +1,8 @@
 """Fuzzing ``spikekal filter`` with random CSV files and options: every run filters (finite
 estimates, one row per data row) or ends with one error line, and a failing run leaves
-an existing output as it was."""
+an existing output as it was. The inputs include extreme but finite numbers (data, time
+steps and options up to 1e300 and down to 1e-300), digits that are not ASCII, ``1_000``,
+odd separators inside a row, and column names that collide (``X``, ``VX``, ``true_VX``)."""
 import csv
 import io
 import math
@@ -12,9 +14,10 @@ from hypothesis import strategies as st
 
 from tests.support.fuzzing import assert_documented_end, budgets, cli, run_property
 
-OBSERVED = ["x", "y", "X1", "pos", "\u00fc", " z "]
-ODD_NAMES = ["", " ", "t", "x", "a,b", "true_", "true_q"]
-GARBAGE = ["", "", "nan", "inf", "-inf", "1e400", "-1e-400", "abc", "1,5", '"2"', "0x10", " 3 "]
+OBSERVED = ["x", "y", "X1", "pos", "\u00fc", " z ", "X", "VX"]
+ODD_NAMES = ["", " ", "t", "x", "a,b", "true_", "true_q", "VX", "true_VX", "true_VVX"]
+GARBAGE = ["", "", "nan", "inf", "-inf", "1e400", "-1e-400", "abc", "1,5", '"2"', "0x10", " 3 ",
+           "1_000", "\u0661\u0662", "\uff11", "1\x0c2", "1\u20282", "1e300", "-1e-300", "2\x0b"]
 
 
 @st.composite
@@ -22,8 +25,8 @@ def numeric_column(draw, rows, extreme):
     """A column a user might have: noisy, constant, a ramp, or at some extreme scale."""
     kind = draw(st.sampled_from(["noisy", "noisy", "noisy", "constant", "ramp", "steps"]
                                 if extreme else ["noisy"]))
-    exponent = draw(st.sampled_from([-74, 74, -80, 80, -200, 200, 308, -320]) if extreme
-                    else st.integers(-3, 3))
+    exponent = draw(st.sampled_from([-74, 74, -80, 80, -200, 200, 300, 308, -300, -320])
+                    if extreme else st.integers(-3, 3))
     base = [draw(st.floats(-3, 3)) for _ in range(rows)]
     scale = 10.0 ** exponent
     values = {"noisy": [scale * (0.1 * i + b) for i, b in enumerate(base)],
@@ -43,7 +46,8 @@ def csv_file(draw, damaged: bool):
     if damaged and draw(st.booleans()):
         header.insert(draw(st.integers(0, len(header))), draw(st.sampled_from(ODD_NAMES)))
     rows = draw(st.integers(0, 40) if damaged else st.integers(20, 40))
-    dt = draw(st.sampled_from([0.1, 1.0, 0.0, -0.1, 1e-300]) if damaged else st.just(0.1))
+    dt = draw(st.sampled_from([0.1, 1.0, 0.0, -0.1, 1e-300, 1e300, 1e-70, 1e70]) if damaged
+              else st.just(0.1))
     columns = [[repr(i * dt) for i in range(rows)] if name == "t"
                else draw(numeric_column(rows, damaged and draw(st.booleans())))
                for name in header]
@@ -65,6 +69,8 @@ def csv_file(draw, damaged: bool):
 OPTIONS = st.lists(st.sampled_from([
     ["--model", "lorenz"], ["--dt", "0.1"], ["--q", "0"], ["--q", "1"], ["--r", "0.5"],
     ["--q", "1", "--r", "1"], ["--dt", "0"], ["--dt", "nan"], ["--r", "0"], ["--q", "inf"],
+    ["--dt", "1e300"], ["--dt", "1e-70"], ["--q", "1e300"], ["--q", "1e-300", "--r", "1e-300"],
+    ["--r", "1e75"], ["--q", "1_0"], ["--dt", "\u0661"],
 ]), max_size=2).map(lambda parts: [word for part in parts for word in part])
 
 

@@ -1,6 +1,8 @@
 """Fuzzing the trace reader and ``spikekal compare`` with mutated text and ``.npz`` traces:
 each is read back into records or refused with a ``UserError``; compare exits 0, 1 or
-2 with no traceback."""
+2 with no traceback. Mutations include digits that are not ASCII (``x1²``, ``nfu ²``),
+digit separators, odd separators and over-long lines, and archives whose parts claim
+sizes far past what they hold (a decompression bomb's headers)."""
 import io
 import tempfile
 from pathlib import Path
@@ -46,7 +48,9 @@ def _reference() -> tuple[bytes, object]:
 
 REFERENCE, REFERENCE_TRACE = _reference()
 TOKENS = ["core", "0:", "3", "0x80000000", "(0x00000013)", "x5", "x0", "x99", "mem", "nfu",
-          "12", "0xzz", "0x" + "f" * 9, "0x1234", "0x123", "(0x", "", "\t", "\udcff", "é"]
+          "12", "0xzz", "0x" + "f" * 9, "0x1234", "0x123", "(0x", "", "\t", "\udcff", "é",
+          "x1\u00b2", "\u00b2", "\u0661", "0x8000_0000", "1_2", "\x0c", "\u2028", "\x1c",
+          "\r", "0x" + "0" * 2000]
 
 
 def _npz_bytes(records=None, outcome="", host=(), **extra) -> bytes:
@@ -82,7 +86,7 @@ def text_trace(draw):
 
 @st.composite
 def npz_trace(draw):
-    kind = draw(st.sampled_from(["bytes", "records", "outcome", "host", "extra"]))
+    kind = draw(st.sampled_from(["bytes", "records", "outcome", "host", "extra", "claims"]))
     if kind == "bytes":                           # a damaged archive
         data = bytearray(_npz_bytes(outcome='{"reason": "exit"}'))
         for _ in range(draw(st.integers(1, 4))):
@@ -100,7 +104,30 @@ def npz_trace(draw):
                                                         "\"x\""])))
     if kind == "host":
         return _npz_bytes(host_trace=np.zeros((2, 2), dtype="<u4"))
+    if kind == "claims":                          # a part's header claims far more data
+        return _claiming(draw(st.sampled_from(["records", "outcome", "host_trace"])),
+                         draw(st.sampled_from([1 << 20, 1 << 30, 1 << 40])))
     return _npz_bytes(extra=np.arange(3))
+
+
+def _claiming(part: str, count: int) -> bytes:
+    """A trace .npz whose ``part`` claims ``count`` elements (the data cut short)."""
+    import zipfile
+
+    descr = {"records": np.lib.format.dtype_to_descr(TRACE_DTYPE), "outcome": f"<U{count}",
+             "host_trace": "<u4"}
+    shapes = {"records": (count,), "outcome": (), "host_trace": (count,)}
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(_npz_bytes())) as src, zipfile.ZipFile(out, "w") as dst:
+        for name in src.namelist():
+            data = src.read(name)
+            if name == f"{part}.npy":
+                header = io.BytesIO()
+                np.lib.format.write_array_header_1_0(header, {
+                    "descr": descr[part], "fortran_order": False, "shape": shapes[part]})
+                data = header.getvalue() + bytes(32)
+            dst.writestr(name, data, compress_type=zipfile.ZIP_DEFLATED)
+    return out.getvalue()
 
 
 def read_or_refuse(data: bytes) -> None:

@@ -40,12 +40,13 @@ _COMMON: dict[str, Any] = dict(database=None, deadline=None, print_blob=True,
                                suppress_health_check=list(HealthCheck))
 
 
-def budgets(slow: int, default: int = DEFAULT):
-    """``pytest.mark.parametrize`` over (examples, marks) for the three suites."""
+def budgets(slow: int, default: int = DEFAULT, soak: int = SOAK):
+    """``pytest.mark.parametrize`` over (examples, marks) for the three suites (a target
+    whose examples take seconds each has a smaller soak)."""
     return pytest.mark.parametrize("examples", [
         pytest.param(default, id="default"),
         pytest.param(slow, id="slow", marks=pytest.mark.slow),
-        pytest.param(SOAK, id="soak", marks=pytest.mark.soak),
+        pytest.param(soak, id="soak", marks=pytest.mark.soak),
     ])
 
 
@@ -92,10 +93,18 @@ def bounded(check, *args):
     return result
 
 
-def cli(argv, stdin: bytes = b"") -> tuple[int, bytes, str]:
-    """(status, stdout bytes, stderr text) of ``spikekal ARGV`` run in this process."""
-    out = io.TextIOWrapper(io.BytesIO(), encoding="utf-8", errors="surrogateescape",
-                           write_through=True)
+def cli(argv, stdin: bytes = b"", closed_stdout: bool = False) -> tuple[int, bytes, str]:
+    """(status, stdout bytes, stderr text) of ``spikekal ARGV`` run in this process; with
+    ``closed_stdout`` standard output is a pipe whose reader has gone (nothing is read)."""
+    captured = io.BytesIO()
+    out: io.TextIOWrapper
+    if closed_stdout:
+        read, write = os.pipe()
+        os.close(read)
+        out = open(write, "w", encoding="utf-8", errors="surrogateescape")  # noqa: SIM115
+    else:
+        out = io.TextIOWrapper(captured, encoding="utf-8", errors="surrogateescape",
+                               write_through=True)
     err = io.StringIO()
     saved_stdin = sys.stdin
     sys.stdin = io.TextIOWrapper(io.BytesIO(stdin), encoding="utf-8")
@@ -108,8 +117,12 @@ def cli(argv, stdin: bytes = b"") -> tuple[int, bytes, str]:
                 status = exc.code
     finally:
         sys.stdin = saved_stdin
+    if closed_stdout:
+        with contextlib.suppress(OSError):     # a write left in its buffer: the pipe is gone
+            out.close()
+        return status, b"", err.getvalue()
     out.flush()
-    return status, out.buffer.getvalue(), err.getvalue()
+    return status, captured.getvalue(), err.getvalue()
 
 
 DIAGNOSTIC = re.compile(r"(\S[^:]*:\d+:\d+|spikekal asm): (error|warning): \S.*")
