@@ -69,7 +69,11 @@ def _test_names_elsewhere() -> set[str]:
     tests = Path(__file__).resolve().parents[1]
     found = set()
     for path in (tests / "sw" / "test_cli.py", tests / "sw" / "test_files.py",
-                 tests / "hw" / "test_soc_sim_cli.py"):
+                 tests / "hw" / "test_soc_sim_cli.py", tests / "hw" / "test_soc.py",
+                 tests / "hw" / "test_verilator_build.py",
+                 tests / "hw" / "test_verilator_choice.py",
+                 *sorted((tests / "sw").glob("test_hostile_*.py")),
+                 *sorted((tests / "fuzz").glob("test_fuzz_*.py"))):
         found |= set(re.findall(r"^def (test_\w+)", path.read_text(), re.M))
     return found
 
