@@ -80,6 +80,9 @@ def run(args) -> int:
     from spikekal.scenarios import make
     for name in names:
         make(name, 0, **dict(options, steps=10))       # validates the options before any work
+    if args.plot and args.sweep:
+        raise UserError("--plot goes with the main table: the sweep (--sweep) draws no "
+                        "figures")
     if args.plot:
         from spikekal import plots
         plots.pyplot()                # fails now, not after the runs, without matplotlib

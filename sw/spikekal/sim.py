@@ -41,9 +41,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--trace", metavar="FILE",
                         help="write the commit trace (Spike --log-commits format; '-' for "
                              "standard output, with --trace-format text)")
-    parser.add_argument("--trace-format", choices=("text", "npz", "both"), default="both",
-                        help="text: FILE only; npz: structured array in FILE; both (default): "
-                             "text in FILE and the array in FILE.npz")
+    parser.add_argument("--trace-format", choices=("text", "npz", "both"),
+                        help="with --trace: text: FILE only; npz: structured array in FILE; "
+                             "both (default): text in FILE and the array in FILE.npz")
     parser.add_argument("--max-insns", type=int, default=DEFAULT_MAX_INSNS, metavar="N",
                         help=f"stop after N retired instructions (default {DEFAULT_MAX_INSNS})")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
@@ -129,7 +129,11 @@ def _plan_outputs(args, outputs):
     host = (outputs.add("--host-trace", args.host_trace, "w").file
             if args.host_trace is not None else None)
     if args.trace is None:
+        if args.trace_format is not None:
+            raise UserError("--trace-format goes with --trace FILE (there is no trace to "
+                            "write)")
         return None, host
+    args.trace_format = args.trace_format or "both"
     if args.trace == "-" and args.trace_format != "text":
         raise UserError("--trace -: standard output takes only the text trace; add "
                         "--trace-format text")
