@@ -118,6 +118,20 @@ def test_bench_options_a_target_does_not_read_are_errors(tmp_path, capfd, monkey
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["sim", "{elf}", "--trace-format", "npz"], "--trace-format goes with --trace FILE (there "
+                                                "is no trace to write)"),
+    (["reproduce", "linear", "--plot", "--sweep", "--out", "R"], "--plot goes with the main "
+                                                                 "table: the sweep (--sweep) "
+                                                                 "draws no figures"),
+])
+def test_options_that_would_be_ignored_are_errors(tmp_path, capfd, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "p.elf").write_bytes(b"\x7fELF")
+    one_error(*run(capfd, *(word.format(elf="p.elf") for word in argv))[::2], argv[0], message)
+    assert os.listdir(tmp_path) == ["p.elf"]
+
+
 def test_bench_run_writes_its_figures_whole(tmp_path, capfd, monkeypatch):
     import json
 
