@@ -99,13 +99,18 @@ class MachineRun:
     costs: MachineCosts
     rows: list | None = None           # the commit trace (ROW_FIELDS rows), when recorded
     accuracy: dict[str, list[float]] = field(default_factory=dict)
+    no_nfu: bool = False
+    variant: str = "spikekal"
+    tool: str = ""                     # what simulated it, e.g. the Verilator release
+    notes: list[str] = field(default_factory=list)   # said under the accuracy table
 
     @property
     def equal(self) -> bool:
         return self.divergence is None
 
-    def summary(self) -> dict:
-        """The JSON summary ``spikekal run --out`` writes (``run.json``)."""
+    def summary(self, scenario: str | None = None, obs: str | None = None) -> dict:
+        """The JSON summary ``spikekal run --out`` writes (``run.json``): the run's settings
+        (``scenario`` as it was asked for, the observations' CSV), its outcome and costs."""
         from spikekal.models.fixedpoint.golden import decode
 
         final = decode(self.words, self.golden.layout, self.config)[2]
@@ -113,12 +118,12 @@ class MachineRun:
         if self.divergence is not None:
             divergence = {k: v for k, v in asdict(self.divergence).items()
                           if k != "context" or v}
-        return {"scenario": self.scenario.name, "seed": self.scenario.seed,
-                "engine": self.engine, "lanes": self.lanes,
-                "steps": self.golden.layout.steps, "equal": self.equal,
-                "divergence": divergence, "accuracy": self.accuracy,
-                "costs": asdict(self.costs), "saturations": self.golden.saturations,
-                "final": final}
+        return {"scenario": scenario or self.scenario.name, "seed": self.scenario.seed,
+                "obs": obs, "steps": self.golden.layout.steps, "engine": self.engine,
+                "engine_tool": self.tool or None, "lanes": self.lanes, "no_nfu": self.no_nfu,
+                "variant": self.variant, "equal": self.equal, "divergence": divergence,
+                "accuracy": self.accuracy, "notes": self.notes, "costs": asdict(self.costs),
+                "saturations": self.golden.saturations, "final": final}
 
 
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
@@ -176,16 +181,20 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
         costs = replace(costs, energy=energy_model.phase_energy(counters, build, steps_run,
                                                                 config.n_train, nfu))
     return MachineRun(scenario, config, golden, build, outcome, engine, lanes, words,
-                      divergence, profile, costs, rows=rows)
+                      divergence, profile, costs, rows=rows, no_nfu=no_nfu, variant=variant,
+                      tool=sim.tool)
 
 
 def _check_options(engine: str, lanes: int, variant: str) -> None:
+    """Every option checked before any work, a UserError naming it (the steps: the
+    program's build)."""
     if engine not in ENGINES:
-        raise UserError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
-    if lanes not in LANES:
-        raise UserError(f"lanes must be one of {', '.join(map(str, LANES))}, got {lanes!r}")
+        raise UserError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
+    if lanes not in LANES or isinstance(lanes, bool):
+        raise UserError(f"lanes {lanes!r}: expected {', '.join(map(str, LANES[:-1]))} or "
+                        f"{LANES[-1]}")
     if variant not in VARIANTS:
-        raise UserError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+        raise UserError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
 
 
 class _StepCounter:
@@ -285,8 +294,8 @@ def _costs(profile, golden: GoldenRun, config: NetworkConfig, outcome: Outcome, 
 
 def accuracy_table(run: MachineRun) -> dict[str, list[float]]:
     """Per method, the MSE of the reported states over the run's steps (empty without
-    ground truth): the machine, the float Spike-Kal, the KF/EKF, the oracle (which needs
-    the true noise: not for a user's CSV)."""
+    ground truth): the machine, the float Spike-Kal, the KF/EKF, and the oracle when the
+    true noise is known (a simulated scenario; ``run.notes`` says why it is missing)."""
     scenario, steps = run.scenario, run.golden.layout.steps
     if scenario.truth is None:
         return {}
@@ -309,8 +318,14 @@ def accuracy_table(run: MachineRun) -> dict[str, list[float]]:
     table = {"Spike-Kal (fixed point, machine)": x_machine[:, idx]}
     rows: list[tuple[str, Callable]] = [("Spike-Kal (float)", make_spikekal),
                                         (kalman_name("KF", scenario), make_kf)]
-    if scenario.Q_true is not None:
-        rows.append((kalman_name("Oracle KF", scenario), make_oracle))
-    for name, factory in rows:
-        table[name] = run_filter(factory(cut), cut)[0][:, idx]
-    return {name: np.mean((est - truth) ** 2, axis=0).tolist() for name, est in table.items()}
+    oracle = kalman_name("Oracle KF", scenario)
+    if scenario.Q_true is not None and scenario.R_true is not None:
+        rows.append((oracle, make_oracle))
+    else:
+        run.notes.append(f"no {oracle} row: the oracle is told the true noise of every step, "
+                         "and the true noise of this data is unknown")
+    with np.errstate(all="ignore"):        # a diverging filter's MSE is inf, shown as such
+        for name, factory in rows:
+            table[name] = run_filter(factory(cut), cut)[0][:, idx]
+        return {name: np.mean((est - truth) ** 2, axis=0).tolist()
+                for name, est in table.items()}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from spikekal.errors import UserError
+from spikekal.numerals import to_int
 
 HELP = "disassemble an ELF (or raw binary) in objdump's style, custom instructions by name"
 
@@ -33,7 +34,7 @@ def run_command(args) -> int:
 
     aliases = _parse_options(args.options)
     try:
-        base = int(args.base, 0)
+        base = to_int(args.base, 0)
     except ValueError:
         raise UserError(f"--base {args.base}: not an integer address") from None
     if not 0 <= base <= 0xFFFFFFFF:

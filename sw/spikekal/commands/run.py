@@ -12,6 +12,9 @@ from spikekal.errors import UserError
 
 HELP = ("run Spike-Kal as firmware on the ISS or the RTL and check it bit for bit against the "
         "golden model")
+# The files ``run --out DIR`` writes (with --plot also PLOT_FILE), and how each is opened.
+OUT_FILES = {"run.json": "w", "steps.csv": "w", "steps.npz": "wb"}
+PLOT_FILE = "run-trajectories.png"
 
 
 def add_arguments(parser) -> None:
@@ -33,33 +36,50 @@ def run_command(args) -> int:
     from spikekal.api import run_on_machine
     from spikekal.api.machine import accuracy_table
     from spikekal.commands.progress import StageLines
+    from spikekal.files import Outputs
+
+    if args.plot and args.out is None:
+        raise UserError("--plot needs --out DIR (the figures are written there)")
+    with Outputs(inputs=[args.obs] if args.obs is not None else []) as outputs:
+        files = _plan(outputs, args.out, args.plot) if args.out is not None else None
+        if args.plot:
+            from spikekal.analysis import plots
+            plots.pyplot()
+        scenario, what = scenario_from(args)
+        say = StageLines(f"run {what}")
+        result = run_on_machine(scenario, engine=args.engine, lanes=args.lanes,
+                                steps=args.steps, no_nfu=args.no_nfu, trace=args.trace,
+                                progress=say)
+        say.done()
+        result.accuracy = accuracy_table(result)
+        print(report(result, what, args.no_nfu), flush=True)
+        if files is not None:
+            _write(files, result, args)
+    if files is not None:
+        print(f"wrote {', '.join(o.path for o in files.values())}")
+    return 0 if result.equal else 1
+
+
+def _plan(outputs, folder: str, plot: bool) -> dict:
+    """The outputs of ``--out DIR``, checked before the run (``spikekal.files``): the
+    folder takes new files, and none of them is a directory, read-only or an input."""
+    import os
+
     from spikekal.files import check_folder
 
-    if args.plot and not args.out:
-        raise UserError("--plot needs --out DIR (the figures are written there)")
-    if args.out:
-        check_folder("--out", args.out)
-    if args.plot:
-        from spikekal.analysis import plots
-        plots.pyplot()
-    scenario, what = scenario_from(args)
-    say = StageLines(f"run {what}")
-    result = run_on_machine(scenario, engine=args.engine, lanes=args.lanes, steps=args.steps,
-                            no_nfu=args.no_nfu, trace=args.trace, progress=say)
-    say.done()
-    result.accuracy = accuracy_table(result)
-    print(report(result, what, args.no_nfu), flush=True)
-    if args.out:
-        _write(args.out, result, args.plot)
-    return 0 if result.equal else 1
+    check_folder("--out", folder)
+    names = dict(OUT_FILES, **({PLOT_FILE: "wb"} if plot else {}))
+    return {name: outputs.add("--out", os.path.join(folder, name), mode)
+            for name, mode in names.items()}
 
 
 def report(result, what: str, no_nfu: bool) -> str:
     """The tables ``spikekal run`` prints."""
     g, costs = result.golden, result.costs
+    tool = f" ({result.tool})" if result.tool else ""
     lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine "
-             f"{result.engine}, LANES {result.lanes}{', network in software' if no_nfu else ''}"
-             " =="]
+             f"{result.engine}{tool}, LANES {result.lanes}"
+             f"{', network in software' if no_nfu else ''} =="]
     if result.equal:
         lines.append(f"bit for bit: the machine's {len(g.words)} host-trace words (x and K of "
                      "every step, then the learnt state) equal the golden model's")
@@ -78,8 +98,10 @@ def report(result, what: str, no_nfu: bool) -> str:
     if result.accuracy:
         states = result.scenario.reported_names
         lines += ["", f"{'MSE over the run':34s}" + "".join(f"{s:>12s}" for s in states)]
-        lines += [f"{name:34s}" + "".join(f"{v:12.4f}" for v in mse)
+        lines += [f"{name:34s}" + "".join(f"{v:12.4g}" if abs(v) >= 1e6 else f"{v:12.4f}"
+                                          for v in mse)
                   for name, mse in result.accuracy.items()]
+        lines += [f"({note})" for note in result.notes]
     lines += ["", "Cost (cycles from the engine's counters):"]
     for name, phase in costs.phases.items():
         lines.append(f"  {name:16s} {phase.instructions_per_step:9.0f} instructions/step "
@@ -97,31 +119,28 @@ def report(result, what: str, no_nfu: bool) -> str:
     return "\n".join(lines)
 
 
-def _write(folder: str, result, plot: bool) -> None:
-    """run.json (summary), steps.csv and steps.npz (per step x and K of the machine)."""
+def _write(files: dict, result, args) -> None:
+    """run.json (the run's settings and summary), steps.csv and steps.npz (per step x
+    and K of the machine), and the figure when asked for, into their planned outputs."""
     import io
-    from pathlib import Path
 
     import numpy as np
 
-    from spikekal.files import write_file
     from spikekal.models.fixedpoint.golden import decode
 
     x, K, _ = decode(result.words, result.golden.layout, result.config)
-    out = Path(folder)
-    write_file(out / "run.json", json.dumps(result.summary(), indent=2, default=str) + "\n")
-    n, m = result.scenario.n, result.scenario.m
-    names = ([f"x_{s}" for s in result.scenario.state_names]
+    scenario = result.scenario
+    files["run.json"].file.write(json.dumps(result.summary(args.scenario, args.obs), indent=2,
+                                            default=str) + "\n")
+    n, m = scenario.n, scenario.m
+    names = ([f"x_{s}" for s in scenario.state_names]
              + [f"K_{i}_{j}" for i in range(n) for j in range(m)])
     table = np.hstack([x, K.reshape(len(K), -1)])
-    text = "step," + ",".join(names) + "\n" + "".join(
-        f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in enumerate(table))
-    write_file(out / "steps.csv", text)
+    files["steps.csv"].file.write("step," + ",".join(names) + "\n" + "".join(
+        f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n" for t, row in enumerate(table)))
     buffer = io.BytesIO()
     np.savez(buffer, x=x, K=K, words=np.asarray(result.words, dtype=np.uint32))
-    write_file(out / "steps.npz", buffer.getvalue())
-    print(f"wrote {out / 'run.json'}, {out / 'steps.csv'}, {out / 'steps.npz'}")
-    if plot:
+    files["steps.npz"].file.write(buffer.getvalue())
+    if PLOT_FILE in files:
         from spikekal.analysis import plots
-        path = plots.machine_figure(out, result.scenario, x, result.golden)
-        print(f"wrote {path}")
+        plots.machine_figure(files[PLOT_FILE].file, scenario, x, result.golden)

@@ -27,6 +27,7 @@ class Simulation:
     engine: str
     outcome: Outcome
     host_trace: list[int]
+    tool: str = ""          # what simulated it, where it says more than the engine's name
 
 
 def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAULT_RAM_SIZE,
@@ -68,9 +69,12 @@ def simulate(entry: int, segments, *, engine: str = "iss", ram_size: int = DEFAU
     else:
         from spikekal.hw.verilator.model import simulate as on_verilator
 
+        from spikekal.hw.verilator.tools import in_use
+
         outcome, words = on_verilator(entry, segments, ram_size=ram_size, nfu=nfu,
                                       max_insns=max_insns, max_cycles=max_cycles, vcd=vcd,
                                       console=console, trace=trace)
+        return Simulation(engine, outcome, list(words), in_use())
     return Simulation(engine, outcome, list(words))
 
 

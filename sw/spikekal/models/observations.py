@@ -13,58 +13,54 @@ user data is unknown, so its scenario has no true Q and R (and the tables no ora
 from __future__ import annotations
 
 import csv
+import io
 import math
 
 import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.models.scenarios.base import Scenario
+from spikekal.numerals import LARGEST, SMALLEST, in_range, to_float
 
 TIME_COLUMN = "t"
 TRUTH_PREFIX = "true_"
-# Spike-Kal's network takes at most 16 states (spikekal.models.config, n_state) and the CV model
-# has two per observation column; the filters' cost grows with the cube of the state.
+# Spike-Kal's network takes at most 16 states (spikekal.models.config, n_state) and the CV
+# model has two per observation column; the filters' cost grows with the cube of the state.
 MAX_CV_COLUMNS = 8
-# Covariances square the data and some filters square those: past these magnitudes the
-# fourth powers overflow or underflow.
-MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
+# The CV model's name of the velocity of observation column ``x``.
+VELOCITY_PREFIX = "V"
 MODELS = ("cv", "lorenz")
 
 
 def read_observations(path, *, model: str = "cv", dt: float | None = None,
                       q: float | None = None, r: float | None = None) -> Scenario:
-    """The scenario of a user's CSV (docs above): its observations and any truth, the
-    ``model`` (``cv`` or ``lorenz``), the time step ``dt`` (default: the ``t`` column)
-    and the noise levels the filters assume (default: estimated from the data for cv,
-    the Lorenz scenario's for lorenz). There are no true Q and R."""
+    """The scenario of a user's CSV (above): its observations and any truth, the ``model``
+    (``cv`` or ``lorenz``), the time step ``dt`` (default: the ``t`` column) and the noise
+    levels the filters assume (default: estimated from the data for cv, the Lorenz
+    scenario's for lorenz). There are no true Q and R."""
     if model not in MODELS:
         raise UserError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
-    check_noise_levels(q, r)
+    check_options(dt, q, r)
     header, columns = read_csv(path)
     return build_scenario(path, header, columns, model=model, dt=dt, q=q, r=r)
 
 
-def check_noise_levels(q: float | None, r: float | None) -> None:
-    """The filters' noise levels: q finite and >= 0, r finite and > 0 (None: estimate)."""
-    if q is not None and not (math.isfinite(q) and q >= 0):
-        raise UserError(f"--q must be a finite noise level >= 0, got {q}")
-    if r is not None and not (math.isfinite(r) and r > 0):
-        raise UserError(f"--r must be a finite noise level > 0 (the filters need some "
-                        f"observation noise), got {r}")
-
-
 def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
     """Header and numeric columns; any problem is a UserError naming file, line and column
-    (a UTF-8 byte-order mark, as spreadsheets write, is accepted)."""
+    (a UTF-8 byte-order mark, as spreadsheets write, is accepted). Rows end at a line
+    break (``\\n``, ``\\r\\n`` or ``\\r``) only, as the csv module defines them: a form feed
+    or U+2028 is part of its cell."""
     from spikekal.files import read_text
 
     text = read_text(path)
-    reader = csv.reader(text.splitlines())
+    reader = csv.reader(io.StringIO(text, newline=""))
+    numbered = []
     try:
-        lines = list(reader)
+        for row in reader:
+            if any(cell.strip() for cell in row):
+                numbered.append((reader.line_num, row))
     except csv.Error as exc:
         raise UserError(f"{path}:{reader.line_num}: {exc}") from None
-    numbered = [(i + 1, row) for i, row in enumerate(lines) if any(cell.strip() for cell in row)]
     if not numbered:
         raise UserError(f"{path}:1: empty file; expected a header row")
     header_line, header = numbered[0]
@@ -92,11 +88,12 @@ def read_csv(path) -> tuple[list[str], dict[str, np.ndarray]]:
 
 
 def _number(path, line, col, name, cell) -> float:
-    """A cell as a float; empty is NaN (a missed frame); anything else non-numeric is an error."""
+    """A cell as a float; empty is NaN (a missed frame); anything else non-numeric is an
+    error (``spikekal.numerals``: ``1_000`` and other scripts' digits are not numbers)."""
     if cell == "":
         return math.nan
     try:
-        value = float(cell)
+        value = to_float(cell)
     except ValueError:
         raise UserError(f"{path}:{line}:{col}: not a number: {cell!r} (column {name!r})") from None
     if not math.isfinite(value):
@@ -104,12 +101,32 @@ def _number(path, line, col, name, cell) -> float:
     return value
 
 
+def check_options(dt: float | None, q: float | None, r: float | None) -> None:
+    """The filters' time step and noise levels, before any file is read: q finite and
+    >= 0, r finite and > 0, dt finite and > 0 (None: from the data), each within the
+    range the filters take (``spikekal.numerals``)."""
+    if q is not None and not (math.isfinite(q) and q >= 0):
+        raise UserError(f"--q must be a finite noise level >= 0, got {q}")
+    if r is not None and not (math.isfinite(r) and r > 0):
+        raise UserError(f"--r must be a finite noise level > 0 (the filters need some "
+                        f"observation noise), got {r}")
+    for flag, value in (("dt", dt), ("q", q), ("r", r)):
+        if value is not None and math.isfinite(value) and value > 0 and not in_range(value):
+            raise UserError(f"--{flag} {value:g}: must be between {SMALLEST:g} and "
+                            f"{LARGEST:g} (the filters square it and some square that)")
+
+
 def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: float | None,
                    q: float | None, r: float | None) -> Scenario:
-    """A Scenario (no true Q/R) from the CSV columns and the options."""
-    from spikekal.models.scenarios.models import (LinearModel, LorenzModel, constant_velocity,
-                                           white_noise_acceleration)
+    """A Scenario (no true Q/R) from the CSV columns and the options.
 
+    Everything the filters would overflow on is refused here, for every command that
+    reads a CSV (filter, compile, run): data, time step and noise past the float range,
+    and a steady-state gain that diverges (Spike-Kal's structure comes from it)."""
+    from spikekal.models.scenarios.models import (LinearModel, LorenzModel, constant_velocity,
+                                                  white_noise_acceleration)
+
+    check_options(dt, q, r)
     obs_names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
     if not obs_names:
         raise UserError(f"{path}: no observation columns (every column is t or true_*)")
@@ -124,8 +141,7 @@ def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: fl
     for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
     dt = _time_step(path, columns.get(TIME_COLUMN), dt)
-    cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
-    state_names = ("X1", "X2", "X3") if model == "lorenz" else cv_names
+    state_names = ("X1", "X2", "X3") if model == "lorenz" else _cv_names(path, obs_names)
     truth, reported = _truth(path, columns, state_names, len(obs))
     plant: LinearModel | LorenzModel
     if model == "lorenz":
@@ -144,17 +160,53 @@ def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: fl
         if q is None or r is None:
             q_est, r_est = estimate_cv_noise(path, obs, dt, obs_names)
             q, r = (q_est if q is None else q), (r_est if r is None else r)
-        Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
-        first = np.array([col[~np.isnan(col)][0] for col in obs.T])
-        span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
-        duration = dt * len(obs)
-        x0 = np.concatenate([first, np.zeros(k)])
-        P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
-                                     (span / duration) ** 2 + 1e-12]))
-    return Scenario(name="csv", state_names=state_names, dt=dt, model=plant, Q=Q, R=R,
-                    Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
-                    reported=reported, burn_in=0, params={"q": float(q), "r": float(r)},
-                    times=columns.get(TIME_COLUMN))
+        with np.errstate(all="ignore"):        # checked below, with what made it overflow
+            Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
+            first = np.array([col[~np.isnan(col)][0] for col in obs.T])
+            span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
+            duration = dt * len(obs)
+            x0 = np.concatenate([first, np.zeros(k)])
+            P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
+                                         (span / duration) ** 2 + 1e-12]))
+    scenario = Scenario(name="csv", state_names=state_names, dt=dt, model=plant, Q=Q, R=R,
+                        Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
+                        reported=reported, burn_in=0, params={"q": float(q), "r": float(r)},
+                        times=columns.get(TIME_COLUMN))
+    _check_covariances(path, scenario)
+    return scenario
+
+
+def _cv_names(path, obs_names: list[str]) -> tuple[str, ...]:
+    """The CV model's states: each observed position, then its velocity (``V`` + name).
+    A velocity named like an observation column would make that name (and its
+    ``true_`` column) mean two states: refused."""
+    velocities = [VELOCITY_PREFIX + name for name in obs_names]
+    for name, velocity in zip(obs_names, velocities, strict=True):
+        if velocity in obs_names:
+            raise UserError(f"{path}: column {velocity!r} is an observation, and model cv "
+                            f"also names the velocity of column {name!r} {velocity!r} (so "
+                            f"{TRUTH_PREFIX}{velocity} would be both); rename column "
+                            f"{velocity!r}")
+    return tuple(obs_names) + tuple(velocities)
+
+
+def _check_covariances(path, scenario) -> None:
+    """The filters' noise and start, and the steady-state gain, are finite: else the time
+    step, the data's scale and the noise levels together leave the float range."""
+    from spikekal.models.structure import steady_gain
+
+    params = scenario.params
+    what = (f"dt {scenario.dt:g} s, q {params['q']:.3g} and r {params['r']:.3g}")
+    parts = (scenario.Q, scenario.R, scenario.P0, scenario.x0)
+    if not all(np.isfinite(a).all() for a in parts) or not np.diag(scenario.R).min() > 0:
+        raise UserError(f"{path}: with {what} the filters' covariances leave the "
+                        "floating-point range; rescale the time or the data (other units), "
+                        "or give other --q/--r")
+    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
+        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
+            raise UserError("the filters' steady-state Kalman gain diverges on this data "
+                            "(the model linearised at the first observation, dt "
+                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
 
 
 def _time_step(path, t, dt) -> float:
@@ -164,11 +216,17 @@ def _time_step(path, t, dt) -> float:
         return dt
     if t is None:
         raise UserError(f"{path}: no column {TIME_COLUMN!r}; give the time step with --dt")
-    steps = np.diff(t)
-    step = float(np.median(steps))
-    if step <= 0 or np.abs(steps - step).max() > 0.01 * step:
+    with np.errstate(all="ignore"):        # times 1e308 apart: an infinite step, refused
+        steps = np.diff(t)
+        step = float(np.median(steps))
+        uneven = not step > 0 or not np.abs(steps - step).max() <= 0.01 * step
+    if uneven:
         raise UserError(f"{path}: column {TIME_COLUMN!r} is not evenly spaced and increasing; "
                         "resample it or give --dt")
+    if not in_range(step):
+        raise UserError(f"{path}: column {TIME_COLUMN!r} steps by {step:.3g}; the time step "
+                        f"must be between {SMALLEST:g} and {LARGEST:g} (rescale the column, "
+                        "e.g. to other units, or give --dt)")
     return step
 
 
@@ -179,9 +237,15 @@ def _truth(path, columns, state_names, T):
         return None, tuple(range(len(state_names)))
     truth = np.full((T, len(state_names)), np.nan)
     for i in present:
-        column = columns[TRUTH_PREFIX + state_names[i]]
+        name = TRUTH_PREFIX + state_names[i]
+        column = columns[name]
         if np.isnan(column).any():
-            raise UserError(f"{path}: column {TRUTH_PREFIX + state_names[i]!r} has empty cells")
+            raise UserError(f"{path}: column {name!r} has empty cells")
+        largest = float(np.abs(column).max())
+        if largest > LARGEST:
+            raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the errors square "
+                            f"it, so values must stay within {LARGEST:g} (rescale the column, "
+                            "e.g. to other units)")
         truth[:, i] = column
     return truth, tuple(present)
 
@@ -192,14 +256,18 @@ def _check_scale(path, name: str, column: np.ndarray) -> None:
     if values.size == 0:
         raise UserError(f"{path}: column {name!r} has no values")
     largest, spread = float(np.abs(values).max()), float(np.ptp(values))
-    if largest > MAX_MAGNITUDE:
+    if largest > LARGEST:
         raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the filters square "
-                        f"the data, so values must stay within {MAX_MAGNITUDE:g} (rescale the "
+                        f"the data, so values must stay within {LARGEST:g} (rescale the "
                         "column, e.g. to other units)")
-    if 0 < spread < MIN_SPREAD:
+    if 0 < spread < SMALLEST:
         raise UserError(f"{path}: column {name!r} varies by only {spread:.3g}; the filters "
-                        f"square the data, so it must vary by {MIN_SPREAD:g} or more (rescale "
+                        f"square the data, so it must vary by {SMALLEST:g} or more (rescale "
                         "the column, e.g. to other units)")
+
+
+# The least noise the fit gives, as a share of an axis's spread (see estimate_cv_noise).
+FLOOR = 1e-6
 
 
 def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[float, float]:
@@ -209,9 +277,10 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
     6 r^2 + (2/3) q^2 (L dt)^3; fitting that line in (L dt)^3 over L = 1, 2, 4, ...
     (least squares on relative error) gives r^2 from the intercept and q^2 from the
     slope. At a fast sample rate the process term only shows at long lags, hence the
-    range of L. Each axis is fitted in units of its own spread (so any scale the
-    data has works alike); axes are averaged; the result is clipped to small positive
-    values. An axis with nothing to fit (constant, or a straight line: every second
+    range of L. Each axis is fitted in units of its own spread and of the time step
+    (so any scale the data and the time have works alike); r is at least FLOOR of the
+    axis's spread, q at least what moves it by FLOOR of its spread over the whole run;
+    axes are averaged. An axis with nothing to fit (constant, or a straight line: every second
     difference zero) is a UserError naming the column, suggesting --q and --r.
     """
     r2, q2 = [], []
@@ -229,7 +298,7 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
             d2 = y[2 * L:] - 2 * y[L:-L] + y[:-2 * L]
             d2 = d2[~np.isnan(d2)]
             if d2.size >= 10:
-                points.append(((L * dt) ** 3, float(np.mean(d2 ** 2))))
+                points.append((float(L) ** 3, float(np.mean(d2 ** 2))))
         if len(points) >= 2 and not any(v > 1e-24 for _, v in points):
             raise UserError(f"{path}: column {name!r} is a straight line (every second "
                             "difference is zero): there is no noise to estimate; give --q "
@@ -240,13 +309,13 @@ def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[flo
         x, v = np.array(points).T
         A = np.column_stack([np.ones_like(x), x]) / v[:, None]
         intercept, slope = np.linalg.lstsq(A, np.ones_like(v), rcond=None)[0]
-        r2.append(max(intercept / 6, 0.0) * scale ** 2)
-        q2.append(max(1.5 * slope, 0.0) * scale ** 2)
+        with np.errstate(over="ignore"):   # an infinite level is refused with the covariances
+            r2.append(max(intercept / 6, FLOOR ** 2) * scale ** 2)
+            q2.append(max(1.5 * slope, FLOOR ** 2 / T ** 3) * scale ** 2 / dt ** 3)
     if not r2:
         raise UserError(f"{path}: too few consecutive observations to estimate the noise; "
                         "give --q and --r")
-    r2_mean, q2_mean = float(np.mean(r2)), float(np.mean(q2))
-    return math.sqrt(max(q2_mean, 1e-12)), math.sqrt(max(r2_mean, 1e-12))
+    return math.sqrt(float(np.mean(q2))), math.sqrt(float(np.mean(r2)))
 
 
 def _cell(value: float) -> str:

@@ -32,7 +32,7 @@ class Machine:
     ``console(byte)`` receives every console write. ``nfu`` is the golden NFU
     (``execute(instr, word, rs1, rs2) -> (value | None, latency)``) or None when the
     program uses no NFU instruction (executing one then is an illegal instruction).
-    ``activity``, a ``spikekal.iss.activity.Counters``, counts what the run does (for the
+    ``activity``, a ``spikekal.engines.iss.activity.Counters``, counts what the run does (for the
     energy model); without it a run pays nothing for counting.
     """
 

@@ -96,14 +96,9 @@ def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConf
     alone. The golden model runs it, the compiler lowers it: one object, two meanings."""
     from spikekal.models.config import config_for
 
-    if variant not in kernels.VARIANTS:
-        raise UserError(f"unknown program variant {variant!r}; choose one of "
-                        f"{', '.join(kernels.VARIANTS)}")
-    if steps is not None and not 1 <= steps <= scenario.T:
-        raise UserError(f"steps must be in [1, {scenario.T}] for {scenario.name}, got {steps}")
     try:
         return kernels.build(scenario, config or config_for(scenario), nfu, variant, steps)
-    except ValueError as exc:
+    except ir.RangeError as exc:
         raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
 
 
