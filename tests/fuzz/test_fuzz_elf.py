@@ -144,7 +144,7 @@ def disassembles_within_the_bound(data: bytes) -> None:
 @budgets(slow=60, default=5, soak=600)
 def test_crowded_programs_disassemble_within_the_bound(examples):
     # at most 10,000 words: one example in eight runs traced, seven times slower (the
-    # 60,000 labels and branches of the issue: tests/sw/test_hostile_sizes.py)
+    # 60,000 labels and branches of the issue: tests/commands/test_hostile_sizes.py)
     most = 10_000 if examples > 5 else 1_500
     run_property(f"elf-crowded-{most}", examples, crowded_elf(most),
                  disassembles_within_the_bound)
