@@ -39,7 +39,7 @@ def run_command(args) -> int:
                if args.out is not None else None)
         report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
         result = filter_observations(args.file, model=args.model, dt=args.dt, q=args.q,
-                                     r=args.r, progress=_Progress())
+                                     r=args.r, progress=_FilterProgress())
         for warning in result.warnings:
             print(f"spikekal filter: warning: {warning}", file=sys.stderr)
         scenario = result.scenario
@@ -57,7 +57,7 @@ def run_command(args) -> int:
     return 0
 
 
-class _Progress:
+class _FilterProgress:
     """A status line on stderr for a long run (none for one that ends within
     PROGRESS_SECONDS): the method, the steps done, the time so far."""
 

@@ -10,10 +10,11 @@ import argparse
 import math
 import sys
 
-SCENARIOS = ("linear", "lorenz", "uav")
+from spikekal.models.scenarios import BASE_NAMES
 
 
-def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None) -> dict:
+
+def measure(scenarios=BASE_NAMES, seeds: int = 10, progress=None) -> dict:
     """scenario -> quantity -> {"q": fraction bits seen, "peak": largest magnitude,
     "headroom": least log2(limit / peak) of a seed, "saturations"} over seeds 0..seeds-1.
     The data-dependent formats (q_x, q_p, q_psi, q_n) may differ between seeds."""
