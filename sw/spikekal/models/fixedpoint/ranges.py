@@ -13,7 +13,6 @@ import sys
 from spikekal.models.scenarios import BASE_NAMES
 
 
-
 def measure(scenarios=BASE_NAMES, seeds: int = 10, progress=None) -> dict:
     """scenario -> quantity -> {"q": fraction bits seen, "peak": largest magnitude,
     "headroom": least log2(limit / peak) of a seed, "saturations"} over seeds 0..seeds-1.
