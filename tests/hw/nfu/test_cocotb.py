@@ -14,16 +14,22 @@ OPERATIONS = 400
 
 
 def verilator_on_path() -> dict:
-    """The environment cocotb's runner needs: the Verilator of spikekal.hw.verilator.tools
-    first on PATH, its root named. The wheel's verilated.mk leaves the flag that includes
-    a precompiled header empty (its build machine's compiler lacked it), so make would
-    hand the header to the compiler as an input file; GNU make takes a variable given in
-    MAKEFLAGS as one given on its command line, which overrides the makefile's."""
-    from spikekal.hw.verilator.tools import verilator
+    """The environment cocotb's runner needs: a Verilator first on PATH, its root named
+    when it runs with one. cocotb 2 needs Verilator 5.036 or newer, so the newest of
+    spikekal.hw.verilator.tools' candidates (the wheel's, before a distribution's 5.006)
+    serves. Debian's launcher must run without VERILATOR_ROOT (it would look for its
+    binary there). The wheel's verilated.mk leaves the flag that includes a precompiled
+    header empty (its build machine's compiler lacked it), so make would hand the header
+    to the compiler as an input file; GNU make takes a variable given in MAKEFLAGS as
+    one given on its command line, which overrides the makefile's."""
+    from spikekal.hw.verilator.tools import candidates
 
-    tool = verilator()
-    return {"PATH": f"{Path(tool.executable).parent}{os.pathsep}{os.environ['PATH']}",
-            "VERILATOR_ROOT": str(tool.root), "MAKEFLAGS": "CFG_CXXFLAGS_PCH_I=-include"}
+    tool = max(candidates(), key=lambda found: found.set_root)   # the wheel's when present
+    env = {"PATH": f"{Path(tool.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "MAKEFLAGS": "CFG_CXXFLAGS_PCH_I=-include"}
+    if tool.set_root:
+        env["VERILATOR_ROOT"] = str(tool.root)
+    return env
 
 
 @pytest.mark.parametrize("lanes", [pytest.param(1, marks=pytest.mark.slow),
