@@ -1,5 +1,6 @@
 """NFUConfig validation and the configuration register map derived from it."""
 import dataclasses
+import re
 
 import pytest
 
@@ -62,3 +63,29 @@ def test_register_map_ranges_follow_widths():
     assert index_of("L1_W_BASE") == LAYER_BASE + LAYER_STRIDE + 4
     with pytest.raises(KeyError):
         index_of("NOPE")
+
+
+def test_fixed_registers_are_canonical_and_take_only_their_value():
+    c = NFUConfig(fixed=(("K_V", 15), ("E_SHIFT", 13)))
+    assert c.fixed == (("E_SHIFT", 13), ("K_V", 15))        # sorted: one config, one form
+    assert c == NFUConfig(fixed=(("K_V", 15), ("E_SHIFT", 13)))
+    assert c.fixed_value("K_V") == 15 and c.fixed_value("K_I") is None
+    k_v = register_map(c)[index_of("K_V")]
+    assert (k_v.lo, k_v.hi, k_v.reset, k_v.fixed) == (15, 15, 15, True)
+    assert not register_map(c)[index_of("K_I")].fixed
+
+
+@pytest.mark.parametrize("fixed, message", [
+    ((("STATUS", 0),), "'STATUS' is not a writable scalar register"),
+    ((("NEURONS", 64),), "'NEURONS' is not a writable scalar register"),
+    ((("L0_PRE_BASE", 1),), "'L0_PRE_BASE' is not a writable scalar register"),
+    ((("NOPE", 1),), "'NOPE' is not a writable scalar register"),
+    ((("K_V", 16),), "K_V = 16 out of range: must be 0..15"),
+    ((("V_TH", 1 << 23),), "V_TH = 8388608 out of range"),
+    ((("K_V", 1), ("K_V", 2)), "K_V given twice"),
+    ((("K_V", True),), "K_V = True out of range"),
+    (5, "expected (register name, value) pairs"),
+])
+def test_bad_fixed_registers_name_the_register(fixed, message):
+    with pytest.raises(UserError, match=re.escape(message)):
+        NFUConfig(fixed=fixed)

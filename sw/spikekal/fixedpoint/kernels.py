@@ -33,6 +33,37 @@ AMPLITUDE_BITS = 7           # A_PLUS = a_plus 2^7 (the NFU's amplitudes are 8 b
 ALPHA_RANGE = (-12, 8)       # read-out exponents an odd element can take
 
 
+# the NFU's shift registers, which the network sets once and never changes: the unit
+# Spike-Kal runs on has them fixed at elaboration (``network_nfu``)
+NETWORK_SHIFTS = ("K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "IN_SHIFT", "E_SHIFT",
+                  "LR_SHIFT")
+
+
+def network_registers(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
+    """The NFU's scalar configuration registers as the network sets them (by name, in the
+    order the firmware writes them)."""
+    w_lo, w_hi = nfu.signed_range(nfu.w_bits)
+    return {
+        "RESET_MODE": 1, "K_V": cfg.k_mem, "K_I": cfg.k_cur, "K_IV": 0, "K_TR": cfg.k_trace,
+        "K_DEC": cfg.k_dec, "K_E": cfg.k_elig, "V_TH": 1 << cfg.q_v, "V_RESET": 0,
+        "V_REST": 0, "IN_SHIFT": 0, "A_TR": 1 << cfg.q_tr, "A_DEC": 1 << cfg.q_dec,
+        "A_PLUS": int(round(cfg.a_plus * (1 << AMPLITUDE_BITS))),
+        "A_MINUS": int(round(cfg.a_minus * (1 << AMPLITUDE_BITS))),
+        "E_SHIFT": cfg.q_tr + AMPLITUDE_BITS - cfg.q_e,
+        "LR_SHIFT": cfg.q_r + cfg.q_e + cfg.k_lr_w - cfg.q_v,
+        "W_MIN": max(w_lo, int(round(cfg.w_min * (1 << cfg.q_v)))),
+        "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
+
+
+def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig()) -> NFUConfig:
+    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with the network's shifts fixed."""
+    from dataclasses import replace
+
+    registers = network_registers(cfg, nfu)
+    return replace(nfu, lanes=lanes,
+                   fixed=tuple((name, registers[name]) for name in NETWORK_SHIFTS))
+
+
 def quantities(cfg: NetworkConfig) -> dict[str, int]:
     """Quantity -> fraction bits (the report lines of fixed-point.md)."""
     return {"state": cfg.q_x, "covariance": cfg.q_p, "inverse": cfg.q_s, "gain": cfg.q_k,
@@ -371,17 +402,7 @@ class _Kernels:
     def _network_init(self):
         """Configure the NFU, write the initial weights and the bias neuron's drive."""
         cfg, b, nfu = self.cfg, self.b, self.nfu
-        w_lo, w_hi = nfu.signed_range(nfu.w_bits)
-        registers = {
-            "RESET_MODE": 1, "K_V": cfg.k_mem, "K_I": cfg.k_cur, "K_IV": 0, "K_TR": cfg.k_trace,
-            "K_DEC": cfg.k_dec, "K_E": cfg.k_elig, "V_TH": 1 << cfg.q_v, "V_RESET": 0,
-            "V_REST": 0, "IN_SHIFT": 0, "A_TR": 1 << cfg.q_tr, "A_DEC": 1 << cfg.q_dec,
-            "A_PLUS": int(round(cfg.a_plus * (1 << AMPLITUDE_BITS))),
-            "A_MINUS": int(round(cfg.a_minus * (1 << AMPLITUDE_BITS))),
-            "E_SHIFT": cfg.q_tr + AMPLITUDE_BITS - cfg.q_e,
-            "LR_SHIFT": cfg.q_r + cfg.q_e + cfg.k_lr_w - cfg.q_v,
-            "W_MIN": max(w_lo, int(round(cfg.w_min * (1 << cfg.q_v)))),
-            "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
+        registers = network_registers(cfg, nfu)
         for name, value in registers.items():
             b.nfu("nfu.cfgw", None, value, imm=index_of(name))
         for layer, pre_base, pre_count, posts, w_base in self.layers():

@@ -1,7 +1,11 @@
-"""NFUConfig: the one source of the NFU's sizes, field widths and LANES.
+"""NFUConfig: the one source of the NFU's sizes, field widths, LANES and fixed registers.
 
 The golden model, the ISS, the fixed-point Spike-Kal model and the gateware
-generator all take their dimensions from this dataclass.
+generator all take their dimensions from this dataclass. ``fixed`` names configuration
+registers whose value is set at elaboration: the gateware holds a constant instead
+of a register (a shift by a constant is wiring, not a barrel shifter), and the golden
+model gives each of them the range [value, value], so a write of another value is a
+clamped write (STATUS.CFG, the value stays), the rule every register already has.
 """
 from __future__ import annotations
 
@@ -58,9 +62,12 @@ class NFUConfig:
     e_bits: int = 16
     reward_bits: int = 16
     amp_bits: int = 8
+    fixed: tuple[tuple[str, int], ...] = ()   # (register name, value), sorted by name
 
     def __post_init__(self):
         for f in fields(self):
+            if f.name == "fixed":
+                continue
             value = getattr(self, f.name)
             lo, hi, rule, meaning = _RANGES[f.name]
             allowed = f"{lo}..{hi}" + (", a power of two" if rule == "pow2" else "")
@@ -68,6 +75,11 @@ class NFUConfig:
                     or (rule == "pow2" and value & (value - 1))):
                 raise UserError(f"NFU config {f.name} = {value!r} out of range: "
                                 f"{meaning} must be {allowed}")
+        object.__setattr__(self, "fixed", _checked_fixed(self))
+
+    def fixed_value(self, name: str) -> int | None:
+        """The value register ``name`` is fixed to, or None if it is writable."""
+        return dict(self.fixed).get(name)
 
     @property
     def synapses(self) -> int:
@@ -100,3 +112,37 @@ class NFUConfig:
     def synapse_field_ranges(self) -> list[tuple[int, int]]:
         """(min, max) per synapse field, in the order of ``table.SYNAPSE_FIELDS``."""
         return [self.field_range(f) for f in SYNAPSE_SCHEMA]
+
+
+def _checked_fixed(config: NFUConfig) -> tuple[tuple[str, int], ...]:
+    """``config.fixed`` in canonical form (sorted by name); each name a writable scalar
+    register, each value inside the register's range for this configuration."""
+    if config.fixed == ():
+        return ()
+    from spikekal.nfu.registers import LAYER_BASE, index_of, register_map
+
+    try:
+        items = [(name, value) for name, value in config.fixed]
+    except (TypeError, ValueError):
+        raise UserError(f"NFU config fixed = {config.fixed!r}: expected (register name, "
+                        "value) pairs") from None
+    general = register_map(NFUConfig(**{f.name: getattr(config, f.name) for f in fields(config)
+                                        if f.name != "fixed"}))
+    seen = set()
+    for name, value in items:
+        try:
+            index = index_of(name) if isinstance(name, str) else -1
+        except KeyError:
+            index = -1
+        reg = general.get(index)
+        if reg is None or reg.kind != "rw" or index >= LAYER_BASE:
+            raise UserError(f"NFU config fixed: {name!r} is not a writable scalar register "
+                            "(a decay shift, threshold, amplitude, bound or mode)")
+        if (not isinstance(value, int) or isinstance(value, bool)
+                or not reg.lo <= value <= reg.hi):
+            raise UserError(f"NFU config fixed: {name} = {value!r} out of range: "
+                            f"must be {reg.lo}..{reg.hi}")
+        if name in seen:
+            raise UserError(f"NFU config fixed: {name} given twice")
+        seen.add(name)
+    return tuple(sorted(items))

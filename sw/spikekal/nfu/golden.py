@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spikekal.errors import UserError
 from spikekal.isa.encoding import imm_i
 from spikekal.isa.table import (NEURON_FIELDS, NEURON_SCHEMA, NFU as NFU_ROWS, SYNAPSE_FIELDS,
                                 Instr)
@@ -87,8 +88,16 @@ class NFU:
                         cfg)
 
     def configure(self, **values: int) -> None:
-        """Write configuration registers by name (``V_TH=...``, ``L0_PRE_COUNT=...``)."""
+        """Write configuration registers by name (``V_TH=...``, ``L0_PRE_COUNT=...``).
+
+        A register fixed at elaboration (``NFUConfig.fixed``) refuses another value: here,
+        where the host sets up a unit, that is an error naming the register; an
+        ``nfu.cfgw`` of it is a clamped write (STATUS.CFG), as docs/isa.md says."""
         for name, value in values.items():
+            fixed = self.config.fixed_value(name)
+            if fixed is not None and fixed != (sext32(value) if fixed < 0 else value):
+                raise UserError(f"NFU register {name} is fixed at {fixed} in this unit's "
+                                f"configuration; {value} cannot be written")
             self.cfg_write(index_of(name), value)
 
     def set_layer(self, layer: int, pre_base: int, pre_count: int, post_base: int,

@@ -36,6 +36,7 @@ class Register:
     reset: int
     kind: str
     text: str
+    fixed: bool = False    # set at elaboration: lo = hi = reset (NFUConfig.fixed)
 
     @property
     def signed(self) -> bool:
@@ -90,7 +91,11 @@ def register_map(config: NFUConfig) -> dict[int, Register]:
     regs = {}
     for name, index, rng, reset, text in _SCALARS:
         kind = {"status": "w1c", "ro": "ro"}.get(rng, "rw")
-        regs[index] = Register(index, name, *ranges[rng], resets[reset], kind, text)
+        value = config.fixed_value(name)
+        if value is None:
+            regs[index] = Register(index, name, *ranges[rng], resets[reset], kind, text)
+        else:
+            regs[index] = Register(index, name, value, value, value, kind, text, fixed=True)
     for layer in range(config.layers):
         for k, field in enumerate(LAYER_FIELDS):
             index = LAYER_BASE + LAYER_STRIDE * layer + k
