@@ -17,5 +17,5 @@ setup(
     packages=sorted(set(packages)),
     package_dir=PACKAGE_DIR,
     package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"],
-                  "spikekal.hw.verilator": ["*.cpp"]},
+                  "spikekal.hw": ["fmax_table.json"], "spikekal.hw.verilator": ["*.cpp"]},
 )

@@ -71,6 +71,7 @@ def no_long_work(monkeypatch):
     monkeypatch.setattr(spikekal.runner, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
+    monkeypatch.setattr(spikekal.hw.synth, "component", _stop)
     stub = f"{__name__}:_stop"
     monkeypatch.setattr(spikekal.bench, "TARGETS", dict.fromkeys(spikekal.bench.TARGETS, stub))
     for engine in spikekal.sim.RTL_ENGINES:       # pysim, verilator: seconds to minutes

@@ -8,6 +8,7 @@ import subprocess
 import pytest
 from amaranth import Module, Signal
 from amaranth.back import rtlil
+from amaranth.lib.memory import Memory
 
 from spikekal import cli
 from spikekal.errors import UserError
@@ -171,8 +172,34 @@ def test_core_synthesises(target):
 @pytest.mark.parametrize("target", ["ice40", "xilinx"])
 def test_default_script_is_the_family_script_without_share(target):
     commands = [c.strip() for c in yosys_flows.script(target, "top").split(";")]
+    standard = yosys_flows.STANDARD[target].format(top="top")
+    resume = yosys_flows.RESUME[target]
     assert "share" not in commands
-    assert commands[0] == yosys_flows.STANDARD[target].format(top="top") + " -run :coarse"
-    assert commands[1:-1] == [c for c in yosys_flows.COARSE[target] if c != "share"]
-    assert yosys_flows.script(target, "top", share=True) == \
-        yosys_flows.STANDARD[target].format(top="top")
+    assert commands[0] == standard + " -run :coarse"
+    assert commands[1:-2] == [c for c in yosys_flows.COARSE[target] if c != "share"]
+    assert commands[-2:] == [yosys_flows.COLLISION, f"{standard} -run {resume}:"]
+    assert yosys_flows.script(target, "top", share=True) == "; ".join(
+        [f"{standard} -run :{resume}", yosys_flows.COLLISION, f"{standard} -run {resume}:"])
+
+
+def _memory_design(no_rw_check: bool):
+    """A 1R1W memory whose read and write addresses are independent inputs."""
+    m = Module()
+    m.submodules.mem = mem = Memory(shape=36, depth=64, init=[],
+                                    attrs={"no_rw_check": 1} if no_rw_check else None)
+    read, write = mem.read_port(), mem.write_port()
+    ra, wa, wd, we, q = Signal(6), Signal(6), Signal(36), Signal(), Signal(36)
+    m.d.comb += [read.addr.eq(ra), write.addr.eq(wa), write.data.eq(wd), write.en.eq(we),
+                 q.eq(read.data)]
+    return rtlil.convert(m, ports=[ra, wa, wd, we, q], name="top")
+
+
+def test_a_memory_marked_no_rw_check_needs_no_collision_logic():
+    """Amaranth's read port keeps old data on a collision, which the iCE40 block RAM cannot
+    give: Yosys adds a write delay and a bypass. Marked ``no_rw_check`` it does not."""
+    require_yosys()
+    plain = synth.classify(synth.synthesize(_memory_design(False), "ice40"), "ice40")
+    marked = synth.classify(synth.synthesize(_memory_design(True), "ice40"), "ice40")
+    assert plain.brams == marked.brams >= 1
+    assert marked.ffs == 0 and marked.luts <= 2      # no bypass: at most an enable's LUT
+    assert plain.ffs >= 36 and plain.luts >= 36

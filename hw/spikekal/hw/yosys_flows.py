@@ -1,5 +1,6 @@
 """The Yosys scripts behind ``spikekal synth``: each family's ``synth_*`` as is, or without
-its ``share`` pass.
+its ``share`` pass, and with memories' read/write collisions left undefined where the
+design says so.
 
 ``share`` (SAT-based sharing of mutually exclusive multipliers, shifters and memory
 ports) never terminated on the NFU at LANES 8 (over an hour on iCE40, over 30 min on
@@ -8,17 +9,31 @@ docs/decisions.md). The default flow therefore runs the family script in two hal
 around its ``coarse`` step and that step's commands without ``share``. The command
 lists are those that Yosys 0.70's ``help synth_ice40`` / ``help synth_xilinx`` print
 (options resolved for ``-dsp`` and 7-series); a test compares them with the
-installed Yosys.
+installed Yosys. The ECP5 flow (place and route, ``spikekal.hw.pnr``) keeps its
+``share`` pass: it finishes on every design here.
+
+A memory with the attribute ``no_rw_check`` (Yosys' own name for "a read colliding with
+a write returns an undefined value") gets that behaviour on every read port
+(``COLLISION``, after the coarse step has collected the memory). Yosys reads the
+attribute only when it makes a read port synchronous itself, and Amaranth's ports
+arrive synchronous, so without this step each such port would keep Amaranth's
+old-data-on-collision rule, which the block RAMs cannot give: Yosys emulates it with a
+write delay and a bypass (on the NFU at LANES 1, 339 flip-flops and about 250 LUTs).
 """
 from __future__ import annotations
 
 STANDARD = {
     "ice40": "synth_ice40 -dsp -top {top}",
     "xilinx": "synth_xilinx -flatten -noiopad -top {top}",
+    "ecp5": "synth_ecp5 -top {top}",
 }
 
 # the coarse step after which the script resumes, per family
-RESUME = {"ice40": "map_ram", "xilinx": "map_memory"}
+RESUME = {"ice40": "map_ram", "xilinx": "map_memory", "ecp5": "map_ram"}
+
+# every read port of a memory marked no_rw_check: undefined data on a collision with any
+# write port (one mask bit per read and write port pair; 32 bits cover every memory here)
+COLLISION = "setparam -set RD_COLLISION_X_MASK 32'b" + "1" * 32 + " t:$mem_v2 a:no_rw_check %i"
 
 COARSE = {
     "ice40": [
@@ -41,10 +56,13 @@ COARSE = {
 
 
 def script(target: str, top: str = "top", share: bool = False) -> str:
-    """The Yosys commands (``;``-separated) that synthesise module ``top`` for ``target``."""
+    """The Yosys commands (``;``-separated) that synthesise module ``top`` for ``target``:
+    the family script (without ``share`` unless ``share`` or ECP5), ``COLLISION`` after
+    its coarse step."""
     standard = STANDARD[target].format(top=top)
-    if share:
-        return standard
-    coarse = [command for command in COARSE[target] if command != "share"]
-    return "; ".join([f"{standard} -run :coarse", *coarse,
-                      f"{standard} -run {RESUME[target]}:"])
+    if share or target not in COARSE:
+        head = [f"{standard} -run :{RESUME[target]}"]
+    else:
+        head = [f"{standard} -run :coarse",
+                *(command for command in COARSE[target] if command != "share")]
+    return "; ".join([*head, COLLISION, f"{standard} -run {RESUME[target]}:"])

@@ -1,6 +1,8 @@
 """Synthesis tops for the core: with and without its retirement port, and with the NFU.
 
-``spikekal synth core`` (``spikekal.hw.synth``) synthesises each. The RAM is left out
+``spikekal synth core`` (``spikekal.hw.synth``) synthesises each: ``core`` and
+``core+nfu`` (no retirement port, as an FPGA build) are placed and routed, the three
+others counted in cells. The RAM is left out
 (it is the SoC's, and 256 KiB would dominate every figure); the buses are ports.
 """
 from __future__ import annotations
@@ -51,5 +53,6 @@ TOPS: dict[str, dict[str, Any]] = {  # CoreTop keyword arguments
     "core": dict(trace=False),
     "core+retire": dict(trace=True),
     "core+retire+nfu": dict(trace=True, nfu=NFUConfig()),
+    "core+nfu": dict(trace=False, nfu=NFUConfig()),
 }
 

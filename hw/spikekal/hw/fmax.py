@@ -1,0 +1,203 @@
+"""The synthesised clock of a design, so that runs can report microseconds without
+synthesising.
+
+``clock(design, lanes, device)`` is the best fmax that place and route measured for the
+gateware *as it is now*: a figure belongs to the RTLIL fingerprint of the design it
+was measured on (``pnr.fingerprint``), and a figure for other gateware is never
+returned. It looks in the user's cache of ``spikekal synth`` runs first
+(``$SPIKEKAL_CACHE/timing``, the folder rule of the Verilator cache), then in the
+committed table ``fmax_table.json`` beside this module, which
+``python -m spikekal.hw.fmax [PATH]`` regenerates (every design of ``TABLE`` with
+three seeds; hours on a 2-core machine). Working out the current fingerprint means
+elaborating the design (seconds), so it is memoised in the cache under a hash of the
+package's sources.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+TABLE_PATH = Path(__file__).with_name("fmax_table.json")
+# the designs `spikekal run` and `bench run` can name, on the parts the table covers
+TABLE = ([("core", None, d) for d in ("ecp5-25k", "up5k")]
+         + [("core+nfu", lanes, "ecp5-25k") for lanes in (1, 2, 4, 8)]
+         + [("core+nfu", 1, "up5k")])
+DEVICES = ("ecp5-25k", "up5k")
+
+
+@dataclass(frozen=True)
+class Clock:
+    """The measured clock of one design on one part (``mhz`` None: not measured for this
+    gateware, or it does not fit; ``note`` says which and where the figure came from)."""
+
+    design: str
+    lanes: int | None
+    device: str
+    mhz: float | None
+    spread: tuple[float, float] | None
+    seeds: int
+    source: str
+    note: str = ""
+
+    def microseconds(self, cycles: float) -> float | None:
+        """``cycles`` at this clock, in microseconds (None without a clock)."""
+        return None if self.mhz is None else cycles / self.mhz
+
+    def describe(self) -> str:
+        if self.mhz is None:
+            return f"{self.device}: {self.note}"
+        low, high = self.spread or (self.mhz, self.mhz)
+        return (f"{self.device} {self.mhz:.1f} MHz (best of {self.seeds} seeds, "
+                f"{low:.1f}-{high:.1f}; {self.source})")
+
+
+def cache_dir() -> Path:
+    """``timing/`` in the user cache folder: ``$SPIKEKAL_CACHE``, else
+    ``$XDG_CACHE_HOME/spikekal``, else ``~/.cache/spikekal``."""
+    base = os.environ.get("SPIKEKAL_CACHE")
+    if not base:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        base = str(Path(xdg) / "spikekal") if xdg else str(Path.home() / ".cache" / "spikekal")
+    return Path(base) / "timing"
+
+
+def _kind(design: str, nfu: str | None) -> str | None:
+    return None if design == "core" else (nfu or "spikekal")
+
+
+def _key(design: str, lanes: int | None, device: str, nfu: str | None) -> str:
+    return f"{design}-L{lanes or 0}-{_kind(design, nfu) or 'none'}-{device}"
+
+
+def current_fingerprint(design: str, lanes: int | None, nfu: str | None = "spikekal") -> str:
+    """The fingerprint of the design's wrapped RTLIL as the sources are now (memoised)."""
+    from spikekal.hw.verilator.export import sources_key
+
+    memo = cache_dir() / "fingerprints.json"
+    key = f"{sources_key()}:{_key(design, lanes, '', nfu)}"
+    try:
+        known = json.loads(memo.read_text())
+    except (OSError, ValueError):
+        known = {}
+    if key not in known:
+        from spikekal.hw import pnr
+        from spikekal.hw.synth import component
+
+        known = {k: v for k, v in known.items() if k.startswith(sources_key())}
+        known[key] = pnr.fingerprint(pnr.wrapped_rtlil(
+            component(design, lanes, _kind(design, nfu) or "spikekal")))
+        _write_json(memo, known)
+    return known[key]
+
+
+def _write_json(path: Path, data) -> None:
+    """Write ``data`` whole or not at all (a rename), creating the folder."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temp = path.with_name(f".{path.name}.{os.getpid()}")
+        temp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+        os.replace(temp, path)
+    except OSError:
+        pass                # a cache that cannot be written only costs time
+
+
+def _entry(report) -> dict:
+    """What the table and the cache keep of a ``pnr.TimingReport``."""
+    best = report.best
+    return {"design": report.design, "lanes": report.lanes, "nfu": report.nfu,
+            "device": report.device, "part": report.part, "fingerprint": report.fingerprint,
+            "fits": report.fits, "error": report.error, "fmax_mhz": report.fmax_mhz,
+            "spread_mhz": report.spread, "seeds": [s.seed for s in report.seeds],
+            "fmax_per_seed": [round(s.fmax_mhz, 3) for s in report.seeds],
+            "critical_path": None if best is None else
+            f"{best.start.name} -> {best.end.name}",
+            "resources": report.resources, "utilisation":
+                {k: list(v) for k, v in report.utilisation.items()},
+            "versions": report.flow.get("versions", {}),
+            "measured": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def record(report) -> None:
+    """Keep a ``spikekal synth`` result in the user cache, for ``clock``."""
+    key = _key(report.design, report.lanes, report.device, report.nfu)
+    _write_json(cache_dir() / f"{key}-{report.fingerprint}.json", _entry(report))
+
+
+def table() -> dict[str, dict]:
+    """The committed table: key -> entry (empty if the file is missing)."""
+    try:
+        return json.loads(TABLE_PATH.read_text())["designs"]
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
+def _clock(entry: dict, source: str) -> Clock:
+    design, lanes, device = entry["design"], entry["lanes"], entry["device"]
+    if not entry["fits"]:
+        return Clock(design, lanes, device, None, None, 0, source,
+                     f"does not fit ({entry['error']})")
+    spread = entry["spread_mhz"]
+    return Clock(design, lanes, device, entry["fmax_mhz"],
+                 tuple(spread) if spread else None, len(entry["seeds"]), source)
+
+
+def clock(design: str, lanes: int | None, device: str = "ecp5-25k",
+          nfu: str | None = "spikekal") -> Clock:
+    """The measured clock of ``design`` (``core``, ``core+nfu``, ``nfu``) at ``lanes`` on
+    ``device`` for the gateware as it is now, from the user's synth runs or the table."""
+    key = _key(design, lanes, device, nfu)
+    fingerprint = current_fingerprint(design, lanes, nfu)
+    cached = cache_dir() / f"{key}-{fingerprint}.json"
+    try:
+        entry = json.loads(cached.read_text())
+        return _clock(entry, f"your synth run of {entry['measured']}")
+    except (OSError, ValueError, KeyError):
+        pass
+    entry = table().get(key)
+    if entry is not None and entry["fingerprint"] == fingerprint:
+        return _clock(entry, f"table of {entry['measured'][:10]}")
+    flags = f"--lanes {lanes} " if lanes else ""
+    unit = "nfu" if design == "nfu" else "core"
+    why = ("measured on other gateware" if entry is not None
+           else "not in the table")
+    return Clock(design, lanes, device, None, None, 0, "",
+                 f"no fmax ({why}; `spikekal synth {unit} {flags}--device {device}` "
+                 "measures it)")
+
+
+def design_of(no_nfu: bool, variant: str) -> str:
+    """The design a firmware run needs: the core alone when no NFU instruction runs."""
+    return "core" if no_nfu or variant == "kf" else "core+nfu"
+
+
+def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
+    """Place and route every design of ``TABLE`` and write the table to ``path``."""
+    from spikekal.hw import pnr
+    from spikekal.hw.synth import component
+
+    say = progress or (lambda text: None)
+    designs, flow = {}, {}
+    for design, lanes, device in TABLE:
+        nfu = _kind(design, "spikekal")
+        report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
+                                     seeds=range(1, seeds + 1), name=design, lanes=lanes,
+                                     nfu=nfu, progress=say)
+        designs[_key(design, lanes, device, nfu)] = _entry(report)
+        say(f"{design} L{lanes} {device}: {report.fmax_mhz} MHz")
+        flow = report.flow
+    data = {"about": "fmax of each design, best of the seeds, measured by "
+                     "`python -m spikekal.hw.fmax` (spikekal.hw.pnr's flow below)",
+            "flow": {"yosys": flow["yosys"], "nextpnr": flow["nextpnr"]},
+            "designs": designs}
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    return data
+
+
+if __name__ == "__main__":
+    target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("hw/spikekal/hw/fmax_table.json")
+    regenerate(target, progress=lambda text: print(text, file=sys.stderr, flush=True))
+    print(f"wrote {target}")
