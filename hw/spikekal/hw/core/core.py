@@ -17,8 +17,9 @@ from amaranth.lib.wiring import Out, connect, flipped
 from spikekal.isa.table import BY_NAME
 from spikekal.hw.core.decoder import Decoder
 from spikekal.hw.core.execute import Execute
-from spikekal.hw.core.layouts import DataBus, ExecuteOut, FetchBus, NFUPort, Retirement
+from spikekal.hw.core.layouts import DataBus, ExecuteOut, FetchBus, Retirement
 from spikekal.hw.core.pma import MemoryMap
+from spikekal.hw.nfu.port import NFUPort
 from spikekal.hw.core.writeback import writeback_stage
 
 A0, A7 = 10, 17

@@ -16,8 +16,9 @@ from amaranth.lib.wiring import In, Out
 from spikekal.hw.core.alu import alu, branch_taken, multiply, select
 from spikekal.hw.core.divider import Divider
 from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, DataBus, ExecuteOut, FetchOut,
-                                      Forward, Halt, NFUPort, Unit)
+                                      Forward, Halt, Unit)
 from spikekal.hw.core.pma import MemoryMap
+from spikekal.hw.nfu.port import NFUPort
 from spikekal.hw.core.trap import decide_halt, why_illegal
 from spikekal.hw.flat import flat
 

@@ -1,7 +1,8 @@
 """Internal opcodes, pipeline payloads and port signatures of the RV32IM core.
 
 Everything that crosses a stage boundary or the core's edge is declared here, so a
-reader finds the pipeline's vocabulary in one place (docs/core.md explains it).
+reader finds the pipeline's vocabulary in one place (docs/core.md explains it); the
+NFU's port is the NFU's (``spikekal.hw.nfu.port``).
 """
 import types
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -211,30 +212,4 @@ class DataBus(wiring.Signature):
             "wmask": Out(4),
             "wdata": Out(32),
             "rdata": In(32),
-        })
-
-
-class NFUPort(wiring.Signature):
-    """The NFU issue/result handshake, seen from the core (the initiator; the NFU has it
-    flipped).
-
-    Issue: the core holds ``valid`` with the instruction word, operand values and
-    destination tag until ``ready``. Result: the NFU raises ``result_valid`` for one
-    cycle, ``latency`` cycles after acceptance (at the earliest in the next cycle),
-    with ``result_tag``, ``result`` and ``result_write`` (rd is written). The core
-    stalls in between.
-    """
-
-    def __init__(self):
-        super().__init__({
-            "valid": Out(1),
-            "insn": Out(32),
-            "rs1": Out(32),
-            "rs2": Out(32),
-            "tag": Out(5),
-            "ready": In(1),
-            "result_valid": In(1),
-            "result_tag": In(5),
-            "result": In(32),
-            "result_write": In(1),
         })

@@ -3,7 +3,7 @@
 ``NFU(config)`` is the component; ``NFUPort`` its issue/result interface towards the
 core. The architecture (banks, lanes, pipeline) is described in docs/hardware.md.
 """
-from spikekal.hw.core.layouts import NFUPort
+from spikekal.hw.nfu.port import NFUPort
 from spikekal.hw.nfu.unit import NFU
 
 __all__ = ["NFU", "NFUPort"]

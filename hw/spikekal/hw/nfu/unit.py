@@ -19,7 +19,7 @@ from amaranth.lib import data, enum, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In
 
-from spikekal.hw.core.layouts import NFUPort
+from spikekal.hw.nfu.port import NFUPort
 from spikekal.hw.flat import flat
 from spikekal.hw.nfu.arith import leak, min_max, rshr
 from spikekal.hw.nfu.banks import neuron_rows
