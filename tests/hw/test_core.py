@@ -11,6 +11,7 @@ from amaranth.sim import Simulator
 
 from spikekal.hw.core.decoder import UNITS, Decoder
 from spikekal.hw.core.divider import EXTRA_CYCLES
+from spikekal.hw.core.multiplier import EXTRA_CYCLES as MULTIPLY_EXTRA
 from spikekal.hw.core.layouts import Unit
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import INSTRUCTIONS, REGISTERS as R
@@ -303,6 +304,28 @@ def test_divide_occupies_execute_for_34_cycles_and_result_forwards():
     assert records[div].cycle - records[div - 1].cycle == 1 + EXTRA_CYCLES
     assert records[div + 1].cycle - records[div].cycle == 1
     assert records[div + 1].rd_wdata == 15
+
+
+def test_multiply_occupies_execute_for_2_cycles_and_result_forwards():
+    """Each of the four multiplies takes one extra cycle, back to back and with its result
+    used at once by the next instruction."""
+    result = run_asm("""
+        li a0, -3
+        li a1, 5
+        mul a2, a0, a1
+        mulh a3, a2, a1
+        mulhsu a4, a0, a1
+        mulhu a5, a0, a1
+        addi a6, a5, 1
+    """ + EXIT)
+    records = result.retired
+    first = next(i for i, r in enumerate(records) if r.insn >> 25 == 1)
+    assert MULTIPLY_EXTRA == 1     # the figure docs/core.md and the ISS timing model use
+    for k in range(first, first + 4):
+        assert records[k].cycle - records[k - 1].cycle == 1 + MULTIPLY_EXTRA
+    assert records[first + 4].cycle - records[first + 3].cycle == 1
+    assert [r.rd_wdata for r in records[first:first + 5]] == [
+        -15 & M32, -1 & M32, -1 & M32, 4, 5]
 
 
 def test_counters_follow_the_cycle_model():

@@ -10,6 +10,7 @@ import pytest
 
 from spikekal.errors import UserError
 from spikekal.hw.core.divider import EXTRA_CYCLES as DIVIDE_EXTRA
+from spikekal.hw.core.multiplier import EXTRA_CYCLES as MULTIPLY_EXTRA
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import run
@@ -207,5 +208,5 @@ def test_load_into_an_ecall_register_costs_the_same_on_both(register):
 
 
 def test_iss_default_timing_is_the_core_cycle_model():
-    assert DEFAULT_TIMING == TimingModel(branch_taken=1, jal=1, jalr=1, load_use=1, mul=0,
-                                         div=DIVIDE_EXTRA, nfu_issue=1)
+    assert DEFAULT_TIMING == TimingModel(branch_taken=1, jal=1, jalr=1, load_use=1,
+                                         mul=MULTIPLY_EXTRA, div=DIVIDE_EXTRA, nfu_issue=1)

@@ -31,7 +31,7 @@ class TimingModel:
     jal: int = 1
     jalr: int = 1
     load_use: int = 1
-    mul: int = 0
+    mul: int = 1
     div: int = 33
     nfu_issue: int = 1
 

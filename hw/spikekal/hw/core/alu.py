@@ -1,9 +1,9 @@
-"""Execute-stage arithmetic as expression builders: ALU, branch condition, multiplier.
+"""Execute-stage arithmetic as expression builders: ALU, branch condition.
 
 Functions, not components: they return expression trees that the execute stage
 embeds, so the whole stage is one combinational level for Amaranth's simulator.
 """
-from amaranth import Cat, Mux
+from amaranth import Mux
 
 from spikekal.hw.core.layouts import AluOp
 
@@ -37,11 +37,3 @@ def branch_taken(funct3, a, b):
     """Whether the B-type condition ``funct3`` holds (beq bne - - blt bge bltu bgeu)."""
     cond = select(funct3[1:], {0: a == b, 2: a.as_signed() < b.as_signed(), 3: a < b})
     return cond ^ funct3[0]
-
-
-def multiply(funct3, a, b):
-    """mul (low word), mulh (s*s), mulhsu (s*u), mulhu (u*u): one 33x33 signed product."""
-    a_ext = Cat(a, a[31] & (funct3[0] ^ funct3[1])).as_signed()
-    b_ext = Cat(b, b[31] & (funct3[:2] == 1)).as_signed()
-    product = a_ext * b_ext
-    return Mux(funct3[:2] == 0, product[:32], product[32:64])

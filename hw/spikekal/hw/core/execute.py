@@ -5,18 +5,22 @@ memory/writeback) and the register file's read data. The logic is three modules 
 expressions (``alu``, ``trap`` build the trees), each reading only the previous one's
 struct signal, because Amaranth's simulator re-runs a module whenever a signal it
 reads changes: one level per module, one run per cycle. It owns the register file
-(read in fetch, written by writeback), the divider, the cycle and instret counters,
-the NFU issue state and the unit-wait count, and it drives the data and NFU ports.
+(read in fetch, written by writeback), the divider, the multiplier, the cycle and
+instret counters, the NFU issue state and the unit-wait count, and it drives the data
+and NFU ports.
 """
+from dataclasses import dataclass
+
 from amaranth import Module, Mux, Signal
 from amaranth.lib import data, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from spikekal.hw.core.alu import alu, branch_taken, multiply, select
+from spikekal.hw.core.alu import alu, branch_taken, select
 from spikekal.hw.core.divider import Divider
 from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, DataBus, ExecuteOut, FetchOut,
                                       Forward, Halt, Unit)
+from spikekal.hw.core.multiplier import Multiplier
 from spikekal.hw.core.pma import MemoryMap
 from spikekal.hw.nfu.port import NFUPort
 from spikekal.hw.core.trap import decide_halt, why_illegal
@@ -88,19 +92,25 @@ class Execute(wiring.Component):
         m = Module()
         m.submodules.regs = self.regs
         m.submodules.divider = divider = Divider()
+        m.submodules.multiplier = multiplier = Multiplier()
         # Three combinational levels, each its own module reading only the previous
         # level's one struct signal, so that pysim runs each once per cycle:
         # operands (from registers), datapath (from operands), commit (from datapath).
         m.submodules.operands = ops = Module()
         m.submodules.datapath = dp = Module()
         m.submodules.commit = cm = Module()
-        o = Signal(Operands)
-        d = Signal(Datapath)
-        nfu = self.nfu
-        nfu_issued = Signal()        # the NFU accepted the instruction in execute
-        unit_wait = Signal(16)       # cycles it has waited on its unit so far (saturating)
+        units = _Units(divider, multiplier, Signal(name="nfu_issued"),
+                       Signal(16, name="unit_wait"))
+        o = self._operands(ops, units)
+        d = self._datapath(dp, o, units)
+        self._commit(cm, d, units)
+        self._state(m, d, units)
+        return m
 
-        # ---- level 1: operands with forwarding, hazards, counter and unit reads ------
+    def _operands(self, ops, units) -> Signal:
+        """Level 1: operands with forwarding, hazards, counter and unit reads."""
+        o = Signal(Operands)
+        nfu, divider, multiplier = self.nfu, units.divider, units.multiplier
         # fields are read through ``flat`` (one slice each, see spikekal.hw.flat)
         fx, fwd, late = flat(self.fx), flat(self.fwd), flat(self.late)
         dec = fx.dec
@@ -115,9 +125,10 @@ class Execute(wiring.Component):
         rs2_used = dec.rs2_used | dec.is_ecall
         hazard = fwd.is_load & fwd.rd_write & ((rs1_used & (fwd.rd == fx.rs1))
                                                | (rs2_used & (fwd.rd == fx.rs2)))
-        div_wait = (unit == Unit.DIV) & ~divider.done
-        nfu_wait = (unit == Unit.NFU) & ~(nfu_issued & nfu.result_valid)
-        stalls = fx.valid & (hazard | div_wait | nfu_wait)
+        unit_wait = (((unit == Unit.DIV) & ~divider.done)
+                     | ((unit == Unit.MUL) & ~multiplier.done)
+                     | ((unit == Unit.NFU) & ~(units.nfu_issued & nfu.result_valid)))
+        stalls = fx.valid & (hazard | unit_wait)
         counter = Mux(dec.csr_cycle, self.cycle, self.instret)
         old = Mux(dec.csr_high, counter[32:], counter[:32])
         ops.d.comb += [
@@ -128,12 +139,17 @@ class Execute(wiring.Component):
             o.stall.eq(stalls),
             o.fire.eq(fx.valid & ~stalls),
             o.side.eq(select(unit, {Unit.CSR: old, Unit.DIV: divider.result,
-                                    Unit.NFU: nfu.result})),
+                                    Unit.MUL: multiplier.result, Unit.NFU: nfu.result})),
             o.nfu_write.eq(nfu.result_write),
-            o.nfu_issued.eq(nfu_issued),
+            o.nfu_issued.eq(units.nfu_issued),
         ]
+        return o
 
-        # ---- level 2: datapath ----------------------------------------------------------
+    def _datapath(self, dp, o, units) -> Signal:
+        """Level 2: ALU, branch, addresses, CSR value, halts; the divider's and multiplier's
+        operands."""
+        d = Signal(Datapath)
+        divider, multiplier = units.divider, units.multiplier
         of = flat(o)
         x, rs1, rs2 = of.x, of.rs1, of.rs2
         dec, insn = x.dec, x.insn
@@ -148,6 +164,7 @@ class Execute(wiring.Component):
         csr_writes = (funct3[:2] == 1) | (insn[15:20] != 0)
         decide_halt(dp, self._map, x, rs1, rs2, addr, target, redirect, x.dec.csr_known,
                     csr_writes, d.halt, d.halt_value, d.trap)
+        starts = x.valid & ~of.load_use
         dp.d.comb += [
             d.o.eq(o),
             d.addr.eq(addr),
@@ -161,18 +178,25 @@ class Execute(wiring.Component):
             d.result.eq(select(unit, {
                 Unit.ALU: alu(dec.alu_op, a, b),
                 Unit.JUMP: (x.pc + 4)[:32],
-                Unit.MUL: multiply(funct3, rs1, rs2),
             }, of.side)),
             divider.dividend.eq(rs1),
             divider.divisor.eq(rs2),
             divider.is_signed.eq(~funct3[0]),
             divider.want_rem.eq(funct3[1]),
-            divider.start.eq(x.valid & (unit == Unit.DIV) & ~of.load_use & ~divider.busy
-                             & ~divider.done),
+            divider.start.eq(starts & (unit == Unit.DIV) & ~divider.busy & ~divider.done),
             divider.ack.eq(of.fire),
+            multiplier.a.eq(rs1),
+            multiplier.b.eq(rs2),
+            multiplier.funct3.eq(funct3),
+            multiplier.start.eq(starts & (unit == Unit.MUL) & ~multiplier.done),
+            multiplier.ack.eq(of.fire),
         ]
+        return d
 
-        # ---- level 3: commit decisions, the payload for memory/writeback -----------------
+    def _commit(self, cm, d, units) -> None:
+        """Level 3: commit decisions, the payload for memory/writeback, the data and NFU
+        ports."""
+        nfu = self.nfu
         d = flat(d)
         o = d.o
         x, rs1, rs2, fire = o.x, o.rs1, o.rs2, o.fire
@@ -190,9 +214,6 @@ class Execute(wiring.Component):
         mem_ok = (is_load | is_store) & ~trap
         is_nfu = x.valid & (unit == Unit.NFU)
         nfu_insn = Mux(is_nfu, insn, 0)
-        retiring = fire & ~trap
-        csr_write = fire & (unit == Unit.CSR) & d.csr_writes & ~trap
-        unit_waiting = o.stall & ~o.load_use      # on its own unit (divider, NFU), not a load
         out, dbus = self.out, self.dbus
         cm.d.comb += [
             # the NFU sees an instruction only while one is in execute (saves toggling)
@@ -229,10 +250,19 @@ class Execute(wiring.Component):
             out.illegal.eq(why_illegal(dec, dec.csr_known)),
             out.halt.eq(d.halt),
             out.halt_value.eq(d.halt_value),
-            out.unit_wait.eq(unit_wait),
+            out.unit_wait.eq(units.unit_wait),
         ]
 
-        # ---- state: NFU issue, unit wait, counters ----------------------------------------
+    def _state(self, m, d, units) -> None:
+        """The registers execute owns: NFU issue, unit wait, the counters."""
+        nfu, fire = self.nfu, self.fire
+        d = flat(d)
+        o = d.o
+        dec = o.x.dec
+        nfu_issued, unit_wait = units.nfu_issued, units.unit_wait
+        retiring = fire & ~d.trap
+        csr_write = fire & (dec.unit == Unit.CSR) & d.csr_writes & ~d.trap
+        unit_waiting = o.stall & ~o.load_use      # on its own unit (divider, multiplier, NFU)
         with m.If(nfu.valid & nfu.ready):
             m.d.sync += nfu_issued.eq(1)
         with m.Elif(fire):
@@ -252,4 +282,13 @@ class Execute(wiring.Component):
                                        instret[32:] << 32 | new))
         with m.Elif(retiring):
             m.d.sync += instret.eq(instret + 1)
-        return m
+
+
+@dataclass
+class _Units:
+    """The execute stage's multi-cycle units and the state of their waits."""
+
+    divider: Divider
+    multiplier: Multiplier
+    nfu_issued: Signal       # the NFU accepted the instruction in execute
+    unit_wait: Signal        # cycles it has waited on its unit so far (saturating)
