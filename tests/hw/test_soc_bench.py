@@ -8,9 +8,10 @@ from spikekal.hw.pysim_bench import measure
 
 def loop_cycles(iterations: int) -> int:
     """The loop's cycles by docs/core.md's cycle model: li s0 and la s1 (3); per
-    iteration 8 instructions, + 1 for the load-use pair (lw t1; add t2, t1, ...) and + 1
-    for the taken bnez, except the last; li t5 (2) and the exit store (1)."""
-    return 3 + 10 * iterations - 1 + 3
+    iteration 8 instructions, + 1 for the load-use pair (lw t1; add t2, t1, ...), + 1
+    for the multiply and + 1 for the taken bnez, except the last; li t5 (2) and the exit
+    store (1)."""
+    return 3 + 11 * iterations - 1 + 3
 
 
 @pytest.mark.parametrize("traced", [False, True])
