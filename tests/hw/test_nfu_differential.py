@@ -11,13 +11,14 @@ from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
-DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES (1 and 8)
-SLOW_OPS = 10_000       # 20,000 per LANES, in CI (about 7 minutes for the eight)
-SOAK_OPS = 50_000       # 100,000 per LANES, beyond CI's budget: pytest -m soak
+CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts"}
+DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (shifts fixed) and 8
+SLOW_OPS = 10_000       # 25,000 per LANES with the fixed-shift unit's half, in CI
+SOAK_OPS = 50_000       # 125,000 per LANES, beyond CI's budget: pytest -m soak
 
 
-@pytest.mark.parametrize("lanes, which", [(1, 0), (8, 1)],   # every pair in the slow test below
-                         ids=["1-default-widths", "8-narrow-widths"])
+@pytest.mark.parametrize("lanes, which", [(1, 2), (8, 1)],   # every pair in the slow test below
+                         ids=["1-fixed-shifts", "8-narrow-widths"])
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes
@@ -27,10 +28,11 @@ def test_random_sequence_matches_golden(lanes, which):
 
 @pytest.mark.parametrize("total", [pytest.param(SLOW_OPS, id="slow", marks=pytest.mark.slow),
                                    pytest.param(SOAK_OPS, id="soak", marks=pytest.mark.soak)])
-@pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
+@pytest.mark.parametrize("which", list(CONFIGS), ids=list(CONFIGS.values()))
 @pytest.mark.parametrize("lanes", LANES)
 def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
+    total //= 2 if which == 2 else 1        # the fixed-shift unit shares its datapath's tests
     done = 0
     for chunk in range(total // 5000):      # the soak run goes on from the slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
@@ -38,7 +40,7 @@ def test_long_random_sequences_match_golden(lanes, which, total):
     assert done == total
 
 
-@pytest.mark.parametrize("which", [0, 1])
+@pytest.mark.parametrize("which", list(CONFIGS))
 def test_random_sequences_exercise_every_behaviour(which):
     """The generator is not vacuous: on the golden model its sequences fire neurons, move
     weights, saturate fields and raise every STATUS flag."""

@@ -174,12 +174,12 @@ def test_empty_and_full_masks_and_maximum_counts(lanes):
               (op("nfu.clear", 0, 40), None), (op("nfu.get.spk", 39, rd=1), 0),
               (op("nfu.elig", 0), None), (op("nfu.reward", 7 << 8, 5), None)]
     results = run_steps(config, steps)
-    assert cycles_of("nfu.prop", steps, results) == [2, 2 + 32 * groups]
-    assert cycles_of("nfu.tick", steps, results) == [2 + -(-32 // lanes)] * 2 + [
-        2 + -(-31 // lanes)]
-    assert cycles_of("nfu.clear", steps, results) == [1 + -(-40 // lanes)]
-    assert cycles_of("nfu.elig", steps, results) == [2 + 32 * groups]
-    assert cycles_of("nfu.reward", steps, results) == [2 + -(-32 // lanes)]
+    assert cycles_of("nfu.prop", steps, results) == [3, 3 + 32 * groups]
+    assert cycles_of("nfu.tick", steps, results) == [6 + -(-32 // lanes)] * 2 + [
+        6 + -(-31 // lanes)]
+    assert cycles_of("nfu.clear", steps, results) == [2 + -(-40 // lanes)]
+    assert cycles_of("nfu.elig", steps, results) == [5 + 32 * groups]
+    assert cycles_of("nfu.reward", steps, results) == [4 + -(-32 // lanes)]
 
 
 @pytest.mark.parametrize("lanes", LANES)
@@ -230,6 +230,6 @@ def test_out_of_range_operands_flag_and_clip(lanes):
               (clear, None), (cfgw("IN_SHIFT", 31), None), (status, 0),
               (cfgw("STATUS", 0), None), (status, 0)]
     results = run_steps(config, steps)
-    assert cycles_of("nfu.clear", steps, results) == [1 + -(-5 // lanes)]  # 5 neurons left
-    assert cycles_of("nfu.elig", steps, results) == [2 + 32 * -(-2 // lanes)]  # pre 32, post 2
-    assert cycles_of("nfu.reward", steps, results) == [2, 2]
+    assert cycles_of("nfu.clear", steps, results) == [2 + -(-5 // lanes)]  # 5 neurons left
+    assert cycles_of("nfu.elig", steps, results) == [5 + 32 * -(-2 // lanes)]  # pre 32, post 2
+    assert cycles_of("nfu.reward", steps, results) == [4, 4]

@@ -8,9 +8,9 @@ from spikekal.hw.nfu.linear import measured_tick_cycles, tick_cycles
 from spikekal.nfu.config import NFUConfig
 
 
-@pytest.mark.parametrize("lanes, base, per_spike", [(1, 68, 8), (2, 37, 4), (4, 22, 2), (8, 14, 1)])
+@pytest.mark.parametrize("lanes, base, per_spike", [(1, 76, 8), (2, 45, 4), (4, 30, 2), (8, 22, 1)])
 def test_model_is_the_documented_formula(lanes, base, per_spike):
-    # (2 + ceil(14/L)) + (2 + s * ceil(8/L)) + (2 + 6 * ceil(8/L))
+    # (6 + ceil(14/L)) + (3 + s * ceil(8/L)) + (5 + 6 * ceil(8/L))
     for spikes in range(7):
         assert tick_cycles(lanes, spikes) == base + per_spike * spikes
 

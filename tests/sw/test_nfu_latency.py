@@ -30,10 +30,10 @@ def test_table_formula_equals_function(row):
 
 
 @pytest.mark.parametrize("lanes, tick14, prop_3spikes_8post, elig_6x8, reward_6pre, clear_14", [
-    (1, 16, 26, 50, 8, 15),
-    (2, 9, 14, 26, 5, 8),
-    (4, 6, 8, 14, 4, 5),
-    (8, 4, 5, 8, 3, 3),
+    (1, 20, 27, 53, 10, 16),
+    (2, 13, 15, 29, 7, 9),
+    (4, 10, 9, 17, 6, 6),
+    (8, 8, 6, 11, 5, 4),
 ])
 def test_hand_values(lanes, tick14, prop_3spikes_8post, elig_6x8, reward_6pre, clear_14):
     assert latency.cycles("nfu.tick", lanes, n=14) == tick14
@@ -41,8 +41,9 @@ def test_hand_values(lanes, tick14, prop_3spikes_8post, elig_6x8, reward_6pre, c
     assert latency.cycles("nfu.elig", lanes, pre=6, post=8) == elig_6x8
     assert latency.cycles("nfu.reward", lanes, pre=6) == reward_6pre
     assert latency.cycles("nfu.clear", lanes, n=14) == clear_14
-    assert latency.cycles("nfu.prop", lanes, post=8, spikes=0) == 2      # empty mask
-    assert latency.cycles("nfu.get.v", lanes) == 2
+    assert latency.cycles("nfu.prop", lanes, post=8, spikes=0) == 3      # empty mask
+    assert latency.cycles("nfu.get.v", lanes) == 3
+    assert latency.cycles("nfu.cfgr", lanes) == 2
     assert latency.cycles("nfu.set.e", lanes) == 1
     assert latency.cycles("nfu.cfgw", lanes) == 1
 

@@ -23,7 +23,12 @@ from spikekal.nfu.registers import index_of, register_map
 CONFIGS = [NFUConfig(neurons=40, syn_rows=36, syn_cols=8, layers=3),
            NFUConfig(v_bits=12, i_bits=10, bias_bits=9, trace_bits=6, dec_bits=7, cnt_bits=3,
                      w_bits=5, e_bits=6, reward_bits=4, amp_bits=3, neurons=20, syn_rows=10,
-                     syn_cols=16, layers=2)]
+                     syn_cols=16, layers=2),
+           # the shifts and the reset fixed at elaboration, as a network would fix them
+           NFUConfig(neurons=40, syn_rows=36, syn_cols=8, layers=3,
+                     fixed=(("K_V", 3), ("K_I", 1), ("K_IV", 2), ("K_TR", 2), ("K_DEC", 4),
+                            ("K_E", 3), ("IN_SHIFT", 1), ("E_SHIFT", 5), ("LR_SHIFT", 4),
+                            ("RESET_MODE", 1)))]
 
 
 def _operand(rng, c):
@@ -85,7 +90,7 @@ def _program(seed, c, length):
     return out
 
 
-@pytest.mark.parametrize("config", CONFIGS, ids=["default-widths", "narrow-widths"])
+@pytest.mark.parametrize("config", CONFIGS, ids=["default-widths", "narrow-widths", "fixed"])
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_golden_equals_reference_for_every_lanes(config, seed):
     program = _program(seed, config, 250)

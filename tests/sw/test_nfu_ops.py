@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from spikekal.errors import UserError
 from spikekal.isa.encoding import encode
 from spikekal.isa.table import BY_NAME
 from spikekal.nfu.config import NFUConfig
@@ -50,12 +51,12 @@ def test_tick_hand_vector(ticker):
     # I' = leak(-7,1) = -3; V' = 5 + leak(-105,2)=-78 + rshr(-3,1)=-1 = -74
     assert neuron(ticker, 3) == [-74, -3, 0, 0, 0, 0, 0]
     assert neuron(ticker, 0) == before0 and neuron(ticker, 4) == before4
-    assert cycles == 2 + 3 and status(ticker) == 0
+    assert cycles == 6 + 3 and status(ticker) == 0
 
 
 def test_tick_execute_matches_method(ticker):
     instr = BY_NAME["nfu.tick"]
-    assert ticker.execute(instr, encode(instr, 10, 11, 12), 1, 3) == (0b010, 5)
+    assert ticker.execute(instr, encode(instr, 10, 11, 12), 1, 3) == (0b010, 9)
 
 
 def test_tick_saturates_both_bounds():
@@ -127,7 +128,7 @@ def test_tick_range_rules(base, count, n, flagged):
     nfu = NFU()
     nfu.configure(V_TH=VMIN)                      # every processed neuron fires
     mask, cycles = nfu.tick(base, count)
-    assert mask == (1 << n) - 1 and cycles == 2 + n
+    assert mask == (1 << n) - 1 and cycles == 6 + n
     assert bool(status(nfu) & STATUS_RANGE) == flagged
     assert int(nfu.state.neurons[SPK].sum()) == n
 
@@ -142,7 +143,7 @@ def layered():
     return nfu
 
 
-@pytest.mark.parametrize("lanes, cycles", [(1, 10), (2, 6), (4, 4), (8, 4)])
+@pytest.mark.parametrize("lanes, cycles", [(1, 11), (2, 7), (4, 5), (8, 5)])
 def test_prop_hand_vector(layered, lanes, cycles):
     nfu = NFU(NFUConfig(lanes=lanes))
     nfu.state = layered.state.copy()
@@ -153,7 +154,7 @@ def test_prop_hand_vector(layered, lanes, cycles):
 
 def test_prop_empty_mask(layered):
     before = layered.state.copy()
-    assert layered.prop(0, 0) == (None, 2)
+    assert layered.prop(0, 0) == (None, 3)
     assert layered.state == before
 
 
@@ -176,20 +177,20 @@ def test_prop_full_mask_and_maximum_counts():
     nfu.set_layer(1, 0, 32, 32, 16, 0)
     nfu.state.synapses[W, :32, :16] = np.arange(32 * 16).reshape(32, 16) - 200
     _, cycles = nfu.prop(1, 0xFFFF_FFFF)
-    assert cycles == 2 + 32 * 4
+    assert cycles == 3 + 32 * 4
     expected = (np.arange(32 * 16).reshape(32, 16) - 200).sum(axis=0)
     assert nfu.state.neurons[I, 32:48].tolist() == expected.tolist()
 
 
 def test_prop_bad_layer_and_clipped_layer(layered):
     before = layered.state.copy()
-    assert layered.prop(4, 0xFF) == (None, 2)
+    assert layered.prop(4, 0xFF) == (None, 3)
     assert status(layered) == STATUS_LAYER
     assert layered.state.neurons.tolist() == before.neurons.tolist()
     layered.cfg_write(0, 0xFF)
     layered.set_layer(0, 0, 3, 60, 8, 2)                     # post clipped to 64 - 60 = 4
     layered.state.synapses[W, 2, :8] = [2, 3, 4, 5, 6, 7, 8, 9]
-    assert layered.prop(0, 1) == (None, 2 + 4)
+    assert layered.prop(0, 1) == (None, 3 + 4)
     assert status(layered) == STATUS_RANGE
     assert layered.state.neurons[I, 60:64].tolist() == [2, 3, 4, 5]
 
@@ -205,7 +206,7 @@ def _elig_fixture(lanes=1):
     return nfu
 
 
-@pytest.mark.parametrize("lanes, cycles", [(1, 6), (2, 4), (4, 4), (8, 4)])
+@pytest.mark.parametrize("lanes, cycles", [(1, 9), (2, 7), (4, 7), (8, 7)])
 def test_elig_hand_vector(lanes, cycles):
     nfu = _elig_fixture(lanes)
     assert nfu.elig(0) == (None, cycles)
@@ -241,7 +242,7 @@ def rewarded(layered):
     return layered
 
 
-@pytest.mark.parametrize("lanes, cycles", [(1, 5), (2, 4), (4, 3), (8, 3)])
+@pytest.mark.parametrize("lanes, cycles", [(1, 7), (2, 6), (4, 5), (8, 5)])
 def test_reward_hand_vector(rewarded, lanes, cycles):
     nfu = NFU(NFUConfig(lanes=lanes))
     nfu.state = rewarded.state.copy()
@@ -271,10 +272,10 @@ def test_reward_bounds_and_reward_saturation(rewarded):
 
 def test_reward_out_of_range_post_and_layer(rewarded):
     before = rewarded.state.copy()
-    assert rewarded.reward(4 << 8, 100) == (None, 2)        # post count is 4
+    assert rewarded.reward(4 << 8, 100) == (None, 4)        # post count is 4
     assert status(rewarded) == STATUS_RANGE
     rewarded.cfg_write(0, 0xFF)
-    assert rewarded.reward(7 | 1 << 8, 100) == (None, 2)
+    assert rewarded.reward(7 | 1 << 8, 100) == (None, 4)
     assert status(rewarded) == STATUS_LAYER
     assert rewarded.state.synapses.tolist() == before.synapses.tolist()
 
@@ -307,10 +308,10 @@ def test_clear():
     nfu = NFU()
     nfu.configure(V_REST=7)
     nfu.state.neurons[:, 58:64] = 99
-    assert nfu.clear(59, 3) == (None, 1 + 3)
+    assert nfu.clear(59, 3) == (None, 2 + 3)
     assert neuron(nfu, 60) == [7, 0, 0, 0, 99, 0, 0]
     assert neuron(nfu, 58)[0] == 99 and neuron(nfu, 62)[0] == 99
-    assert nfu.clear(60, 10) == (None, 1 + 4)
+    assert nfu.clear(60, 10) == (None, 2 + 4)
     assert status(nfu) == STATUS_RANGE and neuron(nfu, 63) == [7, 0, 0, 0, 99, 0, 0]
 
 
@@ -318,15 +319,15 @@ def test_neuron_field_access_saturates_and_views_32_bits():
     nfu = NFU()
     set_v, get_v = BY_NAME["nfu.set.v"], BY_NAME["nfu.get.v"]
     assert nfu.execute(set_v, encode(set_v, 0, 1, 2), 3, 0xFFFF_FFFF) == (None, 1)
-    assert nfu.execute(get_v, encode(get_v, 5, 1), 3, 0) == (0xFFFF_FFFF, 2)
+    assert nfu.execute(get_v, encode(get_v, 5, 1), 3, 0) == (0xFFFF_FFFF, 3)
     nfu.execute(set_v, 0, 3, 0x7FFF_FFFF)
-    assert nfu.get_neuron(V, 3) == (VMAX, 2)
+    assert nfu.get_neuron(V, 3) == (VMAX, 3)
     nfu.set_neuron(TR, 3, 0xFFFF_FFFF)                      # unsigned field: 2^32 - 1 -> 65535
     nfu.set_neuron(SPK, 3, 5)
     nfu.set_neuron(CNT, 3, 77)
     assert neuron(nfu, 3)[2] == 65535 and neuron(nfu, 3)[5:] == [1, 77]
     assert status(nfu) == 0
-    assert nfu.get_neuron(V, 64) == (0, 2) and status(nfu) == STATUS_RANGE
+    assert nfu.get_neuron(V, 64) == (0, 3) and status(nfu) == STATUS_RANGE
 
 
 def test_synapse_field_access():
@@ -336,11 +337,11 @@ def test_synapse_field_access():
     assert nfu.state.synapses[W, 3, 5] == 32767
     nfu.set_synapse(E, 511, -40000)
     assert nfu.state.synapses[E, 63, 7] == -32768
-    assert nfu.execute(get_e, 0, 511, 0) == (0xFFFF_8000, 2)
+    assert nfu.execute(get_e, 0, 511, 0) == (0xFFFF_8000, 3)
     assert status(nfu) == 0
     before = nfu.state.copy()
     nfu.set_synapse(W, 512, 1)
-    assert nfu.get_synapse(W, 512) == (0, 2)
+    assert nfu.get_synapse(W, 512) == (0, 3)
     assert status(nfu) == STATUS_RANGE and nfu.state.synapses.tolist() == before.synapses.tolist()
 
 
@@ -349,10 +350,10 @@ def test_config_registers():
     cfgr, cfgw = BY_NAME["nfu.cfgr"], BY_NAME["nfu.cfgw"]
     v_th = index_of("V_TH")
     assert nfu.execute(cfgw, encode(cfgw, 0, 5, imm=v_th), 100, 0) == (None, 1)
-    assert nfu.execute(cfgr, encode(cfgr, 6, imm=v_th), 0, 0) == (100, 1)
+    assert nfu.execute(cfgr, encode(cfgr, 6, imm=v_th), 0, 0) == (100, 2)
     assert status(nfu) == 0
     nfu.cfg_write(index_of("V_REST"), 0xFFFF_FFFF)
-    assert nfu.cfg_read(index_of("V_REST")) == (0xFFFF_FFFF, 1) and status(nfu) == 0
+    assert nfu.cfg_read(index_of("V_REST")) == (0xFFFF_FFFF, 2) and status(nfu) == 0
     nfu.cfg_write(index_of("K_V"), 20)
     assert nfu.cfg_read(index_of("K_V"))[0] == 15 and status(nfu) == STATUS_CFG
     nfu.cfg_write(0, STATUS_CFG)
@@ -372,16 +373,16 @@ def test_config_status_and_bad_indices():
     nfu.cfg_write(0, 0xFFFF_FFFF)
     assert status(nfu) == 0
     cfgr = BY_NAME["nfu.cfgr"]
-    assert nfu.execute(cfgr, encode(cfgr, 1, imm=-1), 0, 0) == (0, 1)
+    assert nfu.execute(cfgr, encode(cfgr, 1, imm=-1), 0, 0) == (0, 2)
     assert status(nfu) == STATUS_CFG
     nfu.cfg_write(0, 0xFF)
     for index in (index_of("NEURONS"), 37, 64, 2047):       # read-only, reserved, layer 4, far
         nfu.cfg_write(index, 9)
         assert status(nfu) == STATUS_CFG
         nfu.cfg_write(0, 0xFF)
-    assert nfu.cfg_read(index_of("NEURONS")) == (64, 1)
-    assert nfu.cfg_read(index_of("LAYERS")) == (4, 1)
-    assert nfu.cfg_read(37) == (0, 1)
+    assert nfu.cfg_read(index_of("NEURONS")) == (64, 2)
+    assert nfu.cfg_read(index_of("LAYERS")) == (4, 2)
+    assert nfu.cfg_read(37) == (0, 2)
 
 
 def test_reset_values():
@@ -390,3 +391,38 @@ def test_reset_values():
     assert nfu.cfg_read(index_of("W_MIN"))[0] == (-512) & 0xFFFF_FFFF
     assert nfu.cfg_read(index_of("W_MAX"))[0] == 511
     assert not nfu.state.neurons.any() and not nfu.state.synapses.any()
+
+
+def test_fixed_register_reads_its_value_and_refuses_another():
+    """A register fixed at elaboration: reset to its value, a cfgw of the same value is a
+    plain write, of any other a clamped one (STATUS.CFG, the value stays); the host's
+    ``configure`` refuses another value outright."""
+    nfu = NFU(NFUConfig(fixed=(("K_V", 3), ("V_REST", -5))))
+    k_v, v_rest = index_of("K_V"), index_of("V_REST")
+    assert nfu.cfg_read(k_v) == (3, 2) and nfu.cfg_read(v_rest)[0] == (-5) & 0xFFFF_FFFF
+    nfu.cfg_write(k_v, 3)
+    nfu.cfg_write(v_rest, -5 & 0xFFFF_FFFF)
+    assert status(nfu) == 0
+    nfu.cfg_write(k_v, 4)
+    assert nfu.cfg_read(k_v)[0] == 3 and status(nfu) == STATUS_CFG
+    nfu.configure(K_V=3, V_REST=-5)
+    with pytest.raises(UserError, match="K_V is fixed at 3"):
+        nfu.configure(K_V=2)
+    assert nfu.cfg_read(k_v)[0] == 3
+
+
+def test_fixed_shifts_compute_as_written_ones():
+    """The same tick on a unit with its shifts fixed and on one that had them written."""
+    shifts = {"K_V": 2, "K_I": 1, "K_IV": 1, "K_TR": 2, "K_DEC": 3}
+    fixed = NFU(NFUConfig(fixed=tuple(shifts.items())))
+    written = NFU()
+    written.configure(**shifts)
+    for nfu in (fixed, written):
+        nfu.configure(V_TH=40, A_TR=9, A_DEC=5)
+        for n, (v, i, bias) in enumerate([(30, 20, 7), (-9, -3, 1), (39, 1, 0)]):
+            nfu.set_neuron(V, n, v)
+            nfu.set_neuron(I, n, i)
+            nfu.set_neuron(BIAS, n, bias)
+    for _ in range(4):
+        assert fixed.tick(0, 3) == written.tick(0, 3)
+    assert np.array_equal(fixed.state.neurons, written.state.neurons)

@@ -159,9 +159,9 @@ def test_lanes_change_cycles_not_results(capfd, tmp_path):
     s8, _, err8 = sim(capfd, "--raw", path, "--lanes", 8)
     assert s1 == s8 == 0
     # 5 retired instructions of 1 cycle; nfu.tick of 32 neurons stalls for its latency
-    # 2 + ceil(32 / LANES) (docs/core.md): 5 + 34 with LANES 1, 5 + 6 with LANES 8
-    assert "after 5 instructions, 39 cycles" in err1
-    assert "after 5 instructions, 11 cycles" in err8
+    # 6 + ceil(32 / LANES) (docs/core.md): 5 + 38 with LANES 1, 5 + 10 with LANES 8
+    assert "after 5 instructions, 43 cycles" in err1
+    assert "after 5 instructions, 15 cycles" in err8
 
 
 @pytest.mark.parametrize("argv, message", [

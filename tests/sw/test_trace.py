@@ -45,8 +45,8 @@ def test_nfu_instructions_carry_their_latency():
     b.op("nfu.inject", rs1="zero", rs2="s1").exit("zero")
     rows, _, _ = traced(b, nfu=NFU())
     lines = [format_row(r) for r in rows]
-    assert lines[2] == "core   0: 3 0x80000008 (0x0090090b) x18 0x00000000 nfu 10"
-    assert lines[3] == "core   0: 3 0x8000000c (0x000002ab) x5  0x00000000 nfu 2"
+    assert lines[2] == "core   0: 3 0x80000008 (0x0090090b) x18 0x00000000 nfu 14"
+    assert lines[3] == "core   0: 3 0x8000000c (0x000002ab) x5  0x00000000 nfu 3"
     assert lines[4] == "core   0: 3 0x80000010 (0x0890000b) nfu 1"
 
 

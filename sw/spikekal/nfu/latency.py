@@ -16,27 +16,27 @@ def ceil_div(a: int, b: int) -> int:
 
 
 def tick(lanes: int, n: int) -> int:
-    return 2 + ceil_div(n, lanes)
+    return 6 + ceil_div(n, lanes)
 
 
 def prop(lanes: int, post: int, spikes: int) -> int:
-    return 2 + spikes * ceil_div(post, lanes)
+    return 3 + spikes * ceil_div(post, lanes)
 
 
 def elig(lanes: int, pre: int, post: int) -> int:
-    return 2 + pre * ceil_div(post, lanes)
+    return 5 + pre * ceil_div(post, lanes)
 
 
 def reward(lanes: int, pre: int) -> int:
-    return 2 + ceil_div(pre, lanes)
+    return 4 + ceil_div(pre, lanes)
 
 
 def clear(lanes: int, n: int) -> int:
-    return 1 + ceil_div(n, lanes)
+    return 2 + ceil_div(n, lanes)
 
 
 # the operations (``table.NFU_OPS``) of fixed latency
-SINGLE = {"get_n": 2, "set_n": 1, "get_s": 2, "set_s": 1, "inject": 1, "cfgr": 1, "cfgw": 1}
+SINGLE = {"get_n": 3, "set_n": 1, "get_s": 3, "set_s": 1, "inject": 1, "cfgr": 2, "cfgw": 1}
 
 
 def cycles(name: str, lanes: int, n: int = 0, pre: int = 0, post: int = 0,

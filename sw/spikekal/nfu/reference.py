@@ -114,7 +114,7 @@ class Reference:
             self.n["cnt"][j] = self.sat("cnt", self.n["cnt"][j] + spike)
             self.n["spk"][j] = int(spike)
             mask |= spike << k
-        return mask, 2 + ceil_div(n, self.c.lanes)
+        return mask, 6 + ceil_div(n, self.c.lanes)
 
     def prop(self, layer: int, mask: int):
         """Each post neuron's I += the weights of the pre neurons set in ``mask``, summed
@@ -124,7 +124,7 @@ class Reference:
         for j in range(post):
             total = self.n["i"][qb + j] + sum(self.s["w"][wb + i][j] for i in bits)
             self.n["i"][qb + j] = self.sat("i", total)
-        return None, 2 + len(bits) * ceil_div(post, self.c.lanes)
+        return None, 3 + len(bits) * ceil_div(post, self.c.lanes)
 
     def elig(self, layer: int):
         """Each synapse's e leaks, gains the potentiation term when its post neuron spiked
@@ -139,7 +139,7 @@ class Reference:
                 if self.n["spk"][pb + i]:
                     e -= rshr(self.r("A_MINUS") * self.n["tr"][qb + j], es)
                 self.s["e"][wb + i][j] = self.sat("e", e)
-        return None, 2 + pre * ceil_div(post, self.c.lanes)
+        return None, 5 + pre * ceil_div(post, self.c.lanes)
 
     def reward(self, target: int, value: int):
         """On post neuron j = target >> 8 of layer target & 0xFF: w += (R * e) >> LR_SHIFT
@@ -157,7 +157,7 @@ class Reference:
         for i in range(pre):
             w = self.s["w"][wb + i][j] + rshr(rw * self.s["e"][wb + i][j], self.r("LR_SHIFT"))
             self.s["w"][wb + i][j] = min(max(w, self.r("W_MIN")), self.r("W_MAX"))
-        return None, 2 + ceil_div(pre, self.c.lanes)
+        return None, 4 + ceil_div(pre, self.c.lanes)
 
     def inject(self, neuron: int, value: int):
         """The neuron's injected current = value >> IN_SHIFT (rounded), saturated."""
@@ -174,14 +174,14 @@ class Reference:
             for f in ("i", "tr", "dec", "spk", "cnt"):
                 self.n[f][j] = 0
             self.n["v"][j] = self.r("V_REST")
-        return None, 1 + ceil_div(n, self.c.lanes)
+        return None, 2 + ceil_div(n, self.c.lanes)
 
     def cfg_read(self, index: int):
         """Register ``index``; 0 and CFG if there is none."""
         if index not in self.regs:
             self.status |= STATUS_CFG
-            return 0, 1
-        return (self.status if index == index_of("STATUS") else self.cfg[index]) & M32, 1
+            return 0, 2
+        return (self.status if index == index_of("STATUS") else self.cfg[index]) & M32, 2
 
     def cfg_write(self, index: int, value: int):
         """Register ``index`` = value clamped to its range (CFG if clamped, read-only or
@@ -203,11 +203,11 @@ class Reference:
         neuron = f in NEURON_FIELDS
         if index >= (self.c.neurons if neuron else self.c.synapses):
             self.status |= STATUS_RANGE
-            return (0, 2) if kind == "get" else (None, 1)
+            return (0, 3) if kind == "get" else (None, 1)
         cols = self.c.syn_cols
         seq, idx = (self.n[f], index) if neuron else (self.s[f][index // cols], index % cols)
         if kind == "get":
-            return seq[idx] & M32, 2
+            return seq[idx] & M32, 3
         seq[idx] = self.sat(f, s32(value) if f in self.signed else value)
         return None, 1
 

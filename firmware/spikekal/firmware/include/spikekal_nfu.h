@@ -9,23 +9,23 @@
 #include <stdint.h>
 
 /* nfu.tick rd, rs1, rs2: advance neurons rs1 .. rs1+rs2-1 one tick; rd = their spike mask.
-   Latency in cycles: 2 + ceil(n/LANES). */
+   Latency in cycles: 6 + ceil(n/LANES). */
 #define NFU_TICK(rs1, rs2) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x0b, 0, 0, %0, %1, %2" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2))); \
     nfu_rd_; })
 
 /* nfu.prop rs1, rs2: add the weights of layer rs1's pre neurons set in mask rs2 to its post currents.
-   Latency in cycles: 2 + spikes*ceil(post/LANES). */
+   Latency in cycles: 3 + spikes*ceil(post/LANES). */
 #define NFU_PROP(rs1, rs2) \
     __asm__ volatile (".insn r 0x0b, 0, 1, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.elig rs1: decay layer rs1's eligibilities and add the STDP terms of the last tick.
-   Latency in cycles: 2 + pre*ceil(post/LANES). */
+   Latency in cycles: 5 + pre*ceil(post/LANES). */
 #define NFU_ELIG(rs1) \
     __asm__ volatile (".insn r 0x0b, 0, 2, x0, %0, x0" : : "r"((uint32_t)(rs1)))
 
 /* nfu.reward rs1, rs2: w += (R * e) >> lr on post neuron rs1[31:8] of layer rs1[7:0], R = rs2.
-   Latency in cycles: 2 + ceil(pre/LANES). */
+   Latency in cycles: 4 + ceil(pre/LANES). */
 #define NFU_REWARD(rs1, rs2) \
     __asm__ volatile (".insn r 0x0b, 0, 3, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
@@ -35,12 +35,12 @@
     __asm__ volatile (".insn r 0x0b, 0, 4, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.clear rs1, rs2: neurons rs1 .. rs1+rs2-1: V = V_REST, I, traces, spike flag and count = 0.
-   Latency in cycles: 1 + ceil(n/LANES). */
+   Latency in cycles: 2 + ceil(n/LANES). */
 #define NFU_CLEAR(rs1, rs2) \
     __asm__ volatile (".insn r 0x0b, 0, 5, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.v rd, rs1: rd = membrane potential V of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_V(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 0, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -51,7 +51,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 0, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.i rd, rs1: rd = synaptic current I of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_I(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 1, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -62,7 +62,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 1, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.tr rd, rs1: rd = STDP trace of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_TR(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 2, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -73,7 +73,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 2, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.dec rd, rs1: rd = decoder trace of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_DEC(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 3, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -84,7 +84,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 3, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.bias rd, rs1: rd = injected (direct) current of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_BIAS(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 4, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -95,7 +95,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 4, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.spk rd, rs1: rd = spike flag of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_SPK(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 5, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -106,7 +106,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 5, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.cnt rd, rs1: rd = spike count of neuron rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_CNT(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 0, 6, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -117,7 +117,7 @@
     __asm__ volatile (".insn r 0x2b, 1, 6, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.w rd, rs1: rd = weight of synapse rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_W(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 2, 0, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -128,7 +128,7 @@
     __asm__ volatile (".insn r 0x2b, 3, 0, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.get.e rd, rs1: rd = eligibility of synapse rs1.
-   Latency in cycles: 2. */
+   Latency in cycles: 3. */
 #define NFU_GET_E(rs1) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn r 0x2b, 2, 1, %0, %1, x0" : "=r"(nfu_rd_) : "r"((uint32_t)(rs1))); \
     nfu_rd_; })
@@ -139,7 +139,7 @@
     __asm__ volatile (".insn r 0x2b, 3, 1, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 
 /* nfu.cfgr rd, imm: rd = configuration register imm.
-   Latency in cycles: 1. */
+   Latency in cycles: 2. */
 #define NFU_CFGR(imm) __extension__({ uint32_t nfu_rd_; \
     __asm__ volatile (".insn i 0x2b, 4, %0, x0, %1" : "=r"(nfu_rd_) : "i"(imm)); \
     nfu_rd_; })

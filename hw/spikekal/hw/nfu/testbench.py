@@ -71,6 +71,7 @@ class Bench:
         self.registers = register_map(dut.config)
         self._memories = [*dut.neuron_mem, *dut.syn_mem]
         self._enables = None            # write enables, one bit per memory, once elaborated
+        self._collision = None          # a read meets a write to its address, in any memory
         self._dirty = (1 << len(self._memories)) - 1
         self._cells: list[list[tuple]] | None = None
         c = self.config
@@ -79,12 +80,19 @@ class Bench:
 
     async def _tick(self, ctx):
         self._dirty |= ctx.get(self._enables)
+        if ctx.get(self._collision):
+            raise Divergence("a memory read meets a write to its address in the same cycle: "
+                             "the FPGA flows leave that read undefined (NO_COLLISION)")
         await ctx.tick()
 
     async def execute(self, ctx, operation: Operation):
         """Issue one instruction and wait for its result: (rd value or None, latency, tag)."""
         if self._enables is None:
             self._enables = Cat(*[mem.write_ports[0].en.any() for mem in self._memories])
+            memories = [*self.dut.neuron_mem, *self.dut.pre_mem, *self.dut.syn_mem]
+            self._collision = Cat(*[
+                mem.read_ports[0].en & mem.write_ports[0].en.any()
+                & (mem.read_ports[0].addr == mem.write_ports[0].addr) for mem in memories]).any()
         p = self.dut.port
         ctx.set(p.valid, 1)
         ctx.set(p.insn, operation.word)
@@ -404,14 +412,22 @@ def _index(name: str) -> int:
     return index_of(name)
 
 
+# Shifts fixed at elaboration as a network fixes them (the gateware's shifts by constants)
+FIXED_SHIFTS = (("K_V", 3), ("K_I", 2), ("K_IV", 1), ("K_TR", 2), ("K_DEC", 4), ("K_E", 3),
+                ("IN_SHIFT", 1), ("E_SHIFT", 5), ("LR_SHIFT", 4))
+
+
 # Configurations the differential suites run: a small unit at the default widths (sizes
-# not multiples of LANES, pre counts past 32), and one with narrow fields that saturate.
+# not multiples of LANES, pre counts past 32), one with narrow fields that saturate, and
+# the first with its shifts fixed at elaboration.
 def suite_configs(lanes: int) -> list[NFUConfig]:
     """The NFU configurations of the differential suites for one LANES setting."""
     return [NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes),
             NFUConfig(neurons=21, syn_rows=10, syn_cols=16, layers=2, lanes=lanes, v_bits=10,
                       i_bits=9, bias_bits=8, trace_bits=5, dec_bits=4, cnt_bits=3, w_bits=6,
-                      e_bits=5, reward_bits=4, amp_bits=3)]
+                      e_bits=5, reward_bits=4, amp_bits=3),
+            NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes,
+                      fixed=FIXED_SHIFTS)]
 
 
 def main(argv=None) -> int:

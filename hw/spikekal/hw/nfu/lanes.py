@@ -1,0 +1,256 @@
+"""The NFU's per-lane datapaths, pipelined: the LIF tick, the propagation sum, the STDP
+eligibility update and the reward update (docs/hardware.md, "Pipeline").
+
+A step's memory data arrive in stage 1 (the cycle after its reads were issued); each
+stage is at most one carry chain (after a shift, a rotation between banks or a DSP
+multiply) and ends in registers; the last stage of an operation (``WRITE_STAGE``)
+computes the values its memory write takes. Each builder returns a record of the
+values later logic needs; the registers of one datapath in one lane are the fields of
+one struct signal (``Registers``: pysim updates one signal per clock edge, not one per
+register), loaded only while the unit runs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from amaranth import Array, Const, Module, Mux, Shape, Signal, Value, signed, unsigned
+from amaranth.lib import data
+
+from spikekal.hw.nfu.arith import leak, leak_borrow, minus, round_bit, saturate
+from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, I, NFUConfig, V
+
+# the stage in which each operation writes its results (stage 1: its data arrive)
+WRITE_STAGE = {"tick": 5, "prop": 2, "elig": 4, "reward": 3}
+STAGES = max(WRITE_STAGE.values())
+
+
+def wire(module, expr, name):
+    """A signal driven (comb, in ``module``) by ``expr``: the lane datapaths live in their own
+    small modules so that pysim re-evaluates each only when its own inputs change."""
+    sig = Signal(Value.cast(expr).shape(), name=name)
+    module.d.comb += sig.eq(expr)
+    return sig
+
+
+def fit(expr, shape):
+    """``expr`` truncated to ``shape``, for a value known to lie in its range (a leak never
+    grows a magnitude, a value between two in-range values is in range)."""
+    shape = Shape.cast(shape)
+    bits = Value.cast(expr)[:shape.width]
+    return bits.as_signed() if shape.signed else bits
+
+
+class Registers:
+    """Pipeline registers that are fields of one struct signal ``name``.
+
+    ``add(name, expr)`` returns the register's output (a wire driven from its field);
+    ``build(m, comb, enable)`` makes the signal, loads every field from its expression
+    when ``enable`` (in ``m``'s sync domain) and drives the outputs in ``comb``."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.fields: dict[str, tuple[Signal, Value]] = {}
+
+    def add(self, name: str, expr) -> Signal:
+        out = Signal(Value.cast(expr).shape(), name=f"{self.name}_{name}")
+        self.fields[name] = (out, Value.cast(expr))
+        return out
+
+    def build(self, m: Module, comb: Module, enable) -> Signal:
+        layout = data.StructLayout({n: out.shape() for n, (out, _) in self.fields.items()})
+        reg = Signal(layout, name=self.name)
+        comb.d.comb += [out.eq(reg[n]) for n, (out, _) in self.fields.items()]
+        with m.If(enable):
+            m.d.sync += [reg[n].eq(expr) for n, (_, expr) in self.fields.items()]
+        return reg
+
+
+@dataclass
+class Config:
+    """The configuration registers a datapath reads: a signal, or an ``int`` for a register
+    fixed at elaboration; ``derived`` are registered functions of them (``derived``)."""
+
+    values: dict
+    derived: dict = field(default_factory=dict)
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+
+def derived(m: Module, c: NFUConfig, cfg: Config, enable) -> dict:
+    """Functions of the configuration registers the datapaths need, registered (loaded when
+    ``enable``, in SETUP: a configuration write takes effect from the next operation,
+    whose SETUP loads them): the reset step V_TH - V_RESET, the clipped results of a
+    subtracting reset from V's bounds, whether V_TH is V's minimum, whether W_MIN > W_MAX."""
+    v_lo, v_hi = c.signed_range(c.v_bits)
+    v_shape = signed(c.v_bits)
+    step = cfg["V_TH"] - cfg["V_RESET"]
+    values = {"step": step, "clip_hi": saturate(v_hi - step, v_shape),
+              "clip_lo": saturate(v_lo - step, v_shape), "th_is_lo": cfg["V_TH"] == v_lo,
+              "w_inverted": cfg["W_MIN"] > cfg["W_MAX"]}
+    out = {}
+    for name, expr in values.items():
+        expr = Value.cast(expr)
+        if isinstance(expr, Const):
+            out[name] = expr
+            continue
+        out[name] = reg = Signal(expr.shape(), name=f"cfg_{name}")
+        with m.If(enable):
+            m.d.sync += reg.eq(expr)
+    return out
+
+
+def pick(values, b, rot, lanes):
+    """values[(b + rot) % L]: the value, among per-bank values, that bank b needs."""
+    if lanes == 1:
+        return values[0]
+    return Array(values)[(b + rot)[:(lanes - 1).bit_length()]]
+
+
+# ---- tick ----------------------------------------------------------------------------------
+
+@dataclass
+class TickLane:
+    """One lane's tick: the fields it writes (stage 5) and its spike (stage 4)."""
+
+    fields: dict
+    fired: Value
+
+
+def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
+              c: NFUConfig) -> TickLane:
+    """The LIF tick of the neuron row ``row`` (fields by index, from bank b's memory):
+
+    stage 1: V - V_REST, the leaks of I, tr and dec, cnt + 1 (saturating);
+    stage 2: V_REST + leak(V - V_REST) as V - ((V - V_REST) >> K_V) - borrow, I' + bias,
+             tr and dec plus their spike increments (saturating);
+    stage 3: the membrane sum u = that + rshr(I' + bias, K_IV);
+    stage 4: u >= V_TH, u < V_min, u > V_max, u - (V_TH - V_RESET); the spike; the
+             traces and count to write;
+    stage 5: V (kept, reset to V_RESET, or reduced by subtraction and clipped).
+    """
+    shapes = [Shape.cast(s) for s in (signed(c.v_bits), signed(c.i_bits),
+                                      unsigned(c.trace_bits), unsigned(c.dec_bits))]
+    v_shape, i_shape, tr_shape, dec_shape = shapes
+    v_lo, v_hi = c.signed_range(c.v_bits)
+    cnt_shape = unsigned(c.cnt_bits)
+    d = cfg.derived
+
+    def w(expr, name):
+        return wire(comb, expr, f"tick{b}_{name}")
+
+    v, cur, tr, dc, bias, cnt = (row[f] for f in (V, I, TR, DEC, BIAS, CNT))
+    s1 = {n: regs.add(f"s1_{n}", e) for n, e in {
+        "v": v, "vd": w(v - cfg["V_REST"], "vd"),
+        "i": w(fit(leak(cur, cfg["K_I"]), i_shape), "i1"),
+        "tr": w(fit(leak(tr, cfg["K_TR"]), tr_shape), "tr1"),
+        "dec": w(fit(leak(dc, cfg["K_DEC"]), dec_shape), "dec1"),
+        "cnt": cnt, "cnt1": w(Mux(cnt.all(), cnt, fit(cnt + 1, cnt_shape)), "cnt1"),
+        "bias": bias}.items()}
+    vd = s1["vd"]
+    s2 = {n: regs.add(f"s2_{n}", e) for n, e in {
+        "t": w(fit(minus(s1["v"], vd >> cfg["K_V"], leak_borrow(vd, cfg["K_V"])), v_shape),
+               "t"),
+        "sum": w(s1["i"] + s1["bias"], "sum"),
+        "tr_up": w(saturate(s1["tr"] + cfg["A_TR"], tr_shape), "tr_up"),
+        "dec_up": w(saturate(s1["dec"] + cfg["A_DEC"], dec_shape), "dec_up"),
+        "i": s1["i"], "tr": s1["tr"], "dec": s1["dec"], "cnt": s1["cnt"],
+        "cnt1": s1["cnt1"]}.items()}
+    total = s2["sum"]
+    s3 = {n: regs.add(f"s3_{n}", e) for n, e in {
+        "u": w(s2["t"] + (total >> cfg["K_IV"]) + round_bit(total, cfg["K_IV"]), "u"),
+        **{k: s2[k] for k in ("tr_up", "dec_up", "i", "tr", "dec", "cnt", "cnt1")}}.items()}
+    u = s3["u"]
+    lt = w(u < v_lo, "below")
+    fired = w((u >= cfg["V_TH"]) | (lt & d["th_is_lo"]), "fired")
+    s4 = {n: regs.add(f"s4_{n}", e) for n, e in {
+        "fired": fired, "below": lt, "above": w(u > v_hi, "above"), "u": u,
+        "sub": w(u - d["step"], "sub"), "i": s3["i"],
+        "tr": w(Mux(fired, s3["tr_up"], s3["tr"]), "tr_out"),
+        "dec": w(Mux(fired, s3["dec_up"], s3["dec"]), "dec_out"),
+        "cnt": w(Mux(fired, s3["cnt1"], s3["cnt"]), "cnt_out")}.items()}
+    kept = Mux(s4["below"], v_lo, fit(s4["u"], v_shape))
+    clipped = Mux(s4["above"], d["clip_hi"],
+                  Mux(s4["below"], d["clip_lo"], saturate(s4["sub"], v_shape)))
+    reset = Mux(cfg["RESET_MODE"], clipped, cfg["V_RESET"])
+    fields = {V: w(Mux(s4["fired"], reset, kept), "v_out"), I: s4["i"], TR: s4["tr"],
+              DEC: s4["dec"], SPK: s4["fired"], CNT: s4["cnt"]}
+    return TickLane(fields, fired)
+
+
+# ---- prop ----------------------------------------------------------------------------------
+
+def prop_lane(comb: Module, acc: Signal, current, weight, first, b: int, c: NFUConfig):
+    """The propagation sum of one post neuron: stage 1 adds the step's weight to its current
+    (the group's first spike) or to the running sum; stage 2 saturates the sum to I (what
+    the group's last spike writes). Returns (the next sum, the value to write)."""
+    total = wire(comb, fit(Mux(first, current, acc) + weight, acc.shape()), f"sum{b}")
+    return total, wire(comb, saturate(acc, signed(c.i_bits)), f"i_new{b}")
+
+
+def prop_accumulator(c: NFUConfig, b: int) -> Signal:
+    """A lane's running sum: wide enough for I plus 32 weights (``max(i, w + 6) + 2`` bits)."""
+    return Signal(signed(max(c.i_bits, c.w_bits + 6) + 2), name=f"acc{b}")
+
+
+# ---- elig ----------------------------------------------------------------------------------
+
+@dataclass
+class EligShared:
+    """The pre neuron's terms, the same for every lane: A_PLUS * tr_pre (stage 1 register)
+    and its spike flag in stages 1 and 2."""
+
+    potentiation: Signal
+    spike_s1: Signal
+    spike_s2: Signal
+
+
+def elig_shared(regs: Registers, comb: Module, tr_pre, spk_pre, cfg: Config) -> EligShared:
+    pot = regs.add("pot", wire(comb, cfg["A_PLUS"] * tr_pre, "pot"))
+    spike1 = regs.add("spk_pre1", spk_pre)
+    spike2 = regs.add("spk_pre2", spike1)
+    return EligShared(pot, spike1, spike2)
+
+
+def elig_lane(regs: Registers, comb: Module, e_old, tr_post, spk_post, shared: EligShared,
+              b: int, cfg: Config, c: NFUConfig) -> Value:
+    """The STDP update of one synapse, sat(leak(e, K_E) + spk_post rshr(A_PLUS tr_pre,
+    E_SHIFT) - spk_pre rshr(A_MINUS tr_post, E_SHIFT)): stage 1 the leak and the
+    depression product; stage 2 adds the potentiation, stage 3 subtracts the depression
+    (each term's rounding bit a carry), stage 4 saturates. Returns the value to write."""
+    es = cfg["E_SHIFT"]
+
+    def w(expr, name):
+        return wire(comb, expr, f"elig{b}_{name}")
+
+    e1 = regs.add("e", w(fit(leak(e_old, cfg["K_E"]), signed(c.e_bits)), "e1"))
+    dep = regs.add("dep", w(cfg["A_MINUS"] * tr_post, "dep"))
+    post1 = regs.add("spk_post", spk_post)
+    pot = shared.potentiation
+    x = regs.add("x", w(e1 + Mux(post1, pot >> es, 0) + (post1 & round_bit(pot, es)), "x"))
+    dep2 = regs.add("dep2", dep)
+    pre2 = shared.spike_s2
+    y = regs.add("y", w(minus(x, Mux(pre2, dep2 >> es, 0), pre2 & round_bit(dep2, es)), "y"))
+    return w(saturate(y, signed(c.e_bits)), "e_new")
+
+
+# ---- reward --------------------------------------------------------------------------------
+
+def reward_lane(regs: Registers, comb: Module, w_old, e_old, reward, b: int, cfg: Config,
+                c: NFUConfig) -> Value:
+    """w = min(max(w + rshr(R e, LR_SHIFT), W_MIN), W_MAX): stage 1 the product R e,
+    stage 2 the rounded sum (saturated to one bit beyond w, which keeps the clamp's
+    result), stage 3 the clamp. Returns the value to write."""
+    lr = cfg["LR_SHIFT"]
+
+    def w(expr, name):
+        return wire(comb, expr, f"reward{b}_{name}")
+
+    product = regs.add("product", w(reward * e_old, "product"))
+    weight = regs.add("w", w_old)
+    total = regs.add("t", w(saturate(weight + (product >> lr) + round_bit(product, lr),
+                                     signed(c.w_bits + 1)), "t"))
+    w_min, w_max = cfg["W_MIN"], cfg["W_MAX"]
+    high = (total > w_max) | cfg.derived["w_inverted"]
+    return w(Mux(high, w_max, Mux(total < w_min, w_min, fit(total, signed(c.w_bits)))),
+             "w_new")
