@@ -11,14 +11,14 @@ from spikekal.nfu.golden import NFU as GoldenNFU
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
-CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts"}
-DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (shifts fixed) and 8
-SLOW_OPS = 10_000       # 25,000 per LANES with the fixed-shift unit's half, in CI
-SOAK_OPS = 50_000       # 125,000 per LANES, beyond CI's budget: pytest -m soak
+CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts", 3: "spikekal"}
+DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (Spike-Kal's unit) and 8
+SLOW_OPS = 10_000       # 30,000 per LANES with the fixed units' halves, in CI
+SOAK_OPS = 50_000       # 150,000 per LANES, beyond CI's budget: pytest -m soak
 
 
-@pytest.mark.parametrize("lanes, which", [(1, 2), (8, 1)],   # every pair in the slow test below
-                         ids=["1-fixed-shifts", "8-narrow-widths"])
+@pytest.mark.parametrize("lanes, which", [(1, 3), (8, 1)],   # every pair in the slow test below
+                         ids=["1-spikekal", "8-narrow-widths"])
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes
@@ -32,7 +32,7 @@ def test_random_sequence_matches_golden(lanes, which):
 @pytest.mark.parametrize("lanes", LANES)
 def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
-    total //= 2 if which == 2 else 1        # the fixed-shift unit shares its datapath's tests
+    total //= 2 if which >= 2 else 1        # the fixed units share their datapaths' tests
     done = 0
     for chunk in range(total // 5000):      # the soak run goes on from the slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
@@ -65,8 +65,11 @@ def test_random_sequences_exercise_every_behaviour(which):
         w, e = golden.state.synapses
         seen["w at a bound"] += int(((w == lo_w) | (w == hi_w)).any())
         seen["e at a bound"] += int(((e == lo_e) | (e == hi_e)).any())
-    for what in ("spiking tick", "nfu.prop", "nfu.elig", "nfu.reward", "RANGE", "CFG", "LAYER",
-                 "w at a bound", "e at a bound"):
+    expected = ["spiking tick", "nfu.prop", "nfu.elig", "nfu.reward", "RANGE", "CFG", "LAYER",
+                "w at a bound"]
+    if which != 3:          # Spike-Kal's STDP terms are small against its 16-bit e
+        expected.append("e at a bound")
+    for what in expected:
         assert seen[what] >= 5, (what, seen)
 
 

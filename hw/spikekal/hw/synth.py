@@ -36,7 +36,7 @@ HELP = ("place and route the NFU, the core or the SoC (fmax, critical path, LUTs
 
 TARGETS = ("ice40", "xilinx")       # the cell-count families
 LANES_CHOICES = (1, 2, 4, 8)
-NFU_KINDS = ("spikekal", "general")
+NFU_KINDS = ("spikekal", "shifts", "general")
 SEEDS_MAX = 20
 # the SoC's RAM when --ram-size is not given: what fits the part's block RAM beside the NFU
 SOC_RAM = {"ecp5": 64 * 1024, "ice40": 4 * 1024}
@@ -120,8 +120,9 @@ def synthesize(rtlil: str, target: str, top: str = "top", share: bool = False) -
 
 
 def nfu_config(lanes: int, kind: str = "spikekal"):
-    """The NFU at ``lanes``: the one Spike-Kal runs on (its network's shifts fixed at
-    elaboration, ``kernels.network_nfu``) or the general unit (every register writable)."""
+    """The NFU at ``lanes``: the one Spike-Kal runs on (the registers its network never
+    changes fixed at elaboration, ``kernels.network_nfu``), the same with only the shifts
+    fixed (``shifts``), or the general unit (every register writable)."""
     from dataclasses import replace
 
     from spikekal.nfu.config import NFUConfig
@@ -131,7 +132,8 @@ def nfu_config(lanes: int, kind: str = "spikekal"):
     from spikekal.config import NetworkConfig
     from spikekal.fixedpoint.kernels import network_nfu
 
-    return network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes)
+    return network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes,
+                       fixed="shifts" if kind == "shifts" else "registers")
 
 
 def component(design: str, lanes: int | None = 1, kind: str = "spikekal",
@@ -184,8 +186,9 @@ def add_arguments(parser) -> None:
                         help=f"place-and-route seeds 1..N (1-{SEEDS_MAX}, default 3): the best "
                              "fmax is reported with the spread")
     parser.add_argument("--nfu", choices=NFU_KINDS, default="spikekal",
-                        help="spikekal: the unit Spike-Kal runs on, its network's shifts fixed "
-                             "at elaboration (default); general: every register writable")
+                        help="spikekal: the unit Spike-Kal runs on, the registers its network "
+                             "never changes fixed at elaboration (default); shifts: only its "
+                             "shifts fixed; general: every register writable")
     parser.add_argument("--ram-size", metavar="BYTES",
                         help="soc: the RAM (default 64K on ECP5, 4K on iCE40)")
     parser.add_argument("-o", "--output", metavar="FILE",

@@ -33,8 +33,7 @@ AMPLITUDE_BITS = 7           # A_PLUS = a_plus 2^7 (the NFU's amplitudes are 8 b
 ALPHA_RANGE = (-12, 8)       # read-out exponents an odd element can take
 
 
-# the NFU's shift registers, which the network sets once and never changes: the unit
-# Spike-Kal runs on has them fixed at elaboration (``network_nfu``)
+# the NFU's shift registers: a unit with only these fixed is ``network_nfu(..., "shifts")``
 NETWORK_SHIFTS = ("K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "IN_SHIFT", "E_SHIFT",
                   "LR_SHIFT")
 
@@ -55,13 +54,19 @@ def network_registers(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
         "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
 
 
-def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig()) -> NFUConfig:
-    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with the network's shifts fixed."""
+NETWORK_FIXED = ("registers", "shifts")
+
+
+def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig(),
+                fixed: str = "registers") -> NFUConfig:
+    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with the registers the network sets
+    once and never changes fixed at elaboration (``fixed="registers"``: every scalar
+    register of ``network_registers``; ``"shifts"``: its shifts only)."""
     from dataclasses import replace
 
     registers = network_registers(cfg, nfu)
-    return replace(nfu, lanes=lanes,
-                   fixed=tuple((name, registers[name]) for name in NETWORK_SHIFTS))
+    names = NETWORK_SHIFTS if fixed == "shifts" else tuple(registers)
+    return replace(nfu, lanes=lanes, fixed=tuple((name, registers[name]) for name in names))
 
 
 def quantities(cfg: NetworkConfig) -> dict[str, int]:

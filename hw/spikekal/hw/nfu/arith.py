@@ -46,8 +46,12 @@ def minus(a, b, borrow):
 
 
 def leak(x, k):
-    """x * (1 - 2^-k) truncated towards zero (k = 0 gives 0)."""
-    return minus(x, Value.cast(x) >> k, leak_borrow(x, k))
+    """x * (1 - 2^-k) truncated towards zero (k = 0 gives 0). For an unsigned x and a fixed
+    k that is ((x << k) - x) >> k: one subtraction, no borrow to fold in."""
+    x = Value.cast(x)
+    if _static(k) and not x.shape().signed:
+        return ((x << k) - x) >> k
+    return minus(x, x >> k, leak_borrow(x, k))
 
 
 def round_bit(x, k):
@@ -66,6 +70,17 @@ def rshr(x, k):
     return (Value.cast(x) >> k) + round_bit(x, k)
 
 
+def below(x, n: int):
+    """x < n for a constant n >= 1 (x unsigned): a zero test of the bits above n's and a
+    compare of the rest, not a carry chain over all of x."""
+    x = Value.cast(x)
+    width = (n - 1).bit_length()
+    if width >= len(x):
+        return x < n
+    high_zero = ~x[width:].any()
+    return high_zero if n == 1 << width else high_zero & (x[:width] < n)
+
+
 def min_max(x, lo, hi):
     """min(max(x, lo), hi): lo and hi may be constants or signals (hi wins if lo > hi)."""
     raised = Mux(x < lo, lo, x)
@@ -75,6 +90,11 @@ def min_max(x, lo, hi):
 def saturate(x, shape):
     """``x`` clamped to the range of ``shape`` (a signed or unsigned field), by looking at
     the bits above the field instead of comparing: no carry chain."""
+    return saturate_fits(x, shape)[0]
+
+
+def saturate_fits(x, shape):
+    """(``saturate(x, shape)``, whether x was in range already)."""
     x = Value.cast(x)
     shape = Shape.cast(shape)
     width, signed = shape.width, shape.signed
@@ -94,6 +114,6 @@ def saturate(x, shape):
         limit = Mux(negative, Const(0, shape), Const((1 << width) - 1, shape))
     x_signed = x.shape().signed
     if (len(x) <= width and x_signed == signed) or (signed and len(x) < width):
-        return x            # every value of x is in range
+        return x, Const(1, 1)            # every value of x is in range
     body = x[:width].as_signed() if signed else x[:width]
-    return Mux(fits, body, limit)
+    return Mux(fits, body, limit), fits

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from amaranth import Array, Const, Module, Mux, Shape, Signal, Value, signed, unsigned
 from amaranth.lib import data
 
-from spikekal.hw.nfu.arith import leak, leak_borrow, minus, round_bit, saturate
+from spikekal.hw.nfu.arith import leak, leak_borrow, minus, round_bit, saturate, saturate_fits
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, I, NFUConfig, V
 
 # the stage in which each operation writes its results (stage 1: its data arrive)
@@ -80,13 +80,10 @@ class Config:
 def derived(m: Module, c: NFUConfig, cfg: Config, enable) -> dict:
     """Functions of the configuration registers the datapaths need, registered (loaded when
     ``enable``, in SETUP: a configuration write takes effect from the next operation,
-    whose SETUP loads them): the reset step V_TH - V_RESET, the clipped results of a
-    subtracting reset from V's bounds, whether V_TH is V's minimum, whether W_MIN > W_MAX."""
-    v_lo, v_hi = c.signed_range(c.v_bits)
-    v_shape = signed(c.v_bits)
-    step = cfg["V_TH"] - cfg["V_RESET"]
-    values = {"step": step, "clip_hi": saturate(v_hi - step, v_shape),
-              "clip_lo": saturate(v_lo - step, v_shape), "th_is_lo": cfg["V_TH"] == v_lo,
+    whose SETUP loads them): the reset step V_TH - V_RESET, whether V_TH is V's minimum,
+    whether W_MIN > W_MAX."""
+    v_lo = c.signed_range(c.v_bits)[0]
+    values = {"step": cfg["V_TH"] - cfg["V_RESET"], "th_is_lo": cfg["V_TH"] == v_lo,
               "w_inverted": cfg["W_MIN"] > cfg["W_MAX"]}
     out = {}
     for name, expr in values.items():
@@ -125,14 +122,13 @@ def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
     stage 2: V_REST + leak(V - V_REST) as V - ((V - V_REST) >> K_V) - borrow, I' + bias,
              tr and dec plus their spike increments (saturating);
     stage 3: the membrane sum u = that + rshr(I' + bias, K_IV);
-    stage 4: u >= V_TH, u < V_min, u > V_max, u - (V_TH - V_RESET); the spike; the
-             traces and count to write;
-    stage 5: V (kept, reset to V_RESET, or reduced by subtraction and clipped).
+    stage 4: u >= V_TH, u < V_min; min(max(u, V_min), V_max) - (V_TH - V_RESET); the spike;
+             the traces and count to write;
+    stage 5: V (kept, reset to V_RESET, or reduced by subtraction and saturated).
     """
     shapes = [Shape.cast(s) for s in (signed(c.v_bits), signed(c.i_bits),
                                       unsigned(c.trace_bits), unsigned(c.dec_bits))]
     v_shape, i_shape, tr_shape, dec_shape = shapes
-    v_lo, v_hi = c.signed_range(c.v_bits)
     cnt_shape = unsigned(c.cnt_bits)
     d = cfg.derived
 
@@ -145,7 +141,7 @@ def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
         "i": w(fit(leak(cur, cfg["K_I"]), i_shape), "i1"),
         "tr": w(fit(leak(tr, cfg["K_TR"]), tr_shape), "tr1"),
         "dec": w(fit(leak(dc, cfg["K_DEC"]), dec_shape), "dec1"),
-        "cnt": cnt, "cnt1": w(Mux(cnt.all(), cnt, fit(cnt + 1, cnt_shape)), "cnt1"),
+        "cnt": cnt, "cnt1": w(fit(cnt + ~cnt.all(), cnt_shape), "cnt1"),   # saturating
         "bias": bias}.items()}
     vd = s1["vd"]
     s2 = {n: regs.add(f"s2_{n}", e) for n, e in {
@@ -161,19 +157,18 @@ def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
         "u": w(s2["t"] + (total >> cfg["K_IV"]) + round_bit(total, cfg["K_IV"]), "u"),
         **{k: s2[k] for k in ("tr_up", "dec_up", "i", "tr", "dec", "cnt", "cnt1")}}.items()}
     u = s3["u"]
-    lt = w(u < v_lo, "below")
-    fired = w((u >= cfg["V_TH"]) | (lt & d["th_is_lo"]), "fired")
+    bounded, fits = saturate_fits(u, v_shape)         # min(max(u, V_min), V_max)
+    bounded = w(bounded, "bounded")
+    below = ~fits & u[-1]
+    fired = w((u >= cfg["V_TH"]) | (below & d["th_is_lo"]), "fired")
     s4 = {n: regs.add(f"s4_{n}", e) for n, e in {
-        "fired": fired, "below": lt, "above": w(u > v_hi, "above"), "u": u,
-        "sub": w(u - d["step"], "sub"), "i": s3["i"],
+        "fired": fired, "v": bounded, "sub": w(bounded - d["step"], "sub"), "i": s3["i"],
         "tr": w(Mux(fired, s3["tr_up"], s3["tr"]), "tr_out"),
         "dec": w(Mux(fired, s3["dec_up"], s3["dec"]), "dec_out"),
         "cnt": w(Mux(fired, s3["cnt1"], s3["cnt"]), "cnt_out")}.items()}
-    kept = Mux(s4["below"], v_lo, fit(s4["u"], v_shape))
-    clipped = Mux(s4["above"], d["clip_hi"],
-                  Mux(s4["below"], d["clip_lo"], saturate(s4["sub"], v_shape)))
-    reset = Mux(cfg["RESET_MODE"], clipped, cfg["V_RESET"])
-    fields = {V: w(Mux(s4["fired"], reset, kept), "v_out"), I: s4["i"], TR: s4["tr"],
+    # not fired: u < V_TH <= V_max, so the bounded u is max(u, V_min), what golden keeps
+    reset = Mux(cfg["RESET_MODE"], saturate(s4["sub"], v_shape), cfg["V_RESET"])
+    fields = {V: w(Mux(s4["fired"], reset, s4["v"]), "v_out"), I: s4["i"], TR: s4["tr"],
               DEC: s4["dec"], SPK: s4["fired"], CNT: s4["cnt"]}
     return TickLane(fields, fired)
 

@@ -418,16 +418,21 @@ FIXED_SHIFTS = (("K_V", 3), ("K_I", 2), ("K_IV", 1), ("K_TR", 2), ("K_DEC", 4), 
 
 
 # Configurations the differential suites run: a small unit at the default widths (sizes
-# not multiples of LANES, pre counts past 32), one with narrow fields that saturate, and
-# the first with its shifts fixed at elaboration.
+# not multiples of LANES, pre counts past 32), one with narrow fields that saturate, the
+# first with its shifts fixed at elaboration, and the unit Spike-Kal runs on (every
+# register its network sets fixed).
 def suite_configs(lanes: int) -> list[NFUConfig]:
     """The NFU configurations of the differential suites for one LANES setting."""
+    from spikekal.config import NetworkConfig
+    from spikekal.fixedpoint.kernels import network_nfu
+
     return [NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes),
             NFUConfig(neurons=21, syn_rows=10, syn_cols=16, layers=2, lanes=lanes, v_bits=10,
                       i_bits=9, bias_bits=8, trace_bits=5, dec_bits=4, cnt_bits=3, w_bits=6,
                       e_bits=5, reward_bits=4, amp_bits=3),
             NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes,
-                      fixed=FIXED_SHIFTS)]
+                      fixed=FIXED_SHIFTS),
+            network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes)]
 
 
 def main(argv=None) -> int:

@@ -17,7 +17,7 @@ returning a record of what later jobs read; the methods are Python, not submodul
 the module hierarchy (and so pysim's processes) stays flat.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
@@ -26,7 +26,7 @@ from amaranth.lib.wiring import In
 
 from spikekal.hw.flat import flat
 from spikekal.hw.nfu import lanes
-from spikekal.hw.nfu.arith import rshr, saturate
+from spikekal.hw.nfu.arith import below, rshr, saturate, saturate_fits
 from spikekal.hw.nfu.banks import neuron_rows
 from spikekal.hw.nfu.decode import Op, decode_into
 from spikekal.hw.nfu.lanes import STAGES, WRITE_STAGE, Config, Registers, fit, pick, wire
@@ -46,6 +46,7 @@ RESULT_STAGE = {Op.TICK: WRITE_STAGE["tick"], Op.PROP: WRITE_STAGE["prop"],
                 Op.ELIG: WRITE_STAGE["elig"], Op.REWARD: WRITE_STAGE["reward"],
                 Op.GET_N: 2, Op.GET_S: 2, Op.CFGR: 1, Op.CLEAR: 1}
 SINGLE = (Op.SET_N, Op.SET_S, Op.INJECT, Op.CFGW)   # done in SETUP: latency 1
+DESCRIPTOR_BITS = 16                                # a layer descriptor field (DESC_MAX)
 
 
 class Phase(enum.Enum, shape=2):  # type: ignore[call-arg]  # an untyped base to mypy
@@ -89,9 +90,11 @@ class NFU(wiring.Component):
     Bank b keeps its neurons' fields in the rows of ``neuron_mem[b]`` (layout
     ``neuron_row``), a copy of their trace and spike fields in ``pre_mem[b]`` (read
     as presynaptic neurons, ``pre_row``) and its synapses' weight and eligibility in
-    ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``.
-    Configuration register k is ``cfg[k]``: a field of the signal ``cfg_file``, or a
-    constant for a register fixed at elaboration.
+    ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``. The layer
+    descriptors are the rows of ``layer_mem`` (one 16-bit field per descriptor field),
+    read whole when an operation is accepted. Configuration register k is ``cfg[k]``: a
+    field of the signal ``cfg_file``, a constant for a register fixed at elaboration, or
+    a field of a ``layer_mem`` row.
     """
 
     port: In(NFUPort())
@@ -113,16 +116,23 @@ class NFU(wiring.Component):
                                attrs=NO_COLLISION) for _ in range(L)]
         self.syn_mem = [Memory(shape=self.syn_row.width, depth=c.synapses // L, init=[],
                                attrs=NO_COLLISION) for _ in range(L)]
-        # the writable registers as fields of one signal: pysim then updates one value per
-        # clock edge rather than one per register (the NFU is idle most cycles in a SoC)
+        self.layer_mem = Memory(shape=DESCRIPTOR_BITS * len(LAYER_FIELDS), depth=c.layers,
+                                init=[], attrs=NO_COLLISION)
+        # the writable scalar registers as fields of one signal: pysim then updates one value
+        # per clock edge rather than one per register (the NFU is idle most cycles in a SoC)
         writable = {index: reg for index, reg in self.registers.items()
-                    if reg.kind != "ro" and not reg.fixed}
+                    if reg.kind != "ro" and not reg.fixed and index < LAYER_BASE}
         layout = data.StructLayout({reg.name: _reg_shape(reg) for reg in writable.values()})
         self.cfg_file = Signal(layout, init={reg.name: reg.reset for reg in writable.values()},
                                name="cfg")
         self.cfg = {index: (self.cfg_file[reg.name] if index in writable
                             else Const(reg.reset, _reg_shape(reg)))
-                    for index, reg in self.registers.items() if reg.kind != "ro"}
+                    for index, reg in self.registers.items()
+                    if reg.kind != "ro" and index < LAYER_BASE}
+        for layer in range(c.layers):
+            for k in range(len(LAYER_FIELDS)):
+                self.cfg[LAYER_BASE + LAYER_STRIDE * layer + k] = self.layer_mem.data[layer][
+                    DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
 
     def elaborate(self, platform):
         return _Builder(self).build()
@@ -155,9 +165,21 @@ class _Addresses:
 
 
 @dataclass
+class _Saturated:
+    """The operand of a write saturated to each field and register shape: SETUP's cfgw
+    saturates rs1, every other write rs2, each read signed or unsigned as its shape, so
+    the writes share one saturation per shape. shape -> (value, already in range)."""
+
+    values: dict
+
+
+@dataclass
 class _Ranges:
     """What SETUP resolves from the latched operands (``_Builder.ranges``)."""
 
+    neuron_ok: Value    # rs1 is a neuron
+    synapse_ok: Value   # rs1 is a synapse
+    count: Value        # rs2 saturated to a count's width (a span below it is below rs2)
     span_n: Value       # neurons a tick or clear processes
     layer_ok: Value     # the layer index exists
     pre: Value          # the layer's pre count, clipped
@@ -278,22 +300,27 @@ class _Builder:
         self.stage = [None] + [pipe[k] for k in range(STAGES)]    # stage[k], k = 1..STAGES
         self.result = Signal(32, name="result")
         self.result_valid = Signal(name="result_valid")
+        # the registers as if none were fixed: the shapes a fixed register's writes are
+        # saturated to before they are compared with its value
+        self.general_registers = register_map(replace(c, fixed=()))
 
     def build(self) -> Module:
         ports = self.memory_ports()
         dec_op, dec_field = self.decoder()
         cfg = self.configuration_values()
-        ranges = self.ranges()
+        saturated = self.saturations()
+        descriptor = self.layer_descriptor(dec_op)
+        ranges = self.ranges(descriptor)
         addresses = self.addresses()
         issue = self.issue(addresses)
         data_ = self.reads(ports, addresses, issue)
         lanes_ = self.datapaths(data_, addresses, cfg)
-        writes = self.strobes(cfg)
+        writes = self.strobes(cfg, saturated, ranges)
         self.neuron_writes(ports, addresses, issue, lanes_, writes, cfg)
         self.synapse_writes(ports, addresses, lanes_, writes)
-        cfg_value, flags = self.configuration_access()
-        self.setup(ranges, issue, flags)
-        self.results(dec_op, data_, addresses, lanes_, cfg_value, issue)
+        cfg_value, flags = self.configuration_access(saturated, descriptor)
+        self.setup(ranges, issue, flags, saturated)
+        self.results(dec_op, data_, addresses, ranges, lanes_, cfg_value, issue)
         self.control(dec_op, dec_field, issue)
         return self.m
 
@@ -352,7 +379,44 @@ class _Builder:
         return cfg
 
     # ---- ranges and addresses ------------------------------------------------------------
-    def ranges(self) -> _Ranges:
+    def saturations(self) -> _Saturated:
+        """One saturation of the write operand per shape of a field or writable register
+        (every writable register spans the whole range of its shape), in module
+        ``saturate``."""
+        c, o = self.c, self.o
+        self.m.submodules.saturate = sm = Module()
+        shapes = [_field_shape(c, f) for f in (*NEURON_SCHEMA, *SYNAPSE_SCHEMA)]
+        for reg in self.general_registers.values():
+            if reg.kind == "rw":
+                shape = _reg_shape(reg)
+                full = ((-(1 << (shape.width - 1)), (1 << (shape.width - 1)) - 1)
+                        if shape.signed else (0, (1 << shape.width) - 1))
+                assert (reg.lo, reg.hi) == full, f"{reg.name}: a saturation is its clamp"
+                shapes.append(shape)
+        operand = wire(sm, Mux(o.op == Op.CFGW, o.rs1, o.rs2), "operand")
+        values = {}
+        for k, shape in enumerate(dict.fromkeys(shapes)):
+            value, fits = saturate_fits(operand.as_signed() if shape.signed else operand, shape)
+            values[shape] = (wire(sm, value, f"saturated{k}"), wire(sm, fits, f"fits{k}"))
+        return _Saturated(values)
+
+    def layer_descriptor(self, dec_op) -> dict:
+        """The descriptor of the layer an operation names, read from ``layer_mem`` when it
+        is accepted (rs1's low bits; a cfgr/cfgw's layer from its index), there in SETUP:
+        field name -> value."""
+        c, port, m = self.c, self.port, self.m
+        read = self.nfu.layer_mem.read_port()
+        m.submodules.layers = self.nfu.layer_mem
+        bits = max(0, (c.layers - 1).bit_length())
+        imm_layer = (port.insn[20:32] - LAYER_BASE) >> _log2(LAYER_STRIDE)
+        is_cfg = (dec_op == Op.CFGR) | (dec_op == Op.CFGW)
+        m.d.comb += [read.addr.eq(Mux(is_cfg, imm_layer, port.rs1)[:bits]),
+                     read.en.eq(port.valid & port.ready)]
+        self.layer_write = self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS)
+        return {name: read.data[DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
+                for k, name in enumerate(LAYER_FIELDS)}
+
+    def ranges(self, descriptor: dict) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
         descriptor, in their own module: they change only when an operation is accepted.
         Counts are compared at their own widths: a 32-bit operand beyond a count's range
@@ -361,19 +425,16 @@ class _Builder:
         N, cb = c.neurons, self.count_bits
         m.submodules.ranges = rm = Module()
         limit = Mux(o.op == Op.TICK, MASK_BITS, N)
-        in_memory = wire(rm, o.rs1 < N, "in_memory")
+        in_memory = wire(rm, below(o.rs1, N), "in_memory")
+        synapse_ok = wire(rm, below(o.rs1, c.synapses), "synapse_ok")
         avail = fit(N - o.rs1[:cb - 1], unsigned(cb))    # used only when rs1 < N
-        count = saturate(o.rs2, unsigned(cb))
+        count = wire(rm, saturate(o.rs2, unsigned(cb)), "count")   # above any span: rs2
         span_n = wire(rm, Mux(in_memory, _min(_min(count, avail), limit), 0), "span_n")
         is_reward = o.op == Op.REWARD
-        layer_idx = Mux(is_reward, o.rs1[:8], o.rs1)
-        layer_ok = wire(rm, layer_idx < c.layers, "layer_ok")
-        sel = layer_idx[:max(1, _log2(c.layers) + 1)]
-        layer_regs = [[self.nfu.cfg[LAYER_BASE + LAYER_STRIDE * layer + k]
-                       for k in range(len(LAYER_FIELDS))] for layer in range(c.layers)]
-        d = {name: wire(rm, Array([layer_regs[layer][k] for layer in range(c.layers)])[sel],
-                        f"d_{name}")
-             for k, name in enumerate(LAYER_FIELDS)}
+        # the layer: rs1, or rs1[7:0] for a reward
+        layer_ok = wire(rm, Mux(is_reward, below(o.rs1[:8], c.layers), below(o.rs1, c.layers)),
+                        "layer_ok")
+        d = {name: wire(rm, value, f"d_{name}") for name, value in descriptor.items()}
         pre_avail = _room(d["PRE_BASE"], N, cb)
         post_avail = _room(d["POST_BASE"], N, cb)
         row_avail = _room(d["W_BASE"], c.syn_rows, cb)
@@ -382,14 +443,17 @@ class _Builder:
                            0), "pre")
         post = wire(rm, Mux(layer_ok, _min(_min(saturate(d["POST_COUNT"], unsigned(cb)),
                                                 c.syn_cols), post_avail), 0), "post")
-        layer_range = wire(rm, layer_ok & ((pre < d["PRE_COUNT"]) | (post < d["POST_COUNT"])),
+        layer_range = wire(rm, layer_ok & (_less(pre, d["PRE_COUNT"]) | _less(post,
+                                                                               d["POST_COUNT"])),
                            "layer_range")
         j_now = o.rs1[8:32]
-        reward_miss = wire(rm, is_reward & layer_ok & (j_now >= post), "reward_miss")
+        reward_miss = wire(rm, is_reward & layer_ok & ~_less(j_now, post), "reward_miss")
         pre_eff = wire(rm, Mux(reward_miss, 0, pre), "pre_eff")
-        bits_now = wire(rm, o.rs2 & ((Const(1, 1) << pre[:6]) - 1)[:MASK_BITS], "bits_now")
-        return _Ranges(span_n, layer_ok, pre, post, d, layer_range, reward_miss, pre_eff,
-                       bits_now, j_now)
+        # the mask's bits below pre: a shifted constant, one small function per bit
+        below_pre = ~(Const((1 << MASK_BITS) - 1, MASK_BITS) << pre[:6])[:MASK_BITS]
+        bits_now = wire(rm, o.rs2 & below_pre, "bits_now")
+        return _Ranges(in_memory, synapse_ok, count, span_n, layer_ok, pre, post, d, layer_range,
+                       reward_miss, pre_eff, bits_now, j_now)
 
     def addresses(self) -> _Addresses:
         """The neuron row each bank addresses: the range base (rs1, or a layer's post base
@@ -423,7 +487,8 @@ class _Builder:
         info = Signal(self.info_layout, name="issue")
         issuing = self.in_run & s.more
         last_issue = Signal()
-        syn_row = Signal(16)
+        syn_offset = Signal(6)               # the step's synapse row beyond w_base
+        syn_row = r.w_base + syn_offset
         syn_rot = syn_row[:lb] if L > 1 else Const(0, 1)
         syn_addr = [Signal(range(max(2, c.synapses // L)), name=f"saddr{b}") for b in range(L)]
         group_base = s.group * L
@@ -449,7 +514,7 @@ class _Builder:
                     m.d.comb += [last_issue.eq(last_group), info.active.eq(active)]
                     m.d.sync += step.group.eq(s.group + 1)
                 with m.Case(Op.PROP):
-                    m.d.comb += [syn_row.eq(r.w_base + next_spike),
+                    m.d.comb += [syn_offset.eq(next_spike),
                                  last_issue.eq(last_group & last_spike),
                                  info.first.eq(s.spikes_left == r.bits),
                                  info.last.eq(last_spike), info.active.eq(post_active),
@@ -460,7 +525,7 @@ class _Builder:
                         m.d.sync += step.spikes_left.eq(s.spikes_left & (s.spikes_left - 1))
                 with m.Case(Op.ELIG):
                     last_row = s.pre_row + 1 >= r.n
-                    m.d.comb += [syn_row.eq(r.w_base + s.pre_row),
+                    m.d.comb += [syn_offset.eq(s.pre_row),
                                  last_issue.eq(last_group & last_row),
                                  info.rot.eq((base_bank - syn_rot)[:lb] if L > 1 else 0),
                                  info.pre_sel.eq(pre_now[:lb] if L > 1 else 0),
@@ -554,34 +619,36 @@ class _Builder:
         return out
 
     # ---- writes ---------------------------------------------------------------------------
-    def strobes(self, cfg: Config) -> _Writes:
+    def strobes(self, cfg: Config, saturated: _Saturated, ranges: _Ranges) -> _Writes:
         """The write strobes, decided once for all banks (each bank only ANDs its own
         selects), and the saturated values of set and inject, in module ``strobes``."""
         c, o, m = self.c, self.o, self.m
         m.submodules.strobes = sm = Module()
         st = self.stage
-        in_setup, N = self.in_setup, c.neurons
-        # a set saturates rs2 to its field: one saturation per field shape
-        shapes = [_field_shape(c, f) for f in NEURON_SCHEMA]
-        syn_shapes = [_field_shape(c, f) for f in SYNAPSE_SCHEMA]
-        set_value = Signal(32, name="set_value")
-        with sm.If(o.op == Op.SET_S):
-            with sm.Switch(o.field):
-                for f, shape in enumerate(syn_shapes):
-                    with sm.Case(f):
-                        sm.d.comb += set_value.eq(saturate(o.rs2.as_signed(), shape))
-        with sm.Else():
-            with sm.Switch(o.field):
-                for f, shape in enumerate(shapes):
-                    with sm.Case(f):
-                        read = o.rs2.as_signed() if shape.signed else o.rs2
-                        sm.d.comb += set_value.eq(saturate(read, shape))
-        inject_value = wire(sm, saturate(rshr(o.rs2.as_signed(), cfg["IN_SHIFT"]), shapes[BIAS]),
-                            "inject_value")
+        in_setup = self.in_setup
+        # a set takes the operand saturated to its field's shape: a choice among the
+        # distinct field shapes, decided from the operation and field
+        fields = [(Op.SET_N, f, _field_shape(c, field)) for f, field in enumerate(NEURON_SCHEMA)]
+        fields += [(Op.SET_S, f, _field_shape(c, field))
+                   for f, field in enumerate(SYNAPSE_SCHEMA)]
+        classes = list(dict.fromkeys(shape for _, _, shape in fields))
+        which = Signal(range(len(classes)), name="set_class")
+        with sm.Switch(Cat(o.field, o.op == Op.SET_S)):
+            for op, f, shape in fields:
+                with sm.Case(f | (op == Op.SET_S) << 3):
+                    sm.d.comb += which.eq(classes.index(shape))
+        set_value = wire(sm, Array([saturated.values[shape][0] for shape in classes])[which],
+                         "set_value")
+        bias_shape = _field_shape(c, NEURON_SCHEMA[BIAS])
+        if isinstance(cfg["IN_SHIFT"], int) and cfg["IN_SHIFT"] == 0:
+            inject_value = saturated.values[bias_shape][0]
+        else:
+            inject_value = wire(sm, saturate(rshr(o.rs2.as_signed(), cfg["IN_SHIFT"]),
+                                             bias_shape), "inject_value")
         return _Writes(
-            set_n=wire(sm, in_setup & (o.op == Op.SET_N) & (o.rs1 < N), "w_set_n"),
-            inject=wire(sm, in_setup & (o.op == Op.INJECT) & (o.rs1 < N), "w_inject"),
-            set_s=wire(sm, in_setup & (o.op == Op.SET_S) & (o.rs1 < c.synapses), "w_set_s"),
+            set_n=wire(sm, in_setup & (o.op == Op.SET_N) & ranges.neuron_ok, "w_set_n"),
+            inject=wire(sm, in_setup & (o.op == Op.INJECT) & ranges.neuron_ok, "w_inject"),
+            set_s=wire(sm, in_setup & (o.op == Op.SET_S) & ranges.synapse_ok, "w_set_s"),
             tick=wire(sm, st[WRITE_STAGE["tick"]].valid & (o.op == Op.TICK), "w_tick"),
             prop=wire(sm, st[WRITE_STAGE["prop"]].valid & st[WRITE_STAGE["prop"]].last
                       & (o.op == Op.PROP), "w_prop"),
@@ -651,39 +718,44 @@ class _Builder:
             ]
 
     # ---- configuration access ---------------------------------------------------------
-    def configuration_access(self):
-        """nfu.cfgr / nfu.cfgw in SETUP. A write saturates rs1 to its register's shape
-        (every writable register spans the whole range of its shape; a fixed one takes
-        only its value): one saturation per shape, selected by the index. Returns what a
-        cfgr reads and the STATUS flags' update (set_cfg, status_clear)."""
-        nfu, o, m = self.nfu, self.o, self.m
-        m.submodules.cfg_clamp = cm = Module()
-        shapes: dict = {}
-        for reg in nfu.registers.values():
-            if reg.kind == "rw" and not reg.fixed:
-                shape = _reg_shape(reg)
-                full = ((-(1 << (shape.width - 1)), (1 << (shape.width - 1)) - 1)
-                        if shape.signed else (0, (1 << shape.width) - 1))
-                assert (reg.lo, reg.hi) == full, f"{reg.name}: a saturation is its clamp"
-                shapes.setdefault(shape, len(shapes))
-        saturated = {shape: wire(cm, saturate(o.rs1.as_signed() if shape.signed else o.rs1,
-                                              shape), f"cfg_in{k}")
-                     for shape, k in shapes.items()}
+    def configuration_access(self, saturated: _Saturated, descriptor: dict):
+        """nfu.cfgr / nfu.cfgw in SETUP: a write takes rs1 saturated to its register's shape
+        (a fixed register only its value), a layer descriptor's field goes to
+        ``layer_mem``. Returns what a cfgr reads and the STATUS flags' update (set_cfg,
+        status_clear)."""
+        c, nfu, o, m = self.c, self.nfu, self.o, self.m
         cfg_value = Signal(32, name="cfg_value")
         set_cfg = Signal(name="set_cfg")
         status_clear = Signal(3, name="status_clear")
+        field = o.imm[:_log2(LAYER_STRIDE)]
+        is_layer = ((o.imm >= LAYER_BASE) & (o.imm < LAYER_BASE + LAYER_STRIDE * c.layers)
+                    & (field < len(LAYER_FIELDS)))
+        value, fits = saturated.values[unsigned(DESCRIPTOR_BITS)]
+        write = self.layer_write
+        bits = max(0, (c.layers - 1).bit_length())
+        m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
+                     write.data.eq(value.replicate(len(LAYER_FIELDS)))]
         with m.If(self.in_setup & ((o.op == Op.CFGR) | (o.op == Op.CFGW))):
-            with m.Switch(o.imm):
-                for index, reg in nfu.registers.items():
-                    with m.Case(index):
-                        self._register_access(index, reg, saturated, cfg_value, set_cfg,
-                                              status_clear)
-                with m.Default():
-                    m.d.comb += set_cfg.eq(1)
+            with m.If(is_layer):
+                with m.Switch(field):
+                    for k, name in enumerate(LAYER_FIELDS):
+                        with m.Case(k):
+                            m.d.comb += cfg_value.eq(descriptor[name])
+                with m.If(o.op == Op.CFGW):
+                    m.d.comb += [write.en.eq(Const(1, 1) << field), set_cfg.eq(~fits)]
+            with m.Else():
+                with m.Switch(o.imm):
+                    for index, reg in nfu.registers.items():
+                        if index < LAYER_BASE:
+                            with m.Case(index):
+                                self._register_access(index, reg, saturated, cfg_value,
+                                                      set_cfg, status_clear)
+                    with m.Default():
+                        m.d.comb += set_cfg.eq(1)
         return cfg_value, (set_cfg, status_clear)
 
     def _register_access(self, index, reg, saturated, cfg_value, set_cfg, status_clear):
-        """One register's case of ``configuration_access``."""
+        """One scalar register's case of ``configuration_access``."""
         o, m, nfu = self.o, self.m, self.nfu
         write = o.op == Op.CFGW
         if reg.kind == "ro":
@@ -695,20 +767,27 @@ class _Builder:
             with m.If(write):
                 m.d.comb += status_clear.eq(o.rs1[:3])
         elif reg.fixed:
-            read = o.rs1.as_signed() if reg.signed else o.rs1
-            m.d.comb += set_cfg.eq(write & (read != reg.reset))
+            # another value than the one cfg_value reads (the register's, sign-extended)
+            m.d.comb += set_cfg.eq(write & (o.rs1 != cfg_value))
         else:
-            value = saturated[_reg_shape(reg)]
-            read = o.rs1.as_signed() if reg.signed else o.rs1
+            value, fits = saturated.values[_reg_shape(reg)]
             with m.If(write):
                 m.d.sync += sig.eq(value)
-                m.d.comb += set_cfg.eq(value != read)
+                m.d.comb += set_cfg.eq(~fits)
 
     # ---- setup ----------------------------------------------------------------------------
-    def setup(self, ranges: _Ranges, issue: _Issue, flags):
+    def reward_operand(self, saturated: _Saturated):
+        """A reward's R: rs2 saturated to reward_bits (the writes' saturation when a field
+        or register has that shape)."""
+        shape = signed(self.c.reward_bits)
+        if shape in saturated.values:
+            return saturated.values[shape][0]
+        return saturate(self.o.rs2.as_signed(), shape)
+
+    def setup(self, ranges: _Ranges, issue: _Issue, flags, saturated: _Saturated):
         """SETUP: latch the resolved ranges and the first step, raise the STATUS flags, and
         issue the marker of an operation that has no step (it flows to the result stage)."""
-        c, o, m = self.c, self.o, self.m
+        o, m = self.o, self.m
         step, span, rg = self.step, self.span, ranges
         d = rg.descriptor
         set_cfg, status_clear = flags
@@ -717,7 +796,7 @@ class _Builder:
         with m.If(self.in_setup):
             with m.Switch(o.op):
                 with m.Case(Op.TICK, Op.CLEAR):
-                    m.d.comb += [set_range.eq(rg.span_n < o.rs2), more.eq(rg.span_n != 0)]
+                    m.d.comb += [set_range.eq(rg.span_n < rg.count), more.eq(rg.span_n != 0)]
                     m.d.sync += [span.n.eq(rg.span_n), span.groups.eq(self.ceil_groups(rg.span_n))]
                 with m.Case(Op.PROP, Op.ELIG, Op.REWARD):
                     m.d.comb += [set_layer.eq(~rg.layer_ok),
@@ -727,8 +806,7 @@ class _Builder:
                                  span.post_base.eq(d["POST_BASE"]), span.w_base.eq(d["W_BASE"]),
                                  span.j.eq(rg.j_now), span.bits.eq(rg.bits_now),
                                  step.spikes_left.eq(rg.bits_now),
-                                 span.reward.eq(saturate(o.rs2.as_signed(),
-                                                         signed(c.reward_bits)))]
+                                 span.reward.eq(self.reward_operand(saturated))]
                     with m.Switch(o.op):
                         with m.Case(Op.PROP):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.post))
@@ -740,9 +818,9 @@ class _Builder:
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.pre_eff))
                             m.d.comb += more.eq(rg.pre_eff != 0)
                 with m.Case(Op.GET_N, Op.SET_N, Op.INJECT):
-                    m.d.comb += set_range.eq(o.rs1 >= c.neurons)
+                    m.d.comb += set_range.eq(~rg.neuron_ok)
                 with m.Case(Op.GET_S, Op.SET_S):
-                    m.d.comb += set_range.eq(o.rs1 >= c.synapses)
+                    m.d.comb += set_range.eq(~rg.synapse_ok)
             m.d.sync += step.more.eq(more)
             m.d.comb += marker.eq(~more & ~self.is_op(*SINGLE))
         m.d.comb += issue.info.final.eq(marker | (issue.issuing & issue.last_issue))
@@ -753,19 +831,19 @@ class _Builder:
             m.d.sync += status.eq((status & ~status_clear) | new)
 
     # ---- results and control --------------------------------------------------------------
-    def results(self, dec_op, d: _Data, addresses: _Addresses, lanes_: _Lanes, cfg_value,
-                issue: _Issue):
+    def results(self, dec_op, d: _Data, addresses: _Addresses, ranges: _Ranges, lanes_: _Lanes,
+                cfg_value, issue: _Issue):
         """The result register (tick: the spike mask, gathered in stage 4; get: the field read,
         in stage 1; cfgr: the register, in SETUP) and result_valid, registered from the
         operation's flag one stage before its result stage."""
-        c, m, o, r, port = self.c, self.m, self.o, self.r, self.port
+        m, o, r, port = self.m, self.o, self.r, self.port
         L, span = self.lanes, self.span
         accept = port.valid & port.ready
         with m.If(self.in_setup):
             m.d.sync += [span.get_bank.eq(Mux(o.op == Op.GET_S, addresses.synapse_bank,
                                               addresses.base_bank)),
-                         span.get_ok.eq(Mux(o.op == Op.GET_S, o.rs1 < c.synapses,
-                                            o.rs1 < c.neurons))]
+                         span.get_ok.eq(Mux(o.op == Op.GET_S, ranges.synapse_ok,
+                                            ranges.neuron_ok))]
         get = Signal(32, name="get")
         with m.Switch(o.field):
             for f in range(len(NEURON_FIELDS)):
@@ -832,6 +910,15 @@ class _Builder:
 def _min(a, b):
     """min(a, b) of two unsigned values."""
     return Mux(a < b, a, b)
+
+
+def _less(small, wide):
+    """small < wide for an unsigned ``small`` narrower than ``wide``: wide's bits above
+    small's, or a compare at small's width."""
+    small, wide = Value.cast(small), Value.cast(wide)
+    if len(wide) <= len(small):
+        return small < wide
+    return wide[len(small):].any() | (small < wide[:len(small)])
 
 
 def _room(base, size: int, bits: int):
