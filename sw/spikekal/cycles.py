@@ -145,6 +145,9 @@ def report(figures: dict) -> str:
         lines.append(f"{name:<10}{one['network']:9.0f}{soft['network']:9.0f}"
                      f"{soft['network'] / one['network']:9.1f}x"
                      f"{one['adaptation']:12.0f}{rest:7.0f}")
+    from spikekal.hw import fmax
+
+    lines += fmax.bench_lines(figures)
     lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
               f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
               f"{'without adaptation':>20}"]

@@ -78,8 +78,8 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
                    progress=None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed."""
     from spikekal.compiler.cli import compile_firmware
+    from spikekal.fixedpoint.kernels import network_nfu
     from spikekal.golden import run_golden
-    from spikekal.nfu.config import NFUConfig
 
     say = progress or (lambda text: None)
     started = time.monotonic()
@@ -87,7 +87,7 @@ def run_on_machine(scenario, *, engine: str = "iss", lanes: int = 1, steps: int 
     say(f"compiled {firmware.program.steps} steps: {firmware.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    nfu = NFUConfig(lanes=lanes)
+    nfu = network_nfu(cfg, lanes)       # the unit the network runs on (docs/hardware.md)
     golden = run_golden(scenario, cfg, nfu, steps=steps, variant=variant)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
@@ -302,6 +302,8 @@ class _Progress:
 
 def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool) -> str:
     """The tables ``spikekal run`` prints."""
+    from spikekal.hw import fmax
+
     g, costs = result.golden, result.costs
     lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine {engine}, "
              f"LANES {lanes}{', network in software' if no_nfu else ''} =="]
@@ -332,6 +334,9 @@ def report(result: MachineRun, what: str, engine: str, lanes: int, no_nfu: bool)
                      f"{phase['cycles_per_step']:9.0f} cycles/step  ({phase['steps']} steps)")
     lines.append(f"  CPI {costs['cpi']:.2f}, NFU {100 * costs['nfu_share']:.1f} % of the cycles, "
                  f"code {costs['code_bytes']} bytes, data {costs['data_bytes']} bytes")
+    lines += fmax.step_lines({name: phase["cycles_per_step"] for name, phase
+                              in costs["phases"].items()}, fmax.design_of(no_nfu, "spikekal"),
+                             lanes)
     if g.saturations:
         lines.append("  saturations: "
                      + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))

@@ -174,6 +174,58 @@ def design_of(no_nfu: bool, variant: str) -> str:
     return "core" if no_nfu or variant == "kf" else "core+nfu"
 
 
+def step_lines(cycles_per_step: dict[str, float], design: str, lanes: int | None) -> list[str]:
+    """``spikekal run``'s lines: microseconds per step of each phase at the design's
+    measured clock on each part of the table."""
+    lanes = None if design == "core" else lanes
+    lines = [f"  at the synthesised clock of {design}"
+             + ("" if lanes is None else f" LANES {lanes}") + ":"]
+    for device in DEVICES:
+        c = clock(design, lanes, device)
+        if c.mhz is None:
+            lines.append(f"    {c.describe()}")
+            continue
+        times = ", ".join(f"{name} {c.microseconds(cycles):.1f} us/step"
+                          for name, cycles in cycles_per_step.items())
+        lines.append(f"    {c.describe()}: {times}")
+    return lines
+
+
+def bench_lines(figures: dict, device: str = "ecp5-25k") -> list[str]:
+    """``spikekal bench run``'s table: each scenario's step after the teacher phase in
+    microseconds, Spike-Kal on core + NFU at each LANES, the network in software and the
+    KF/EKF on the core alone, each at its own measured clock on ``device``."""
+    scenarios = figures["scenarios"]
+    lanes = list(next(iter(scenarios.values()))["lanes"])
+    core = clock("core", None, device)
+    nfu = {k: clock("core+nfu", int(k), device) for k in lanes}
+    lines = ["", f"microseconds per step after the teacher phase, each design at its fmax on "
+             f"{device} (core {_mhz(core)}, core + NFU "
+             + ", ".join(f"L{k} {_mhz(c)}" for k, c in nfu.items()) + ")", "",
+             f"{'scenario':<10}" + "".join(f"{'L' + k:>8}" for k in lanes)
+             + f"{'no NFU':>9}{'KF/EKF':>9}{'vs KF':>7}"]
+
+    def us(c: Clock, cycles: float) -> str:
+        t = c.microseconds(cycles)
+        return "-" if t is None else f"{t:.1f}"
+    for name, row in scenarios.items():
+        one, kf = nfu[lanes[0]].microseconds(row["lanes"][lanes[0]]["cycles"]), \
+            core.microseconds(row["kf"]["cycles"])
+        ratio = "-" if one is None or kf is None else f"{one / kf:6.2f}x"
+        lines.append(f"{name:<10}" + "".join(f"{us(nfu[k], row['lanes'][k]['cycles']):>8}"
+                                             for k in lanes)
+                     + f"{us(core, row['no_nfu']['cycles']):>9}{us(core, row['kf']['cycles']):>9}"
+                     f"{ratio:>7}")
+    missing = [c for c in (core, *nfu.values()) if c.mhz is None]
+    lines += [f"  {c.design}{'' if c.lanes is None else f' L{c.lanes}'}: {c.note}"
+              for c in missing]
+    return lines
+
+
+def _mhz(c: Clock) -> str:
+    return "-" if c.mhz is None else f"{c.mhz:.1f} MHz"
+
+
 def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
     """Place and route every design of ``TABLE`` and write the table to ``path``."""
     from spikekal.hw import pnr
