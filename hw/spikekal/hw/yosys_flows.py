@@ -31,9 +31,10 @@ STANDARD = {
 # the coarse step after which the script resumes, per family
 RESUME = {"ice40": "map_ram", "xilinx": "map_memory", "ecp5": "map_ram"}
 
-# every read port of a memory marked no_rw_check: undefined data on a collision with any
-# write port (one mask bit per read and write port pair; 32 bits cover every memory here)
-COLLISION = "setparam -set RD_COLLISION_X_MASK 32'b" + "1" * 32 + " t:$mem_v2 a:no_rw_check %i"
+# the read port of a memory marked no_rw_check: undefined data on a collision with the
+# write port (one mask bit per pair of read and write ports: the marked memories have one
+# of each, and Yosys' check refuses any other width)
+COLLISION = "setparam -set RD_COLLISION_X_MASK 1'1 t:$mem_v2 a:no_rw_check %i"
 
 COARSE = {
     "ice40": [
