@@ -203,3 +203,19 @@ def test_a_memory_marked_no_rw_check_needs_no_collision_logic():
     assert plain.brams == marked.brams >= 1
     assert marked.ffs == 0 and marked.luts <= 2      # no bypass: at most an enable's LUT
     assert plain.ffs >= 36 and plain.luts >= 36
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_the_nfu_memories_marked_no_rw_check_have_one_read_and_one_write_port(lanes):
+    """The flows' collision step sets one mask bit per marked memory (yosys_flows.COLLISION)."""
+    from amaranth.hdl import Fragment
+
+    from spikekal.hw.nfu import NFU
+    from spikekal.nfu.config import NFUConfig
+
+    nfu = NFU(NFUConfig(lanes=lanes))
+    Fragment.get(nfu, None)                  # elaborate: the ports are made there
+    memories = [*nfu.neuron_mem, *nfu.pre_mem, *nfu.syn_mem, nfu.layer_mem]
+    assert all(mem.attrs == {"no_rw_check": 1} for mem in memories)
+    assert [(len(mem.read_ports), len(mem.write_ports)) for mem in memories] == \
+        [(1, 1)] * len(memories)
