@@ -63,7 +63,10 @@ class Execute(wiring.Component):
     the NFU request (zero unless an NFU instruction is in execute). The register
     file's ports are attributes: ``rf_read`` (two, synchronous, transparent to
     ``rf_write``) for fetch, ``rf_write`` for writeback. ``cycle`` and ``instret`` are
-    the counter registers (a CSR write replaces one half of either).
+    the counter registers (a CSR write replaces one half of either); ``counting``
+    holds what the instruction that left execute last does to them, applied a cycle
+    later (so no counter's enable waits for the halt decision) and forwarded to the
+    reads in between (``counters``).
     """
 
     fx: In(FetchOut)
@@ -86,7 +89,18 @@ class Execute(wiring.Component):
         self.rf_read = [self.regs.read_port(transparent_for=(self.rf_write,)) for _ in range(2)]
         self.cycle = Signal(64, init=-PIPELINE_FILL & (1 << 64) - 1)
         self.instret = Signal(64)
+        # retired: it retired; write: it wrote a counter (cycle, else instret) with value
+        self.counting = Signal(data.StructLayout({"retired": 1, "write": 1, "cycle": 1,
+                                                  "value": 64}), name="counting")
         super().__init__()
+
+    def counters(self):
+        """(cycle, instret) as the instruction in execute reads them: a counter write of
+        the instruction ahead is forwarded, and instret counts that instruction."""
+        c = flat(self.counting)
+        written = c.write & c.cycle
+        return (Mux(written, c.value, self.cycle),
+                Mux(c.write & ~c.cycle, c.value, self.instret + c.retired))
 
     def elaborate(self, platform):
         m = Module()
@@ -129,7 +143,8 @@ class Execute(wiring.Component):
                      | ((unit == Unit.MUL) & ~multiplier.done)
                      | ((unit == Unit.NFU) & ~(units.nfu_issued & nfu.result_valid)))
         stalls = fx.valid & (hazard | unit_wait)
-        counter = Mux(dec.csr_cycle, self.cycle, self.instret)
+        cycle, instret = self.counters()
+        counter = Mux(dec.csr_cycle, cycle, instret)
         old = Mux(dec.csr_high, counter[32:], counter[:32])
         ops.d.comb += [
             o.x.eq(self.fx),
@@ -271,17 +286,16 @@ class Execute(wiring.Component):
             m.d.sync += unit_wait.eq(0)
         with m.Elif(unit_waiting & (unit_wait != 0xFFFF)):
             m.d.sync += unit_wait.eq(unit_wait + 1)
-        new, high, cycle, instret = d.csr_new, dec.csr_high, self.cycle, self.instret
-        with m.If(csr_write & dec.csr_cycle):
-            m.d.sync += cycle.eq(Mux(high, new.as_unsigned() << 32 | cycle[:32],
-                                     cycle[32:] << 32 | new))
-        with m.Else():
-            m.d.sync += cycle.eq(cycle + 1)
-        with m.If(csr_write & ~dec.csr_cycle):
-            m.d.sync += instret.eq(Mux(high, new.as_unsigned() << 32 | instret[:32],
-                                       instret[32:] << 32 | new))
-        with m.Elif(retiring):
-            m.d.sync += instret.eq(instret + 1)
+        # the counters take the instruction's effect in the next cycle (``counters``)
+        cycle, instret = self.counters()
+        new, high = d.csr_new, dec.csr_high
+        old = Mux(dec.csr_cycle, cycle, instret)
+        counting = self.counting
+        m.d.sync += [counting.retired.eq(retiring), counting.write.eq(csr_write),
+                     counting.cycle.eq(dec.csr_cycle),
+                     counting.value.eq(Mux(high, new.as_unsigned() << 32 | old[:32],
+                                           old[32:] << 32 | new)),
+                     self.cycle.eq(cycle + 1), self.instret.eq(instret)]
 
 
 @dataclass

@@ -1,8 +1,9 @@
 """Two-cycle multiplier for mul/mulh/mulhsu/mulhu: partial products, then their sum.
 
-The 33 x 33 signed product of the sign- or zero-extended operands is split at bit 17
-into four partial products of at most 18 x 18 bits, one DSP block each (ECP5
-MULT18X18D; the iCE40 MAC16 is 16 x 16, so Yosys splits those further). ``start`` in
+The 33 x 33 signed product of the sign- or zero-extended operands is split at bit 16
+into four partial products of at most 17 x 17 bits: one DSP block each on ECP5
+(MULT18X18D); on iCE40 one MAC16 (16 x 16) each and a row of soft logic for a 17th
+bit. ``start`` in
 cycle 0 registers the four products; in cycle 1 ``done`` is high and ``result`` is
 their sum's low or high word, until ``ack``. A single-cycle 33 x 33 multiply into the
 forwarding register was the core's critical path (48.9 MHz on ECP5-25F).
@@ -11,7 +12,7 @@ from amaranth import Cat, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-SPLIT = 17                # the low part of each operand: unsigned, below the DSP's 18 bits
+SPLIT = 16                # the low part of each operand: unsigned, a whole MAC16 operand
 EXTRA_CYCLES = 1          # execute cycles of a multiply beyond the first
 
 
