@@ -17,7 +17,7 @@ returning a record of what later jobs read; the methods are Python, not submodul
 the module hierarchy (and so pysim's processes) stays flat.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
@@ -189,6 +189,7 @@ class _Ranges:
     reward_miss: Value  # a reward's post neuron lies outside the layer
     pre_eff: Value      # pre rows a reward updates (0 on a miss)
     bits_now: Value     # the spike mask inside the layer
+    spikes: Value       # bits_now is not empty
     j_now: Value        # a reward's post neuron
 
 
@@ -300,9 +301,6 @@ class _Builder:
         self.stage = [None] + [pipe[k] for k in range(STAGES)]    # stage[k], k = 1..STAGES
         self.result = Signal(32, name="result")
         self.result_valid = Signal(name="result_valid")
-        # the registers as if none were fixed: the shapes a fixed register's writes are
-        # saturated to before they are compared with its value
-        self.general_registers = register_map(replace(c, fixed=()))
 
     def build(self) -> Module:
         ports = self.memory_ports()
@@ -386,8 +384,8 @@ class _Builder:
         c, o = self.c, self.o
         self.m.submodules.saturate = sm = Module()
         shapes = [_field_shape(c, f) for f in (*NEURON_SCHEMA, *SYNAPSE_SCHEMA)]
-        for reg in self.general_registers.values():
-            if reg.kind == "rw":
+        for reg in self.nfu.registers.values():
+            if reg.kind == "rw" and not reg.fixed:
                 shape = _reg_shape(reg)
                 full = ((-(1 << (shape.width - 1)), (1 << (shape.width - 1)) - 1)
                         if shape.signed else (0, (1 << shape.width) - 1))
@@ -438,9 +436,8 @@ class _Builder:
         pre_avail = _room(d["PRE_BASE"], N, cb)
         post_avail = _room(d["POST_BASE"], N, cb)
         row_avail = _room(d["W_BASE"], c.syn_rows, cb)
-        pre = wire(rm, Mux(layer_ok, _min(_min(_min(saturate(d["PRE_COUNT"], unsigned(cb)),
-                                                        MASK_BITS), pre_avail), row_avail),
-                           0), "pre")
+        pre = wire(rm, Mux(layer_ok, _least([saturate(d["PRE_COUNT"], unsigned(cb)), MASK_BITS,
+                                             pre_avail, row_avail]), 0), "pre")
         post = wire(rm, Mux(layer_ok, _min(_min(saturate(d["POST_COUNT"], unsigned(cb)),
                                                 c.syn_cols), post_avail), 0), "post")
         layer_range = wire(rm, layer_ok & (_less(pre, d["PRE_COUNT"]) | _less(post,
@@ -449,11 +446,13 @@ class _Builder:
         j_now = o.rs1[8:32]
         reward_miss = wire(rm, is_reward & layer_ok & ~_less(j_now, post), "reward_miss")
         pre_eff = wire(rm, Mux(reward_miss, 0, pre), "pre_eff")
-        # the mask's bits below pre: a shifted constant, one small function per bit
+        # the mask's bits below pre: a shifted constant, one small function per bit; some
+        # are set when rs2's lowest set bit lies below pre (found from rs2 alone)
         below_pre = ~(Const((1 << MASK_BITS) - 1, MASK_BITS) << pre[:6])[:MASK_BITS]
         bits_now = wire(rm, o.rs2 & below_pre, "bits_now")
+        spikes = wire(rm, bits_now.any(), "spikes")
         return _Ranges(in_memory, synapse_ok, count, span_n, layer_ok, pre, post, d, layer_range,
-                       reward_miss, pre_eff, bits_now, j_now)
+                       reward_miss, pre_eff, bits_now, spikes, j_now)
 
     def addresses(self) -> _Addresses:
         """The neuron row each bank addresses: the range base (rs1, or a layer's post base
@@ -641,7 +640,10 @@ class _Builder:
                          "set_value")
         bias_shape = _field_shape(c, NEURON_SCHEMA[BIAS])
         if isinstance(cfg["IN_SHIFT"], int) and cfg["IN_SHIFT"] == 0:
-            inject_value = saturated.values[bias_shape][0]
+            # an inject decodes as field 0 (V): when V and bias share a shape, the value
+            # a set of field 0 takes is the injected one
+            same = bias_shape == _field_shape(c, NEURON_SCHEMA[V])
+            inject_value = set_value if same else saturated.values[bias_shape][0]
         else:
             inject_value = wire(sm, saturate(rshr(o.rs2.as_signed(), cfg["IN_SHIFT"]),
                                              bias_shape), "inject_value")
@@ -674,7 +676,8 @@ class _Builder:
                 value = w.set_value
                 if f == BIAS:
                     selects.append(w.inject & here[b])
-                    value = Mux(w.inject, w.inject_value, value)
+                    if w.inject_value is not w.set_value:
+                        value = Mux(w.inject, w.inject_value, value)
                 else:
                     selects += [issue.clear_write & active[b], w.tick & tick_stage.active[b]]
                     value = Mux(issue.clear_write, cfg["V_REST"] if f == V else 0, value)
@@ -810,7 +813,7 @@ class _Builder:
                     with m.Switch(o.op):
                         with m.Case(Op.PROP):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.post))
-                            m.d.comb += more.eq((rg.bits_now != 0) & (rg.post != 0))
+                            m.d.comb += more.eq(rg.spikes & (rg.post != 0))
                         with m.Case(Op.ELIG):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.post))
                             m.d.comb += more.eq((rg.pre != 0) & (rg.post != 0))
@@ -910,6 +913,27 @@ class _Builder:
 def _min(a, b):
     """min(a, b) of two unsigned values."""
     return Mux(a < b, a, b)
+
+
+def _least(values):
+    """The least of unsigned values (signals or constants), all compared at once: the
+    first value that is below every earlier one and no greater than every later one."""
+    result = 0
+    for i, v in enumerate(values):
+        if isinstance(v, int) and any(isinstance(u, int) and u < v for u in values):
+            continue                      # a smaller constant: never the least
+        picks = [Value.cast(v < u) for u in values[:i]] + [Value.cast(v <= u)
+                                                           for u in values[i + 1:]]
+        result = result | Mux(_and(picks), v, 0)
+    return result
+
+
+def _and(values):
+    """AND of 1-bit values (true for none)."""
+    result = Const(1, 1)
+    for value in values:
+        result = result & value
+    return result
 
 
 def _less(small, wide):
