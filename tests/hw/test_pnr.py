@@ -229,3 +229,47 @@ def test_missing_nextpnr_is_a_user_error(monkeypatch):
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(UserError, match="spikekal\\[timing\\]"):
         pnr.nextpnr_command("ecp5")
+
+
+def test_the_committed_table_covers_every_design_runs_quote():
+    data = json.loads(fmax.TABLE_PATH.read_text())
+    keys = {fmax._key(design, lanes, device, fmax._kind(design, "spikekal"))
+            for design, lanes, device in fmax.TABLE}
+    assert set(data["designs"]) == keys
+    for entry in data["designs"].values():
+        assert entry["fits"] == (entry["fmax_mhz"] is not None)
+        if entry["fits"]:
+            low, high = entry["spread_mhz"]
+            assert low <= entry["fmax_mhz"] == high and len(entry["seeds"]) == 3
+
+
+@pytest.mark.slow
+def test_the_committed_table_is_for_the_gateware_as_it_is():
+    """Every figure of the table was measured on the RTLIL the sources make now: a change to
+    the gateware without ``python -m spikekal.hw.fmax`` fails here (runs then print no
+    clock for the design rather than a stale one)."""
+    for design, lanes, device in fmax.TABLE:
+        entry = fmax.table()[fmax._key(design, lanes, device, fmax._kind(design, "spikekal"))]
+        assert entry["fingerprint"] == pnr.fingerprint(pnr.wrapped_rtlil(
+            fmax_component(design, lanes))), (design, lanes, device)
+
+
+def fmax_component(design, lanes):
+    from spikekal.hw.synth import component
+
+    return component(design, lanes, "spikekal")
+
+
+@pytest.mark.slow
+def test_a_fresh_run_reproduces_the_tables_core_figure():
+    """The table's smallest design placed and routed again with its best seed: the same
+    fmax within place-and-route noise (2 %: exact with the same tool versions) and the same
+    cells."""
+    require_nextpnr()
+    entry = fmax.table()[fmax._key("core", None, "up5k", None)]
+    best = entry["seeds"][entry["fmax_per_seed"].index(max(entry["fmax_per_seed"]))]
+    report = pnr.place_and_route(fmax_component("core", None), "up5k", seeds=(best,),
+                                 name="core")
+    assert report.fingerprint == entry["fingerprint"]
+    assert report.resources == entry["resources"]
+    assert report.fmax_mhz == pytest.approx(entry["fmax_mhz"], rel=0.02)
