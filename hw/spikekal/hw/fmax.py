@@ -26,7 +26,7 @@ TABLE_PATH = Path(__file__).with_name("fmax_table.json")
 TABLE = ([("core", None, d) for d in ("ecp5-25k", "up5k")]
          + [("core+nfu", lanes, "ecp5-25k") for lanes in (1, 2, 4, 8)]
          + [("core+nfu", 1, "up5k")])
-DEVICES = ("ecp5-25k", "up5k")
+PARTS = ("ecp5-25k", "up5k")     # the parts the table covers
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ def step_lines(cycles_per_step: dict[str, float], design: str, lanes: int | None
     lanes = None if design == "core" else lanes
     lines = [f"  at the synthesised clock of {design}"
              + ("" if lanes is None else f" LANES {lanes}") + ":"]
-    for device in DEVICES:
+    for device in PARTS:
         c = clock(design, lanes, device)
         if c.mhz is None:
             lines.append(f"    {c.describe()}")
@@ -227,23 +227,37 @@ def _mhz(c: Clock) -> str:
 
 
 def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
-    """Place and route every design of ``TABLE`` and write the table to ``path``."""
+    """Place and route every design of ``TABLE`` (or take the user's cached run of the same
+    gateware with as many seeds) and write the table to ``path``."""
     from spikekal.hw import pnr
     from spikekal.hw.synth import component
 
     say = progress or (lambda text: None)
-    designs, flow = {}, {}
+    designs = {}
     for design, lanes, device in TABLE:
         nfu = _kind(design, "spikekal")
-        report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
-                                     seeds=range(1, seeds + 1), name=design, lanes=lanes,
-                                     nfu=nfu, progress=say)
-        designs[_key(design, lanes, device, nfu)] = _entry(report)
-        say(f"{design} L{lanes} {device}: {report.fmax_mhz} MHz")
-        flow = report.flow
+        key = _key(design, lanes, device, nfu)
+        cached = cache_dir() / f"{key}-{current_fingerprint(design, lanes, nfu)}.json"
+        try:
+            entry = json.loads(cached.read_text())
+        except (OSError, ValueError):
+            entry = None
+        if entry is None or len(entry["seeds"]) != seeds:
+            report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
+                                         seeds=range(1, seeds + 1), name=design, lanes=lanes,
+                                         nfu=nfu, progress=say)
+            record(report)
+            entry = _entry(report)
+        designs[key] = entry
+        say(f"{design} L{lanes} {device}: {entry['fmax_mhz']} MHz")
+    from spikekal.hw.devices import DEVICES
+
+    flow = {device: {"yosys": pnr.yosys_script(DEVICES[device]),
+                     "nextpnr": pnr.nextpnr_arguments(DEVICES[device], "N")}
+            for device in PARTS}
     data = {"about": "fmax of each design, best of the seeds, measured by "
                      "`python -m spikekal.hw.fmax` (spikekal.hw.pnr's flow below)",
-            "flow": {"yosys": flow["yosys"], "nextpnr": flow["nextpnr"]},
+            "flow": flow,
             "designs": designs}
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     return data
