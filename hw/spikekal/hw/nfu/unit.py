@@ -436,10 +436,12 @@ class _Builder:
         pre_avail = _room(d["PRE_BASE"], N, cb)
         post_avail = _room(d["POST_BASE"], N, cb)
         row_avail = _room(d["W_BASE"], c.syn_rows, cb)
-        pre = wire(rm, Mux(layer_ok, _least([saturate(d["PRE_COUNT"], unsigned(cb)), MASK_BITS,
-                                             pre_avail, row_avail]), 0), "pre")
-        post = wire(rm, Mux(layer_ok, _min(_min(saturate(d["POST_COUNT"], unsigned(cb)),
-                                                c.syn_cols), post_avail), 0), "post")
+        # each bound capped first at the count's limit (a power of two), then compared at
+        # the limit's width
+        pre = wire(rm, Mux(layer_ok, _least([_capped(v, MASK_BITS) for v in (
+            d["PRE_COUNT"], pre_avail, row_avail)]), 0), "pre")
+        post = wire(rm, Mux(layer_ok, _least([_capped(v, c.syn_cols) for v in (
+            d["POST_COUNT"], post_avail)]), 0), "post")
         layer_range = wire(rm, layer_ok & (_less(pre, d["PRE_COUNT"]) | _less(post,
                                                                                d["POST_COUNT"])),
                            "layer_range")
@@ -913,6 +915,15 @@ class _Builder:
 def _min(a, b):
     """min(a, b) of two unsigned values."""
     return Mux(a < b, a, b)
+
+
+def _capped(value, cap: int):
+    """min(value, cap) for an unsigned value and a power of two ``cap``: a test of the bits
+    at and above the cap's, log2(cap) + 1 bits wide."""
+    value, width = Value.cast(value), cap.bit_length() - 1
+    if len(value) <= width:
+        return value
+    return Mux(value[width:].any(), cap, value[:width])
 
 
 def _least(values):
