@@ -273,3 +273,14 @@ def test_a_fresh_run_reproduces_the_tables_core_figure():
     assert report.fingerprint == entry["fingerprint"]
     assert report.resources == entry["resources"]
     assert report.fmax_mhz == pytest.approx(entry["fmax_mhz"], rel=0.02)
+
+
+def test_a_design_that_does_not_fit_reports_what_it_needs(tmp_path):
+    log = tmp_path / "nextpnr1.log"
+    log.write_text("Info: Device utilisation:\nInfo: \t ICESTORM_LC:  6420/  5280   121%\n"
+                   "Info: \tICESTORM_RAM:    14/    30    46%\nERROR: Failed to expand region\n")
+    assert pnr._logged_utilisation(str(log), "ice40") == {"logic": (6420, 5280),
+                                                          "bram": (14, 30)}
+    failed = pnr.TimingReport("nfu", 1, "general", "up5k", "p", "f", False, {},
+                              {"logic": (6420, 5280)}, error="nextpnr failed: ERROR: ...")
+    assert "does not fit (6420 of 5280 logic cells)" in timing_report.row(failed)

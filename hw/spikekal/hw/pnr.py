@@ -299,6 +299,23 @@ def _utilisation(report: dict, family: str) -> dict[str, tuple[int, int]]:
             for cls, bel in BELS[family].items() if bel in used}
 
 
+def _logged_utilisation(log: str, family: str) -> dict[str, tuple[int, int]]:
+    """The utilisation nextpnr logs after packing (also when the design then fails to fit):
+    its ``Device utilisation`` lines, ``BEL: used/available``."""
+    try:
+        with open(log) as f:
+            text = f.read()
+    except OSError:
+        return {}
+    found = dict(re.findall(r"^Info:\s+(\w+):\s+(\d+/\s*\d+)", text, re.M))
+    out = {}
+    for cls, bel in BELS[family].items():
+        if bel in found:
+            used, available = found[bel].split("/")
+            out[cls] = (int(used), int(available))
+    return out
+
+
 def _run(argv: list[str], cwd: str, what: str) -> subprocess.CompletedProcess:
     proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -349,6 +366,8 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
                      "nextpnr")
             except _ToolFailed as failed:
                 report.fits, report.error = False, str(failed)
+                report.utilisation = _logged_utilisation(os.path.join(tmp, f"nextpnr{seed}.log"),
+                                                         dev.family)
                 return report
             with open(os.path.join(tmp, f"report{seed}.json")) as f:
                 result = json.load(f)

@@ -15,7 +15,11 @@ def _used(report: TimingReport, cls: str) -> str:
 def _path(report: TimingReport) -> str:
     best = report.best
     if best is None:
-        return f"does not fit: {report.error}" if report.error else "-"
+        if not report.error:
+            return "-"
+        logic = report.utilisation.get("logic")
+        need = f" ({logic[0]} of {logic[1]} logic cells)" if logic else ""
+        return f"does not fit{need}: {report.error}"
     return (f"{best.start.name} -> {best.end.name} ({best.logic_levels} logic levels, "
             f"{best.path_ns:.1f} ns)")
 
