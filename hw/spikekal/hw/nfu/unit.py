@@ -18,6 +18,7 @@ the module hierarchy (and so pysim's processes) stays flat.
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
@@ -155,13 +156,24 @@ class _Ports:
 
 @dataclass
 class _Addresses:
-    """The neuron row each bank addresses (port A, and the writes of SETUP and clear) and
-    the get/set synapse address (bank, address in the bank)."""
+    """The neuron row each bank addresses (port A, and the writes of SETUP and clear), the
+    get/set synapse address (bank, address in the bank), and per bank the module of its
+    addressing and write-port control."""
 
     base_bank: Value
     neuron: list
     synapse_bank: Value
     synapse_single: Value
+    bank_modules: list
+
+
+@dataclass
+class _Descriptor:
+    """The layer descriptor an operation names (field name -> value, there in SETUP) and
+    the descriptor memory's write port (a cfgw of a descriptor field)."""
+
+    fields: dict
+    write: Any                # a lib.memory WritePort
 
 
 @dataclass
@@ -398,7 +410,7 @@ class _Builder:
             values[shape] = (wire(sm, value, f"saturated{k}"), wire(sm, fits, f"fits{k}"))
         return _Saturated(values)
 
-    def layer_descriptor(self, dec_op) -> dict:
+    def layer_descriptor(self, dec_op) -> _Descriptor:
         """The descriptor of the layer an operation names, read from ``layer_mem`` when it
         is accepted (rs1's low bits; a cfgr/cfgw's layer from its index), there in SETUP:
         field name -> value."""
@@ -410,11 +422,11 @@ class _Builder:
         is_cfg = (dec_op == Op.CFGR) | (dec_op == Op.CFGW)
         m.d.comb += [read.addr.eq(Mux(is_cfg, imm_layer, port.rs1)[:bits]),
                      read.en.eq(port.valid & port.ready)]
-        self.layer_write = self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS)
-        return {name: read.data[DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
-                for k, name in enumerate(LAYER_FIELDS)}
+        return _Descriptor({name: read.data[DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
+                            for k, name in enumerate(LAYER_FIELDS)},
+                           self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS))
 
-    def ranges(self, descriptor: dict) -> _Ranges:
+    def ranges(self, descriptor: _Descriptor) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
         descriptor, in their own module: they change only when an operation is accepted.
         Counts are compared at their own widths: a 32-bit operand beyond a count's range
@@ -432,7 +444,7 @@ class _Builder:
         # the layer: rs1, or rs1[7:0] for a reward
         layer_ok = wire(rm, Mux(is_reward, below(o.rs1[:8], c.layers), below(o.rs1, c.layers)),
                         "layer_ok")
-        d = {name: wire(rm, value, f"d_{name}") for name, value in descriptor.items()}
+        d = {name: wire(rm, value, f"d_{name}") for name, value in descriptor.fields.items()}
         pre_avail = _room(d["PRE_BASE"], N, cb)
         post_avail = _room(d["POST_BASE"], N, cb)
         row_avail = _room(d["W_BASE"], c.syn_rows, cb)
@@ -464,18 +476,17 @@ class _Builder:
         base = Mux((o.op == Op.PROP) | (o.op == Op.ELIG), r.post_base, o.rs1)
         base_row = base >> lb
         base_bank = base[:lb] if L > 1 else Const(0, 1)
-        self.bank_mods = []
-        neuron = []
+        banks, neuron = [], []
         for b in range(L):
             self.m.submodules[f"bank{b}"] = bank = Module()
-            self.bank_mods.append(bank)
+            banks.append(bank)
             neuron.append(wire(bank, base_row + self.s.group + (Const(b, 4) < base_bank),
                                f"naddr{b}"))
         s_row = o.rs1 >> _log2(c.syn_cols)
         s_col = o.rs1[:_log2(c.syn_cols)]
         synapse_bank = (s_row + s_col)[:lb] if L > 1 else Const(0, 1)
         return _Addresses(base_bank, neuron, synapse_bank,
-                          (s_row << self.col_addr_bits) + (s_col >> lb))
+                          (s_row << self.col_addr_bits) + (s_col >> lb), banks)
 
     # ---- issue ----------------------------------------------------------------------------
     def issue(self, addresses: _Addresses) -> _Issue:
@@ -566,7 +577,7 @@ class _Builder:
         en = [wire(m, neuron_en, "neuron_en"), wire(m, pre_en, "pre_en"),
               wire(m, synapse_en, "synapse_en")]
         for b in range(L):
-            self.bank_mods[b].d.comb += [
+            addresses.bank_modules[b].d.comb += [
                 ports_.neuron_read[b].addr.eq(addresses.neuron[b]),
                 ports_.neuron_read[b].en.eq(en[0]),
                 ports_.pre_read[b].addr.eq(issue.pre_now >> lb),
@@ -671,7 +682,7 @@ class _Builder:
         active = wire(sm, issue.info.active, "n_act")
         tick_stage, prop_stage = self.stage[WRITE_STAGE["tick"]], self.stage[WRITE_STAGE["prop"]]
         for b in range(L):
-            bk = self.bank_mods[b]
+            bk = addresses.bank_modules[b]
             enables, values = [], []
             for f in range(len(NEURON_FIELDS)):
                 selects = [w.set_n & here[b] & w.field_hot[f]]
@@ -709,7 +720,7 @@ class _Builder:
         elig_stage = self.stage[WRITE_STAGE["elig"]]
         reward_stage = self.stage[WRITE_STAGE["reward"]]
         for b in range(L):
-            bk = self.bank_mods[b]
+            bk = addresses.bank_modules[b]
             set_here = w.set_s & here[b]
             w_en = (set_here & w.field_hot[W]) | (w.reward & reward_stage.active[b])
             e_en = (set_here & w.field_hot[E]) | (w.elig & elig_stage.active[b])
@@ -723,7 +734,7 @@ class _Builder:
             ]
 
     # ---- configuration access ---------------------------------------------------------
-    def configuration_access(self, saturated: _Saturated, descriptor: dict):
+    def configuration_access(self, saturated: _Saturated, descriptor: _Descriptor):
         """nfu.cfgr / nfu.cfgw in SETUP: a write takes rs1 saturated to its register's shape
         (a fixed register only its value), a layer descriptor's field goes to
         ``layer_mem``. Returns what a cfgr reads and the STATUS flags' update (set_cfg,
@@ -736,7 +747,7 @@ class _Builder:
         is_layer = ((o.imm >= LAYER_BASE) & (o.imm < LAYER_BASE + LAYER_STRIDE * c.layers)
                     & (field < len(LAYER_FIELDS)))
         value, fits = saturated.values[unsigned(DESCRIPTOR_BITS)]
-        write = self.layer_write
+        write = descriptor.write
         bits = max(0, (c.layers - 1).bit_length())
         m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
                      write.data.eq(value.replicate(len(LAYER_FIELDS)))]
@@ -745,7 +756,7 @@ class _Builder:
                 with m.Switch(field):
                     for k, name in enumerate(LAYER_FIELDS):
                         with m.Case(k):
-                            m.d.comb += cfg_value.eq(descriptor[name])
+                            m.d.comb += cfg_value.eq(descriptor.fields[name])
                 with m.If(o.op == Op.CFGW):
                     m.d.comb += [write.en.eq(Const(1, 1) << field), set_cfg.eq(~fits)]
             with m.Else():
