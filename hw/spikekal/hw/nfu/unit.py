@@ -422,9 +422,9 @@ class _Builder:
         is_cfg = (dec_op == Op.CFGR) | (dec_op == Op.CFGW)
         m.d.comb += [read.addr.eq(Mux(is_cfg, imm_layer, port.rs1)[:bits]),
                      read.en.eq(port.valid & port.ready)]
+        layer_write = self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS)
         return _Descriptor({name: read.data[DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
-                            for k, name in enumerate(LAYER_FIELDS)},
-                           self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS))
+                            for k, name in enumerate(LAYER_FIELDS)}, layer_write)
 
     def ranges(self, descriptor: _Descriptor) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
