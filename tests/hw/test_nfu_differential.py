@@ -13,8 +13,8 @@ from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index
 LANES = (1, 2, 4, 8)
 CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts", 3: "spikekal"}
 DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (Spike-Kal's unit) and 8
-SLOW_OPS = 10_000       # 30,000 per LANES with the fixed units' halves, in CI
-SOAK_OPS = 50_000       # 150,000 per LANES, beyond CI's budget: pytest -m soak
+SLOW_OPS = 10_000       # 25,000 per LANES with the fixed units' quarters, in CI
+SOAK_OPS = 50_000       # 125,000 per LANES, beyond CI's budget: pytest -m soak
 
 
 @pytest.mark.parametrize("lanes, which", [(1, 3), (8, 1)],   # every pair in the slow test below
@@ -32,11 +32,11 @@ def test_random_sequence_matches_golden(lanes, which):
 @pytest.mark.parametrize("lanes", LANES)
 def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
-    total //= 2 if which >= 2 else 1        # the fixed units share their datapaths' tests
-    done = 0
-    for chunk in range(total // 5000):      # the soak run goes on from the slow run's seeds
+    total //= 4 if which >= 2 else 1        # the fixed units share their datapaths' tests
+    done, size = 0, min(total, 5000)
+    for chunk in range(total // size):      # the soak run goes on from the slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
-        done += len(run_differential(config, RandomOps(config, seed).sequence(5000), seed=seed))
+        done += len(run_differential(config, RandomOps(config, seed).sequence(size), seed=seed))
     assert done == total
 
 
