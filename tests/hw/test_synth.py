@@ -113,7 +113,7 @@ def test_nfu_synthesises(target):
 
 def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
     seen = []
-    monkeypatch.setattr(synth, "nfu_rtlil", lambda lanes: f"rtlil {lanes}")
+    monkeypatch.setattr(synth, "nfu_rtlil", lambda lanes, kind: f"rtlil {lanes}")
     monkeypatch.setattr(synth, "synthesize",
                         lambda text, target, share: seen.append((text, target)) or {"SB_LUT4": 7})
     assert cli.main(["synth", "nfu", "--lanes", "2", "--lanes", "8", "--target", "ice40"]) == 0
@@ -126,7 +126,8 @@ def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
 
 def test_synth_core_reports_the_three_tops(monkeypatch, capsys):
     seen = []
-    monkeypatch.setattr(synth, "core_rtlil", lambda design, lanes=1: f"{design} {lanes}")
+    monkeypatch.setattr(synth, "core_rtlil",
+                        lambda design, lanes=1, kind="general": f"{design} {lanes}")
     monkeypatch.setattr(synth, "synthesize",
                         lambda text, target, share: seen.append((text, target)) or {"LUT6": 3})
     assert cli.main(["synth", "core", "--target", "xilinx", "--lanes", "4"]) == 0

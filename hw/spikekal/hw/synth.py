@@ -158,7 +158,7 @@ def component(design: str, lanes: int | None = 1, kind: str = "spikekal",
 
 
 def nfu_rtlil(lanes: int, kind: str = "general") -> str:
-    """RTLIL of the NFU with ``lanes`` lanes (the general unit unless ``kind``)."""
+    """RTLIL of the NFU with ``lanes`` lanes (``kind``: ``NFU_KINDS``)."""
     from amaranth.back import rtlil
 
     return rtlil.convert(component("nfu", lanes, kind), name="top")
@@ -166,7 +166,7 @@ def nfu_rtlil(lanes: int, kind: str = "general") -> str:
 
 def core_rtlil(design: str, lanes: int = 1, kind: str = "general") -> str:
     """RTLIL of a core synthesis top (``spikekal.hw.core.synth_tops.TOPS``); the NFU of
-    ``core+retire+nfu`` with ``lanes`` lanes (the general unit unless ``kind``)."""
+    ``core+retire+nfu`` with ``lanes`` lanes (``kind``: ``NFU_KINDS``)."""
     from amaranth.back import rtlil
 
     return rtlil.convert(component(design, lanes, kind), name="top")
@@ -218,11 +218,11 @@ def format_row(design: str, lanes: int | None, target: str, r: Resources) -> str
             f"{r.brams:5g} | {r.dsps:4d} | {r.lutram:6d} | {r.carry:5d} |")
 
 
-def designs(unit: str, lanes_list: list[int] | None):
+def designs(unit: str, lanes_list: list[int] | None, kind: str = "spikekal"):
     """The (design, lanes, RTLIL thunk) rows that ``spikekal synth UNIT --target`` reports."""
     if unit == "nfu":
         for lanes in lanes_list or LANES_CHOICES:
-            yield "nfu", lanes, lambda lanes=lanes: nfu_rtlil(lanes)
+            yield "nfu", lanes, lambda lanes=lanes: nfu_rtlil(lanes, kind)
         return
     if unit == "soc":
         raise UserError("cell counts (--target) are for nfu and core; place and route the "
@@ -230,7 +230,8 @@ def designs(unit: str, lanes_list: list[int] | None):
     yield "core", None, lambda: core_rtlil("core")
     yield "core+retire", None, lambda: core_rtlil("core+retire")
     for lanes in lanes_list or [1]:
-        yield "core+retire+nfu", lanes, lambda lanes=lanes: core_rtlil("core+retire+nfu", lanes)
+        yield "core+retire+nfu", lanes, lambda lanes=lanes: core_rtlil("core+retire+nfu", lanes,
+                                                                       kind)
 
 
 def timed_designs(unit: str, lanes_list: list[int] | None) -> list[tuple[str, int | None]]:
@@ -243,7 +244,7 @@ def timed_designs(unit: str, lanes_list: list[int] | None) -> list[tuple[str, in
 
 def _cell_counts(args) -> int:
     print(HEADER)
-    for design, lanes, make_rtlil in designs(args.unit, args.lanes):
+    for design, lanes, make_rtlil in designs(args.unit, args.lanes, args.nfu):
         rtlil = make_rtlil()
         for target in args.target:
             label = design if lanes is None else f"{design} LANES {lanes}"
