@@ -80,6 +80,7 @@ def _stop(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
     import spikekal.api
+    import spikekal.api.designs
     import spikekal.api.tables
     import spikekal.commands.bench
     import spikekal.hw.export
@@ -88,8 +89,7 @@ def no_long_work(monkeypatch):
     monkeypatch.setattr(spikekal.api.tables, "_Mapper", _stop)
     monkeypatch.setattr(spikekal.api, "compile_filter", _stop)
     monkeypatch.setattr(spikekal.api, "run_on_machine", _stop)
-    monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)
-    monkeypatch.setattr(spikekal.hw.synth, "core_rtlil", _stop)
+    monkeypatch.setattr(spikekal.hw.synth, "rtlil_of", _stop)
     monkeypatch.setattr(spikekal.commands.bench, "measure", _stop)
     simulate = spikekal.api.simulate
 
@@ -99,6 +99,7 @@ def no_long_work(monkeypatch):
         return simulate(entry, segments, engine=engine, **options)
     monkeypatch.setattr(spikekal.api, "simulate", iss_only)
     monkeypatch.setattr(spikekal.hw.export, "design_verilog", _stop)
+    monkeypatch.setattr(spikekal.api.designs, "component", _stop)
 
 
 def _arguments() -> dict:

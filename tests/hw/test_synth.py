@@ -8,9 +8,11 @@ import subprocess
 import pytest
 from amaranth import Module, Signal
 from amaranth.back import rtlil
+from amaranth.lib.memory import Memory
 
 from spikekal.commands import cli
 from spikekal.errors import UserError
+from spikekal.api import designs
 from spikekal.hw import synth, yosys_flows
 
 
@@ -106,17 +108,31 @@ def test_flow_without_share_equals_the_standard_flow_on_a_small_design(target):
 @pytest.mark.parametrize("target", ["ice40", "xilinx"])
 def test_nfu_synthesises(target):
     require_yosys()
-    r = synth.classify(synth.synthesize(synth.nfu_rtlil(1), target), target)
+    r = synth.classify(synth.synthesize(nfu_rtlil(1), target), target)
     assert r.luts > 500 and r.ffs > 300 and r.dsps >= 2
+
+
+def nfu_rtlil(lanes, kind="general"):
+    return synth.rtlil_of(designs.component("nfu", lanes, kind))
+
+
+def core_rtlil(design, lanes=1, kind="general"):
+    return synth.rtlil_of(designs.component(design, lanes, kind))
+
+
+def _stub_rtlil(monkeypatch):
+    """designs.component and synth.rtlil_of give the text ``DESIGN LANES``."""
+    monkeypatch.setattr(designs, "component", lambda design, lanes, kind: f"{design} {lanes}")
+    monkeypatch.setattr(synth, "rtlil_of", lambda design: design)
 
 
 def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
     seen = []
-    monkeypatch.setattr(synth, "nfu_rtlil", lambda lanes: f"rtlil {lanes}")
+    _stub_rtlil(monkeypatch)
     monkeypatch.setattr(synth, "synthesize",
                         lambda text, target, share: seen.append((text, target)) or {"SB_LUT4": 7})
     assert cli.main(["synth", "nfu", "--lanes", "2", "--lanes", "8", "--target", "ice40"]) == 0
-    assert seen == [("rtlil 2", "ice40"), ("rtlil 8", "ice40")]
+    assert seen == [("nfu 2", "ice40"), ("nfu 8", "ice40")]
     rows = [line for line in capsys.readouterr().out.splitlines() if "ice40" in line]
     assert rows == [
         "| nfu             |     2 | ice40  |      7 |     0 |     0 |    0 |      0 |     0 |",
@@ -125,11 +141,11 @@ def test_run_prints_one_row_per_lanes_and_target(monkeypatch, capsys):
 
 def test_synth_core_reports_the_three_tops(monkeypatch, capsys):
     seen = []
-    monkeypatch.setattr(synth, "core_rtlil", lambda design, lanes=1: f"{design} {lanes}")
+    _stub_rtlil(monkeypatch)
     monkeypatch.setattr(synth, "synthesize",
                         lambda text, target, share: seen.append((text, target)) or {"LUT6": 3})
     assert cli.main(["synth", "core", "--target", "xilinx", "--lanes", "4"]) == 0
-    assert seen == [("core 1", "xilinx"), ("core+retire 1", "xilinx"),
+    assert seen == [("core None", "xilinx"), ("core+retire None", "xilinx"),
                     ("core+retire+nfu 4", "xilinx")]
     captured = capsys.readouterr()
     rows = [line.split("|")[1:4] for line in captured.out.splitlines() if "xilinx" in line]
@@ -150,10 +166,10 @@ def _modules(text):
 def test_core_tops_export_with_the_requested_nfu():
     """``core`` has no retirement port (so Yosys drops the tracing logic) and no NFU; the
     NFU top carries the NFU with one bank module per requested lane."""
-    core = synth.core_rtlil("core")
+    core = core_rtlil("core")
     assert "retire" not in _top_ports(core) and "halted" in _top_ports(core)
     assert not any(name.startswith("top.nfu") for name in _modules(core))
-    with_nfu = synth.core_rtlil("core+retire+nfu", lanes=2)
+    with_nfu = core_rtlil("core+retire+nfu", lanes=2)
     assert "retire" in _top_ports(with_nfu)
     assert {"top.nfu.bank0", "top.nfu.bank1"} <= _modules(with_nfu)
     assert "top.nfu.bank2" not in _modules(with_nfu)
@@ -164,15 +180,57 @@ def test_core_tops_export_with_the_requested_nfu():
 def test_core_synthesises(target):
     """The core alone: a multiplier in DSPs and well under the NFU's size."""
     require_yosys()
-    r = synth.classify(synth.synthesize(synth.core_rtlil("core"), target), target)
+    r = synth.classify(synth.synthesize(core_rtlil("core"), target), target)
     assert 800 < r.luts < 5000 and r.ffs > 300 and r.dsps >= 1
 
 
 @pytest.mark.parametrize("target", ["ice40", "xilinx"])
 def test_default_script_is_the_family_script_without_share(target):
     commands = [c.strip() for c in yosys_flows.script(target, "top").split(";")]
+    standard = yosys_flows.STANDARD[target].format(top="top")
+    resume = yosys_flows.RESUME[target]
     assert "share" not in commands
-    assert commands[0] == yosys_flows.STANDARD[target].format(top="top") + " -run :coarse"
-    assert commands[1:-1] == [c for c in yosys_flows.COARSE[target] if c != "share"]
-    assert yosys_flows.script(target, "top", share=True) == \
-        yosys_flows.STANDARD[target].format(top="top")
+    assert commands[0] == standard + " -run :coarse"
+    assert commands[1:-2] == [c for c in yosys_flows.COARSE[target] if c != "share"]
+    assert commands[-2:] == [yosys_flows.COLLISION, f"{standard} -run {resume}:"]
+    assert yosys_flows.script(target, "top", share=True) == "; ".join(
+        [f"{standard} -run :{resume}", yosys_flows.COLLISION, f"{standard} -run {resume}:"])
+
+
+def _memory_design(no_rw_check: bool):
+    """A 1R1W memory whose read and write addresses are independent inputs."""
+    m = Module()
+    m.submodules.mem = mem = Memory(shape=36, depth=64, init=[],
+                                    attrs={"no_rw_check": 1} if no_rw_check else None)
+    read, write = mem.read_port(), mem.write_port()
+    ra, wa, wd, we, q = Signal(6), Signal(6), Signal(36), Signal(), Signal(36)
+    m.d.comb += [read.addr.eq(ra), write.addr.eq(wa), write.data.eq(wd), write.en.eq(we),
+                 q.eq(read.data)]
+    return rtlil.convert(m, ports=[ra, wa, wd, we, q], name="top")
+
+
+def test_a_memory_marked_no_rw_check_needs_no_collision_logic():
+    """Amaranth's read port keeps old data on a collision, which the iCE40 block RAM cannot
+    give: Yosys adds a write delay and a bypass. Marked ``no_rw_check`` it does not."""
+    require_yosys()
+    plain = synth.classify(synth.synthesize(_memory_design(False), "ice40"), "ice40")
+    marked = synth.classify(synth.synthesize(_memory_design(True), "ice40"), "ice40")
+    assert plain.brams == marked.brams >= 1
+    assert marked.ffs == 0 and marked.luts <= 2      # no bypass: at most an enable's LUT
+    assert plain.ffs >= 36 and plain.luts >= 36
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_the_nfu_memories_marked_no_rw_check_have_one_read_and_one_write_port(lanes):
+    """The flows' collision step sets one mask bit per marked memory (yosys_flows.COLLISION)."""
+    from amaranth.hdl import Fragment
+
+    from spikekal.hw.nfu import NFU
+    from spikekal.nfu.config import NFUConfig
+
+    nfu = NFU(NFUConfig(lanes=lanes))
+    Fragment.get(nfu, None)                  # elaborate: the ports are made there
+    memories = [*nfu.neuron_mem, *nfu.pre_mem, *nfu.syn_mem, nfu.layer_mem]
+    assert all(mem.attrs == {"no_rw_check": 1} for mem in memories)
+    assert [(len(mem.read_ports), len(mem.write_ports)) for mem in memories] == \
+        [(1, 1)] * len(memories)

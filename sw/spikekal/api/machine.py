@@ -26,7 +26,7 @@ from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint.golden import GoldenRun, Layout
 from spikekal.models.fixedpoint.kernels import VARIANTS
 from spikekal.models.scenarios.base import Scenario
-from spikekal.nfu.config import LANES, NFUConfig
+from spikekal.nfu.config import LANES
 
 CONTEXT_ROWS = 12            # commit-trace rows shown before a divergence
 PROGRESS_SECONDS = 10.0      # a slow engine's progress line at most this often
@@ -142,6 +142,7 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     from spikekal.api.compile import compile_filter
     from spikekal.engines.simulate import simulate
     from spikekal.models.fixedpoint.golden import run_golden
+    from spikekal.models.fixedpoint.kernels.network import network_nfu
 
     _check_options(engine, lanes, variant)
     say = progress or (lambda text: None)
@@ -152,7 +153,7 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     say(f"compiled {build.program.steps} steps: {build.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    nfu = NFUConfig(lanes=lanes)
+    nfu = network_nfu(config, lanes)    # the unit the network runs on (docs/hardware.md)
     golden = run_golden(build.program, nfu=nfu)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()

@@ -70,6 +70,8 @@ def bench_run(repeat: int, out=None) -> list[Measurement]:
 
 def report(figures) -> str:
     """The tables of ``spikekal bench run`` (a ``BenchCosts``)."""
+    from spikekal.api import clock
+
     lanes = list(next(iter(figures.scenarios.values())).lanes)
     lines = [f"cycles per filter step after the teacher phase (mean of {figures.after_steps} "
              "steps, seed 0; the ISS's timing model, equal to the RTL's)", ""]
@@ -92,6 +94,7 @@ def report(figures) -> str:
         rest = one.cycles - one.network - one.adaptation
         lines.append(f"{name:<10}{one.network:9.0f}{soft.network:9.0f}"
                      f"{soft.network / one.network:9.1f}x{one.adaptation:12.0f}{rest:7.0f}")
+    lines += clock.bench_lines(figures)
     lines += ["", "energy per filter step after the teacher phase (nJ; the 45 nm activity model "
               "of docs/energy.md, LANES 1)", "",
               f"{'scenario':<10}{'Spike-Kal':>10}{'its NFU':>9}{'no NFU':>9}{'KF/EKF':>9}"

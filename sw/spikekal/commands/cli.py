@@ -31,7 +31,7 @@ COMMANDS = {
     "disasm": "spikekal.commands.disasm",
     "sim": "spikekal.commands.sim",
     "bench": "spikekal.commands.bench",
-    "synth": "spikekal.hw.synth",
+    "synth": "spikekal.commands.synth",
     "export": "spikekal.commands.export",
     "compare": "spikekal.commands.compare",
     "compile": "spikekal.commands.compile",

@@ -75,6 +75,8 @@ def _plan(outputs, folder: str, plot: bool) -> dict:
 
 def report(result, what: str, no_nfu: bool) -> str:
     """The tables ``spikekal run`` prints."""
+    from spikekal.api import clock
+
     g, costs = result.golden, result.costs
     tool = f" ({result.tool})" if result.tool else ""
     lines = [f"== Spike-Kal on the machine: {what}, {g.layout.steps} steps, engine "
@@ -108,6 +110,9 @@ def report(result, what: str, no_nfu: bool) -> str:
                      f"{phase.cycles_per_step:9.0f} cycles/step  ({phase.steps} steps)")
     lines.append(f"  CPI {costs.cpi:.2f}, NFU {100 * costs.nfu_share:.1f} % of the cycles, "
                  f"code {costs.code_bytes} bytes, data {costs.data_bytes} bytes")
+    lines += clock.step_lines({name: phase.cycles_per_step
+                              for name, phase in costs.phases.items()},
+                             clock.design_of(no_nfu, result.variant), result.lanes)
     if costs.energy:
         lines.append("  energy (45 nm activity model, docs/energy.md; counted on the ISS): "
                      + ", ".join(f"{name} {e.nj_per_step:.1f} nJ/step (NFU "

@@ -6,18 +6,27 @@ import os
 import pytest
 
 from spikekal.hw.nfu.testbench import Divergence, run_differential, run_gateware
-from spikekal.nfu.random_ops import RandomOps, op, suite_configs
+from spikekal.models.config import NetworkConfig
+from spikekal.models.fixedpoint.kernels.network import network_nfu
+from spikekal.nfu.random_ops import RandomOps, op
+from spikekal.nfu.random_ops import suite_configs as general_configs
 from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
-DEFAULT_OPS = 1000      # per configuration: 2 configurations = 2,000 per LANES (1 and 8)
-SLOW_OPS = 10_000       # 20,000 per LANES, in CI (about 7 minutes for the eight)
-SOAK_OPS = 50_000       # 100,000 per LANES, beyond CI's budget: pytest -m soak
+CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts", 3: "spikekal"}
+DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (Spike-Kal's unit) and 8
+SLOW_OPS = 10_000       # 25,000 per LANES with the fixed units' quarters, in CI
+SOAK_OPS = 50_000       # 125,000 per LANES, beyond CI's budget: pytest -m soak
 
 
-@pytest.mark.parametrize("lanes, which", [(1, 0), (8, 1)],   # every pair in the slow test below
-                         ids=["1-default-widths", "8-narrow-widths"])
+def suite_configs(lanes: int) -> list:
+    """The differential suites' units (``CONFIGS``): the general ones and Spike-Kal's."""
+    return [*general_configs(lanes), network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes)]
+
+
+@pytest.mark.parametrize("lanes, which", [(1, 3), (8, 1)],   # every pair in the slow test below
+                         ids=["1-spikekal", "8-narrow-widths"])
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes
@@ -27,18 +36,19 @@ def test_random_sequence_matches_golden(lanes, which):
 
 @pytest.mark.parametrize("total", [pytest.param(SLOW_OPS, id="slow", marks=pytest.mark.slow),
                                    pytest.param(SOAK_OPS, id="soak", marks=pytest.mark.soak)])
-@pytest.mark.parametrize("which", [0, 1], ids=["default-widths", "narrow-widths"])
+@pytest.mark.parametrize("which", list(CONFIGS), ids=list(CONFIGS.values()))
 @pytest.mark.parametrize("lanes", LANES)
 def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
-    done = 0
-    for chunk in range(total // 5000):      # the soak run goes on from the slow run's seeds
+    total //= 4 if which >= 2 else 1        # the fixed units share their datapaths' tests
+    done, size = 0, min(total, 5000)
+    for chunk in range(total // size):      # the soak run goes on from the slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
-        done += len(run_differential(config, RandomOps(config, seed).sequence(5000), seed=seed))
+        done += len(run_differential(config, RandomOps(config, seed).sequence(size), seed=seed))
     assert done == total
 
 
-@pytest.mark.parametrize("which", [0, 1])
+@pytest.mark.parametrize("which", list(CONFIGS))
 def test_random_sequences_exercise_every_behaviour(which):
     """The generator is not vacuous: on the golden model its sequences fire neurons, move
     weights, saturate fields and raise every STATUS flag."""
@@ -63,8 +73,11 @@ def test_random_sequences_exercise_every_behaviour(which):
         w, e = golden.state.synapses
         seen["w at a bound"] += int(((w == lo_w) | (w == hi_w)).any())
         seen["e at a bound"] += int(((e == lo_e) | (e == hi_e)).any())
-    for what in ("spiking tick", "nfu.prop", "nfu.elig", "nfu.reward", "RANGE", "CFG", "LAYER",
-                 "w at a bound", "e at a bound"):
+    expected = ["spiking tick", "nfu.prop", "nfu.elig", "nfu.reward", "RANGE", "CFG", "LAYER",
+                "w at a bound"]
+    if which != 3:          # Spike-Kal's STDP terms are small against its 16-bit e
+        expected.append("e at a bound")
+    for what in expected:
         assert seen[what] >= 5, (what, seen)
 
 

@@ -3,16 +3,48 @@ decoder read-out, the learning while the teacher runs (LMS on the decoder consta
 R-STDP from the gain error) and the box around the teacher's last gain."""
 from __future__ import annotations
 
+from dataclasses import replace
 
-
+from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.executor import clamp_shift
-from spikekal.models.fixedpoint.linalg import (product,
-                                               sym)
-from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
-
 from spikekal.models.fixedpoint.kernels.base import KernelBase
 from spikekal.models.fixedpoint.kernels.formats import ALPHA_RANGE, AMPLITUDE_BITS, alpha_of
+from spikekal.models.fixedpoint.linalg import product, sym
+from spikekal.nfu.config import NFUConfig
+from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
+
+
+# the NFU's shift registers: a unit with only these fixed is ``network_nfu(..., "shifts")``
+NETWORK_SHIFTS = ("K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "IN_SHIFT", "E_SHIFT",
+                  "LR_SHIFT")
+NETWORK_FIXED = ("registers", "shifts")
+
+
+def network_registers(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
+    """The NFU's scalar configuration registers as the network sets them (by name, in the
+    order the firmware writes them)."""
+    w_lo, w_hi = nfu.signed_range(nfu.w_bits)
+    return {
+        "RESET_MODE": 1, "K_V": cfg.k_mem, "K_I": cfg.k_cur, "K_IV": 0, "K_TR": cfg.k_trace,
+        "K_DEC": cfg.k_dec, "K_E": cfg.k_elig, "V_TH": 1 << cfg.q_v, "V_RESET": 0,
+        "V_REST": 0, "IN_SHIFT": 0, "A_TR": 1 << cfg.q_tr, "A_DEC": 1 << cfg.q_dec,
+        "A_PLUS": int(round(cfg.a_plus * (1 << AMPLITUDE_BITS))),
+        "A_MINUS": int(round(cfg.a_minus * (1 << AMPLITUDE_BITS))),
+        "E_SHIFT": cfg.q_tr + AMPLITUDE_BITS - cfg.q_e,
+        "LR_SHIFT": cfg.q_r + cfg.q_e + cfg.k_lr_w - cfg.q_v,
+        "W_MIN": max(w_lo, int(round(cfg.w_min * (1 << cfg.q_v)))),
+        "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
+
+
+def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig(),
+                fixed: str = "registers") -> NFUConfig:
+    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with the registers the network sets
+    once and never changes fixed at elaboration (``fixed="registers"``: every scalar
+    register of ``network_registers``; ``"shifts"``: its shifts only)."""
+    registers = network_registers(cfg, nfu)
+    names = NETWORK_SHIFTS if fixed == "shifts" else tuple(registers)
+    return replace(nfu, lanes=lanes, fixed=tuple((name, registers[name]) for name in names))
 
 
 class Network(KernelBase):
@@ -59,17 +91,7 @@ class Network(KernelBase):
     def _network_init(self):
         """Configure the NFU, write the initial weights and the bias neuron's drive."""
         cfg, b, nfu = self.cfg, self.b, self.nfu
-        w_lo, w_hi = nfu.signed_range(nfu.w_bits)
-        registers = {
-            "RESET_MODE": 1, "K_V": cfg.k_mem, "K_I": cfg.k_cur, "K_IV": 0, "K_TR": cfg.k_trace,
-            "K_DEC": cfg.k_dec, "K_E": cfg.k_elig, "V_TH": 1 << cfg.q_v, "V_RESET": 0,
-            "V_REST": 0, "IN_SHIFT": 0, "A_TR": 1 << cfg.q_tr, "A_DEC": 1 << cfg.q_dec,
-            "A_PLUS": int(round(cfg.a_plus * (1 << AMPLITUDE_BITS))),
-            "A_MINUS": int(round(cfg.a_minus * (1 << AMPLITUDE_BITS))),
-            "E_SHIFT": cfg.q_tr + AMPLITUDE_BITS - cfg.q_e,
-            "LR_SHIFT": cfg.q_r + cfg.q_e + cfg.k_lr_w - cfg.q_v,
-            "W_MIN": max(w_lo, int(round(cfg.w_min * (1 << cfg.q_v)))),
-            "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
+        registers = network_registers(cfg, nfu)
         for name, value in registers.items():
             b.nfu("nfu.cfgw", None, value, imm=index_of(name))
         for layer, pre_base, pre_count, posts, w_base in self.layers():
