@@ -186,19 +186,19 @@ def test_clock_comes_from_the_users_run_else_the_table_and_only_for_this_gatewar
     entry["fingerprint"] = "now"
     table = {"core+nfu-L1-spikekal-ecp5-25k": entry}
     monkeypatch.setattr(clock, "table", lambda: table)
-    measured = clock.clock("core+nfu", 1)
+    measured = clock.measured_clock("core+nfu", 1)
     assert measured.mhz == 53.25 and measured.source.startswith("table of ")
     assert measured.microseconds(1065) == pytest.approx(20.0)
     report = _timing_report(fmaxes=(60.0,))
     report.fingerprint = "now"
     clock.record(report)
-    assert clock.clock("core+nfu", 1).mhz == 60.0                 # the user's own run first
+    assert clock.measured_clock("core+nfu", 1).mhz == 60.0                 # the user's own run first
     entry["fingerprint"] = "older"
     (tmp_path / "timing" / "core+nfu-L1-spikekal-ecp5-25k-now.json").unlink()
-    stale = clock.clock("core+nfu", 1)
+    stale = clock.measured_clock("core+nfu", 1)
     assert stale.mhz is None and "measured on other gateware" in stale.note
     assert stale.microseconds(100) is None
-    assert "not in the table" in clock.clock("core+nfu", 2).note
+    assert "not in the table" in clock.measured_clock("core+nfu", 2).note
     assert clock.design_of(no_nfu=True, variant="spikekal") == "core"
     assert clock.design_of(no_nfu=False, variant="kf") == "core"
 

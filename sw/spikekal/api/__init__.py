@@ -51,8 +51,15 @@ EXPORTS = {
     "bench_nfu": "spikekal.nfu.bench",
     "bench_pysim": "spikekal.hw.pysim_bench",
     "bench_verilator": "spikekal.hw.verilator.bench",
-    # the gateware and the energy model
+    # the gateware: Verilog, cell counts, place and route, measured clocks
     "export_verilog": "spikekal.hw.export",
+    "cell_counts": "spikekal.api.designs",
+    "CellCount": "spikekal.api.designs",
+    "place_and_route": "spikekal.api.designs",
+    "TimingReport": "spikekal.hw.pnr",
+    "measured_clock": "spikekal.api.clock",
+    "Clock": "spikekal.api.clock",
+    # the energy model
     "energy_table": "spikekal.analysis.energy",
 }
 
@@ -93,7 +100,11 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from spikekal.engines.iss.bench import bench_iss as bench_iss
     from spikekal.engines.simulate import Simulation as Simulation, simulate as simulate
     from spikekal.analysis.energy import energy_table as energy_table
+    from spikekal.api.clock import Clock as Clock, measured_clock as measured_clock
+    from spikekal.api.designs import (CellCount as CellCount, cell_counts as cell_counts,
+                                      place_and_route as place_and_route)
     from spikekal.hw.export import export_verilog as export_verilog
+    from spikekal.hw.pnr import TimingReport as TimingReport
     from spikekal.hw.pysim_bench import bench_pysim as bench_pysim
     from spikekal.hw.verilator.bench import bench_verilator as bench_verilator
     from spikekal.machine.trace import read_trace as read_trace

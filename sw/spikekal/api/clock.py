@@ -1,14 +1,14 @@
 """The synthesised clock of a design, so that runs can report microseconds without
 synthesising.
 
-``clock(design, lanes, device)`` is the best fmax that place and route measured for the
-gateware *as it is now*: a figure belongs to the RTLIL fingerprint of the design it
+``measured_clock(design, lanes, device)`` is the best fmax that place and route measured
+for the gateware *as it is now*: a figure belongs to the RTLIL fingerprint of the design it
 was measured on (``pnr.fingerprint``), and a figure for other gateware is never
 returned. It looks in the user's cache of ``spikekal synth`` runs first
 (``$SPIKEKAL_CACHE/timing``, the folder rule of the Verilator cache), then in the
 committed table ``fmax_table.json`` beside this module, which
 ``python -m spikekal.api.clock [PATH]`` regenerates (every design of ``TABLE`` with
-three seeds; hours on a 2-core machine). Working out the current fingerprint means
+three seeds; about half an hour on a 2-core machine). Working out the current fingerprint means
 elaborating the design (seconds), so it is memoised in the cache under a hash of the
 package's sources.
 """
@@ -122,7 +122,7 @@ def _entry(report) -> dict:
 
 
 def record(report) -> None:
-    """Keep a ``spikekal synth`` result in the user cache, for ``clock``."""
+    """Keep a ``spikekal synth`` result in the user cache, for ``measured_clock``."""
     key = _key(report.design, report.lanes, report.device, report.nfu)
     _write_json(cache_dir() / f"{key}-{report.fingerprint}.json", _entry(report))
 
@@ -145,7 +145,7 @@ def _clock(entry: dict, source: str) -> Clock:
                  tuple(spread) if spread else None, len(entry["seeds"]), source)
 
 
-def clock(design: str, lanes: int | None, device: str = "ecp5-25k",
+def measured_clock(design: str, lanes: int | None, device: str = "ecp5-25k",
           nfu: str | None = "spikekal") -> Clock:
     """The measured clock of ``design`` (``core``, ``core+nfu``, ``nfu``) at ``lanes`` on
     ``device`` for the gateware as it is now, from the user's synth runs or the table."""
@@ -181,7 +181,7 @@ def step_lines(cycles_per_step: dict[str, float], design: str, lanes: int | None
     lines = [f"  at the synthesised clock of {design}"
              + ("" if lanes is None else f" LANES {lanes}") + ":"]
     for device in PARTS:
-        c = clock(design, lanes, device)
+        c = measured_clock(design, lanes, device)
         if c.mhz is None:
             lines.append(f"    {c.describe()}")
             continue
@@ -198,8 +198,8 @@ def bench_lines(figures, device: str = "ecp5-25k") -> list[str]:
     KF/EKF on the core alone, each at its own measured clock on ``device``."""
     scenarios = figures.scenarios
     lanes = list(next(iter(scenarios.values())).lanes)
-    core = clock("core", None, device)
-    nfu = {k: clock("core+nfu", k, device) for k in lanes}
+    core = measured_clock("core", None, device)
+    nfu = {k: measured_clock("core+nfu", k, device) for k in lanes}
     lines = ["", f"microseconds per step after the teacher phase, each design at its fmax on "
              f"{device} (core {_mhz(core)}, core + NFU "
              + ", ".join(f"L{k} {_mhz(c)}" for k, c in nfu.items()) + ")", "",

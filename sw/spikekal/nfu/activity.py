@@ -5,9 +5,10 @@ calls ``count`` after the golden model executed an instruction, the RTL's observ
 (``spikekal.hw.activity``) counts the same events from the gateware's memory ports,
 and a test holds the two equal. The counts follow the golden semantics (which
 neurons and synapses an operation touches, after the range rules of docs/isa.md)
-and, for the memory reads, the gateware's read policy: every bank's three read
-ports are enabled in every cycle the unit is busy (docs/hardware.md, "Memories"),
-which is ``latency`` cycles per operation.
+and, for the memory reads, the gateware's read policy (docs/hardware.md, "Memories"):
+a read is enabled only where its data are used, on every bank at once: each step an
+operation issues reads the memories of ``STEP_READS`` (the steps are its latency less
+its ``latency.OVERHEAD``), and a get reads its memory in SETUP.
 
 Events (each a count over a run):
 
@@ -27,6 +28,14 @@ from __future__ import annotations
 from spikekal.isa.table import NEURON_FIELDS
 from spikekal.machine.words import WORD_MASK
 from spikekal.nfu.config import MASK_BITS, SPK, TR
+from spikekal.nfu.latency import OVERHEAD
+
+# the memories each step of an operation reads, on every bank
+STEP_READS = {"tick": ("neuron_read",), "prop": ("neuron_read", "synapse_read"),
+              "elig": ("neuron_read", "pre_read", "synapse_read"),
+              "reward": ("synapse_read",)}
+# the memory a get reads in SETUP, on every bank
+SETUP_READS = {"get_n": "neuron_read", "get_s": "synapse_read"}
 
 
 def count(nfu, instr, rs1: int, rs2: int, value: int | None, latency: int,
@@ -38,8 +47,11 @@ def count(nfu, instr, rs1: int, rs2: int, value: int | None, latency: int,
     op, lanes = instr.extra["op"], nfu.lanes
     rs1, rs2 = rs1 & WORD_MASK, rs2 & WORD_MASK
     into["nfu_busy"] += latency
-    for memory in ("neuron_read", "pre_read", "synapse_read"):
-        into[memory] += lanes * latency
+    steps = latency - OVERHEAD.get(op, latency)
+    for memory in STEP_READS.get(op, ()):
+        into[memory] += lanes * steps
+    if op in SETUP_READS:
+        into[SETUP_READS[op]] += lanes
     if op in ("tick", "clear"):
         n = nfu.span_count(rs1, rs2, MASK_BITS if op == "tick" else nfu.config.neurons)
         into["neuron_write"] += n

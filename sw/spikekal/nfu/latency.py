@@ -15,24 +15,29 @@ def ceil_div(a: int, b: int) -> int:
     return -(-a // b)
 
 
+# cycles of an operation with steps beside its steps (one a cycle): the issue, SETUP and
+# the pipeline's stages up to the one that writes (docs/hardware.md, "Architecture")
+OVERHEAD = {"tick": 6, "prop": 3, "elig": 5, "reward": 4, "clear": 2}
+
+
 def tick(lanes: int, n: int) -> int:
-    return 6 + ceil_div(n, lanes)
+    return OVERHEAD["tick"] + ceil_div(n, lanes)
 
 
 def prop(lanes: int, post: int, spikes: int) -> int:
-    return 3 + spikes * ceil_div(post, lanes)
+    return OVERHEAD["prop"] + spikes * ceil_div(post, lanes)
 
 
 def elig(lanes: int, pre: int, post: int) -> int:
-    return 5 + pre * ceil_div(post, lanes)
+    return OVERHEAD["elig"] + pre * ceil_div(post, lanes)
 
 
 def reward(lanes: int, pre: int) -> int:
-    return 4 + ceil_div(pre, lanes)
+    return OVERHEAD["reward"] + ceil_div(pre, lanes)
 
 
 def clear(lanes: int, n: int) -> int:
-    return 2 + ceil_div(n, lanes)
+    return OVERHEAD["clear"] + ceil_div(n, lanes)
 
 
 # the operations (``table.NFU_OPS``) of fixed latency

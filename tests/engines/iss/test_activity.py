@@ -46,9 +46,10 @@ def test_a_loop_with_memory_and_division_counts_by_hand():
         "insn.alu": 4 + 5 + 1, "insn.branch": 5, "branch_taken": 4, "insn.store": 1,
         "insn.load": 1, "insn.mul": 1, "insn.div": 1, "ram_store": 1, "ram_load": 1,
         "rf_write": 4 + 5 + 1 + 1 + 1 + 1,                 # li x2, addi x5, lw, add, mul, div
-        "cycles": instret + 4 + 1 + 33,                    # redirects, load-use, divide
-        "fetch": instret + 4,                              # each redirect refetches one word
-        "rf_read": 2 * (instret + 4)}
+        "cycles": instret + 4 + 1 + 1 + 33,                # redirects, load-use, mul, divide
+        # each redirect refetches one word, and so does the multiply's second cycle
+        "fetch": instret + 4 + 1,
+        "rf_read": 2 * (instret + 4 + 1)}
     assert events["cycles"] == outcome.cycles
 
 
@@ -73,9 +74,14 @@ def test_nfu_operations_count_their_neurons_synapses_and_latency():
     assert {e: n for e, n in events.items() if e.startswith("nfu.") and n} == {
         f"nfu.{op}": n for op, n in ops.items()}
     busy = (6 + 2 + 1 + 1) * 1 + latency.tick(1, 2) + latency.prop(1, 2, 2) \
-        + latency.elig(1, 3, 2) + latency.reward(1, 3) + latency.reward(1, 0) + 2
+        + latency.elig(1, 3, 2) + latency.reward(1, 3) + latency.reward(1, 0) \
+        + latency.SINGLE["get_s"]
     assert events["nfu_busy"] == busy
-    assert events["neuron_read"] == events["pre_read"] == events["synapse_read"] == busy
+    # reads only where used, one a step: tick 2 steps, prop 2 spikes x 2 posts, elig 3 x 2,
+    # the first reward 3 rows, the second none; the get one synapse row in SETUP
+    assert events["neuron_read"] == 2 + 4 + 6                # tick, prop, elig
+    assert events["pre_read"] == 6                           # elig
+    assert events["synapse_read"] == 4 + 6 + 3 + 1           # prop, elig, reward, get.w
     assert (events["neuron_update"], events["spike"], events["sop"]) == (2, 1, 2 * 2)
     assert (events["elig_update"], events["weight_update"]) == (3 * 2, 3)
     assert events["neuron_write"] == 1 + 2 + 2 + 1 + 1       # set.bias, tick, prop, set.tr, inject
