@@ -47,9 +47,8 @@ def test_a_loop_with_memory_and_division_counts_by_hand():
         "insn.load": 1, "insn.mul": 1, "insn.div": 1, "ram_store": 1, "ram_load": 1,
         "rf_write": 4 + 5 + 1 + 1 + 1 + 1,                 # li x2, addi x5, lw, add, mul, div
         "cycles": instret + 4 + 1 + 1 + 33,                # redirects, load-use, mul, divide
-        # each redirect refetches one word, and so does the multiply's second cycle
-        "fetch": instret + 4 + 1,
-        "rf_read": 2 * (instret + 4 + 1)}
+        "fetch": instret + 4,                              # each redirect refetches one word
+        "rf_read": 2 * (instret + 4)}                      # (execute holds through mul, div)
     assert events["cycles"] == outcome.cycles
 
 

@@ -9,8 +9,8 @@ the same counts the RTL's observer (``spikekal.hw.activity``) takes from the
 gateware, which a test holds equal. What the RTL does beyond the instructions comes
 from its cycle model (docs/core.md), the ISS's timing model: the core fetches one
 word and reads both register-file ports in every cycle execute does not stall (so a
-redirect's squashed word is fetched too), and execute stalls ``div`` cycles per
-division, ``load_use`` per load-use pair and an NFU instruction's latency.
+redirect's squashed word is fetched too), and execute stalls ``mul`` cycles per
+multiply, ``div`` per division, ``load_use`` per load-use pair and an NFU instruction's latency.
 """
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ class Counters:
         (default: now)."""
         end = end or self.snapshot()
         before = start.hits if start else ()
-        out = dict.fromkeys(EVENTS + ("div_stall", "load_stall"), 0)
+        out = dict.fromkeys(EVENTS + ("execute_stall", "load_stall"), 0)
         stalls = end.stall - (start.stall if start else 0)
         instret = 0
         for k, static in enumerate(self.static[:len(end.hits)]):
@@ -75,7 +75,7 @@ class Counters:
                     out[event] += per * ran
         for event, value in end.dynamic.items():
             out[event] = out.get(event, 0) + value - (start.dynamic[event] if start else 0)
-        stalled = out.pop("div_stall") + out.pop("load_stall") + out.pop("nfu_stall")
+        stalled = out.pop("execute_stall") + out.pop("load_stall") + out.pop("nfu_stall")
         out["cycles"] = instret + stalls
         out["fetch"] = out["cycles"] - stalled
         out["rf_read"] = 2 * out["fetch"]
@@ -107,14 +107,14 @@ class Counters:
 def _static(m, instr, word: int, pc: int) -> dict[str, int]:
     """What one retirement of ``word`` counts whatever the data."""
     timing, rd = m.timing, word >> 7 & 0x1F
-    static = {f"insn.{instr.unit}": 1, "div_stall": 0, "load_stall": 0}
+    static = {f"insn.{instr.unit}": 1, "execute_stall": 0, "load_stall": 0}
     if rd and "rd" in instr.operands:
         static["rf_write"] = 1
     if instr.unit == "load":
         static["ram_load"] = 1
         static["load_stall"] = timing.load_extra(word, m.fetch(pc + 4))
-    if instr.unit == "div":
-        static["div_stall"] = timing.div
+    if instr.unit in ("mul", "div"):        # the multiplier's second cycle, the divider's
+        static["execute_stall"] = timing.static_extra(instr)
     if instr.unit == "nfu":
         static[f"nfu.{instr.extra['op']}"] = 1
     return static
