@@ -192,7 +192,7 @@ def test_clock_comes_from_the_users_run_else_the_table_and_only_for_this_gatewar
     report = _timing_report(fmaxes=(60.0,))
     report.fingerprint = "now"
     clock.record(report)
-    assert clock.measured_clock("core+nfu", 1).mhz == 60.0                 # the user's own run first
+    assert clock.measured_clock("core+nfu", 1).mhz == 60.0     # the user's own run first
     entry["fingerprint"] = "older"
     (tmp_path / "timing" / "core+nfu-L1-spikekal-ecp5-25k-now.json").unlink()
     stale = clock.measured_clock("core+nfu", 1)

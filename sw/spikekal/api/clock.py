@@ -138,8 +138,11 @@ def table() -> dict[str, dict]:
 def _clock(entry: dict, source: str) -> Clock:
     design, lanes, device = entry["design"], entry["lanes"], entry["device"]
     if not entry["fits"]:
+        logic = entry["utilisation"].get("logic")
+        why = (f"{logic[0]} of {logic[1]} logic cells" if logic
+               else entry["error"].splitlines()[0][:120])
         return Clock(design, lanes, device, None, None, 0, source,
-                     f"does not fit ({entry['error']})")
+                     f"does not fit ({why}; {source})")
     spread = entry["spread_mhz"]
     return Clock(design, lanes, device, entry["fmax_mhz"],
                  tuple(spread) if spread else None, len(entry["seeds"]), source)
