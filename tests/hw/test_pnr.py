@@ -8,7 +8,7 @@ import re
 import pytest
 from amaranth import Module
 from amaranth.back import rtlil
-from amaranth.lib import wiring
+from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
 from spikekal.commands import cli
@@ -39,6 +39,24 @@ def test_wrapper_feeds_every_input_from_one_pin_and_folds_every_output_into_one(
     assert re.findall(r"^  wire width \d+ (?:input|output) \d+ +\\(\S+)$", top_module,
                       re.M) == ["si", "clk", "rst", "so"]
     assert "module \\top.dut\n" in text           # the design, a module of its own
+
+
+class Record(wiring.Component):
+    """A port of a struct layout, as the SoC's retirement record is."""
+
+    def __init__(self):
+        super().__init__({"a": In(3), "out": Out(data.StructLayout({"x": 5, "y": 2}))})
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.sync += self.out.x.eq(self.a)
+        return m
+
+
+def test_wrapper_takes_a_struct_port_as_its_bits():
+    top = pnr.RegisteredTop(Record())
+    assert sum(len(v) for v in top.inputs) == 3 and sum(len(v) for v in top.outputs) == 7
+    assert "module \\top.dut\n" in rtlil.convert(top, name="top")
 
 
 def test_fingerprint_ignores_source_locations_only():

@@ -23,7 +23,7 @@ import sys
 import tempfile
 from dataclasses import asdict, dataclass, field
 
-from amaranth import Cat, Module, Signal
+from amaranth import Cat, Module, Signal, Value
 from amaranth.lib import wiring
 
 from spikekal.errors import UserError
@@ -44,7 +44,9 @@ class RegisteredTop(wiring.Component):
         self.inputs: list = []
         self.outputs: list = []
         for _, member, value in design.signature.flatten(design):
-            (self.inputs if member.flow == wiring.Flow.In else self.outputs).append(value)
+            # a port of a struct layout (the SoC's retirement record) as its bits
+            (self.inputs if member.flow == wiring.Flow.In else self.outputs).append(
+                Value.cast(value))
 
     def elaborate(self, platform):
         m = Module()
