@@ -10,6 +10,7 @@ from spikekal.models.fixedpoint import ir
 VARIANTS = ("spikekal", "kf")
 AMPLITUDE_BITS = 7           # A_PLUS = a_plus 2^7 (the NFU's amplitudes are 8 bits)
 ALPHA_RANGE = (-12, 8)       # read-out exponents an odd element can take
+SINE_BITS = 29               # the polynomial of a sin/cos in u / (pi/2): |values| < 2
 
 
 def quantities(cfg: NetworkConfig) -> dict[str, int]:
@@ -17,7 +18,8 @@ def quantities(cfg: NetworkConfig) -> dict[str, int]:
     return {"state": cfg.q_x, "covariance": cfg.q_p, "inverse": cfg.q_s, "gain": cfg.q_k,
             "model": cfg.q_f,
             "psi": cfg.q_psi, "normaliser": cfg.q_n, "nfu.v": cfg.q_v, "nfu.dec": cfg.q_dec,
-            "nfu.reward": cfg.q_r, "gain.squares": cfg.q_sq, "reciprocal": 0, "integer": 0}
+            "nfu.reward": cfg.q_r, "gain.squares": cfg.q_sq, "sine": SINE_BITS,
+            "reciprocal": 0, "integer": 0}
 
 
 def to_fixed(value: float, q: int, what: str) -> int:
