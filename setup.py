@@ -17,5 +17,6 @@ setup(
     packages=sorted(set(packages)),
     package_dir=PACKAGE_DIR,
     package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"],
+                  "spikekal.models.scenarios": ["builtin/*.toml"],
                   "spikekal.hw.verilator": ["*.cpp"]},
 )

@@ -207,20 +207,13 @@ def _check_indices(cfg, name, size):
 
 def config_for(scenario, **overrides) -> NetworkConfig:
     """The network configuration of a scenario: its structure (spikekal.models.structure),
-    its data-dependent fixed-point formats and the tuned constants (docs/spikekal.md)."""
+    its data-dependent fixed-point formats and the constants tuned for its model (the
+    scenario's ``network``: a model file's [network] table; docs/spikekal.md)."""
     from spikekal.models import structure
     from spikekal.models.fixedpoint import formats
 
     fields = structure.derive(scenario)
     fields.update(formats.derive(scenario))
-    fields.update(SCENARIO_CONSTANTS.get(scenario.name.removesuffix("-step"), {}))
+    fields.update(scenario.network)
     fields.update(overrides)
     return NetworkConfig(n_state=scenario.n, n_obs=scenario.m, **fields)
-
-
-# Tuned per scenario on seeds 100-109 (docs/spikekal.md says why each differs).
-SCENARIO_CONSTANTS: dict[str, dict] = {
-    "linear": {"k_pem_mu": 10, "k_pem_ridge": 6},
-    "lorenz": {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15},
-    "uav": {"k_pem_mu": 8, "k_pem_ridge": 15},
-}

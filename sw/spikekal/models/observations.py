@@ -107,8 +107,9 @@ def _number(path, line, col, name, cell) -> float:
 def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: float | None,
                    q: float | None, r: float | None) -> Scenario:
     """A Scenario (no true Q/R) from the CSV columns and the options."""
-    from spikekal.models.scenarios.models import (LinearModel, LorenzModel, constant_velocity,
-                                           white_noise_acceleration)
+    from spikekal.models.scenarios.base import Model
+    from spikekal.models.scenarios.models import (LinearModel, constant_velocity,
+                                                  white_noise_acceleration)
 
     obs_names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
     if not obs_names:
@@ -127,15 +128,18 @@ def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: fl
     cv_names = tuple(obs_names) + tuple("V" + name for name in obs_names)
     state_names = ("X1", "X2", "X3") if model == "lorenz" else cv_names
     truth, reported = _truth(path, columns, state_names, len(obs))
-    plant: LinearModel | LorenzModel
+    plant: Model
     if model == "lorenz":
         if k != 1:
             raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
                             f"got {k}")
-        from spikekal.models.scenarios import lorenz
-        plant = LorenzModel(dt)
-        q = lorenz.DEFAULTS["q"] if q is None else q
-        r = lorenz.DEFAULTS["r"] if r is None else r
+        from spikekal.models.modelfile.build import build_model
+        from spikekal.models.scenarios import builtin_model
+        lorenz = builtin_model("lorenz")
+        values = lorenz.values({"dt": dt})
+        plant = build_model(lorenz, values)
+        q = values["q"] if q is None else q
+        r = values["r"] if r is None else r
         Q, R = q ** 2 * np.eye(3), np.array([[r ** 2]])
         first = obs[~np.isnan(obs[:, 0])][0]
         x0, P0 = np.array([first[0], 0.0, 0.0]), np.diag([r ** 2, 100.0, 100.0])

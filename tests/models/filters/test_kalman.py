@@ -9,7 +9,18 @@ import pytest
 from spikekal.models.filters.base import missing, run_filter
 from spikekal.models.filters.kalman import KalmanFilter, OracleKalmanFilter, make_oracle
 from spikekal.models.scenarios import make
-from spikekal.models.scenarios.models import LinearModel, LorenzModel, lorenz_flow
+from spikekal.models.scenarios.models import LinearModel
+from spikekal.models.scenarios.simulation import rk4
+
+
+def lorenz_model():
+    """The filters' Lorenz model (the built-in model file's, dt = 0.01)."""
+    return make("lorenz", 0, steps=2).model
+
+
+def lorenz_field(a, b, c):
+    """The paper's vector field (eq. 13), written out."""
+    return 10.0 * (b - a), a * (28.0 - c) - b, a * b - 8.0 / 3.0 * c
 
 
 def scalar_filter(a=1.0, q=1.0, r=1.0, x0=0.0, p0=1.0):
@@ -137,7 +148,7 @@ def test_missed_frame_is_predict_only():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_lorenz_jacobian_matches_finite_differences(seed):
-    model = LorenzModel(0.01)
+    model = lorenz_model()
     x = np.random.default_rng(seed).uniform([-20, -25, 5], [20, 25, 45])
     h = 1e-6
     numeric = np.column_stack([(model.f(x + h * e) - model.f(x - h * e)) / (2 * h)
@@ -148,7 +159,7 @@ def test_lorenz_jacobian_matches_finite_differences(seed):
 
 def test_lorenz_transition_is_close_to_the_matrix_exponential():
     # F(x) is the 5-term Taylor series of exp(A(x) dt); compare with eigendecomposition.
-    model = LorenzModel(0.01)
+    model = lorenz_model()
     x = np.array([5.0, -3.0, 20.0])
     M = (np.array([[-10, 10, 0], [28, -1, -x[0]], [0, x[0], -8 / 3]])) * 0.01
     vals, vecs = np.linalg.eig(M)
@@ -173,7 +184,7 @@ def test_lorenz_truth_integrator_matches_a_fine_reference():
     x = np.array([1.0, 1.0, 1.0])
     coarse, fine = x.copy(), x.copy()
     for _ in range(50):                       # 0.5 s
-        coarse = lorenz_flow(coarse, 0.01, 10)
+        coarse = rk4(lorenz_field, coarse, 0.01, 10)
         for _ in range(200):
             fine = paper_rk4_step(fine, 0.01 / 200)
     np.testing.assert_allclose(coarse, fine, rtol=1e-6, atol=1e-6)

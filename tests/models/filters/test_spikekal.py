@@ -10,7 +10,7 @@ from spikekal.models import structure
 from spikekal.models.filters.spikekal import ABLATIONS, make_spikekal
 from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
-from spikekal.models.scenarios.models import LinearModel, LorenzModel
+from spikekal.models.scenarios.models import LinearModel
 from spikekal.models.snn.pem import (PredictionErrorAdapter, block_solve, pow2_exponent,
                                      pow2_reciprocal)
 
@@ -41,7 +41,7 @@ def test_lorenz_structure_odd_x3_gain_not_adapted():
 
 
 def test_lorenz_declared_symmetry_and_state_dependence_hold():
-    model, rng = LorenzModel(0.01), np.random.default_rng(5)
+    model, rng = make("lorenz", 0, steps=2).model, np.random.default_rng(5)
     S = np.array(model.sign_symmetry)
     for _ in range(5):
         x = rng.normal(0, 10, 3)
@@ -62,7 +62,7 @@ def test_gate_sees_states_within_one_step_hand_worked():
 
 
 def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
-    model = LorenzModel(0.01)
+    model = make("lorenz", 0, steps=2).model
     assert structure.odd_elements(model, (0, 1, 2)) == ((2,), 0)
     model.H = np.array([[1.0, 0.0, 1.0]])          # the flip now mixes what is observed
     assert structure.odd_elements(model, (0, 1, 2)) == ((), -1)

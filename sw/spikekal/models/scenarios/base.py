@@ -5,7 +5,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spikekal.models.scenarios.models import LinearModel, LorenzModel
+from spikekal.models.scenarios.models import LinearModel
+from spikekal.models.scenarios.nonlinear import ExpressionModel, TaylorModel
+
+Model = LinearModel | ExpressionModel | TaylorModel
 
 
 @dataclass
@@ -22,7 +25,7 @@ class Scenario:
     name: str
     state_names: tuple[str, ...]    # the paper's column names, one per state
     dt: float
-    model: LinearModel | LorenzModel  # f(x), jacobian(x), H, n, m
+    model: Model                    # f(x), jacobian(x), H, n, m
     Q: np.ndarray                   # filters' (mismatched) process covariance, n x n
     R: np.ndarray                   # filters' (mismatched) observation covariance, m x m
     Q_true: np.ndarray | None       # true process covariance per step, T x n x n (None:
@@ -36,6 +39,7 @@ class Scenario:
     seed: int | None = None
     params: dict = field(default_factory=dict)   # the constants that built it (for docs/tables)
     times: np.ndarray | None = None  # the time of each step, where the data gave it (a CSV's t)
+    network: dict = field(default_factory=dict)  # the network constants tuned for this model
 
     @property
     def n(self) -> int:

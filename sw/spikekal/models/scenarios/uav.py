@@ -80,6 +80,7 @@ def _trajectory(rng: np.random.Generator, p: dict) -> np.ndarray:
     return truth
 
 
+NETWORK = {"k_pem_mu": 8, "k_pem_ridge": 15}    # tuned on seeds 100-109 (docs/spikekal.md)
 Q_GRID = np.logspace(-1, 3, 49)     # candidate WNA intensities for the oracle, px/s^2/sqrt(Hz)
 
 
@@ -143,4 +144,4 @@ def build(rng: np.random.Generator, p: dict) -> Scenario:
         name="uav", state_names=("Horizontal", "Vertical", "Vh", "Vv"), dt=dt, model=model,
         Q=p["q_mismatch"] * Q0, R=p["r_mismatch"] * R0, Q_true=Q_true, R_true=R_true,
         x0=x0, P0=P0, truth=truth, obs=obs, reported=(0, 1), burn_in=p["burn_in"],
-        params=params)
+        params=params, network=dict(NETWORK))

@@ -25,12 +25,9 @@ class Teacher(KernelBase):
     """The teacher's part of the program."""
 
     def _teacher_prior(self):
-        """The teacher's transition J (F, or the EKF's Jacobian), xh = F(x) x, and
-        P <- J P J^T + Q."""
-        J, F = self.model.teacher_transition(self, self.x)
-        for i, f in enumerate(self.mul_vec(F, self.x)):
-            self.mat.assign(f, self.xh[i])
-        self._teacher_predict(J)
+        """The teacher's prior xh = f(x), its transition J (F, or the EKF's Jacobian),
+        and P <- J P J^T + Q."""
+        self._teacher_predict(self.model.teacher_prior(self, self.x, self.xh))
 
     # ---- the teacher KF/EKF ------------------------------------------------------------
     def _new_cov(self, i, j):
