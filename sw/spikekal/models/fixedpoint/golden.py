@@ -104,7 +104,8 @@ def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConf
     try:
         return kernels.build(scenario, config or config_for(scenario), nfu, variant, steps)
     except ValueError as exc:
-        raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
+        raise UserError(f"the fixed-point program cannot be built for {scenario.name}: {exc}") \
+            from None
 
 
 def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,

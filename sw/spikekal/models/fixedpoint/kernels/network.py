@@ -46,14 +46,23 @@ class Network(KernelBase):
 
     def layers(self):
         """(layer, pre_base, pre_count, post neurons, w_base): even outputs take the state
-        inputs and the bias neuron, odd outputs the state inputs alone."""
+        inputs and the bias neuron, odd outputs the state inputs alone; a layer holds at
+        most the NFU's syn_cols outputs (one synapse column each), so a network with more
+        has several layers over the same inputs, each with its own weight rows."""
+        nfu, cols = self.nfu, self.nfu.syn_cols
         layers: list[tuple] = []
-        if self.out_even:
-            layers.append((len(layers), 0, self.n_in, [self.neuron[e] for e in self.out_even], 0))
-        if self.out_odd:
-            w_base = self.n_in if self.out_even else 0
-            layers.append((len(layers), 0, self.n_in - 1, [self.neuron[e] for e in self.out_odd],
-                           w_base))
+        w_base = 0
+        for outputs, pre_count in ((self.out_even, self.n_in), (self.out_odd, self.n_in - 1)):
+            for start in range(0, len(outputs), cols):
+                posts = [self.neuron[e] for e in outputs[start:start + cols]]
+                layers.append((len(layers), 0, pre_count, posts, w_base))
+                w_base += pre_count
+        if len(layers) > nfu.layers or w_base > nfu.syn_rows or \
+                self.n_in + len(self.outputs) > nfu.neurons:
+            raise ValueError(f"the network ({self.n_in} inputs, {len(self.outputs)} outputs in "
+                             f"{len(layers)} layers of at most {cols}, {w_base} weight rows) "
+                             f"does not fit the NFU ({nfu.neurons} neurons, {nfu.layers} "
+                             f"layers, {nfu.syn_rows} rows)")
         return layers
 
     def _network_init(self):
