@@ -80,10 +80,27 @@ def test_block_solve_is_the_inverse_up_to_a_power_of_two():
     N = np.array([[4.0, 1.0], [1.0, 2.0]])          # det 7 -> 1/det rounded to 1/8
     g = np.array([1.0, -2.0])
     np.testing.assert_allclose(block_solve(N, g), np.linalg.solve(N, g) * 7 / 8)
-    M = np.array([[3.0, 1.0, 0.5], [1.0, 2.0, 0.25], [0.5, 0.25, 1.5]])
-    det = np.linalg.det(M)
-    np.testing.assert_allclose(block_solve(M, g[[0, 1, 0]]),
-                               np.linalg.solve(M, g[[0, 1, 0]]) * det * pow2_reciprocal(det))
+
+
+@pytest.mark.parametrize("size", [3, 4, 7, 12])
+def test_larger_blocks_are_solved_exactly_by_ldl(size):
+    rng = np.random.default_rng(size)
+    A = rng.normal(size=(size, size))
+    N = A @ A.T + 0.1 * np.eye(size)                 # symmetric positive definite
+    g = rng.normal(size=size)
+    np.testing.assert_allclose(block_solve(N, g, 1e-9), np.linalg.solve(N, g), rtol=1e-9,
+                               err_msg=f"seed {size}")
+    assert not block_solve(N, g, 0.0).any()          # no ridge: no data, no step
+
+
+def test_ldl_pivots_are_floored_at_the_ridge():
+    # a singular N (rank 1): the second and third pivots would be 0; floored at 0.5
+    N = np.outer([1.0, 2.0, 2.0], [1.0, 2.0, 2.0])
+    x = block_solve(N, np.array([1.0, 0.0, 0.0]), 0.5)
+    assert np.all(np.isfinite(x))
+    # by hand: D = (1, 0.5, 0.5), L = [[1, 0, 0], [2, 1, 0], [2, 0, 1]]
+    L, D = np.array([[1.0, 0, 0], [2, 1, 0], [2, 0, 1]]), np.array([1.0, 0.5, 0.5])
+    np.testing.assert_allclose(x, np.linalg.solve(L @ np.diag(D) @ L.T, [1.0, 0.0, 0.0]))
 
 
 def _sensitivity(scenario, K, steps, elements):

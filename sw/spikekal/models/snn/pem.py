@@ -6,11 +6,13 @@ Per adapted element K_ij a sensitivity ``psi_ij = d xh / d K_ij`` is carried fro
 to step, ``psi_ij <- J_s ((I - K H) psi_ij + u_i e_j)`` (J_s the model's sensitivity
 transition). It is the eligibility trace of K_ij; the innovation e is the third
 factor: ``g_ij = -d|e|^2/2 / dK_ij = e^T H psi_ij``. The step is Gauss-Newton within
-each observation channel's block of elements (the elements of one column of K, at
-most three; a channel's gains are strongly collinear, different channels hardly
-couple), ``dK_B = mu N_B^-1 g_B`` with the running normaliser
-``N = lambda N + (1 - lambda) Psi Psi^T`` plus a Levenberg ridge. The inverse is the
-adjugate over the determinant rounded to a power of two: no division. Guards:
+each observation channel's block of elements (the adapted elements of one column of
+K; a channel's gains are strongly collinear, different channels hardly couple),
+``dK_B = mu N_B^-1 g_B`` with the running normaliser
+``N = lambda N + (1 - lambda) Psi Psi^T`` plus a Levenberg ridge. A block of one or two
+is solved by its adjugate over the determinant rounded to a power of two (no
+division); a larger one by its LDL^T factorisation, one reciprocal per pivot, each
+pivot at least the ridge (``block_solve``). Guards:
 innovation outliers are not learnt from, and each element moves at most
 ``pem_step_max`` per step (the filter also keeps K inside a box around the teacher's
 gain).
@@ -30,7 +32,7 @@ import numpy as np
 
 from spikekal.models.config import NetworkConfig
 
-MAX_BLOCK = 3        # larger blocks fall back to per-element (diagonal) normalisation
+ADJUGATE_BLOCK = 2   # blocks up to this size are solved by the adjugate, larger by LDL^T
 
 
 def pow2_exponent(x: float) -> int:
@@ -45,9 +47,10 @@ def pow2_reciprocal(x: float) -> float:
     return float(2.0 ** -pow2_exponent(x)) if x > 0 else 0.0
 
 
-def block_solve(N: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """``adj(N) g / det(N)`` with 1/det rounded to a power of two (N symmetric, b <= 3);
-    per-element ``g_i / N_ii`` (also power-of-two) beyond MAX_BLOCK."""
+def block_solve(N: np.ndarray, g: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """N^-1 g for a symmetric positive (semi-)definite N: ``adj(N) g / det(N)`` with 1/det
+    rounded to a power of two for b <= ADJUGATE_BLOCK; for a larger block the LDL^T
+    solve (``ldl_solve``) with every pivot at least ``floor`` (0 when floor <= 0: no data)."""
     b = len(g)
     if b == 1:
         return g * pow2_reciprocal(N[0, 0])
@@ -55,16 +58,27 @@ def block_solve(N: np.ndarray, g: np.ndarray) -> np.ndarray:
         a, c, d = N[0, 0], N[0, 1], N[1, 1]
         adj_g = np.array([d * g[0] - c * g[1], a * g[1] - c * g[0]])
         return adj_g * pow2_reciprocal(a * d - c * c)
-    if b == 3:
-        adj = np.array([
-            [N[1, 1] * N[2, 2] - N[1, 2] ** 2, N[0, 2] * N[1, 2] - N[0, 1] * N[2, 2],
-             N[0, 1] * N[1, 2] - N[0, 2] * N[1, 1]],
-            [0.0, N[0, 0] * N[2, 2] - N[0, 2] ** 2, N[0, 1] * N[0, 2] - N[0, 0] * N[1, 2]],
-            [0.0, 0.0, N[0, 0] * N[1, 1] - N[0, 1] ** 2]])
-        adj = np.triu(adj) + np.triu(adj, 1).T
-        det = N[0, 0] * adj[0, 0] + N[0, 1] * adj[0, 1] + N[0, 2] * adj[0, 2]
-        return (adj @ g) * pow2_reciprocal(det)
-    return np.array([gi * pow2_reciprocal(N[i, i]) for i, gi in enumerate(g)])
+    return ldl_solve(N, g, floor) if floor > 0 else np.zeros(b)
+
+
+def ldl_solve(N: np.ndarray, g: np.ndarray, floor: float) -> np.ndarray:
+    """N^-1 g by N = L D L^T (L unit lower triangular), each pivot D_j at least ``floor``:
+    U = L D column by column, L = U / D, then L y = g, z = y / D, L^T x = z. The fixed
+    point computes the same steps, 1/D_j by one reciprocal."""
+    b = len(g)
+    L, U, D = np.eye(b), np.zeros((b, b)), np.zeros(b)
+    for j in range(b):
+        D[j] = max(N[j, j] - sum(U[j, k] * L[j, k] for k in range(j)), floor)
+        for i in range(j + 1, b):
+            U[i, j] = N[i, j] - sum(U[i, k] * L[j, k] for k in range(j))
+            L[i, j] = U[i, j] / D[j]
+    y = np.array(g, dtype=float)
+    for i in range(b):
+        y[i] -= sum(L[i, k] * y[k] for k in range(i))
+    x = y / D
+    for i in reversed(range(b)):
+        x[i] -= sum(L[k, i] * x[k] for k in range(i + 1, b))
+    return x
 
 
 class PredictionErrorAdapter:
@@ -157,8 +171,8 @@ class PredictionErrorAdapter:
         for B, j in zip(self.blocks, self.block_channel, strict=True):
             if due[j]:
                 N = self.norm[np.ix_(B, B)] * np.outer(parity[B], parity[B])
-                N = N + self.ridge * np.trace(N) / len(B) * np.eye(len(B))
-                d[B] = mu * block_solve(N, self.grad[B])
+                ridge = self.ridge * np.trace(N) / len(B)
+                d[B] = mu * block_solve(N + ridge * np.eye(len(B)), self.grad[B], ridge)
                 self.grad[B] = 0.0
         np.clip(d, -self.step_max, self.step_max, out=d)
 

@@ -1,6 +1,7 @@
 """The teacher-free adaptation: the prediction-error sensitivities, the summed gradient,
 the decimated normaliser and innovation-variance statistics, and the guarded block
-Gauss-Newton steps on the decoder constants."""
+Gauss-Newton steps on the decoder constants (a block of one or two by its adjugate over
+a power-of-two determinant, a larger one by LDL^T with a reciprocal per pivot)."""
 from __future__ import annotations
 
 import math
@@ -14,6 +15,7 @@ from spikekal.models.fixedpoint.linalg import (Form, negate, product,
 
 from spikekal.models.fixedpoint.kernels.base import KernelBase
 from spikekal.models.fixedpoint.kernels.teacher import adjugate
+from spikekal.models.snn.pem import ADJUGATE_BLOCK
 
 
 class Adaptation(KernelBase):
@@ -43,8 +45,6 @@ class Adaptation(KernelBase):
                         for el in self.adapted if self.identity[el] is None}
         self.blocks = [[el for el in self.adapted if el % m == j] for j in range(m)]
         self.blocks = [block for block in self.blocks if block]
-        if any(len(block) > 2 for block in self.blocks):
-            raise ValueError("the fixed-point adaptation solves blocks of at most 2 elements")
         self.N = {}
         for block in self.blocks:
             for ia, a in enumerate(block):
@@ -226,6 +226,11 @@ class Adaptation(KernelBase):
         Nr = [[self.N[(a, c)] for c in block] for a in block]
         for i in range(size):
             Nr[i][i] = self.mat(sym(Nr[i][i]) + sym(ridge), f"Nr[{tag}][{i}]", "normaliser")
+        if size > ADJUGATE_BLOCK:
+            with b.when(self.flag(f"ridge_ok[{tag}]", ridge, "gt", 0)):
+                for el, d in zip(block, self._ldl_step(block, Nr, ridge, mu), strict=True):
+                    self._apply_step(el, d, step_max)
+            return
         if size == 1:
             adj, det = [[sym(1.0)]], Nr[0][0]
         else:
@@ -243,11 +248,59 @@ class Adaptation(KernelBase):
                 terms += [(v, int(round(c2 * 2.0 ** cfg.q_n))) for v, c2 in u.lin]
                 d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
                           shift_var=shift)
-                b.clamp(d, d, -step_max, step_max)
-                b.add(self.c[el], self.c[el], d)
-                lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
-                hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
-                b.clamp(self.c[el], self.c[el], lo, hi)
+                self._apply_step(el, d, step_max)
+
+    def _apply_step(self, el, d, step_max) -> None:
+        """c += d clamped at +-step_max, then kept so the applied gain stays in the box."""
+        b = self.b
+        b.clamp(d, d, -step_max, step_max)
+        b.add(self.c[el], self.c[el], d)
+        lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
+        hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
+        b.clamp(self.c[el], self.c[el], lo, hi)
+
+    def _ldl_step(self, block, Nr, ridge, mu) -> list:
+        """mu N^-1 g for a block larger than two (``spikekal.models.snn.pem.ldl_solve``):
+        U = L D column by column (normaliser), each pivot D_j at least the ridge and its
+        reciprocal r_j 2^-(30 + e_j) by one Recip, L = U r (the factor quantity); then
+        L y = g (normaliser), z = y r 2^-mu (gain: the step size folded in), L^T d = z."""
+        cfg, b, mat, tag, size = self.cfg, self.b, self.mat, block[0], len(block)
+        q_l = self.p.quantities["factor"]
+        L: dict = {}
+        U: dict = {}
+        recip = []
+        for j in range(size):
+            f = sym(Nr[j][j])
+            for k in range(j):
+                f = f + negate(product(U[(j, k)], L[(j, k)]))
+            D = mat.assign(f, self.var(f"ldl_D[{tag}][{j}]", "normaliser"))
+            b.clamp(D, D, ridge, ir.INT32_MAX)
+            r, e = self.var(f"ldl_r[{tag}][{j}]", "reciprocal"), \
+                self.var(f"ldl_e[{tag}][{j}]", "integer")
+            b.recip(r, e, D)
+            recip.append((r, b.add(self.var(f"ldl_shift[{tag}][{j}]", "integer"), e, mu)))
+            for i in range(j + 1, size):
+                f = sym(Nr[i][j])
+                for k in range(j):
+                    f = f + negate(product(U[(i, k)], L[(j, k)]))
+                U[(i, j)] = mat(f, f"ldl_U[{tag}][{i}][{j}]", "normaliser")
+                L[(i, j)] = b.dot(self.var(f"ldl_L[{tag}][{i}][{j}]", "factor"),
+                                  [(U[(i, j)], r)], 30 - q_l, shift_var=e)
+        y: list = []
+        for i, el in enumerate(block):
+            f = sym(self.g_sum[el])
+            for k in range(i):
+                f = f + negate(product(L[(i, k)], y[k]))
+            y.append(mat(f, f"ldl_y[{tag}][{i}]", "normaliser"))
+        z = [b.dot(self.var(f"ldl_z[{tag}][{i}]", "gain"), [(y[i], r)], 30 - cfg.q_k,
+                   shift_var=shift) for i, (r, shift) in enumerate(recip)]
+        d: list = [None] * size
+        for i in reversed(range(size)):
+            f = sym(z[i])
+            for k in range(i + 1, size):
+                f = f + negate(product(L[(k, i)], d[k]))
+            d[i] = mat(f, f"d[{block[i]}]", "gain")
+        return d
 
     def _posterior_sensitivity(self, e, Psi):
         """psi <- J_s pending, pending = psi - K (H psi) + e_j u_i with the gain this step

@@ -11,6 +11,7 @@ VARIANTS = ("spikekal", "kf")
 AMPLITUDE_BITS = 7           # A_PLUS = a_plus 2^7 (the NFU's amplitudes are 8 bits)
 ALPHA_RANGE = (-12, 8)       # read-out exponents an odd element can take
 SINE_BITS = 29               # the polynomial of a sin/cos in u / (pi/2): |values| < 2
+FACTOR_BITS = 20             # L of an LDL^T solve: |L_ij| <~ sqrt(b 2^k_ridge), < 2048
 
 
 def quantities(cfg: NetworkConfig) -> dict[str, int]:
@@ -19,6 +20,7 @@ def quantities(cfg: NetworkConfig) -> dict[str, int]:
             "model": cfg.q_f,
             "psi": cfg.q_psi, "normaliser": cfg.q_n, "nfu.v": cfg.q_v, "nfu.dec": cfg.q_dec,
             "nfu.reward": cfg.q_r, "gain.squares": cfg.q_sq, "sine": SINE_BITS,
+            "factor": FACTOR_BITS,
             "reciprocal": 0, "integer": 0}
 
 
