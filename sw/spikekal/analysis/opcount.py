@@ -16,15 +16,30 @@ from spikekal.models.patterns import (VAR, ZERO, add, covariance_pattern, gain_p
                                       pattern, transition_pattern, variable)
 
 def inverse_cost(m: int) -> tuple[int, int]:
-    """(MACs, divisions) of the inverse of a symmetric m x m matrix by its adjugate and one
-    reciprocal of the determinant (m <= 3): the teacher's S^-1."""
+    """(MACs, divisions) of the teacher's S^-1: by its adjugate and one reciprocal of the
+    determinant (m <= 3), else its LDL^T factorisation with a reciprocal per pivot (the
+    triangular solves are counted with K = P H^T S^-1)."""
     if m == 1:
         return 0, 1
     if m == 2:
         return 1 + 3, 1                 # det = a d - b^2, then three distinct entries scaled
     if m == 3:
         return 6 * 2 + 3 + 6, 1         # six cofactors, det by the first row, six entries scaled
-    return m ** 3, m                    # Gauss-Jordan, m pivots (beyond the scenarios here)
+    return ldl_cost(m), m
+
+
+def ldl_cost(b: int) -> int:
+    """MACs of an LDL^T factorisation of a symmetric b x b matrix: per column j the pivot
+    (j products), each entry below it (j products) and its scaling by 1/D_j."""
+    return sum(j + (b - 1 - j) * (j + 1) for j in range(b))
+
+
+def block_solve_cost(b: int) -> tuple[int, int]:
+    """(MACs, divisions) of one adaptation block step of b elements: the adjugate over a
+    power-of-two determinant (b <= 2), else LDL^T, L y = g, z = y / D, L^T d = z."""
+    if b <= 2:
+        return {1: 0, 2: 2 + 4}[b], 0
+    return ldl_cost(b) + b * (b - 1) + b, b
 
 
 class KalmanCost:
@@ -87,21 +102,22 @@ def spikekal_step(scenario, cfg, training: bool) -> dict:
     nfu = len(cfg.state_inputs) + cfg.ticks * (1 + layers * (2 if training else 1)) + cfg.n_outputs
     if training:
         nfu += cfg.n_outputs                                # nfu.reward per output neuron
-    macs += adaptation_cost(scenario, cfg, solve=not training)
-    cost = {"macs": macs, "divisions": 0, "nfu": nfu}
+    adaptation, divisions = adaptation_cost(scenario, cfg, solve=not training)
+    cost = {"macs": macs + adaptation, "divisions": divisions, "nfu": nfu}
     if training:
         teacher = KalmanCost(scenario, cfg.gain_elements).step()
         cost["macs"] += teacher["macs"]
-        cost["divisions"] += teacher["divisions"]
+        cost["divisions"] = teacher["divisions"]       # the block steps wait for the end
     return cost
 
 
-def adaptation_cost(scenario, cfg, solve: bool) -> float:
-    """MACs per step of the prediction-error method: every step the sensitivities, the
-    gradient and e^2; every ``pem_every``-th step the normaliser (and the block solves
-    after the teacher phase), so those count 1/D (the mean over the period)."""
+def adaptation_cost(scenario, cfg, solve: bool) -> tuple[float, float]:
+    """(MACs, divisions) per step of the prediction-error method: every step the
+    sensitivities, the gradient and e^2; every ``pem_every``-th step the normaliser (and
+    the block solves after the teacher phase), so those count 1/D (the mean over the
+    period)."""
     if not cfg.adapt or not cfg.adapted_elements:
-        return 0
+        return 0, 0
     model = scenario.model
     n, m = scenario.n, scenario.m
     H = pattern(scenario.H)
@@ -123,7 +139,7 @@ def adaptation_cost(scenario, cfg, solve: bool) -> float:
         macs += a + b + c + int((Hpsi != ZERO).sum())       # + gradient e . H psi
         supports.append(Hpsi[:, 0] != ZERO)
     macs += m                                               # e^2 (variance, outlier test)
-    periodic = 0
+    periodic, divisions = 0, 0
     obs = np.array(cfg.adapted_elements) % m
     for j in set(obs.tolist()):
         block = [s for s, o in zip(supports, obs, strict=True) if o == j]
@@ -131,8 +147,10 @@ def adaptation_cost(scenario, cfg, solve: bool) -> float:
         periodic += sum(int((block[p] & block[q]).sum())             # Psi Psi^T
                         for p in range(b) for q in range(p, b))
         if solve:
-            periodic += {1: 0, 2: 2 + 4, 3: 12 + 3 + 9}.get(b, b) + 1  # adjugate, det, ridge
-    return macs + periodic / cfg.pem_every
+            solve_macs, solve_divisions = block_solve_cost(b)
+            periodic += solve_macs + 1                                 # + the ridge
+            divisions += solve_divisions
+    return macs + periodic / cfg.pem_every, (divisions / cfg.pem_every if divisions else 0)
 
 
 def step_costs(scenario, cfg) -> dict[str, dict]:

@@ -95,15 +95,15 @@ class Reproduction:
 
 
 def reproduce(scenario: str = "all", **options) -> Reproduction:
-    """Every method on ``scenario`` (a name, or ``all``) over seeds; the options are
-    ``reproduce_each``'s."""
+    """Every method on ``scenario`` (a name, or ``all``; or ``model=`` a ModelFile) over
+    seeds; the options are ``reproduce_each``'s."""
     result = Reproduction()
     for tables in reproduce_each(scenario, **options):
         result.scenarios[tables.name] = tables
     return result
 
 
-def reproduce_each(scenario: str = "all", *, seeds: int = 10, sweep: bool = False,
+def reproduce_each(scenario: str = "all", *, model=None, seeds: int = 10, sweep: bool = False,
                    noise_step: bool = False, steps: int | None = None, q: float | None = None,
                    r: float | None = None, q_mismatch: float | None = None,
                    r_mismatch: float | None = None, jobs: int = 2, traces: bool = False,
@@ -111,26 +111,28 @@ def reproduce_each(scenario: str = "all", *, seeds: int = 10, sweep: bool = Fals
                    on_scenario: Callable[[str, float], None] | None = None
                    ) -> Iterator[ScenarioTables]:
     """Each scenario's tables as soon as its runs are done: ``scenario`` (``linear``,
-    ``lorenz``, ``uav`` or ``all``; ``noise_step``: the variants whose noise changes mid-run)
-    over ``seeds`` seeds (0..N-1), the main table or with ``sweep`` the mismatch sweep;
-    ``steps``, ``q``, ``r``, ``q_mismatch``, ``r_mismatch`` change the scenarios' own;
-    ``jobs`` worker processes; ``traces`` keeps seed 0's traces for the figures.
-    ``on_run(what)`` hears each run done, ``on_scenario(name, seconds)`` each scenario."""
-    from spikekal.models.scenarios import make
-
-    names = scenario_names(scenario, noise_step)
+    ``lorenz``, ``uav`` or ``all``; ``noise_step``: the variants whose noise changes mid-run),
+    or ``model`` (a ModelFile: its seeded runs), over ``seeds`` seeds (0..N-1), the main
+    table or with ``sweep`` the mismatch sweep; ``steps``, ``q``, ``r``, ``q_mismatch``,
+    ``r_mismatch`` change the scenarios' own; ``jobs`` worker processes; ``traces`` keeps
+    seed 0's traces for the figures. ``on_run(what)`` hears each run done,
+    ``on_scenario(name, seconds)`` each scenario."""
+    names = ([model.name + (STEP_SUFFIX if noise_step else "")] if model is not None
+             else scenario_names(scenario, noise_step))
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise UserError(f"--seeds must be at least 1, got {seeds}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise UserError(f"--jobs must be at least 1, got {jobs}")
     base = scenario_options(steps, q, r, q_mismatch, r_mismatch)
-    for name in names:
-        make(name, 0, **dict(base, steps=10))       # validates the options before any work
+    if model is not None and noise_step:
+        base["noise_step"] = True
+    for name in names:          # validates the options before any work
+        _scenario(name, model, 0, dict(base, steps=10))
     settings = ([dict(base, q_mismatch=qm, r_mismatch=rm) for qm, rm in SWEEP]
                 if sweep else [base])
     with _Mapper(jobs) as mapper:
         for name in names:  # one scenario at a time, so its tables come as soon as they are done
-            tasks = [(name, i, setting, seed, traces and seed == 0 and not sweep, sweep)
+            tasks = [(name, model, i, setting, seed, traces and seed == 0 and not sweep, sweep)
                      for i, setting in enumerate(settings) for seed in range(seeds)]
             started = time.monotonic()
             results = {}
@@ -177,15 +179,28 @@ def scenario_options(steps, q, r, q_mismatch, r_mismatch) -> dict:
     return options
 
 
+def _scenario(name: str, model, seed: int, options: dict):
+    """Scenario ``name`` for ``seed``, or the seeded run of ``model`` (a ModelFile)."""
+    if model is None:
+        from spikekal.models.scenarios import make
+
+        return make(name, seed, **options)
+    from spikekal.models.scenarios.simulation import simulate
+
+    scenario = simulate(model, seed, **options)
+    scenario.name, scenario.seed = name, seed
+    return scenario
+
+
 def run_seed(task) -> tuple:
-    """Run every method on one (scenario, setting, seed); picklable for the process pool."""
+    """Run every method on one (scenario or model, setting, seed); picklable for the
+    process pool."""
     from spikekal.analysis import metrics
     from spikekal.models.filters.base import run_filter
     from spikekal.models.methods import methods_for
-    from spikekal.models.scenarios import make
 
-    name, setting_index, options, seed, keep_traces, sweep = task
-    scenario = make(name, seed, **options)
+    name, model, setting_index, options, seed, keep_traces, sweep = task
+    scenario = _scenario(name, model, seed, options)
     rows = {}
     traces: dict[str, Any] | None = (
         {"scenario": scenario, "estimates": {}, "gains": {}, "shares": {}} if keep_traces else None)
@@ -340,7 +355,7 @@ def format_tables(name: str, seeds: int, table: Table) -> str:
                   + ", ".join(f"{s} {w}" for s, w in zip(states, table.wins, strict=True))]
     lines += ["", "Cost per observed step (multiply-accumulates, divisions, NFU instructions; "
               "structural zeros and ones skipped: docs/spikekal.md):"]
-    lines += [f"{method:28s}{c['macs']:>8.4g} MAC{c['divisions']:>4d} div{c['nfu']:>5d} NFU"
+    lines += [f"{method:28s}{c['macs']:>8.4g} MAC{c['divisions']:>4g} div{c['nfu']:>5d} NFU"
               for method, c in table.costs.items()]
     lines += ["", f"Convergence, s (slowest state), and as a ratio to the {kf} row:",
               f"{'':28s}{'within 10 % of own final level':>30s}"

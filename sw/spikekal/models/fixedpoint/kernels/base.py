@@ -37,9 +37,6 @@ class KernelBase:
         self.b = Builder(program)
         self.mat = Materializer(self.b)
         self.n, self.m = scenario.n, scenario.m
-        if self.m > 3:
-            raise ValueError(f"the fixed-point teacher inverts S by its adjugate: m <= 3, "
-                             f"got {self.m}")
         self.H = [[float(v) for v in row] for row in np.asarray(scenario.H, dtype=float)]
         self.elements = list(cfg.gain_elements)
         self._pnew: dict = {}

@@ -1,5 +1,6 @@
 """The teacher KF/EKF: its prior and covariance prediction, the gain K* = P H^T S^-1 with
-S inverted by its adjugate and one reciprocal, and the Joseph-form update."""
+S inverted by its adjugate and one reciprocal (m <= 3) or solved by its LDL^T
+factorisation with one reciprocal per pivot (m > 3), and the Joseph-form update."""
 from __future__ import annotations
 
 
@@ -10,6 +11,8 @@ from spikekal.models.fixedpoint.linalg import (Form, Sym, matmul, negate, produc
                                                sym, transpose)
 
 from spikekal.models.fixedpoint.kernels.base import KernelBase
+
+ADJUGATE_OBSERVATIONS = 3       # S of up to this size is inverted by its adjugate
 
 
 def adjugate(S):
@@ -79,6 +82,9 @@ class Teacher(KernelBase):
     def _gain(self, PHt, S):
         """K = P H^T adj(S) / det(S), 1/det by one reciprocal: K = T r 2^-(30 + e)."""
         n, m, b, mat = self.n, self.m, self.b, self.mat
+        if m > ADJUGATE_OBSERVATIONS:
+            self._gain_ldl(PHt, S)
+            return
         if m == 1:
             T, det = PHt, S[0][0]
         else:
@@ -96,6 +102,53 @@ class Teacher(KernelBase):
             for j in range(m):
                 if isinstance(self.K[i][j], ir.Var) and isinstance(T[i][j], ir.Var):
                     b.dot(self.K[i][j], [(T[i][j], r)], 30 - self.cfg.q_k, shift_var=exponent)
+
+    def _gain_ldl(self, PHt, S):
+        """K = P H^T S^-1 for m > 3, row by row: S = L D L^T (U = L D in the covariance's
+        format, L in the factor quantity, 1/D_j by one reciprocal each), then for each
+        row k of K, L y = (P H^T)_k, z = y / D (the gain's format), L^T k = z; K takes its
+        structurally nonzero entries."""
+        n, m, b, mat = self.n, self.m, self.b, self.mat
+        q_l, q_k = self.p.quantities["factor"], self.cfg.q_k
+        L: dict = {}
+        U: dict = {}
+        recip = []
+        for j in range(m):
+            f = sym(S[j][j])
+            for k in range(j):
+                f = f + negate(product(U[(j, k)], L[(j, k)]))
+            D = mat.assign(f, self.var(f"ldlS_D[{j}]", "covariance"))
+            r, e = self.var(f"ldlS_r[{j}]", "reciprocal"), self.var(f"ldlS_e[{j}]", "integer")
+            b.recip(r, e, D)
+            recip.append((r, e))
+            for i in range(j + 1, m):
+                f = sym(S[i][j])
+                for k in range(j):
+                    f = f + negate(product(U[(i, k)], L[(j, k)]))
+                U[(i, j)] = mat(f, f"ldlS_U[{i}][{j}]", "covariance")
+                L[(i, j)] = b.dot(self.var(f"ldlS_L[{i}][{j}]", "factor"), [(U[(i, j)], r)],
+                                  30 - q_l, shift_var=e)
+        for row in range(n):
+            if not any(isinstance(self.K[row][j], ir.Var) for j in range(m)):
+                continue
+            y: list = []
+            for i in range(m):
+                f = sym(PHt[row][i])
+                for k in range(i):
+                    f = f + negate(product(L[(i, k)], y[k]))
+                y.append(mat(f, f"ldlS_y[{row}][{i}]", "covariance"))
+            z = [b.dot(self.var(f"ldlS_z[{row}][{i}]", "gain"), [(y[i], r)], 30 - q_k,
+                       shift_var=e) if isinstance(y[i], ir.Var) else 0.0
+                 for i, (r, e) in enumerate(recip)]
+            k_row: list = [0.0] * m
+            for i in reversed(range(m)):
+                f = sym(z[i])
+                for k in range(i + 1, m):
+                    f = f + negate(product(L[(k, i)], k_row[k]))
+                k_row[i] = mat(f, f"ldlS_k[{row}][{i}]", "gain")
+            for j in range(m):
+                if isinstance(self.K[row][j], ir.Var):
+                    b.copy(self.K[row][j], k_row[j])
 
     def _adjugate3(self, S):
         """Cofactors (materialised) and the determinant of a symmetric 3 x 3 matrix."""
