@@ -53,11 +53,48 @@ def inverse_peak(scenario) -> float:
     return max(s ** m, float(np.max(np.abs(P1 @ H.T))) * s ** (m - 1), s ** (m - 1))
 
 
+def model_points(scenario, every: int = 10) -> list[np.ndarray]:
+    """States a nonlinear model is evaluated at before the run: x0, x0 +- the initial
+    uncertainty, and every ``every``-th state of the noise-free model run from x0."""
+    x = np.array(scenario.x0, dtype=float)
+    spread = np.sqrt(np.diag(scenario.P0))
+    points = [x.copy(), x + spread, x - spread]
+    with np.errstate(all="ignore"):
+        for t in range(scenario.T):
+            x = scenario.model.f(x)
+            if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > 1e9:
+                break
+            if t % every == 0:
+                points.append(x.copy())
+    return points
+
+
+def model_peak(scenario) -> float:
+    """The largest magnitude of the model quantity's intermediates over ``model_points``:
+    a TaylorModel's A(x) dt, F(x), its Jacobian and I + dt J_g(x); an ExpressionModel's
+    product chains and values of f and its Jacobian (``kernels.expressions``)."""
+    from spikekal.models.fixedpoint.kernels.expressions import model_peak as chains_peak
+    from spikekal.models.scenarios.nonlinear import TaylorModel
+
+    model, points = scenario.model, model_points(scenario)
+    if isinstance(model, TaylorModel):
+        return max(float(np.max(np.abs(M))) for x in points
+                   for M in (model.A(x) * model.dt, model.transition(x), model.jacobian(x),
+                             model.sensitivity_jacobian(x)))
+    symbolic = model.symbolic
+    expressions = list(symbolic.transition) + [e for row in symbolic.jacobian for e in row]
+    return chains_peak(expressions, symbolic.states, points)
+
+
 def derive(scenario) -> dict:
-    """The data-dependent formats of a scenario's configuration."""
+    """The data-dependent formats of a scenario's configuration (q_f: for a nonlinear
+    model, from the range of its intermediates; a linear model's is the default)."""
     q_x = fraction_bits(state_peak(scenario))
     cov = float(np.max(np.diag(scenario.P0)) + np.max(np.diag(scenario.R)))
     q_p = fraction_bits(cov)
     q_psi = max(0, q_x - 2)          # a sensitivity is about a state over a gain of 1/4 or more
-    return {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4),
-            "q_s": fraction_bits(inverse_peak(scenario))}
+    out = {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4),
+           "q_s": fraction_bits(inverse_peak(scenario))}
+    if scenario.nonlinear:
+        out["q_f"] = fraction_bits(model_peak(scenario))
+    return out
