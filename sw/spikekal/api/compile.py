@@ -6,7 +6,7 @@ import dataclasses
 
 from spikekal.compiler.build import Build, compile_program
 from spikekal.errors import UserError
-from spikekal.machine.memory_map import DEFAULT_RAM_SIZE
+from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, MAX_RAM_SIZE
 from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.golden import build_program
@@ -16,30 +16,46 @@ from spikekal.toolchain.asm import AsmError
 
 def compile_filter(scenario: Scenario, *, steps: int | None = None, no_nfu: bool = False,
                    variant: str = "spikekal", config: NetworkConfig | None = None,
-                   ram_size: int = DEFAULT_RAM_SIZE) -> Build:
+                   ram_size: int | None = None) -> Build:
     """The firmware of ``scenario``'s first ``steps`` observations: the fixed-point program
     (``build_program``) lowered to RV32IM + Xnfu assembly (``no_nfu``: the network in plain
-    RV32IM) and linked with the observations for a RAM of ``ram_size`` bytes. The build
-    holds the program, which ``run_golden`` runs to check the machine against."""
+    RV32IM) and linked with the observations for a RAM of ``ram_size`` bytes. Without a
+    ``ram_size``, the default 256 KiB, unless the firmware's code and variables alone need
+    more: then the smallest power of two that holds them and the observations
+    (``Build.ram_size`` says which). The build holds the program, which ``run_golden``
+    runs to check the machine against."""
     program = build_program(scenario, config, variant=variant, steps=steps)
+    size = DEFAULT_RAM_SIZE if ram_size is None else ram_size
     try:
-        return compile_program(program, no_nfu=no_nfu, ram_size=ram_size)
+        return compile_program(program, no_nfu=no_nfu, ram_size=size)
     except AsmError as exc:
-        if any("RAM" in d.message for d in exc.diagnostics):
-            raise UserError(_too_big(program, no_nfu, ram_size)) from None
-        first = str(exc.diagnostics[0]) if exc.diagnostics else str(exc)
-        raise UserError(f"the firmware does not build: {first}") from None
+        if not any("RAM" in d.message for d in exc.diagnostics):
+            first = str(exc.diagnostics[0]) if exc.diagnostics else str(exc)
+            raise UserError(f"the firmware does not build: {first}") from None
+    total, program_bytes = _needed(program, no_nfu)
+    if ram_size is not None or program_bytes <= DEFAULT_RAM_SIZE:
+        raise UserError(_too_big(program, no_nfu, size))
+    size = DEFAULT_RAM_SIZE
+    while size < total:
+        size *= 2
+    return compile_program(program, no_nfu=no_nfu, ram_size=min(size, MAX_RAM_SIZE))
+
+
+def _needed(program: ir.IntProgram, no_nfu: bool) -> tuple[int, int]:
+    """(bytes of the whole firmware, bytes without the observation table but one row):
+    the program linked with one observation row and no RAM limit, plus the other rows
+    (assembling them all would take as long again)."""
+    one = dataclasses.replace(program, obs=program.obs[:1], steps=1)
+    alone = sum(compile_program(one, no_nfu=no_nfu, ram_size=1 << 30).sizes().values())
+    row = 4 * (len(next((r for r in program.obs if r is not None), [])) + 1)
+    return alone + row * (len(program.obs) - 1), alone
 
 
 def _too_big(program: ir.IntProgram, no_nfu: bool, ram: int) -> str:
-    """What a firmware past the RAM needs: the program linked with one observation row
-    and no RAM limit, plus the other rows of the table (assembling them all would take
-    as long again)."""
-    one = dataclasses.replace(program, obs=program.obs[:1], steps=1)
-    sizes = compile_program(one, no_nfu=no_nfu, ram_size=1 << 30).sizes()
+    """What a firmware past the RAM needs."""
+    total, alone = _needed(program, no_nfu)
     row = 4 * (len(next((r for r in program.obs if r is not None), [])) + 1)
     table = row * len(program.obs)
-    total = sum(sizes.values()) + table - row
     return (f"the firmware does not fit the {ram}-byte RAM: it needs about {total} bytes "
-            f"(code {sizes['text']}, the observation table {table} for {program.steps} "
-            f"steps); use fewer steps (--steps)")
+            f"(code and variables {alone - row}, the observation table {table} for "
+            f"{program.steps} steps); use fewer steps (--steps)")

@@ -19,6 +19,7 @@ class Build:
     source: str
     linked: LinkedProgram
     program: ir.IntProgram
+    ram_size: int = DEFAULT_RAM_SIZE        # the RAM it was linked for (its stack's top)
 
     @property
     def segments(self) -> list[tuple[int, bytes]]:
@@ -49,4 +50,4 @@ def compile_program(program: ir.IntProgram, *, no_nfu: bool = False,
 
         soft = nfu_soft.library(program.nfu or NFUConfig())
     source = Codegen(program, soft).emit()
-    return Build(source, assemble([(filename, source)], ram_size=ram_size), program)
+    return Build(source, assemble([(filename, source)], ram_size=ram_size), program, ram_size)
