@@ -17,6 +17,10 @@ EXPORTS = {
     "make_scenario": "spikekal.api.scenario",
     "read_observations": "spikekal.api.scenario",
     "choose_scenario": "spikekal.api.scenario",
+    # model files
+    "ModelFile": "spikekal.models.modelfile.reader",
+    "load_model": "spikekal.api.scenario",
+    "simulate_model": "spikekal.api.scenario",
     # the methods and the paper's tables
     "reproduce": "spikekal.api.tables",
     "reproduce_each": "spikekal.api.tables",
@@ -45,6 +49,8 @@ EXPORTS = {
     "bench_costs": "spikekal.api.bench",
     "BenchCosts": "spikekal.api.bench",
     "full_run_seconds": "spikekal.api.bench",
+    "scaling_study": "spikekal.api.scaling",
+    "Scaling": "spikekal.api.scaling",
     "bench_iss": "spikekal.engines.iss.bench",
     "bench_nfu": "spikekal.nfu.bench",
     "bench_pysim": "spikekal.hw.pysim_bench",
@@ -72,12 +78,15 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
                                     bench_costs as bench_costs,
                                     full_run_seconds as full_run_seconds, step_cost as step_cost)
     from spikekal.api.compile import compile_filter as compile_filter
+    from spikekal.api.scaling import Scaling as Scaling, scaling_study as scaling_study
     from spikekal.api.filtering import (Filtered as Filtered,
                                         filter_observations as filter_observations)
     from spikekal.api.machine import MachineRun as MachineRun, run_on_machine as run_on_machine
     from spikekal.api.scenario import (choose_scenario as choose_scenario,
+                                       load_model as load_model,
                                        make_scenario as make_scenario,
-                                       read_observations as read_observations)
+                                       read_observations as read_observations,
+                                       simulate_model as simulate_model)
     from spikekal.api.tables import (Reproduction as Reproduction, reproduce as reproduce,
                                      reproduce_each as reproduce_each)
     from spikekal.compiler.build import Build as Build
@@ -88,6 +97,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from spikekal.hw.pysim_bench import bench_pysim as bench_pysim
     from spikekal.hw.verilator.bench import bench_verilator as bench_verilator
     from spikekal.machine.trace import read_trace as read_trace
+    from spikekal.models.modelfile.reader import ModelFile as ModelFile
     from spikekal.models.fixedpoint.golden import (GoldenRun as GoldenRun,
                                                    build_program as build_program,
                                                    run_golden as run_golden)

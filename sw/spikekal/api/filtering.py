@@ -44,9 +44,15 @@ class Filtered:
                 for name, e in self.methods.items()}
 
 
-def filter_observations(path, *, model: str = "cv", dt: float | None = None,
+def filter_observations(path, *, model="cv", dt: float | None = None,
                         q: float | None = None, r: float | None = None) -> Filtered:
-    """Read a user's CSV (``read_observations``) and run every method on it."""
+    """Read a user's CSV (``read_observations``) and run every method on it: ``model``
+    is ``cv``, ``lorenz``, a model file's path or a ModelFile."""
+    from spikekal.models.modelfile.reader import ModelFile, read_model
+    from spikekal.models.observations import MODELS
+
+    if not isinstance(model, ModelFile) and str(model) not in MODELS:
+        model = read_model(model)
     return filter_scenario(read_observations(path, model=model, dt=dt, q=q, r=r))
 
 

@@ -121,34 +121,51 @@ class MachineRun:
 
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
                    steps: int | None = None, no_nfu: bool = False, variant: str = "spikekal",
-                   trace: bool = False,
+                   trace=False, ram_size: int | None = None,
+                   config: NetworkConfig | None = None,
                    progress: Callable[[str], None] | None = None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed.
 
     ``steps``: the first steps of the scenario (all by default); ``lanes``: the NFU's
     LANES (the same results, other cycles); ``no_nfu``: the network in plain RV32IM;
     ``variant``: ``spikekal`` or ``kf`` (the teacher alone); ``trace``: keep the commit
-    trace (``rows``), to show the instructions before a divergence; ``progress(line)``
-    hears each stage and, on a slow engine, the steps done."""
+    trace (``rows``), to show the instructions before a divergence (or an object whose
+    ``append`` takes each row: it keeps what it chooses); ``ram_size``: the machine's
+    RAM (``compile_filter``'s choice by default); ``config``: the network configuration
+    (``config_for(scenario)`` by default); ``progress(line)`` hears each stage and, on a
+    slow engine, the steps done."""
     from spikekal.api.compile import compile_filter
-    from spikekal.engines.simulate import simulate
-    from spikekal.models.fixedpoint.golden import run_golden
 
     _check_options(engine, lanes, variant)
     say = progress or (lambda text: None)
     started = time.monotonic()
-    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant)
-    config = build.program.config
-    assert config is not None, "build_program gives the program its configuration"
+    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
+                           ram_size=ram_size, config=config)
     say(f"compiled {build.program.steps} steps: {build.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
+    return run_build(scenario, build, engine=engine, lanes=lanes, no_nfu=no_nfu, trace=trace,
+                     progress=progress)
+
+
+def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: int = 1,
+              no_nfu: bool = False, trace=False,
+              progress: Callable[[str], None] | None = None) -> MachineRun:
+    """``run_on_machine`` for a compiled ``build`` of ``scenario`` (``no_nfu``: it was
+    compiled with the network in software)."""
+    from spikekal.engines.simulate import simulate
+    from spikekal.models.fixedpoint.golden import run_golden
+
+    _check_options(engine, lanes, build.program.variant)
+    say = progress or (lambda text: None)
+    config = build.program.config
+    assert config is not None, "build_program gives the program its configuration"
     started = time.monotonic()
     nfu = NFUConfig(lanes=lanes)
     golden = run_golden(build.program, nfu=nfu)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    rows: list[tuple] | None = [] if trace else None
-    sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu,
+    rows = ([] if trace is True else trace) if trace is not False else None
+    sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu, ram_size=build.ram_size,
                    max_insns=INSTRUCTION_LIMIT, trace=rows,
                    host=_StepCounter(engine, golden.layout, say))
     outcome, words = sim.outcome, sim.host_trace

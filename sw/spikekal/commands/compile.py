@@ -1,11 +1,12 @@
-"""``spikekal compile SCENARIO -o fw.elf [-S fw.s]``: Spike-Kal (or its teacher alone) as
-firmware for the machine, the observations linked in as a table
+"""``spikekal compile SCENARIO -o fw.elf [-S fw.s]`` (or ``--model FILE``): Spike-Kal (or
+its teacher alone) as firmware for the machine, the observations linked in as a table
 (``spikekal.api.compile_filter``)."""
 from __future__ import annotations
 
 import sys
 
-from spikekal.commands.options import add_data_arguments, add_lanes_argument, scenario_from
+from spikekal.commands.options import (add_data_arguments, add_lanes_argument, ram_size_from,
+                                       scenario_from)
 from spikekal.models.fixedpoint.kernels import VARIANTS
 
 HELP = "compile Spike-Kal for a scenario to RV32IM + Xnfu firmware (ELF, assembly)"
@@ -29,13 +30,13 @@ def run_command(args) -> int:
     from spikekal.files import Outputs
     from spikekal.toolchain.elf import elf_bytes
 
-    ins = [args.obs] if args.obs else []
+    ins = [p for p in (args.obs, args.model) if p]
     with Outputs(inputs=ins) as outputs:
         elf = outputs.add("-o", args.output, "wb")
         asm = outputs.add("-S", args.assembly, "w") if args.assembly else None
         scenario, what = scenario_from(args)
         build = compile_filter(scenario, steps=args.steps, no_nfu=args.no_nfu,
-                               variant=args.variant)
+                               variant=args.variant, ram_size=ram_size_from(args))
         linked = build.linked
         elf.file.write(elf_bytes(linked.entry, linked.sections, linked.symbols))
         if asm is not None:
@@ -43,5 +44,5 @@ def run_command(args) -> int:
     sizes = build.sizes()
     print(f"{args.output}: {args.variant} for {what}, {build.program.steps} steps"
           f"{', network in software' if args.no_nfu else ''}; code {sizes['text']} bytes, "
-          f"data {sizes['data']} bytes", file=sys.stdout)
+          f"data {sizes['data']} bytes, for a {build.ram_size // 1024} KiB RAM", file=sys.stdout)
     return 0

@@ -1,7 +1,8 @@
 """``spikekal filter FILE.csv``: every method that needs no true noise, on a user's
 observations (``spikekal.api.filter_observations``; the CSV's form is in
-``spikekal.models.observations``). There is no oracle row: the true noise of user data
-is unknown.
+``spikekal.models.observations``), with the constant-velocity, the Lorenz or a model
+file's model (``--model``). There is no oracle row: the true noise of user data is
+unknown.
 """
 from __future__ import annotations
 
@@ -18,8 +19,10 @@ HELP = "filter a CSV of observations (optional true_* columns) with every method
 def add_arguments(parser) -> None:
     parser.add_argument("file", help="CSV file with a header row")
     parser.add_argument("--dt", type=float, help="time step in s (default: from the t column)")
-    parser.add_argument("--model", choices=MODELS, default="cv",
-                        help="state model: constant velocity (default) or Lorenz (X1 observed)")
+    parser.add_argument("--model", default="cv", metavar="{cv,lorenz,FILE.toml}",
+                        help="state model: constant velocity (default), Lorenz (X1 observed) "
+                             "or a model file (docs/models.md: its observation columns, Q, R, "
+                             "x0, P0)")
     parser.add_argument("--q", type=float, help="process-noise level the filters assume")
     parser.add_argument("--r", type=float, help="observation-noise std the filters assume (> 0)")
     parser.add_argument("--out", help="write the estimates to this CSV file ('-': standard "
@@ -32,7 +35,8 @@ def run_command(args) -> int:
     from spikekal.models.observations import write_estimates
 
     check_noise_levels(args.q, args.r)
-    with Outputs(inputs=[args.file]) as outputs:
+    model_file = args.model not in MODELS
+    with Outputs(inputs=[args.file] + ([args.model] if model_file else [])) as outputs:
         out = (outputs.add("--out", args.out, "w", newline="")
                if args.out is not None else None)
         report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
@@ -41,9 +45,11 @@ def run_command(args) -> int:
         for warning in result.warnings:
             print(f"spikekal filter: warning: {warning}", file=sys.stderr)
         scenario = result.scenario
-        print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model {args.model}, "
-              f"filters' q {scenario.params['q']:.4g}, r {scenario.params['r']:.4g}",
-              file=report)
+        noise = ", ".join(f"{k} {scenario.params[k]:.4g}" for k in ("q", "r")
+                          if isinstance(scenario.params.get(k), float))
+        noise = ", filters' " + noise if noise else ""
+        print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model "
+              f"{scenario.name if model_file else args.model}{noise}", file=report)
         if scenario.truth is not None:
             _print_errors(result, report)
         if out is not None:

@@ -1,9 +1,9 @@
-"""``spikekal reproduce``: every method on the paper's scenarios over N seeds, the paper's
-tables (``spikekal.api.reproduce``).
+"""``spikekal reproduce``: every method on the paper's scenarios (or a model file's seeded
+runs, ``--model FILE``) over N seeds, the paper's tables (``spikekal.api.reproduce``).
 
-Writes ``DIR/<scenario>.json`` and, with ``--plot``, figures in the shape of the
-paper's Figs 3-5; with ``--sweep`` the mismatch-factor sweep instead
-(``DIR/<scenario>-sweep.json``). Nothing else is written.
+Writes ``DIR/<scenario>.json`` (a model's: ``DIR/<name>.json``) and, with ``--plot``,
+figures in the shape of the paper's Figs 3-5; with ``--sweep`` the mismatch-factor sweep
+instead (``DIR/<scenario>-sweep.json``). Nothing else is written.
 """
 from __future__ import annotations
 
@@ -18,7 +18,11 @@ HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scen
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenario", choices=BASE_NAMES + ("all",), help="scenario to run")
+    parser.add_argument("scenario", nargs="?", choices=BASE_NAMES + ("all",),
+                        help="scenario to run (or --model FILE)")
+    parser.add_argument("--model", metavar="FILE.toml",
+                        help="a model file (docs/models.md): its seeded runs instead of a "
+                             "scenario")
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
     parser.add_argument("--out", default="results", help="output directory (default results/)")
     parser.add_argument("--plot", action="store_true",
@@ -40,11 +44,16 @@ def add_arguments(parser) -> None:
 
 
 def run_command(args) -> int:
+    from spikekal.api import load_model
     from spikekal.api.tables import (SWEEP, format_sweep, format_tables, reproduce_each,
                                      scenario_names, scenario_options, sweep_json, table_json)
     from spikekal.commands.progress import RunCounter
+    from spikekal.errors import UserError
 
-    names = scenario_names(args.scenario, args.noise_step)
+    if (args.scenario is None) == (args.model is None):
+        raise UserError("give a scenario (linear, lorenz, uav, all) or --model FILE")
+    model = load_model(args.model) if args.model else None
+    names = [model.name] if model else scenario_names(args.scenario, args.noise_step)
     scenario_options(args.steps, args.q, args.r, args.q_mismatch, args.r_mismatch)
     if args.plot:
         from spikekal.analysis import plots
@@ -53,7 +62,8 @@ def run_command(args) -> int:
     check_folder("--out", out)                         # before the runs, not after them
     settings = len(SWEEP) if args.sweep else 1
     progress = RunCounter("reproduce", len(names) * settings * max(args.seeds, 1))
-    for result in reproduce_each(args.scenario, seeds=args.seeds, sweep=args.sweep,
+    for result in reproduce_each(args.scenario or "all", model=model, seeds=args.seeds,
+                                 sweep=args.sweep,
                                  noise_step=args.noise_step, steps=args.steps, q=args.q,
                                  r=args.r, q_mismatch=args.q_mismatch,
                                  r_mismatch=args.r_mismatch, jobs=args.jobs, traces=args.plot,

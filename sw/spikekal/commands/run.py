@@ -1,4 +1,4 @@
-"""``spikekal run SCENARIO``: Spike-Kal on the machine, checked bit for bit
+"""``spikekal run SCENARIO`` (or ``--model FILE``): Spike-Kal on the machine, checked bit for bit
 (``spikekal.api.run_on_machine``): the accuracy (the machine's fixed point beside the
 float Spike-Kal, the KF/EKF and the oracle) and the cost tables. A mismatch names the
 first divergence and exits 1."""
@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import json
 
-from spikekal.commands.options import add_data_arguments, add_lanes_argument, scenario_from
+from spikekal.commands.options import (add_data_arguments, add_lanes_argument, ram_size_from,
+                                       scenario_from)
 from spikekal.engines.simulate import ENGINES
 from spikekal.errors import UserError
 
@@ -45,7 +46,8 @@ def run_command(args) -> int:
     scenario, what = scenario_from(args)
     say = StageLines(f"run {what}")
     result = run_on_machine(scenario, engine=args.engine, lanes=args.lanes, steps=args.steps,
-                            no_nfu=args.no_nfu, trace=args.trace, progress=say)
+                            no_nfu=args.no_nfu, trace=args.trace, progress=say,
+                            ram_size=ram_size_from(args))
     say.done()
     result.accuracy = accuracy_table(result)
     print(report(result, what, args.no_nfu), flush=True)
@@ -85,7 +87,8 @@ def report(result, what: str, no_nfu: bool) -> str:
         lines.append(f"  {name:16s} {phase.instructions_per_step:9.0f} instructions/step "
                      f"{phase.cycles_per_step:9.0f} cycles/step  ({phase.steps} steps)")
     lines.append(f"  CPI {costs.cpi:.2f}, NFU {100 * costs.nfu_share:.1f} % of the cycles, "
-                 f"code {costs.code_bytes} bytes, data {costs.data_bytes} bytes")
+                 f"code {costs.code_bytes} bytes, data {costs.data_bytes} bytes, RAM "
+                 f"{result.build.ram_size // 1024} KiB")
     if g.saturations:
         lines.append("  saturations: "
                      + ", ".join(f"{q} {n}" for q, n in sorted(g.saturations.items())))

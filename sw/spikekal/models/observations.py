@@ -7,8 +7,10 @@ An empty observation cell is a missed frame (predict only). Model ``cv`` (defaul
 constant velocity, one position per observation column, velocities estimated;
 model ``lorenz``: one observation column (X1) of the Lorenz system. Unless ``q``/``r``
 are given, the CV filters' noise comes from the observations by the method of moments
-of their second differences at several lags (``estimate_cv_noise``). The true noise of
-user data is unknown, so its scenario has no true Q and R (and the tables no oracle).
+of their second differences at several lags (``estimate_cv_noise``). A model file
+(``spikekal.models.modelfile``) names its observation columns and brings its own Q, R,
+x0 and P0 (``q``, ``r`` and ``dt`` set its noise levels and time step). The true noise
+of user data is unknown, so its scenario has no true Q and R (and the tables no oracle).
 """
 from __future__ import annotations
 
@@ -31,15 +33,19 @@ MAX_MAGNITUDE, MIN_SPREAD = 1e75, 1e-75
 MODELS = ("cv", "lorenz")
 
 
-def read_observations(path, *, model: str = "cv", dt: float | None = None,
+def read_observations(path, *, model="cv", dt: float | None = None,
                       q: float | None = None, r: float | None = None) -> Scenario:
     """The scenario of a user's CSV (docs above): its observations and any truth, the
     ``model`` (``cv`` or ``lorenz``), the time step ``dt`` (default: the ``t`` column)
     and the noise levels the filters assume (default: estimated from the data for cv,
-    the Lorenz scenario's for lorenz). There are no true Q and R."""
+    the Lorenz scenario's for lorenz); ``model`` may also be a ModelFile. There are no
+    true Q and R."""
+    check_noise_levels(q, r)
+    if not isinstance(model, str):
+        header, columns = read_csv(path)
+        return build_model_scenario(path, header, columns, model, dt=dt, q=q, r=r)
     if model not in MODELS:
         raise UserError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
-    check_noise_levels(q, r)
     header, columns = read_csv(path)
     return build_scenario(path, header, columns, model=model, dt=dt, q=q, r=r)
 
@@ -159,6 +165,55 @@ def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: fl
                     Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
                     reported=reported, burn_in=0, params={"q": float(q), "r": float(r)},
                     times=columns.get(TIME_COLUMN))
+
+
+def build_model_scenario(path, header: list[str], columns: dict, model, *, dt: float | None,
+                         q: float | None, r: float | None) -> Scenario:
+    """A Scenario (no true Q/R) of a model file's filters on the CSV's observation
+    columns (the file's observation names, in its order)."""
+    from spikekal.models.modelfile.build import build_model
+    from spikekal.models.scenarios.simulation import check_noise, parameters
+
+    known = set(model.observations) | {TIME_COLUMN}
+    for name in header:
+        if name not in known and not name.startswith(TRUTH_PREFIX):
+            raise UserError(f"{path}: column {name!r} is neither {TIME_COLUMN}, "
+                            f"{TRUTH_PREFIX}<state> nor an observation of the model "
+                            f"{model.name} ({', '.join(model.observations)})")
+    for name in model.observations:
+        if name not in columns:
+            raise UserError(f"{path}: no column {name!r}, an observation of the model "
+                            f"{model.name} ({', '.join(model.observations)})")
+    options = {}
+    for flag, key, value in (("--dt", "dt", dt), ("--q", "q", q), ("--r", "r", r)):
+        if value is None:
+            continue
+        if key not in model.constants and key not in model.levels:
+            raise UserError(f"{flag}: the model {model.name} has no noise level {key} (a "
+                            f"constant {key} or simulation.{key}_level)")
+        options[key] = value
+    _, overrides = parameters(model, **options)
+    values = model.values(overrides)
+    t = columns.get(TIME_COLUMN)
+    if dt is None and t is not None:
+        step = _time_step(path, t, None)
+        if abs(step - values["dt"]) > 0.01 * values["dt"]:
+            raise UserError(f"{path}: column {TIME_COLUMN!r} steps by {step:g} s, the model "
+                            f"{model.name} by dt = {values['dt']:g} s; give --dt to use "
+                            "the data's")
+    obs = np.column_stack([columns[name] for name in model.observations])
+    if np.isnan(obs).all():
+        raise UserError(f"{path}: every observation cell is empty")
+    for name, column in zip(model.observations, obs.T, strict=True):
+        _check_scale(path, name, column)
+    truth, reported = _truth(path, columns, model.states, len(obs))
+    Q, R, P0 = (model.matrix(k, values) for k in ("Q", "R", "P0"))
+    check_noise(model, Q, R, P0)
+    return Scenario(name=model.name, state_names=model.states, dt=values["dt"],
+                    model=build_model(model, values), Q=Q, R=R, Q_true=None, R_true=None,
+                    x0=model.vector("x0", values), P0=P0, truth=truth, obs=obs,
+                    reported=reported, burn_in=0, params=dict(values), times=t,
+                    network=dict(model.network))
 
 
 def _time_step(path, t, dt) -> float:

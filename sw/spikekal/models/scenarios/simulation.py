@@ -68,7 +68,7 @@ def simulate(model: ModelFile, seed: int, **options) -> Scenario:
     values = model.values(overrides)
     plant = build_model(model, values)
     Q0, R0, P0 = (model.matrix(k, values) for k in ("Q", "R", "P0"))
-    _check_noise(model, Q0, R0, P0)
+    check_noise(model, Q0, R0, P0)
     x0 = model.vector("x0", values)
     spread = (model.vector("x0_spread", values) if "x0_spread" in model.vectors
               else np.sqrt(np.diag(P0)))
@@ -105,7 +105,7 @@ def simulate(model: ModelFile, seed: int, **options) -> Scenario:
         network=dict(model.network))
 
 
-def _check_noise(model: ModelFile, Q, R, P0) -> None:
+def check_noise(model: ModelFile, Q, R, P0) -> None:
     """At the options' values: R positive definite, Q and P0 positive semi-definite."""
     for key, M, definite in (("Q", Q, False), ("R", R, True), ("P0", P0, False)):
         if not np.all(np.isfinite(M)) or not np.array_equal(M, M.T):
