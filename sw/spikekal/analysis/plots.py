@@ -133,3 +133,39 @@ def machine_figure(out: Path, scenario, x_machine: np.ndarray, golden) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def scaling_figure(study, path) -> Path:
+    """Cycles per step after the teacher phase over n (log-log): the KF and Spike-Kal per
+    adaptation gate, with the MACs counted (dashed, right axis)."""
+    from spikekal.files import write_file
+
+    plt = pyplot()
+    n = [p.n for p in study.points]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    twin = ax.twinx()
+    series = [("KF", [p.kf.cycles for p in study.points], [p.kf_macs for p in study.points])]
+    names = {"seen": "Spike-Kal (gains seen within one step adapted)",
+             "all": "Spike-Kal (every gain adapted)"}
+    for gate in study.gates:
+        series.append((names[gate], [p.spikekal[gate].cost.cycles for p in study.points],
+                       [p.spikekal[gate].macs for p in study.points]))
+    for (label, cycles, macs), color in zip(series, ("k", "tab:blue", "tab:orange"),
+                                            strict=False):
+        ax.plot(n, cycles, "o-", color=color, label=f"{label}: cycles")
+        twin.plot(n, macs, "--", color=color, lw=0.8)
+    for axis in (ax, twin):
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+    ax.set_xticks(n, [str(v) for v in n])
+    ax.set_xlabel("states n (a chain of n/2 masses)")
+    ax.set_ylabel("cycles per step after training (ISS)")
+    twin.set_ylabel("multiply-accumulates per step (dashed)")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    import io
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=120, format="png")
+    plt.close(fig)
+    write_file(Path(path), buffer.getvalue(), "--plot")
+    return Path(path)

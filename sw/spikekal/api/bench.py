@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from spikekal.errors import UserError
+from spikekal.models.config import NetworkConfig
 from spikekal.models.scenarios import BASE_NAMES
 from spikekal.nfu.config import LANES
 
@@ -35,31 +36,54 @@ class StepCost:
     worst: float                    # the dearest single step
     network: float                  # cycles from fx_network_begin to fx_network_end (0 for kf)
     adaptation: float               # cycles in the teacher-free adaptation (both of its parts)
+    code_bytes: int = 0             # the firmware's code
+    ram_size: int = 0               # the RAM it was linked for
 
 
 PARTS = {"network": ("network",), "adaptation": ("adaptation",)}
 """A part of the step: the marked regions (``fx_<region>_begin`` .. ``_end``) it covers."""
+MARKS = ("fx_step",) + tuple(f"fx_{region}_{end}" for regions in PARTS.values()
+                             for region in regions for end in ("begin", "end"))
 
 
-def _addresses(build) -> dict[str, int]:
-    return {s.name: s.value for s in build.linked.symbols if s.name.startswith("fx_")}
+class _MarkRows(list):
+    """A commit trace that keeps only the rows at the marks (a step's start, each part's
+    begin and end): a few rows a step, whatever the step costs; ``retired[k]`` is how
+    many instructions came before kept row k."""
+
+    def __init__(self, addresses):
+        super().__init__()
+        self.addresses = frozenset(addresses)
+        self.retired: list[int] = []
+        self.rows_seen = 0
+
+    def append(self, row) -> None:
+        if row[0] in self.addresses:
+            super().append(row)
+            self.retired.append(self.rows_seen)
+        self.rows_seen += 1
 
 
 def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
-              after: int = AFTER) -> StepCost:
-    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario``."""
-    from spikekal.api.machine import run_on_machine
+              after: int = AFTER, config: NetworkConfig | None = None) -> StepCost:
+    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario`` (with
+    ``config``, the network configuration, or ``config_for(scenario)``)."""
+    from spikekal.api.compile import compile_filter
+    from spikekal.api.machine import run_build
     from spikekal.machine.trace import row_fields
     from spikekal.models.config import config_for
 
-    steps = config_for(scenario).n_train + after + 1      # the last step has no successor
-    run = run_on_machine(scenario, lanes=lanes, steps=steps, no_nfu=no_nfu, variant=variant,
-                         trace=True)
+    config = config or config_for(scenario)
+    steps = config.n_train + after + 1      # the last step has no successor
+    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
+                           config=config)
+    at = {s.name: s.value for s in build.linked.symbols if s.name in MARKS}
+    rows = _MarkRows(at.values())
+    run = run_build(scenario, build, lanes=lanes, trace=rows)
     if not run.equal:
         raise UserError(f"{scenario.name}: the machine differs from the golden model "
                         f"({run.divergence}); no cost figures from a wrong run")
-    at = _addresses(run.build)
-    assert run.rows is not None, "run with trace=True"
+    assert run.rows is not None, "run with a trace"
     fields = [row_fields(r) for r in run.rows]
     pc = np.array([f.pc for f in fields], dtype=np.int64)
     cycle = np.array([f.cycle for f in fields], dtype=np.int64)
@@ -78,8 +102,9 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
             total += int(np.sum(cycle[end]) - np.sum(cycle[begin]))
         parts[part] = total / after
     each = np.diff(cycle[starts[-after - 1:]])        # the cycles of each measured step
-    return StepCost(float(cycle[b] - cycle[a]) / after, float(b - a) / after,
-                    float(each.max()), **parts)
+    return StepCost(float(cycle[b] - cycle[a]) / after,
+                    float(rows.retired[b] - rows.retired[a]) / after, float(each.max()),
+                    **parts, code_bytes=build.sizes()["text"], ram_size=build.ram_size)
 
 
 @dataclass
@@ -95,24 +120,12 @@ class ScenarioCosts:
 
 
 @dataclass
-class ScalingCosts:
-    """Spike-Kal's and the KF's step on linear motion in ``axes`` axes (n = 2 axes)."""
-
-    axes: int
-    n: int
-    m: int
-    spikekal: StepCost
-    kf: StepCost
-
-
-@dataclass
 class BenchCosts:
     """Every figure of ``spikekal bench run`` (``after_steps``: the steps measured after
-    the teacher phase)."""
+    the teacher phase): per scenario (or model file) its costs."""
 
     after_steps: int
     scenarios: dict[str, ScenarioCosts]
-    scaling: list[ScalingCosts]
 
     def to_json(self) -> dict[str, Any]:
         """The figures as JSON data (``spikekal bench run --out``), LANES as string keys."""
@@ -122,26 +135,23 @@ class BenchCosts:
         return data
 
 
-def bench_costs(scenarios=BASE_NAMES, axes=(1, 2, 3), lanes=LANES, after: int = AFTER,
+def bench_costs(scenarios=BASE_NAMES, models=(), lanes=LANES, after: int = AFTER,
                 progress: Callable[[str], None] | None = None) -> BenchCosts:
-    """Every figure of ``spikekal bench run``: per scenario the Spike-Kal step at each
-    LANES, with the network in software, and the KF/EKF step; the scaling of linear over
-    1-3 axes of motion. ``progress(line)`` hears each stage."""
+    """Every figure of ``spikekal bench run``: per scenario, and per model file of
+    ``models`` (ModelFiles: their seed-0 run), the Spike-Kal step at each LANES, with the
+    network in software, and the KF/EKF step. ``progress(line)`` hears each stage."""
     from spikekal.models.scenarios import make
+    from spikekal.models.scenarios.simulation import simulate
 
     say = progress or (lambda text: None)
-    out = BenchCosts(after, {}, [])
-    for name in scenarios:
-        sc = make(name, 0)
+    out = BenchCosts(after, {})
+    runs = [(name, make(name, 0)) for name in scenarios]
+    runs += [(model.name, simulate(model, 0)) for model in models]
+    for name, sc in runs:
         say(f"{name}: Spike-Kal at LANES {', '.join(map(str, lanes))}, --no-nfu, KF/EKF")
         out.scenarios[name] = ScenarioCosts(
             sc.n, sc.m, {lane: step_cost(sc, lanes=lane, after=after) for lane in lanes},
             step_cost(sc, no_nfu=True, after=after), step_cost(sc, variant="kf", after=after))
-    for a in axes:
-        sc = make("linear", 0, axes=a)
-        say(f"scaling: linear with {a} axes (n = {sc.n})")
-        out.scaling.append(ScalingCosts(a, sc.n, sc.m, step_cost(sc, after=after),
-                                        step_cost(sc, variant="kf", after=after)))
     return out
 
 

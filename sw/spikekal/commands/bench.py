@@ -2,7 +2,9 @@
 
 ``iss``, ``nfu``, ``pysim`` and ``verilator`` measure simulation speed, printed as
 min / median / max over repetitions; ``run`` measures the firmware's cycles per filter
-step (``spikekal.api.bench_costs``) and the wall time of a full linear run.
+step (``spikekal.api.bench_costs``; ``--model FILE``: of a model file's run) and the wall
+time of a full linear run; ``scaling`` Spike-Kal's and the KF's costs and accuracy on
+coupled chains of growing size (``spikekal.api.scaling_study``).
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ from spikekal.measurement import Measurement
 HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/median/max "
         "over repetitions) or the firmware's cycles per filter step (run)")
 
-TARGETS = ("iss", "nfu", "pysim", "run", "verilator")
+TARGETS = ("iss", "nfu", "pysim", "run", "scaling", "verilator")
 
 
 def add_arguments(parser) -> None:
@@ -27,7 +29,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--build", action="store_true",
                         help="verilator only: also time a build of each model from nothing")
     parser.add_argument("--out", metavar="FILE.json",
-                        help="run only: also write the figures as JSON")
+                        help="run and scaling: also write the figures as JSON")
+    parser.add_argument("--model", metavar="FILE.toml",
+                        help="run only: the costs of a model file's run (docs/models.md) "
+                             "instead of the built-in scenarios'")
+    parser.add_argument("--sizes", metavar="N,N,...",
+                        help="scaling only: the chain sizes (even n in 2-16; default all)")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="scaling only: also draw the cycles over n (needs matplotlib)")
 
 
 def measure(args) -> list[Measurement]:
@@ -42,25 +51,71 @@ def measure(args) -> list[Measurement]:
         return api.bench_pysim(args.repeat)
     if args.target == "verilator":
         return api.bench_verilator(args.repeat, args.build)
-    return bench_run(args.repeat, args.out)
+    if args.target == "scaling":
+        return bench_scaling(args.out, args.sizes, args.plot)
+    return bench_run(args.repeat, args.out, args.model)
 
 
-def bench_run(repeat: int, out: str | None) -> list[Measurement]:
-    """``spikekal bench run``: the cost tables, then the full-run wall time as samples."""
+def bench_run(repeat: int, out: str | None, model: str | None = None) -> list[Measurement]:
+    """``spikekal bench run``: the cost tables, then the full-run wall time as samples
+    (not for a model file: its tables only)."""
     import json
 
     from spikekal import api
     from spikekal.files import write_file
 
-    figures = api.bench_costs(progress=lambda text: print(f"bench run: {text}", flush=True))
-    times = api.full_run_seconds(repeat)
+    def say(text: str) -> None:
+        print(f"bench run: {text}", flush=True)
+
+    if model is not None:
+        figures = api.bench_costs(scenarios=(), models=[api.load_model(model)], progress=say)
+        times = None
+    else:
+        figures = api.bench_costs(progress=say)
+        times = api.full_run_seconds(repeat)
     print(report(figures))
     if out is not None:
         data = figures.to_json()
-        data["full_linear_run_seconds"] = times
+        if times is not None:
+            data["full_linear_run_seconds"] = times
         write_file(out, json.dumps(data, indent=2) + "\n")
         print(f"wrote {out}")
-    return [Measurement("spikekal run linear (3000 steps, ISS)", "s", times)]
+    return [] if times is None else [Measurement("spikekal run linear (3000 steps, ISS)", "s",
+                                                 times)]
+
+
+def bench_scaling(out: str | None, sizes: str | None, plot: str | None) -> list[Measurement]:
+    """``spikekal bench scaling``: the chain family's cost and accuracy tables."""
+    import json
+
+    from spikekal import api
+    from spikekal.files import write_file
+    from spikekal.models.chain import SIZES
+
+    chosen = SIZES
+    if sizes is not None:
+        try:
+            chosen = tuple(int(v) for v in sizes.split(","))
+        except ValueError:
+            raise UserError(f"--sizes {sizes!r}: expected even sizes such as 2,4,8") from None
+        bad = [v for v in chosen if v not in SIZES]
+        if bad or not chosen:
+            raise UserError(f"--sizes {sizes}: each must be one of "
+                            f"{', '.join(map(str, SIZES))}")
+    if plot is not None:
+        from spikekal.analysis import plots
+        plots.pyplot()              # fails now, not after the runs, without matplotlib
+    study = api.scaling_study(chosen, progress=lambda text: print(f"bench scaling: {text}",
+                                                                   flush=True))
+    print(scaling_report(study))
+    if out is not None:
+        write_file(out, json.dumps(study.to_json(), indent=2) + "\n")
+        print(f"wrote {out}")
+    if plot is not None:
+        from spikekal.analysis import plots
+        plots.scaling_figure(study, plot)
+        print(f"wrote {plot}")
+    return []
 
 
 def report(figures) -> str:
@@ -87,14 +142,49 @@ def report(figures) -> str:
         rest = one.cycles - one.network - one.adaptation
         lines.append(f"{name:<10}{one.network:9.0f}{soft.network:9.0f}"
                      f"{soft.network / one.network:9.1f}x{one.adaptation:12.0f}{rest:7.0f}")
-    lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
-              f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
-              f"{'without adaptation':>20}"]
-    for scale in figures.scaling:
-        sk, kf = scale.spikekal, scale.kf
-        lines.append(f"{scale.axes:<6}{scale.n:3d}{scale.m:3d}{sk.cycles:11.0f}"
-                     f"{kf.cycles:8.0f}{sk.cycles / kf.cycles:7.2f}x"
-                     f"{sk.cycles - sk.adaptation:20.0f}")
+    return "\n".join(lines)
+
+
+def scaling_report(study) -> str:
+    """The tables of ``spikekal bench scaling`` (a ``Scaling``)."""
+    gates = study.gates
+    names = {"seen": "Spike-Kal (seen within one step)", "all": "Spike-Kal (every gain)"}
+    lines = [f"scaling: a chain of n/2 masses observed at its ends (spikekal.models.chain); "
+             f"cycles per step after the teacher phase (mean of {study.after_steps} steps, "
+             "and the dearest), LANES 1, the ISS's timing model; MACs and divisions per "
+             "step counted from the algorithm", ""]
+    head = f"{'n':>3}{'m':>3}{'KF':>9}{'dearest':>9}{'MACs':>8}{'div':>5}"
+    for gate in gates:
+        head += f" |{'adapted':>8}{names[gate][:9]:>10}{'dearest':>9}{'MACs':>8}{'div':>6}" \
+                f"{'vs KF':>7}"
+    lines.append(head)
+    for p in study.points:
+        row = (f"{p.n:3d}{p.m:3d}{p.kf.cycles:9.0f}{p.kf.worst:9.0f}{p.kf_macs:8.0f}"
+               f"{p.kf_divisions:5.0f}")
+        for gate in gates:
+            s = p.spikekal[gate]
+            row += (f" |{s.adapted:8d}{s.cost.cycles:10.0f}{s.cost.worst:9.0f}{s.macs:8.0f}"
+                    f"{s.divisions:6.2f}{s.cost.cycles / p.kf.cycles:6.2f}x")
+        lines.append(row)
+    lines += ["", "gates: " + "; ".join(f"{g} = {names[g]}" for g in gates), "",
+              f"MSE over the oracle KF's (fixed-point Spike-Kal, last quarter of {study.steps} "
+              f"steps, seeds 0-{study.seeds - 1}): positions / every state / worst state", ""]
+    head = f"{'n':>3}{'KF (mismatched)':>24}"
+    for gate in gates:
+        head += f"{names[gate]:>36}"
+    lines.append(head)
+    for p in study.points:
+        cells = [p.kf_accuracy] + [p.spikekal[g].accuracy for g in gates]
+        widths = [24] + [36] * len(gates)
+        lines.append(f"{p.n:3d}" + "".join(
+            f"{f'{a.positions:.3f} / {a.states:.3f} / {a.worst:.3f}':>{w}}"
+            for a, w in zip(cells, widths, strict=True)))
+    lines += ["", "log-log slopes over n >= 4 (cost ~ n^slope):"]
+    lines += [f"  {name:34s} {value:5.2f}" for name, value in study.slopes().items()]
+    for gate in gates:
+        n = study.crossover(gate)
+        lines.append(f"  {names[gate]} below the KF from n = {n} on" if n is not None
+                     else f"  {names[gate]} is not below the KF at the largest size")
     return "\n".join(lines)
 
 
