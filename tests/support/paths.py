@@ -7,3 +7,4 @@ FIRMWARE = ROOT / "firmware" / "spikekal" / "firmware"
 TESTS = ROOT / "tests"
 PROGRAMS = TESTS / "programs"
 CORPUS = TESTS / "toolchain" / "asm" / "corpus"
+EXAMPLES = ROOT / "examples"                     # the model files shipped beside the package
