@@ -7,11 +7,11 @@ one generator is a constant multiple of a variable, and a longer one a chain of
 products: the coefficient times the first factors materialized in the ``model``
 quantity, times the last factor (a state where the monomial has one) in the form; the
 products of one form share one format, the others are materialized apart. A sin or cos
-is reduced to u in [-pi/2, pi/2] (the nearest multiple of 2 pi subtracted, then folded
-by sin(x) = sin(+-pi - x)) and evaluated by an odd polynomial of degree 9 in u / (pi/2)
-(``SINE``, a least-squares fit on Chebyshev nodes: at most 3.4e-9 off) in the ``sine``
-quantity, whose 29 fraction bits hold its constants to 2^-29; cos(x) is sin(x + pi/2).
-Nothing divides.
+is reduced to t = u / (pi/2) with u in [-pi/2, pi/2] (the nearest multiple of 2 pi
+subtracted, then folded by sin(x) = sin(+-pi - x)) in the ``sine`` quantity, whose 29
+fraction bits hold the fold's and the polynomial's constants to 2^-29, and evaluated by
+an odd polynomial of degree 9 (``SINE``, a least-squares fit on Chebyshev nodes: at most
+3.4e-9 off); cos(x) is sin(x + pi/2). Nothing divides.
 
 ``model_peak`` is the range analysis of the same intermediates in floats, from which
 ``formats.derive`` picks the model quantity's format.
@@ -26,7 +26,7 @@ from spikekal.models.fixedpoint.linalg import Form, Sym, product, sym
 # sin(u) ~ u (c1 + u^2 (c3 + u^2 (c5 + u^2 (c7 + u^2 c9)))) on [-pi/2, pi/2]
 SINE = (0.9999999764620074, -0.16666647559931103, 0.00833289865160071,
         -0.0001980083002918881, 2.5903585425812725e-06)
-SINE_MACS = 2 + 1 + 1 + len(SINE)      # the reduction, t, t^2, the Horner steps and t p
+SINE_MACS = 3 + 1 + len(SINE)          # turns, reduction, t; t^2, the Horner steps and t p
 RECIPROCAL_TWO_PI_BITS = 30            # round(x / 2 pi) as x 2^30 / (2 pi), shifted back
 
 
@@ -122,9 +122,11 @@ class ExpressionWriter:
 
     # ---- sin and cos -----------------------------------------------------------------------
     def _sine(self, argument, shift: float, label: str) -> ir.Var:
-        """sin(argument + shift) in the model quantity: the argument reduced to u in
-        [-pi/2, pi/2], t = u / (pi/2) and the polynomial in t in the sine quantity (29
-        fraction bits: its constants to 2^-29), the result in the model quantity."""
+        """sin(argument + shift) in the model quantity: the nearest multiple of 2 pi
+        subtracted (to 2^-(q_x + 8) or finer), t = r / (pi/2) in the sine quantity (29
+        fraction bits), folded into [-1, 1] by sin(x) = sin(+-pi - x) (exact constants
+        there), the polynomial in t, the result in the model quantity. The result is within
+        1.5 units of the state format's last place of sin of the angle the state holds."""
         k, b, mat = self.k, self.k.b, self.k.mat
         q_x, q_t = k.p.quantities["state"], k.p.quantities["sine"]
         a = mat(self.form(argument, "state") + sym(shift), f"{self.prefix}arg[{label}]",
@@ -134,19 +136,21 @@ class ExpressionWriter:
         bits = RECIPROCAL_TWO_PI_BITS
         turns = b.dot(k.var(f"{self.prefix}turns[{label}]", "integer"),
                       [(a, int(round(2.0 ** bits / (2 * math.pi))))], q_x + bits)
+        extra = max(0, 28 - q_x)             # 2 pi to 2^-(q_x + extra), a 32-bit constant
         r = b.dot(k.var(f"{self.prefix}reduced[{label}]", "state"),
-                  [(a, 1), (turns, int(round(2 * math.pi * 2.0 ** q_x)), -1)])
-        half, pi = int(round(math.pi / 2 * 2.0 ** q_x)), int(round(math.pi * 2.0 ** q_x))
-        above = k.flag(f"{self.prefix}above[{label}]", r, "gt", half)
-        below = k.flag(f"{self.prefix}below[{label}]", r, "lt", -half)
-        folded_hi = b.dot(k.var(f"{self.prefix}fold_hi[{label}]", "state"),
-                          [(mat.constant_var(pi, "state"), 1), (r, 1, -1)])
-        folded_lo = b.dot(k.var(f"{self.prefix}fold_lo[{label}]", "state"),
-                          [(mat.constant_var(-pi, "state"), 1), (r, 1, -1)])
-        u = b.select(k.var(f"{self.prefix}u[{label}]", "state"), above, folded_hi, r)
-        b.select(u, below, folded_lo, u)
+                  [(a, 1 << extra), (turns, int(round(2 * math.pi * 2.0 ** (q_x + extra))), -1)],
+                  extra)
         t = b.dot(k.var(f"{self.prefix}t[{label}]", "sine"),
-                  [(u, int(round(2.0 ** bits * 2 / math.pi)))], q_x + bits - q_t)
+                  [(r, int(round(2.0 ** bits * 2 / math.pi)))], q_x + bits - q_t)
+        one = 1 << q_t
+        above = k.flag(f"{self.prefix}above[{label}]", t, "gt", one)
+        below = k.flag(f"{self.prefix}below[{label}]", t, "lt", -one)
+        folded_hi = b.dot(k.var(f"{self.prefix}fold_hi[{label}]", "sine"),
+                          [(mat.constant_var(2 * one, "sine"), 1), (t, 1, -1)])
+        folded_lo = b.dot(k.var(f"{self.prefix}fold_lo[{label}]", "sine"),
+                          [(mat.constant_var(-2 * one, "sine"), 1), (t, 1, -1)])
+        b.select(t, above, folded_hi, t)
+        b.select(t, below, folded_lo, t)
         t2 = mat(product(t, t), f"{self.prefix}t2[{label}]", "sine")
         scaled = [c * (math.pi / 2) ** (2 * i + 1) for i, c in enumerate(SINE)]
         p: Sym = mat.constant_var(int(round(scaled[-1] * 2.0 ** q_t)), "sine")
