@@ -24,13 +24,30 @@ STATUSES = {"asm": (0, 1, 2), "sim": range(256), "compare": (0, 1, 2)}
 SOURCE = "_start: li a0, 3\nli a7, 93\necall\n"
 
 
+MODEL = b"""[model]
+states = ["x", "v"]
+observations = ["x"]
+dt = 0.1
+F = [[1, "dt"], [0, 1]]
+H = [[1, 0]]
+Q = [[0.001, 0], [0, 0.01]]
+R = [[0.09]]
+x0 = [0, 0]
+P0 = { diagonal = [1, 1] }
+[simulation]
+steps = 30
+"""
+
+
 def _files() -> dict[str, bytes]:
-    """The files every example starts from: a source, its ELF, its traces, a CSV."""
+    """The files every example starts from: a source, its ELF, its traces, a CSV, a model
+    file (its observation is the CSV's column)."""
     program = assemble([("prog.s", SOURCE)])
     files = {"prog.s": SOURCE.encode(),
              "prog.elf": elf_bytes(program.entry, program.sections, program.symbols),
              "data.csv": b"t,x\n" + b"".join(f"{0.1 * i:.1f},{(-1) ** i * 0.3 + 0.2 * i:.3f}\n"
-                                             .encode() for i in range(30))}
+                                             .encode() for i in range(30)),
+             "model.toml": MODEL}
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "prog.elf").write_bytes(files["prog.elf"])
         assert cli(["sim", Path(tmp, "prog.elf"), "--trace", Path(tmp, "a.trace")])[0] == 3
