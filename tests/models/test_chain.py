@@ -20,7 +20,8 @@ def test_two_masses_by_hand():
     dt, k, c = values["dt"], values["k"], values["c"]
     # p' = p + dt v; v' = v + dt (K p' - c v), K = k [[-2, 1], [1, -2]]
     K = k * np.array([[-2.0, 1.0], [1.0, -2.0]])
-    F = np.block([[np.eye(2), dt * np.eye(2)], [dt * K, np.eye(2) + dt ** 2 * K - dt * c * np.eye(2)]])
+    F = np.block([[np.eye(2), dt * np.eye(2)],
+                  [dt * K, np.eye(2) + dt ** 2 * K - dt * c * np.eye(2)]])
     np.testing.assert_allclose(model.matrix("F", values), F, rtol=1e-15)
     np.testing.assert_array_equal(model.matrix("H", values), [[1, 0, 0, 0], [0, 1, 0, 0]])
 

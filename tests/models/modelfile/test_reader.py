@@ -114,7 +114,7 @@ def test_a_declared_symmetry_is_checked():
     text = GOOD.replace('F = [[1, "dt"],\n     [0, 1]]',
                         'f = ["x + dt * v", "v - dt * x ** 2"]').replace(
         "P0 = { diagonal = [1, 1] }", "P0 = { diagonal = [1, 1] }\nsymmetry = [-1, -1]")
-    with pytest.raises(UserError, match="model.symmetry: f.1. is not symmetric under the flip"):
+    with pytest.raises(UserError, match=r"model\.symmetry: f\[1\] is not symmetric under the"):
         parse_model(text, "bad.toml")
 
 
