@@ -10,7 +10,9 @@ from tests.support.paths import ROOT
 def _snippet() -> str:
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## From Python"):text.index("## Layout")]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    match = re.search(r"```python\n(.*?)```", section, re.S)
+    assert match is not None, "the README's From Python section has a python block"
+    return match.group(1)
 
 
 @pytest.mark.slow
