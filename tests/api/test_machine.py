@@ -11,7 +11,7 @@ import pytest
 
 from spikekal.commands.cli import main
 from spikekal.api.compile import compile_filter
-from spikekal.api.bench import step_cost
+from spikekal.api.bench import cost_build, step_cost
 from spikekal.toolchain.elf import load_image
 from spikekal.errors import UserError
 from spikekal.models.filters.base import run_filter
@@ -23,7 +23,8 @@ from spikekal.models.fixedpoint.golden import build_program, run_golden
 from spikekal.machine.memory_map import DEFAULT_RAM_SIZE, RAM_BASE
 from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.semantics import NFUModel
-from spikekal.api.machine import describe_word, first_word_divergence, run_on_machine
+from spikekal.api.machine import (describe_word, first_word_divergence, run_build,
+                                  run_on_machine)
 from spikekal.models.scenarios import make
 
 SCENARIOS = ("linear", "lorenz", "uav")
@@ -84,6 +85,23 @@ def test_network_part_is_cheaper_with_the_nfu():
     assert soft.cycles - nfu.cycles == pytest.approx(soft.network - nfu.network, abs=1)
     kf = step_cost(scenario, variant="kf", after=3)
     assert kf.network == kf.adaptation == 0 and kf.cycles > 0
+
+
+def test_the_marks_alone_give_the_whole_traces_figures():
+    # step_cost keeps only the rows at fx_step and the parts' marks; the whole commit
+    # trace of the same run gives the same cycles and instructions per step
+    scenario = make("linear", 3)
+    build = cost_build(scenario, after=4)
+    cost = step_cost(scenario, after=4, build=build)
+    run = run_build(scenario, build, trace=True)
+    at = {s.name: s.value for s in build.linked.symbols if s.name == "fx_step"}
+    starts = [i for i, row in enumerate(run.rows) if row[0] == at["fx_step"]]
+    a, b = starts[-5], starts[-1]
+    assert cost.cycles == (run.rows[b][-1] - run.rows[a][-1]) / 4
+    assert cost.instructions == (b - a) / 4
+    each = [run.rows[j][-1] - run.rows[i][-1] for i, j in zip(starts[-5:-1], starts[-4:],
+                                                               strict=True)]
+    assert cost.worst == max(each)
 
 
 def test_a_users_csv_with_missed_frames(tmp_path, capsys):

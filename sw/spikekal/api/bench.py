@@ -64,19 +64,30 @@ class _MarkRows(list):
         self.rows_seen += 1
 
 
-def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
-              after: int = AFTER, config: NetworkConfig | None = None) -> StepCost:
-    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario`` (with
-    ``config``, the network configuration, or ``config_for(scenario)``)."""
+def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
+               after: int = AFTER, config: NetworkConfig | None = None):
+    """The firmware ``step_cost`` runs: ``n_train + after + 1`` steps (the last has no
+    successor), with ``config`` or ``config_for(scenario)``; the same for every LANES."""
     from spikekal.api.compile import compile_filter
-    from spikekal.api.machine import run_build
-    from spikekal.machine.trace import row_fields
     from spikekal.models.config import config_for
 
     config = config or config_for(scenario)
-    steps = config.n_train + after + 1      # the last step has no successor
-    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
-                           config=config)
+    return compile_filter(scenario, steps=config.n_train + after + 1, no_nfu=no_nfu,
+                          variant=variant, config=config)
+
+
+def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
+              after: int = AFTER, config: NetworkConfig | None = None,
+              build=None) -> StepCost:
+    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario`` (with
+    ``config``, the network configuration, or ``config_for(scenario)``; ``build``: that
+    firmware, ``cost_build``'s, when it is compiled already)."""
+    from spikekal.api.machine import run_build
+    from spikekal.machine.trace import row_fields
+
+    build = build or cost_build(scenario, variant=variant, no_nfu=no_nfu, after=after,
+                                config=config)
+    steps = build.program.steps
     at = {s.name: s.value for s in build.linked.symbols if s.name in MARKS}
     rows = _MarkRows(at.values())
     run = run_build(scenario, build, lanes=lanes, trace=rows)
@@ -149,8 +160,10 @@ def bench_costs(scenarios=BASE_NAMES, models=(), lanes=LANES, after: int = AFTER
     runs += [(model.name, simulate(model, 0)) for model in models]
     for name, sc in runs:
         say(f"{name}: Spike-Kal at LANES {', '.join(map(str, lanes))}, --no-nfu, KF/EKF")
+        build = cost_build(sc, after=after)           # one image for every LANES
         out.scenarios[name] = ScenarioCosts(
-            sc.n, sc.m, {lane: step_cost(sc, lanes=lane, after=after) for lane in lanes},
+            sc.n, sc.m, {lane: step_cost(sc, lanes=lane, after=after, build=build)
+                         for lane in lanes},
             step_cost(sc, no_nfu=True, after=after), step_cost(sc, variant="kf", after=after))
     return out
 
