@@ -2,7 +2,8 @@
 largest magnitude the golden model produced over the seeds against the largest its
 32-bit word holds, and the saturations counted.
 
-``python -m spikekal.models.fixedpoint.ranges [--seeds N]`` prints the table in Markdown.
+``python -m spikekal.models.fixedpoint.ranges [--seeds N] [--model FILE...]`` prints the
+table in Markdown (of the built-in scenarios, or of model files' seeded runs).
 """
 from __future__ import annotations
 
@@ -13,22 +14,26 @@ import sys
 SCENARIOS = ("linear", "lorenz", "uav")
 
 
-def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None) -> dict:
-    """scenario -> quantity -> {"q": fraction bits seen, "peak": largest magnitude,
-    "headroom": least log2(limit / peak) of a seed, "saturations"} over seeds 0..seeds-1.
-    The data-dependent formats (q_x, q_p, q_psi, q_n) may differ between seeds."""
+def measure(scenarios=SCENARIOS, seeds: int = 10, progress=None, models=()) -> dict:
+    """scenario (or model file, of ``models``: ModelFiles) -> quantity -> {"q": fraction
+    bits seen, "peak": largest magnitude, "headroom": least log2(limit / peak) of a seed,
+    "saturations"} over seeds 0..seeds-1. The data-dependent formats (q_x, q_p, q_psi,
+    q_n, a nonlinear model's q_f) may differ between seeds."""
     from spikekal.models.config import config_for
     from spikekal.models.fixedpoint.kernels import quantities
     from spikekal.models.fixedpoint.golden import build_program, run_golden
     from spikekal.models.scenarios import make
+    from spikekal.models.scenarios.simulation import simulate
 
     out = {}
-    for name in scenarios:
+    runs = [(name, lambda seed, n=name: make(n, seed)) for name in scenarios]
+    runs += [(m.name, lambda seed, m=m: simulate(m, seed)) for m in models]
+    for name, scenario_of in runs:
         table: dict[str, dict] = {}
         for seed in range(seeds):
             if progress:
                 progress(f"{name} seed {seed}")
-            scenario = make(name, seed)
+            scenario = scenario_of(seed)
             cfg = config_for(scenario)
             run = run_golden(build_program(scenario, cfg))
             for quantity, q in quantities(cfg).items():
@@ -66,8 +71,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m spikekal.models.fixedpoint.ranges",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--model", nargs="+", default=[], metavar="FILE.toml",
+                        help="model files instead of the built-in scenarios")
     args = parser.parse_args(argv)
-    table = measure(seeds=args.seeds, progress=lambda t: print(t, file=sys.stderr, flush=True))
+    from spikekal.models.modelfile.reader import read_model
+
+    models = [read_model(path) for path in args.model]
+    table = measure(() if models else SCENARIOS, seeds=args.seeds, models=models,
+                    progress=lambda t: print(t, file=sys.stderr, flush=True))
     print(markdown(table, args.seeds))
     return 0
 

@@ -142,15 +142,15 @@ class ExpressionWriter:
                   extra)
         t = b.dot(k.var(f"{self.prefix}t[{label}]", "sine"),
                   [(r, int(round(2.0 ** bits * 2 / math.pi)))], q_x + bits - q_t)
-        one = 1 << q_t
-        above = k.flag(f"{self.prefix}above[{label}]", t, "gt", one)
-        below = k.flag(f"{self.prefix}below[{label}]", t, "lt", -one)
-        folded_hi = b.dot(k.var(f"{self.prefix}fold_hi[{label}]", "sine"),
-                          [(mat.constant_var(2 * one, "sine"), 1), (t, 1, -1)])
-        folded_lo = b.dot(k.var(f"{self.prefix}fold_lo[{label}]", "sine"),
-                          [(mat.constant_var(-2 * one, "sine"), 1), (t, 1, -1)])
-        b.select(t, above, folded_hi, t)
-        b.select(t, below, folded_lo, t)
+        one = 1 << q_t                       # |t| <= 2; past 1, t -> sign(t) (2 - |t|)
+        size = b.abs(k.var(f"{self.prefix}abs_t[{label}]", "sine"), t)
+        far = k.flag(f"{self.prefix}far[{label}]", size, "gt", one)
+        folded = b.dot(k.var(f"{self.prefix}fold[{label}]", "sine"),
+                       [(mat.constant_var(2 * one, "sine"), 1), (size, 1, -1)])
+        negative = k.flag(f"{self.prefix}negative[{label}]", t, "lt", 0)
+        flipped = b.dot(k.var(f"{self.prefix}fold_neg[{label}]", "sine"), [(folded, 1, -1)])
+        b.select(folded, negative, flipped, folded)
+        b.select(t, far, folded, t)
         t2 = mat(product(t, t), f"{self.prefix}t2[{label}]", "sine")
         scaled = [c * (math.pi / 2) ** (2 * i + 1) for i, c in enumerate(SINE)]
         p: Sym = mat.constant_var(int(round(scaled[-1] * 2.0 ** q_t)), "sine")
