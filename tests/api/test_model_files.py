@@ -111,6 +111,10 @@ def test_filter_a_csv_with_a_model_file(tmp_path, capsys):
     assert main(["filter", str(csv), "--model", str(EXAMPLES / "pendulum.toml")]) == 0
     out = capsys.readouterr().out
     assert "model pendulum" in out and "MSE theta" in out and "Spike-Kal" in out
+    assert main(["run", "--model", str(EXAMPLES / "pendulum.toml"), "--obs", str(csv),
+                 "--steps", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "bit for bit" in out and "angles.csv" in out and "Oracle" not in out
 
 
 @pytest.mark.parametrize("argv, message", [
