@@ -1,9 +1,8 @@
 """Reading a model file: the TOML structure, every key and value checked, each error a
 ``UserError`` naming the file, the line, the key and the reason.
 
-What each key means is in ``spikekal.models.modelfile`` (the package's docstring) and
-docs/models.md; this module only enforces it. The symbolic checks of a nonlinear model
-(lowerable by the fixed point, h linear, the declared symmetry) are
+What each key means is in docs/models.md; this module enforces it. The symbolic checks
+of a nonlinear model (lowerable by the fixed point, h linear, the declared symmetry) are
 ``spikekal.models.modelfile.symbolic``'s, called from here so that a bad file fails when
 it is read.
 """
