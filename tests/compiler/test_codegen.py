@@ -152,3 +152,26 @@ def _vars(op) -> list[ir.Var]:
                 if isinstance(v, ir.Var) and v not in found and v is not getattr(op, "dst", None):
                     found.append(v)
     return found
+
+
+def test_variables_in_every_bank():
+    # 4600 words: the operands and results spread over all nine bank registers
+    from spikekal.compiler.codegen import BANK_WORDS, BANKS
+
+    rng = random.Random(99)
+    p = ir.IntProgram(quantities={"q": 0})
+    b = Builder(p)
+    words = [b.var(f"w{i}", "q", _word(rng)) for i in range(BANK_WORDS * len(BANKS) - 8)]
+    with b.block(p.step):
+        for i in range(0, len(words) - 2, 97):
+            dst = words[(i + 50 * BANK_WORDS // 7) % len(words)]
+            b.dot(dst, [(words[i], words[i + 1]), (words[-1 - i], 3)], 5)
+            b.emit(dst)
+    p.steps, p.obs = 1, [[]]
+    _, ctx = execute(p, NFUModel(NFUConfig()))
+    assert _machine_words(p)[:len(ctx.out)] == [w & 0xFFFFFFFF for w in ctx.out]
+    with pytest.raises(ValueError, match="more than the 4608"):
+        b.var("one_too_many", "q")
+        for _ in range(8):
+            b.var("more", "q")
+        compile_program(p)

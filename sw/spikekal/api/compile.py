@@ -28,6 +28,8 @@ def compile_filter(scenario: Scenario, *, steps: int | None = None, no_nfu: bool
     size = DEFAULT_RAM_SIZE if ram_size is None else ram_size
     try:
         return compile_program(program, no_nfu=no_nfu, ram_size=size)
+    except ValueError as exc:                    # more variables than the code addresses
+        raise UserError(f"the firmware does not build: {exc}") from None
     except AsmError as exc:
         if not any("RAM" in d.message for d in exc.diagnostics):
             first = str(exc.diagnostics[0]) if exc.diagnostics else str(exc)

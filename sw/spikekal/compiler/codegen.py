@@ -1,6 +1,7 @@
 """The fixed-point program as RV32IM + Xnfu assembly.
 
-Every variable is a word of ``fx_vars``, addressed from s0..s3 (512 words each); an
+Every variable is a word of ``fx_vars``, addressed from the bank registers s0..s3 and
+s7..s11 (512 words each, as many as the program needs); an
 operation loads its operands, computes in temporaries and stores its result, so the
 code follows the program one operation at a time, each under a comment that names
 it. A ``Dot`` accumulates in a1:a0 (64 bits: ``mul``/``mulh`` and a carry per term,
@@ -25,7 +26,7 @@ from spikekal.nfu.config import NFUConfig
 from spikekal.nfu.registers import register_map
 
 BANK_WORDS = 512
-BANKS = ("s0", "s1", "s2", "s3")
+BANKS = ("s0", "s1", "s2", "s3", "s7", "s8", "s9", "s10", "s11")
 _ROWS = {row.name: row for row in NFU_ROWS}
 _CONFIG_NAMES = {i: r.name for i, r in register_map(NFUConfig()).items()}
 """Configuration register index -> name, for the comments (the indices do not depend on LANES)."""
