@@ -15,7 +15,8 @@ from spikekal.errors import UserError
 from spikekal.measurement import Measurement
 
 HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/median/max "
-        "over repetitions) or the firmware's cycles per filter step (run)")
+        "over repetitions), the firmware's cycles per filter step (run) or Spike-Kal's "
+        "cost against the KF's on coupled chains of growing size (scaling)")
 
 TARGETS = ("iss", "nfu", "pysim", "run", "scaling", "verilator")
 
@@ -206,7 +207,8 @@ def run_command(args) -> int:
     if args.insns < 1000:
         raise UserError(f"--insns {args.insns}: must be at least 1000")
     results = measure(args)
-    print(f"spikekal bench {args.target}: {args.repeat} repetitions; {_machine_line()}")
+    repeated = f"{args.repeat} repetitions; " if results else ""
+    print(f"spikekal bench {args.target}: {repeated}{_machine_line()}")
     for name, unit, samples in results:
         print(f"  {name:<28} min {_figure(min(samples)):>12}  median "
               f"{_figure(statistics.median(samples)):>12}  max {_figure(max(samples)):>12}  {unit}")
