@@ -109,6 +109,20 @@ class Scaling:
         data["crossover"] = {gate: self.crossover(gate) for gate in self.gates}
         return data
 
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Scaling:
+        """The study ``to_json`` wrote (``bench scaling --out``); its slopes and crossover
+        are derived again from the points."""
+        def point(p: dict[str, Any]) -> ScalingPoint:
+            spikekal = {gate: SpikeKalPoint(s["adapted"], StepCost(**s["cost"]), s["macs"],
+                                            s["divisions"], Accuracy(**s["accuracy"]))
+                        for gate, s in p["spikekal"].items()}
+            return ScalingPoint(p["n"], p["m"], StepCost(**p["kf"]), p["kf_macs"],
+                                p["kf_divisions"], Accuracy(**p["kf_accuracy"]), spikekal)
+
+        return cls([point(p) for p in data["points"]], data["seeds"], data["steps"],
+                   data["after_steps"])
+
 
 def scaling_study(sizes=SIZES, gates=GATES, seeds: int = 3, steps: int = 6000,
                   after: int = AFTER,
