@@ -10,7 +10,7 @@ from spikekal.commands.bench import scaling_report
 
 
 def _cost(cycles: float) -> StepCost:
-    return StepCost(cycles, cycles / 2, cycles * 1.5, 0.0, 0.0)
+    return StepCost(cycles, cycles / 2, cycles * 1.5, 10.0, cycles / 2)
 
 
 def _study(kf_power: float, ours_power: float, sizes=(2, 4, 8, 16)) -> Scaling:
@@ -30,6 +30,7 @@ def test_the_slopes_are_the_exponents_of_power_laws():
     assert slopes["KF MACs"] == pytest.approx(3)
     assert slopes["Spike-Kal (seen) cycles"] == pytest.approx(1)
     assert slopes["Spike-Kal (all) MACs"] == pytest.approx(1)
+    assert slopes["Spike-Kal (all) adaptation cycles"] == pytest.approx(1)
 
 
 def test_the_slopes_leave_out_the_single_observation_size():

@@ -82,12 +82,14 @@ class Scaling:
         return float(np.polyfit(x, y, 1)[0])
 
     def slopes(self) -> dict[str, float]:
-        """The exponent of each cost: KF and Spike-Kal (per gate) cycles and MACs."""
+        """The exponent of each cost: KF and Spike-Kal (per gate) cycles and MACs, and
+        Spike-Kal's adaptation part of the cycles."""
         out = {"KF cycles": self.slope(lambda p: p.kf.cycles),
                "KF MACs": self.slope(lambda p: p.kf_macs)}
         for gate in self.gates:
             out[f"Spike-Kal ({gate}) cycles"] = self.slope(_cycles_of(gate))
             out[f"Spike-Kal ({gate}) MACs"] = self.slope(_macs_of(gate))
+            out[f"Spike-Kal ({gate}) adaptation cycles"] = self.slope(_adaptation_of(gate))
         return out
 
     @property
@@ -158,6 +160,10 @@ def scaling_study(sizes=SIZES, gates=GATES, seeds: int = 3, steps: int = 6000,
 
 def _cycles_of(gate: str) -> Callable[[ScalingPoint], float]:
     return lambda p: p.spikekal[gate].cost.cycles
+
+
+def _adaptation_of(gate: str) -> Callable[[ScalingPoint], float]:
+    return lambda p: p.spikekal[gate].cost.adaptation
 
 
 def _macs_of(gate: str) -> Callable[[ScalingPoint], float]:

@@ -168,6 +168,22 @@ def scaling_report(study) -> str:
                     f"{s.divisions:6.2f}{s.cost.cycles / p.kf.cycles:6.2f}x")
         lines.append(row)
     lines += ["", "gates: " + "; ".join(f"{g} = {names[g]}" for g in gates), "",
+              "Spike-Kal's step in parts (cycles, the mean step): network = coding, ticks, "
+              "decoder reads on the NFU; adaptation = the teacher-free prediction-error "
+              "method; rest = the prediction, the innovation, the gain applied, the host "
+              "trace's words", ""]
+    head = f"{'n':>3}"
+    for gate in gates:
+        head += f" |{gate + ': network':>16}{'adaptation':>12}{'rest':>7}"
+    lines.append(head)
+    for p in study.points:
+        row = f"{p.n:3d}"
+        for gate in gates:
+            c = p.spikekal[gate].cost
+            rest = c.cycles - c.network - c.adaptation
+            row += f" |{c.network:16.0f}{c.adaptation:12.0f}{rest:7.0f}"
+        lines.append(row)
+    lines += ["",
               f"MSE over the oracle KF's (fixed-point Spike-Kal, last quarter of {study.steps} "
               f"steps, seeds 0-{study.seeds - 1}): positions / every state / worst state", ""]
     head = f"{'n':>3}{'KF (mismatched)':>24}"
