@@ -159,12 +159,17 @@ def bench_costs(scenarios=BASE_NAMES, models=(), lanes=LANES, after: int = AFTER
     runs = [(name, make(name, 0)) for name in scenarios]
     runs += [(model.name, simulate(model, 0)) for model in models]
     for name, sc in runs:
-        say(f"{name}: Spike-Kal at LANES {', '.join(map(str, lanes))}, --no-nfu, KF/EKF")
-        build = cost_build(sc, after=after)           # one image for every LANES
-        out.scenarios[name] = ScenarioCosts(
-            sc.n, sc.m, {lane: step_cost(sc, lanes=lane, after=after, build=build)
-                         for lane in lanes},
-            step_cost(sc, no_nfu=True, after=after), step_cost(sc, variant="kf", after=after))
+        say(f"{name}: Spike-Kal compiled, one image for every LANES")
+        build = cost_build(sc, after=after)
+        per_lane = {}
+        for lane in lanes:
+            say(f"{name}: Spike-Kal at LANES {lane} on the ISS")
+            per_lane[lane] = step_cost(sc, lanes=lane, after=after, build=build)
+        say(f"{name}: Spike-Kal with the network in software (--no-nfu) on the ISS")
+        no_nfu = step_cost(sc, no_nfu=True, after=after)
+        say(f"{name}: the KF/EKF on the ISS")
+        out.scenarios[name] = ScenarioCosts(sc.n, sc.m, per_lane, no_nfu,
+                                            step_cost(sc, variant="kf", after=after))
     return out
 
 
