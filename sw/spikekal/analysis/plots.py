@@ -158,6 +158,7 @@ def scaling_figure(study, path) -> Path:
         axis.set_xscale("log")
         axis.set_yscale("log")
     ax.set_xticks(n, [str(v) for v in n])
+    ax.set_xticks([], minor=True)                    # no 3 x 10^0 between the sizes
     ax.set_xlabel("states n (a chain of n/2 masses)")
     ax.set_ylabel("cycles per step after training (ISS)")
     twin.set_ylabel("multiply-accumulates per step (dashed)")
