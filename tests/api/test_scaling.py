@@ -1,4 +1,6 @@
-"""The scaling study's derived figures: slopes, crossover, its JSON read back."""
+"""The scaling study's derived figures: slopes, crossover, its JSON read back, and the
+table in docs/firmware.md as the report derives it from the measured study kept beside
+it (the study itself takes most of an hour: `spikekal bench scaling`)."""
 import json
 import math
 
@@ -7,6 +9,9 @@ import pytest
 from spikekal.api.bench import StepCost
 from spikekal.api.scaling import Accuracy, Scaling, ScalingPoint, SpikeKalPoint
 from spikekal.commands.bench import scaling_report
+from tests.support.paths import DOCS
+
+MEASURED = DOCS / "figures" / "chain-scaling.json"
 
 
 def _cost(cycles: float) -> StepCost:
@@ -59,3 +64,16 @@ def test_the_json_reads_back_as_the_same_study():
     assert again == study
     assert scaling_report(again) == scaling_report(study)
 
+
+def test_the_documented_scaling_table_is_the_measured_studys_report():
+    data = json.loads(MEASURED.read_text())
+    study = Scaling.from_json(data)
+    assert data["slopes"] == pytest.approx(study.slopes())
+    assert data["crossover"] == {gate: study.crossover(gate) for gate in study.gates}
+    text = (DOCS / "firmware.md").read_text()
+    begin = "<!-- BEGIN GENERATED: chain-scaling -->\n```\n"
+    start = text.index(begin) + len(begin)
+    documented = text[start:text.index("```\n<!-- END GENERATED: chain-scaling -->")]
+    assert documented == scaling_report(study) + "\n", \
+        "docs/firmware.md: paste the table `spikekal bench scaling` printed for " \
+        "docs/figures/chain-scaling.json"
