@@ -17,5 +17,7 @@ setup(
     packages=sorted(set(packages)),
     package_dir=PACKAGE_DIR,
     package_data={"spikekal.firmware": ["**/*.h", "**/*.S", "**/*.s", "**/*.ld", "**/*.c"],
-                  "spikekal.api": ["fmax_table.json"], "spikekal.hw.verilator": ["*.cpp"]},
+                  "spikekal.api": ["fmax_table.json"],
+                  "spikekal.models.scenarios": ["builtin/*.toml"],
+                  "spikekal.hw.verilator": ["*.cpp"]},
 )

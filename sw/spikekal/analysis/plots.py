@@ -131,7 +131,7 @@ def machine_figure(file, scenario, x_machine: np.ndarray, golden) -> None:
     plt.close(fig)
 
 
-def _save(plt, fig, path: Path) -> None:
+def _save(plt, fig, path: Path, option: str = "--out") -> None:
     """Write the figure as PNG to ``path`` whole (``spikekal.files.write_file``)."""
     import io
 
@@ -140,4 +140,35 @@ def _save(plt, fig, path: Path) -> None:
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=120, format="png")
     plt.close(fig)
-    write_file(path, buffer.getvalue(), "--out")
+    write_file(path, buffer.getvalue(), option)
+
+
+def scaling_figure(study, path) -> Path:
+    """Cycles per step after the teacher phase over n (log-log): the KF and Spike-Kal per
+    adaptation gate, with the MACs counted (dashed, right axis)."""
+    plt = pyplot()
+    n = [p.n for p in study.points]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    twin = ax.twinx()
+    series = [("KF", [p.kf.cycles for p in study.points], [p.kf_macs for p in study.points])]
+    names = {"seen": "Spike-Kal (gains seen within one step adapted)",
+             "all": "Spike-Kal (every gain adapted)"}
+    for gate in study.gates:
+        series.append((names[gate], [p.spikekal[gate].cost.cycles for p in study.points],
+                       [p.spikekal[gate].macs for p in study.points]))
+    for (label, cycles, macs), color in zip(series, ("k", "tab:blue", "tab:orange"),
+                                            strict=False):
+        ax.plot(n, cycles, "o-", color=color, label=f"{label}: cycles")
+        twin.plot(n, macs, "--", color=color, lw=0.8)
+    for axis in (ax, twin):
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+    ax.set_xticks(n, [str(v) for v in n])
+    ax.set_xticks([], minor=True)                    # no 3 x 10^0 between the sizes
+    ax.set_xlabel("states n (a chain of n/2 masses)")
+    ax.set_ylabel("cycles per step after training (ISS)")
+    twin.set_ylabel("multiply-accumulates per step (dashed)")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    _save(plt, fig, Path(path), "--plot")
+    return Path(path)

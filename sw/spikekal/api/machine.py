@@ -128,40 +128,57 @@ class MachineRun:
 
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
                    steps: int | None = None, no_nfu: bool = False, variant: str = "spikekal",
-                   trace: bool = False, energy: bool = True,
+                   trace=False, energy: bool = True, ram_size: int | None = None,
+                   config: NetworkConfig | None = None,
                    progress: Callable[[str], None] | None = None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed.
 
     ``steps``: the first steps of the scenario (all by default); ``lanes``: the NFU's
     LANES (the same results, other cycles); ``no_nfu``: the network in plain RV32IM;
     ``variant``: ``spikekal`` or ``kf`` (the teacher alone); ``trace``: keep the commit
-    trace (``rows``), to show the instructions before a divergence; ``energy``: count the
-    activity for the energy model (on the ISS: with another engine, a second run on it);
-    ``progress(line)`` hears each stage and, on a slow engine, the steps done."""
-    from spikekal.analysis import energy as energy_model
+    trace (``rows``), to show the instructions before a divergence (or an object whose
+    ``append`` takes each row: it keeps what it chooses); ``energy``: count the activity
+    for the energy model (on the ISS: with another engine, a second run on it);
+    ``ram_size``: the machine's RAM (``compile_filter``'s choice by default); ``config``:
+    the network configuration (``config_for(scenario)`` by default); ``progress(line)``
+    hears each stage and, on a slow engine, the steps done."""
     from spikekal.api.compile import compile_filter
-    from spikekal.engines.simulate import simulate
-    from spikekal.models.fixedpoint.golden import run_golden
-    from spikekal.models.fixedpoint.kernels.network import network_nfu
 
     _check_options(engine, lanes, variant)
     say = progress or (lambda text: None)
     started = time.monotonic()
-    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant)
-    config = build.program.config
-    assert config is not None, "build_program gives the program its configuration"
+    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
+                           ram_size=ram_size, config=config)
     say(f"compiled {build.program.steps} steps: {build.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
+    return run_build(scenario, build, engine=engine, lanes=lanes, no_nfu=no_nfu, trace=trace,
+                     energy=energy, progress=progress)
+
+
+def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: int = 1,
+              no_nfu: bool = False, trace=False, energy: bool = True,
+              progress: Callable[[str], None] | None = None) -> MachineRun:
+    """``run_on_machine`` for a compiled ``build`` of ``scenario`` (``no_nfu``: it was
+    compiled with the network in software)."""
+    from spikekal.analysis import energy as energy_model
+    from spikekal.engines.simulate import simulate
+    from spikekal.models.fixedpoint.golden import run_golden
+    from spikekal.models.fixedpoint.kernels.network import network_nfu
+
+    _check_options(engine, lanes, build.program.variant)
+    say = progress or (lambda text: None)
+    config = build.program.config
+    assert config is not None, "build_program gives the program its configuration"
     started = time.monotonic()
     nfu = network_nfu(config, lanes)    # the unit the network runs on (docs/hardware.md)
     golden = run_golden(build.program, nfu=nfu)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    rows: list[tuple] | None = [] if trace else None
+    rows = ([] if trace is True else trace) if trace is not False else None
     steps_run = golden.layout.steps
     counters = (energy_model.phase_counters(build, steps_run, config.n_train) if energy
                 else None)
-    sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu,
+    sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu, ram_size=build.ram_size,
                    max_insns=INSTRUCTION_LIMIT, trace=rows,
                    host=_StepCounter(engine, golden.layout, say),
                    activity=counters if engine == "iss" else None)
@@ -177,13 +194,13 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     costs = _costs(profile, golden, config, outcome, build, no_nfu)
     if counters is not None:
         if engine != "iss":    # the energy model's counts are the ISS's (exact against the RTL)
-            simulate(build.entry, build.segments, nfu=nfu, max_insns=INSTRUCTION_LIMIT,
-                     activity=counters)
+            simulate(build.entry, build.segments, nfu=nfu, ram_size=build.ram_size,
+                     max_insns=INSTRUCTION_LIMIT, activity=counters)
         costs = replace(costs, energy=energy_model.phase_energy(counters, build, steps_run,
                                                                 config.n_train, nfu))
     return MachineRun(scenario, config, golden, build, outcome, engine, lanes, words,
-                      divergence, profile, costs, rows=rows, no_nfu=no_nfu, variant=variant,
-                      tool=sim.tool)
+                      divergence, profile, costs, rows=rows, no_nfu=no_nfu,
+                      variant=build.program.variant, tool=sim.tool)
 
 
 def _check_options(engine: str, lanes: int, variant: str) -> None:

@@ -2,7 +2,9 @@
 
 ``iss``, ``nfu``, ``pysim`` and ``verilator`` measure simulation speed, printed as
 min / median / max over repetitions; ``run`` measures the firmware's cycles per filter
-step (``spikekal.api.bench_costs``) and the wall time of a full linear run.
+step (``spikekal.api.bench_costs``; ``--model FILE``: of a model file's run) and the wall
+time of a full linear run; ``scaling`` Spike-Kal's and the KF's costs and accuracy on
+coupled chains of growing size (``spikekal.api.scaling_study``).
 """
 from __future__ import annotations
 
@@ -13,12 +15,14 @@ from spikekal.errors import UserError
 from spikekal.measurement import Measurement
 
 HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/median/max "
-        "over repetitions) or the firmware's cycles per filter step (run)")
+        "over repetitions), the firmware's cycles per filter step (run) or Spike-Kal's "
+        "cost against the KF's on coupled chains of growing size (scaling)")
 
-TARGETS = ("iss", "nfu", "pysim", "run", "verilator")
+TARGETS = ("iss", "nfu", "pysim", "run", "scaling", "verilator")
 # The options only some targets read (option -> those targets): given to another target,
 # an error, not ignored.
-ONLY_FOR = {"insns": ("iss",), "build": ("verilator",), "out": ("run",)}
+ONLY_FOR = {"insns": ("iss",), "build": ("verilator",), "out": ("run", "scaling"),
+            "model": ("run",), "sizes": ("scaling",), "plot": ("scaling",)}
 DEFAULT_INSNS = 1_000_000
 
 
@@ -31,13 +35,20 @@ def add_arguments(parser) -> None:
     parser.add_argument("--build", action="store_true",
                         help="verilator only: also time a build of each model from nothing")
     parser.add_argument("--out", metavar="FILE.json",
-                        help="run only: also write the figures as JSON (checked before the "
-                             "work)")
+                        help="run and scaling: also write the figures as JSON (checked before "
+                             "the work)")
+    parser.add_argument("--model", metavar="FILE.toml",
+                        help="run only: the costs of a model file's run (docs/models.md) "
+                             "instead of the built-in scenarios'")
+    parser.add_argument("--sizes", metavar="N,N,...",
+                        help="scaling only: the chain sizes (even n in 2-16; default all)")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="scaling only: also draw the cycles over n (needs matplotlib)")
 
 
 def measure(args, out=None) -> list[Measurement]:
-    """The target's figures (``run`` prints its tables and writes them as JSON into the
-    open file ``out`` on the way)."""
+    """The target's figures (``run`` and ``scaling`` print their tables and write them as
+    JSON into the open file ``out`` on the way)."""
     from spikekal import api
 
     if args.target == "iss":
@@ -48,24 +59,69 @@ def measure(args, out=None) -> list[Measurement]:
         return api.bench_pysim(args.repeat)
     if args.target == "verilator":
         return api.bench_verilator(args.repeat, args.build)
-    return bench_run(args.repeat, out)
+    if args.target == "scaling":
+        return bench_scaling(out, args.sizes, args.plot)
+    return bench_run(args.repeat, out, args.model)
 
 
-def bench_run(repeat: int, out=None) -> list[Measurement]:
-    """``spikekal bench run``: the cost tables, then the full-run wall time as samples; the
-    figures as JSON into the open file ``out`` when given."""
+def bench_run(repeat: int, out=None, model: str | None = None) -> list[Measurement]:
+    """``spikekal bench run``: the cost tables, then the full-run wall time as samples (not
+    for a model file: its tables only); the figures as JSON into the open file ``out``
+    when given."""
     import json
 
     from spikekal import api
 
-    figures = api.bench_costs(progress=lambda text: print(f"bench run: {text}", flush=True))
-    times = api.full_run_seconds(repeat)
+    def say(text: str) -> None:
+        print(f"bench run: {text}", flush=True)
+
+    if model is not None:
+        figures = api.bench_costs(scenarios=(), models=[api.load_model(model)], progress=say)
+        times = None
+    else:
+        figures = api.bench_costs(progress=say)
+        times = api.full_run_seconds(repeat)
     print(report(figures))
     if out is not None:
         data = figures.to_json()
-        data["full_linear_run_seconds"] = times
+        if times is not None:
+            data["full_linear_run_seconds"] = times
         out.write(json.dumps(data, indent=2) + "\n")
-    return [Measurement("spikekal run linear (3000 steps, ISS)", "s", times)]
+    return [] if times is None else [Measurement("spikekal run linear (3000 steps, ISS)", "s",
+                                                 times)]
+
+
+def bench_scaling(out, sizes: str | None, plot: str | None) -> list[Measurement]:
+    """``spikekal bench scaling``: the chain family's cost and accuracy tables; the figures
+    as JSON into the open file ``out`` when given."""
+    import json
+
+    from spikekal import api
+    from spikekal.models.chain import SIZES
+
+    chosen = SIZES
+    if sizes is not None:
+        try:
+            chosen = tuple(int(v) for v in sizes.split(","))
+        except ValueError:
+            raise UserError(f"--sizes {sizes!r}: expected even sizes such as 2,4,8") from None
+        bad = [v for v in chosen if v not in SIZES]
+        if bad or not chosen:
+            raise UserError(f"--sizes {sizes}: each must be one of "
+                            f"{', '.join(map(str, SIZES))}")
+    if plot is not None:
+        from spikekal.analysis import plots
+        plots.pyplot()              # fails now, not after the runs, without matplotlib
+    study = api.scaling_study(chosen, progress=lambda text: print(f"bench scaling: {text}",
+                                                                   flush=True))
+    print(scaling_report(study))
+    if out is not None:
+        out.write(json.dumps(study.to_json(), indent=2) + "\n")
+    if plot is not None:
+        from spikekal.analysis import plots
+        plots.scaling_figure(study, plot)
+        print(f"wrote {plot}")
+    return []
 
 
 def report(figures) -> str:
@@ -103,14 +159,65 @@ def report(figures) -> str:
         one, soft, kf = row.lanes[1], row.no_nfu, row.kf
         lines.append(f"{name:<10}{one.nj:10.1f}{one.nfu_nj:9.1f}{soft.nj:9.1f}"
                      f"{kf.nj:9.1f}{one.nj / kf.nj:6.2f}x")
-    lines += ["", "scaling: linear (constant velocity) in 1-3 axes, LANES 1", "",
-              f"{'axes':<6}{'n':>3}{'m':>3}{'Spike-Kal':>11}{'KF':>8}{'ratio':>8}"
-              f"{'without adaptation':>20}"]
-    for scale in figures.scaling:
-        sk, kf = scale.spikekal, scale.kf
-        lines.append(f"{scale.axes:<6}{scale.n:3d}{scale.m:3d}{sk.cycles:11.0f}"
-                     f"{kf.cycles:8.0f}{sk.cycles / kf.cycles:7.2f}x"
-                     f"{sk.cycles - sk.adaptation:20.0f}")
+    return "\n".join(lines)
+
+
+def scaling_report(study) -> str:
+    """The tables of ``spikekal bench scaling`` (a ``Scaling``)."""
+    gates = study.gates
+    names = {"seen": "Spike-Kal (seen within one step)", "all": "Spike-Kal (every gain)"}
+    lines = [f"scaling: a chain of n/2 masses observed at its ends (spikekal.models.chain); "
+             f"cycles per step after the teacher phase (mean of {study.after_steps} steps, "
+             "and the dearest), LANES 1, the ISS's timing model; MACs and divisions per "
+             "step counted from the algorithm", ""]
+    head = f"{'n':>3}{'m':>3}{'KF':>9}{'dearest':>9}{'MACs':>8}{'div':>5}"
+    for gate in gates:
+        head += f" |{'adapted':>8}{names[gate][:9]:>10}{'dearest':>9}{'MACs':>8}{'div':>6}" \
+                f"{'vs KF':>7}"
+    lines.append(head)
+    for p in study.points:
+        row = (f"{p.n:3d}{p.m:3d}{p.kf.cycles:9.0f}{p.kf.worst:9.0f}{p.kf_macs:8.0f}"
+               f"{p.kf_divisions:5.0f}")
+        for gate in gates:
+            s = p.spikekal[gate]
+            row += (f" |{s.adapted:8d}{s.cost.cycles:10.0f}{s.cost.worst:9.0f}{s.macs:8.0f}"
+                    f"{s.divisions:6.2f}{s.cost.cycles / p.kf.cycles:6.2f}x")
+        lines.append(row)
+    lines += ["", "gates: " + "; ".join(f"{g} = {names[g]}" for g in gates), "",
+              "Spike-Kal's step in parts (cycles, the mean step): network = coding, ticks, "
+              "decoder reads on the NFU; adaptation = the teacher-free prediction-error "
+              "method; rest = the prediction, the innovation, the gain applied, the host "
+              "trace's words", ""]
+    head = f"{'n':>3}"
+    for gate in gates:
+        head += f" |{gate + ': network':>16}{'adaptation':>12}{'rest':>7}"
+    lines.append(head)
+    for p in study.points:
+        row = f"{p.n:3d}"
+        for gate in gates:
+            c = p.spikekal[gate].cost
+            rest = c.cycles - c.network - c.adaptation
+            row += f" |{c.network:16.0f}{c.adaptation:12.0f}{rest:7.0f}"
+        lines.append(row)
+    lines += ["",
+              f"MSE over the oracle KF's (fixed-point Spike-Kal, last quarter of {study.steps} "
+              f"steps, seeds 0-{study.seeds - 1}): positions / every state / worst state", ""]
+    head = f"{'n':>3}{'KF (mismatched)':>24}"
+    for gate in gates:
+        head += f"{names[gate]:>36}"
+    lines.append(head)
+    for p in study.points:
+        cells = [p.kf_accuracy] + [p.spikekal[g].accuracy for g in gates]
+        widths = [24] + [36] * len(gates)
+        lines.append(f"{p.n:3d}" + "".join(
+            f"{f'{a.positions:.3f} / {a.states:.3f} / {a.worst:.3f}':>{w}}"
+            for a, w in zip(cells, widths, strict=True)))
+    lines += ["", "log-log slopes over n >= 4 (cost ~ n^slope):"]
+    lines += [f"  {name:34s} {value:5.2f}" for name, value in study.slopes().items()]
+    for gate in gates:
+        n = study.crossover(gate)
+        lines.append(f"  {names[gate]} below the KF from n = {n} on" if n is not None
+                     else f"  {names[gate]} is not below the KF at the largest size")
     return "\n".join(lines)
 
 
@@ -142,7 +249,8 @@ def run_command(args) -> int:
         results = measure(args, out.file if out is not None else None)
     if out is not None:
         print(f"wrote {args.out}")
-    print(f"spikekal bench {args.target}: {args.repeat} repetitions; {_machine_line()}")
+    repeated = f"{args.repeat} repetitions; " if results else ""
+    print(f"spikekal bench {args.target}: {repeated}{_machine_line()}")
     for name, unit, samples in results:
         print(f"  {name:<28} min {_figure(min(samples)):>12}  median "
               f"{_figure(statistics.median(samples)):>12}  max {_figure(max(samples)):>12}  {unit}")

@@ -10,7 +10,7 @@ from spikekal.models import structure
 from spikekal.models.filters.spikekal import ABLATIONS, make_spikekal
 from spikekal.models.config import config_for
 from spikekal.models.scenarios import make
-from spikekal.models.scenarios.models import LinearModel, LorenzModel
+from spikekal.models.scenarios.models import LinearModel
 from spikekal.models.snn.pem import (PredictionErrorAdapter, block_solve, pow2_exponent,
                                      pow2_reciprocal)
 
@@ -41,7 +41,7 @@ def test_lorenz_structure_odd_x3_gain_not_adapted():
 
 
 def test_lorenz_declared_symmetry_and_state_dependence_hold():
-    model, rng = LorenzModel(0.01), np.random.default_rng(5)
+    model, rng = make("lorenz", 0, steps=2).model, np.random.default_rng(5)
     S = np.array(model.sign_symmetry)
     for _ in range(5):
         x = rng.normal(0, 10, 3)
@@ -62,7 +62,7 @@ def test_gate_sees_states_within_one_step_hand_worked():
 
 
 def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
-    model = LorenzModel(0.01)
+    model = make("lorenz", 0, steps=2).model
     assert structure.odd_elements(model, (0, 1, 2)) == ((2,), 0)
     model.H = np.array([[1.0, 0.0, 1.0]])          # the flip now mixes what is observed
     assert structure.odd_elements(model, (0, 1, 2)) == ((), -1)
@@ -80,10 +80,27 @@ def test_block_solve_is_the_inverse_up_to_a_power_of_two():
     N = np.array([[4.0, 1.0], [1.0, 2.0]])          # det 7 -> 1/det rounded to 1/8
     g = np.array([1.0, -2.0])
     np.testing.assert_allclose(block_solve(N, g), np.linalg.solve(N, g) * 7 / 8)
-    M = np.array([[3.0, 1.0, 0.5], [1.0, 2.0, 0.25], [0.5, 0.25, 1.5]])
-    det = np.linalg.det(M)
-    np.testing.assert_allclose(block_solve(M, g[[0, 1, 0]]),
-                               np.linalg.solve(M, g[[0, 1, 0]]) * det * pow2_reciprocal(det))
+
+
+@pytest.mark.parametrize("size", [3, 4, 7, 12])
+def test_larger_blocks_are_solved_exactly_by_ldl(size):
+    rng = np.random.default_rng(size)
+    A = rng.normal(size=(size, size))
+    N = A @ A.T + 0.1 * np.eye(size)                 # symmetric positive definite
+    g = rng.normal(size=size)
+    np.testing.assert_allclose(block_solve(N, g, 1e-9), np.linalg.solve(N, g), rtol=1e-9,
+                               err_msg=f"seed {size}")
+    assert not block_solve(N, g, 0.0).any()          # no ridge: no data, no step
+
+
+def test_ldl_pivots_are_floored_at_the_ridge():
+    # a singular N (rank 1): the second and third pivots would be 0; floored at 0.5
+    N = np.outer([1.0, 2.0, 2.0], [1.0, 2.0, 2.0])
+    x = block_solve(N, np.array([1.0, 0.0, 0.0]), 0.5)
+    assert np.all(np.isfinite(x))
+    # by hand: D = (1, 0.5, 0.5), L = [[1, 0, 0], [2, 1, 0], [2, 0, 1]]
+    L, D = np.array([[1.0, 0, 0], [2, 1, 0], [2, 0, 1]]), np.array([1.0, 0.5, 0.5])
+    np.testing.assert_allclose(x, np.linalg.solve(L @ np.diag(D) @ L.T, [1.0, 0.0, 0.0]))
 
 
 def _sensitivity(scenario, K, steps, elements):
