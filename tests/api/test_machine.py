@@ -77,6 +77,17 @@ def test_lanes_change_the_cycles_by_the_latency_model_alone():
         assert fixed == base, f"LANES {lanes}"
 
 
+def test_a_narrow_weight_width_is_bit_exact_on_the_iss():
+    # 12-bit weights hold at most 2047 = 0.125 threshold at q_v = 14: the bias synapses
+    # start at that bound and R-STDP works within it, on the golden model and the machine
+    run = run_on_machine(make("linear", 3), steps=120, nfu=NFUConfig(w_bits=12), lanes=2)
+    assert_equal(run)
+    weights = [v for name, v in run.golden.final.items() if name.startswith("w[")]
+    assert -2048 <= min(weights) and max(weights) <= 2047
+    wide = run_golden(build_program(make("linear", 3), steps=120))
+    assert wide.words != run.golden.words                 # the width changes the filter
+
+
 def test_network_part_is_cheaper_with_the_nfu():
     scenario = make("linear", 0)
     nfu, soft = step_cost(scenario, after=3), step_cost(scenario, no_nfu=True, after=3)

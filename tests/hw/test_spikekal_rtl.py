@@ -2,12 +2,15 @@
 commit traces against the ISS's, cycles included (the ISS's timing model is exact).
 
 Default: two steps of linear on pysim. Slow: 100 steps of each scenario on pysim with
-both commit traces compared; every full-length run on Verilator (the ``verilator``
+both commit traces compared, 30 steps at the narrow weight width the exploration sweeps
+(docs/exploration.md); every full-length run on Verilator (the ``verilator``
 fixture of tests/conftest.py skips without Verilator 5 and a C++ compiler).
 """
 import pytest
 
 from spikekal.api.machine import run_on_machine
+from spikekal.models.config import config_for
+from spikekal.nfu.config import NFUConfig
 from spikekal.models.scenarios import make
 from spikekal.machine.trace import ROW_FIELDS
 
@@ -39,6 +42,17 @@ def test_two_steps_of_linear_on_pysim():
 @pytest.mark.parametrize("name", ("linear", "lorenz", "uav"))
 def test_a_hundred_steps_on_pysim(name):
     on_both(make(name, 0), "pysim", 100)
+
+
+@pytest.mark.slow
+def test_the_narrow_weight_width_the_exploration_sweeps_on_pysim():
+    # 12-bit weights (the 16-bit default is the runs above); a short teacher phase, so 30
+    # steps cover settling, R-STDP within the width's bounds and the adaptation after it
+    scenario = make("lorenz", 2)
+    config = config_for(scenario, n_train=16, n_settle=4)
+    run = on_both(scenario, "pysim", 30, config=config, nfu=NFUConfig(w_bits=12))
+    weights = [v for name, v in run.golden.final.items() if name.startswith("w[")]
+    assert -2048 <= min(weights) and max(weights) <= 2047
 
 
 @pytest.mark.slow

@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from spikekal.errors import UserError
+from spikekal.models.config import NetworkConfig
 from spikekal.models.scenarios import BASE_NAMES
-from spikekal.nfu.config import LANES
+from spikekal.nfu.config import LANES, NFUConfig
 
 AFTER = 32                          # steps measured after the teacher phase (4 x pem_every)
 
@@ -48,15 +49,22 @@ def _addresses(build) -> dict[str, int]:
 
 
 def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
-              after: int = AFTER) -> StepCost:
-    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario``."""
+              after: int = AFTER, config: NetworkConfig | None = None,
+              nfu: NFUConfig = NFUConfig()) -> StepCost:
+    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario``, with the
+    network configuration ``config`` (``config_for(scenario)`` by default) on an NFU of
+    ``nfu``'s sizes and widths at ``lanes``."""
     from spikekal.api.machine import run_on_machine
     from spikekal.machine.trace import row_fields
     from spikekal.models.config import config_for
 
-    steps = config_for(scenario).n_train + after + 1      # the last step has no successor
+    config = config or config_for(scenario)
+    steps = config.n_train + after + 1      # the last step has no successor
+    if steps > scenario.T:
+        raise UserError(f"{scenario.name}: measuring {after} steps after the teacher phase of "
+                        f"{config.n_train} needs {steps} steps; the scenario has {scenario.T}")
     run = run_on_machine(scenario, lanes=lanes, steps=steps, no_nfu=no_nfu, variant=variant,
-                         trace=True)
+                         trace=True, config=config, nfu=nfu)
     if not run.equal:
         raise UserError(f"{scenario.name}: the machine differs from the golden model "
                         f"({run.divergence}); no cost figures from a wrong run")

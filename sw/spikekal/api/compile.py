@@ -11,17 +11,19 @@ from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.golden import build_program
 from spikekal.models.scenarios.base import Scenario
+from spikekal.nfu.config import NFUConfig
 from spikekal.toolchain.asm import AsmError
 
 
 def compile_filter(scenario: Scenario, *, steps: int | None = None, no_nfu: bool = False,
                    variant: str = "spikekal", config: NetworkConfig | None = None,
-                   ram_size: int = DEFAULT_RAM_SIZE) -> Build:
+                   nfu: NFUConfig = NFUConfig(), ram_size: int = DEFAULT_RAM_SIZE) -> Build:
     """The firmware of ``scenario``'s first ``steps`` observations: the fixed-point program
-    (``build_program``) lowered to RV32IM + Xnfu assembly (``no_nfu``: the network in plain
-    RV32IM) and linked with the observations for a RAM of ``ram_size`` bytes. The build
-    holds the program, which ``run_golden`` runs to check the machine against."""
-    program = build_program(scenario, config, variant=variant, steps=steps)
+    (``build_program``, for an NFU of ``nfu``'s sizes and widths) lowered to RV32IM + Xnfu
+    assembly (``no_nfu``: the network in plain RV32IM) and linked with the observations
+    for a RAM of ``ram_size`` bytes. The build holds the program, which ``run_golden``
+    runs to check the machine against."""
+    program = build_program(scenario, config, nfu=nfu, variant=variant, steps=steps)
     try:
         return compile_program(program, no_nfu=no_nfu, ram_size=ram_size)
     except AsmError as exc:

@@ -124,11 +124,14 @@ class MachineRun:
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
                    steps: int | None = None, no_nfu: bool = False, variant: str = "spikekal",
                    trace: bool = False, energy: bool = True,
+                   config: NetworkConfig | None = None, nfu: NFUConfig = NFUConfig(),
                    progress: Callable[[str], None] | None = None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed.
 
     ``steps``: the first steps of the scenario (all by default); ``lanes``: the NFU's
-    LANES (the same results, other cycles); ``no_nfu``: the network in plain RV32IM;
+    LANES (the same results, other cycles); ``config``: the network configuration
+    (``config_for(scenario)`` by default); ``nfu``: the NFU's sizes and widths (its
+    LANES are ``lanes``); ``no_nfu``: the network in plain RV32IM;
     ``variant``: ``spikekal`` or ``kf`` (the teacher alone); ``trace``: keep the commit
     trace (``rows``), to show the instructions before a divergence; ``energy``: count the
     activity for the energy model (on the ISS: with another engine, a second run on it);
@@ -141,13 +144,14 @@ def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
     _check_options(engine, lanes, variant)
     say = progress or (lambda text: None)
     started = time.monotonic()
-    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant)
+    nfu = replace(nfu, lanes=lanes)
+    build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant, config=config,
+                           nfu=nfu)
     config = build.program.config
     assert config is not None, "build_program gives the program its configuration"
     say(f"compiled {build.program.steps} steps: {build.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
     started = time.monotonic()
-    nfu = NFUConfig(lanes=lanes)
     golden = run_golden(build.program, nfu=nfu)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()

@@ -141,3 +141,33 @@ def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
     assert q_fields <= documented_fields, q_fields - documented_fields
     named = set(quantities(config_for(make("linear", 0))))
     assert named <= {q for cell in documented_quantities for q in cell.split(", ")} | {"(NFU)"}
+
+
+# ---- the NFU's widths ---------------------------------------------------------------------
+def _weight_writes(program):
+    return [op.rs2 for op in ir.walk(program.init) if isinstance(op, ir.Nfu)
+            and op.name == "nfu.set.w"]
+
+
+@pytest.mark.parametrize("w_bits", (8, 12, 16))
+def test_the_program_writes_weights_within_the_weight_width(w_bits):
+    from spikekal.nfu.config import NFUConfig
+
+    scenario = make("linear", 0, steps=20)
+    cfg = config_for(scenario)
+    nfu = NFUConfig(w_bits=w_bits)
+    lo, hi = nfu.signed_range(w_bits)
+    writes = _weight_writes(build_program(scenario, cfg, nfu=nfu))
+    assert writes and all(lo <= w <= hi for w in writes)
+    # the bias synapses start at w_bias = 1.0 threshold: 2^q_v, or the width's bound below it
+    assert max(writes) == min(hi, round(cfg.w_bias * 2 ** cfg.q_v))
+
+
+def test_a_register_that_does_not_fit_the_nfus_width_is_refused():
+    from spikekal.errors import UserError
+    from spikekal.nfu.config import NFUConfig
+
+    scenario = make("linear", 0, steps=20)
+    # V_TH = 2^q_v = 2^14 needs a 16-bit signed membrane; 12 bits hold at most 2047
+    with pytest.raises(UserError, match=r"register V_TH = 16384 does not fit .*-2048, 2047"):
+        build_program(scenario, nfu=NFUConfig(v_bits=12))

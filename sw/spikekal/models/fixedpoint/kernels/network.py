@@ -9,7 +9,7 @@ from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.executor import clamp_shift
 from spikekal.models.fixedpoint.linalg import (product,
                                                sym)
-from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of
+from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of, register_map
 
 from spikekal.models.fixedpoint.kernels.base import KernelBase
 from spikekal.models.fixedpoint.kernels.formats import ALPHA_RANGE, AMPLITUDE_BITS, alpha_of
@@ -70,7 +70,9 @@ class Network(KernelBase):
             "LR_SHIFT": cfg.q_r + cfg.q_e + cfg.k_lr_w - cfg.q_v,
             "W_MIN": max(w_lo, int(round(cfg.w_min * (1 << cfg.q_v)))),
             "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
+        ranges = {r.name: (r.lo, r.hi) for r in register_map(nfu).values()}
         for name, value in registers.items():
+            _check_fits(f"register {name}", value, ranges[name])
             b.nfu("nfu.cfgw", None, value, imm=index_of(name))
         for layer, pre_base, pre_count, posts, w_base in self.layers():
             base = LAYER_BASE + LAYER_STRIDE * layer
@@ -78,16 +80,25 @@ class Network(KernelBase):
                 b.nfu("nfu.cfgw", None, value, imm=base + k)
             for i in range(pre_count):
                 w = cfg.w_bias if i == self.bias_neuron else cfg.w_init
+                # a weight starts within the bounds nfu.reward keeps it in (W_MIN, W_MAX)
+                w_start = min(max(int(round(w * (1 << cfg.q_v))), registers["W_MIN"]),
+                              registers["W_MAX"])
                 for col in range(len(posts)):
-                    b.nfu("nfu.set.w", None, (w_base + i) * nfu.syn_cols + col,
-                          int(round(w * (1 << cfg.q_v))))
-        b.nfu("nfu.inject", None, self.bias_neuron, int(round(cfg.bias_drive * (1 << cfg.q_v))))
+                    b.nfu("nfu.set.w", None, (w_base + i) * nfu.syn_cols + col, w_start)
+        bias = int(round(cfg.bias_drive * (1 << cfg.q_v)))
+        for what, drive in (("bias drive", bias), ("largest drive", self._drive_max())):
+            _check_fits(what, drive, nfu.signed_range(nfu.bias_bits))
+        b.nfu("nfu.inject", None, self.bias_neuron, bias)
+
+    def _drive_max(self) -> int:
+        """The largest drive of a state input, in the NFU's V format."""
+        return int(round(self.cfg.drive_max * (1 << self.cfg.q_v)))
 
     def _network_step(self, training):
         """Inject the coded prior, T ticks, the decoder traces and the network's part of K."""
         cfg, b = self.cfg, self.b
         b.mark("network_begin")
-        dmax = int(round(cfg.drive_max * (1 << cfg.q_v)))
+        dmax = self._drive_max()
         for k, c in enumerate(cfg.state_inputs):
             magnitude = b.abs(self.var(f"abs_xh[{c}]", "state"), self.xh[c])
             drive = self.mat(product(magnitude, cfg.drive_max / cfg.input_range[k]),
@@ -224,3 +235,12 @@ class Network(KernelBase):
         for el in self.outputs:
             b.emit(self.c[el])
             b.emit(self.neg_alpha[el])
+
+
+def _check_fits(what: str, value: int, bounds: tuple[int, int]) -> None:
+    """A value the program gives the NFU must fit the field that holds it at the NFU's
+    widths (a write would clamp it, and the network would not be the one configured)."""
+    lo, hi = bounds
+    if not lo <= value <= hi:
+        raise ValueError(f"the NFU's {what} = {value} does not fit its field [{lo}, {hi}] at "
+                         "these widths (change the q_* format or the NFU width)")
