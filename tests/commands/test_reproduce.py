@@ -58,15 +58,27 @@ def test_reproduce_writes_exactly_the_schema(tmp_path, capsys):
     assert "[0.19]" in out and "Oracle KF" in out and "MAE" in out
 
 
-def test_reproduce_lorenz_rows_are_ekf_and_seeds_run_in_a_pool(tmp_path, capsys):
+def test_reproduce_lorenz_rows_are_ekf(tmp_path, capsys):
     status, _, err = cli(capsys, "reproduce", "lorenz", "--seeds", "2", "--steps", "100",
-                         "--jobs", "2", "--out", str(tmp_path))
+                         "--jobs", "1", "--out", str(tmp_path))
     assert status == 0
     data = json.loads((tmp_path / "lorenz.json").read_text())
     assert {"EKF", "Oracle EKF"} <= set(data["methods"]) and "KF" not in data["methods"]
     assert data["methods"]["Spike-Kal"]["neurons"] == 5           # |x1|, bias and three outputs
     assert list(data["methods"]["EKF"]["mse"]) == ["X1", "X2", "X3"]
     assert "2/2 runs" in err
+
+
+@pytest.mark.slow      # a local Dask cluster takes seconds to start
+def test_seeds_on_a_local_dask_cluster_give_the_serial_tables(tmp_path, capsys):
+    tables = []
+    for jobs in ("1", "2"):
+        out = tmp_path / jobs
+        status, _, err = cli(capsys, "reproduce", "lorenz", "--seeds", "3", "--steps", "100",
+                             "--jobs", jobs, "--out", str(out))
+        assert status == 0 and "3/3 runs" in err
+        tables.append(json.loads((out / "lorenz.json").read_text()))
+    assert tables[0] == tables[1]
 
 
 def test_kf_row_is_the_kalman_filter_itself(tmp_path, capsys):

@@ -66,7 +66,7 @@ def no_long_work(monkeypatch):
     import spikekal.hw.export
     import spikekal.hw.synth
 
-    monkeypatch.setattr(spikekal.api.tables, "_Mapper", _stop)
+    monkeypatch.setattr(spikekal.api.tables, "open_runner", _stop)
     monkeypatch.setattr(spikekal.api, "compile_filter", _stop)
     monkeypatch.setattr(spikekal.api, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)

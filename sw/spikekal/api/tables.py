@@ -1,18 +1,19 @@
 """Every method on the paper's scenarios over N seeds: the tables of ``spikekal reproduce``
 (the paper's Tables I-III in its shape, with the oracle, the baselines and the ablations)
-and the mismatch-factor sweep. Seeds run in a process pool.
+and the mismatch-factor sweep. Seeds run as tasks of ``api.cluster``: in this process,
+or on a local or remote Dask cluster, the path ``spikekal explore`` takes.
 """
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from spikekal.api.cluster import open_runner, run_all
 from spikekal.errors import UserError
 from spikekal.models.scenarios import BASE_NAMES, STEP_SUFFIX
 
@@ -106,7 +107,8 @@ def reproduce(scenario: str = "all", **options) -> Reproduction:
 def reproduce_each(scenario: str = "all", *, seeds: int = 10, sweep: bool = False,
                    noise_step: bool = False, steps: int | None = None, q: float | None = None,
                    r: float | None = None, q_mismatch: float | None = None,
-                   r_mismatch: float | None = None, jobs: int = 2, traces: bool = False,
+                   r_mismatch: float | None = None, jobs: int = 2,
+                   scheduler: str | None = None, traces: bool = False,
                    on_run: Callable[[str], None] | None = None,
                    on_scenario: Callable[[str, float], None] | None = None
                    ) -> Iterator[ScenarioTables]:
@@ -114,7 +116,9 @@ def reproduce_each(scenario: str = "all", *, seeds: int = 10, sweep: bool = Fals
     ``lorenz``, ``uav`` or ``all``; ``noise_step``: the variants whose noise changes mid-run)
     over ``seeds`` seeds (0..N-1), the main table or with ``sweep`` the mismatch sweep;
     ``steps``, ``q``, ``r``, ``q_mismatch``, ``r_mismatch`` change the scenarios' own;
-    ``jobs`` worker processes; ``traces`` keeps seed 0's traces for the figures.
+    ``jobs`` worker processes of a local Dask cluster (1: in this process), or the Dask
+    cluster at ``scheduler`` (``api.cluster``); ``traces`` keeps seed 0's traces for the
+    figures.
     ``on_run(what)`` hears each run done, ``on_scenario(name, seconds)`` each scenario."""
     from spikekal.models.scenarios import make
 
@@ -128,21 +132,29 @@ def reproduce_each(scenario: str = "all", *, seeds: int = 10, sweep: bool = Fals
         make(name, 0, **dict(base, steps=10))       # validates the options before any work
     settings = ([dict(base, q_mismatch=qm, r_mismatch=rm) for qm, rm in SWEEP]
                 if sweep else [base])
-    with _Mapper(jobs) as mapper:
+    workers = None if scheduler is not None else jobs
+    with open_runner(workers, scheduler, flag="--jobs") as runner:
         for name in names:  # one scenario at a time, so its tables come as soon as they are done
             tasks = [(name, i, setting, seed, traces and seed == 0 and not sweep, sweep)
                      for i, setting in enumerate(settings) for seed in range(seeds)]
             started = time.monotonic()
             results = {}
-            for key, value in mapper(run_seed, tasks):
+            for task, result in run_all(runner, run_seed, tasks):
+                _, setting, _, seed, *_ = task
+                if not result.ok:
+                    what = f"{name} seed {seed}"
+                    if result.user_error:
+                        raise UserError(f"{what}: {result.error}")
+                    raise RuntimeError(f"{what} failed: {result.error}")
+                key, value = result.value
                 results[key] = value
                 if on_run is not None:
-                    _, setting, seed = key
                     on_run(f"{name} seed {seed}{f' setting {setting}' if setting else ''}")
             if on_scenario is not None:
                 on_scenario(name, time.monotonic() - started)
             yield ScenarioTables(name, seeds, settings,
-                                 [_collect(results, name, i, seeds) for i in range(len(settings))],
+                                 [_collect(results, name, i, seeds)
+                                  for i in range(len(settings))],
                                  results[(name, 0, 0)]["traces"] if traces and not sweep else None)
 
 
@@ -205,29 +217,6 @@ def run_seed(task) -> tuple:
             traces["shares"][method] = shares
     meta = {"states": scenario.reported_names, "dt": scenario.dt, "costs": method_costs(scenario)}
     return (name, setting_index, seed), {"rows": rows, "meta": meta, "traces": traces}
-
-
-class _Mapper:
-    """``map`` over a process pool of ``jobs`` workers (plain ``map`` when jobs is 1)."""
-
-    def __init__(self, jobs: int):
-        self.pool = (ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts)
-                     if jobs > 1 else None)
-
-    def __enter__(self):
-        return self.pool.map if self.pool else map
-
-    def __exit__(self, *exc) -> None:
-        if self.pool:
-            self.pool.shutdown(cancel_futures=True)
-
-
-def _ignore_interrupts() -> None:
-    """In a worker: Ctrl-C is the parent's to handle (one message, status 130), not each
-    worker's traceback."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def method_costs(scenario) -> dict:

@@ -36,7 +36,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--q-mismatch", type=float, help="filters' Q = this x true Q")
     parser.add_argument("--r-mismatch", type=float, help="filters' R = this x true R")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                        help="worker processes (default 2)")
+                        help="worker processes of a local Dask cluster (default 2; 1: in this "
+                             "process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the seeds on the Dask cluster at this scheduler "
+                             "(tcp://HOST:PORT) instead")
 
 
 def run_command(args) -> int:
@@ -56,7 +60,8 @@ def run_command(args) -> int:
     for result in reproduce_each(args.scenario, seeds=args.seeds, sweep=args.sweep,
                                  noise_step=args.noise_step, steps=args.steps, q=args.q,
                                  r=args.r, q_mismatch=args.q_mismatch,
-                                 r_mismatch=args.r_mismatch, jobs=args.jobs, traces=args.plot,
+                                 r_mismatch=args.r_mismatch, jobs=args.jobs,
+                                 scheduler=args.scheduler, traces=args.plot,
                                  on_run=progress.step, on_scenario=progress.part_done):
         if args.sweep:
             print(format_sweep(result), flush=True)
