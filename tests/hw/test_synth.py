@@ -102,6 +102,11 @@ def test_flow_without_share_equals_the_standard_flow_on_a_small_design(target):
             == synth.synthesize(design, target, share=True))
 
 
+def test_a_synthesis_past_its_time_out_is_a_user_error(yosys):
+    with pytest.raises(UserError, match=r"yosys did not finish in 0.01 s \(ice40\)"):
+        synth.synthesize(_counter_and_multiplier(), "ice40", timeout=0.01)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("target", ["ice40", "xilinx"])
 def test_nfu_synthesises(target):
