@@ -1,10 +1,10 @@
 """Fuzzing the command line: random arguments for every command (taken from the parser, so
 a new command is fuzzed too), over real files, special paths and odd values. Each run
 ends with a documented status and message; a failing run changes no file; no run
-leaves a temporary file. Long work (a reproduction, a synthesis, a benchmark, a run on
-an RTL engine, compiling or running Spike-Kal firmware) is replaced by a stub that stops
-the run as soon as it would begin: what
-is fuzzed is everything before it (for synth: before the design is elaborated)."""
+leaves a temporary file. Long work (a reproduction, an exploration, a synthesis, a
+benchmark, a run on an RTL engine, compiling or running Spike-Kal firmware) is replaced
+by a stub that stops the run as soon as it would begin: what is fuzzed is everything
+before it (for synth: before the design is elaborated)."""
 import argparse
 import os
 import tempfile
@@ -29,6 +29,7 @@ def _files() -> dict[str, bytes]:
     program = assemble([("prog.s", SOURCE)])
     files = {"prog.s": SOURCE.encode(),
              "prog.elf": elf_bytes(program.entry, program.sections, program.symbols),
+             "space.toml": b'scenarios = ["linear"]\nsteps = 60\n[hardware]\ntarget = "none"\n',
              "data.csv": b"t,x\n" + b"".join(f"{0.1 * i:.1f},{(-1) ** i * 0.3 + 0.2 * i:.3f}\n"
                                              .encode() for i in range(30))}
     with tempfile.TemporaryDirectory() as tmp:
@@ -61,12 +62,14 @@ def _stop(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
     import spikekal.api
+    import spikekal.api.exploration
     import spikekal.api.tables
     import spikekal.commands.bench
     import spikekal.hw.export
     import spikekal.hw.synth
 
     monkeypatch.setattr(spikekal.api.tables, "open_runner", _stop)
+    monkeypatch.setattr(spikekal.api.exploration, "open_runner", _stop)
     monkeypatch.setattr(spikekal.api, "compile_filter", _stop)
     monkeypatch.setattr(spikekal.api, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "nfu_rtlil", _stop)

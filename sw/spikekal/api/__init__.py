@@ -52,6 +52,15 @@ EXPORTS = {
     # the gateware and the energy model
     "export_verilog": "spikekal.hw.export",
     "energy_table": "spikekal.analysis.energy",
+    # the co-design loop: design spaces, their points measured, the fronts
+    "explore": "spikekal.api.exploration",
+    "Exploration": "spikekal.api.exploration",
+    "read_table": "spikekal.api.exploration",
+    "read_space": "spikekal.api.space",
+    "parse_space": "spikekal.api.space",
+    "Space": "spikekal.api.space",
+    "hardware_figures": "spikekal.analysis.hardware",
+    "HardwareFigures": "spikekal.analysis.hardware",
 }
 
 __all__ = sorted(EXPORTS)
@@ -89,6 +98,12 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from spikekal.engines.iss.bench import bench_iss as bench_iss
     from spikekal.engines.simulate import Simulation as Simulation, simulate as simulate
     from spikekal.analysis.energy import energy_table as energy_table
+    from spikekal.analysis.hardware import (HardwareFigures as HardwareFigures,
+                                            hardware_figures as hardware_figures)
+    from spikekal.api.exploration import (Exploration as Exploration, explore as explore,
+                                      read_table as read_table)
+    from spikekal.api.space import (Space as Space, parse_space as parse_space,
+                                    read_space as read_space)
     from spikekal.hw.export import export_verilog as export_verilog
     from spikekal.hw.pysim_bench import bench_pysim as bench_pysim
     from spikekal.hw.verilator.bench import bench_verilator as bench_verilator

@@ -32,6 +32,7 @@ COMMANDS = {
     "compare": "spikekal.commands.compare",
     "compile": "spikekal.commands.compile",
     "run": "spikekal.commands.run",
+    "explore": "spikekal.commands.explore",
 }
 
 INTERRUPTED = 130      # 128 + SIGINT, what a shell reports for a command stopped by Ctrl-C
