@@ -211,3 +211,22 @@ def test_the_searchs_rows_are_the_grids_and_the_same_on_every_run(quick_cost):
         twin = grid[grid["point"] == row["point"]]
         _same_values(twin.drop(columns=["origin", "trial", "pareto"]),
                      pd.DataFrame([row]).drop(columns=["origin", "trial", "pareto"]))
+
+
+def test_a_search_is_compared_with_the_grids_front():
+    from spikekal.api.search import compare_fronts
+
+    def table(points):
+        return pd.DataFrame([{"scenario": "linear", "status": "ok", "point": name,
+                              "ratio_kf": a, "cycles": c, "nj": 1.0}
+                             for name, (a, c) in points.items()])
+
+    grid = table({"A": (0.5, 100), "B": (1.0, 50), "C": (1.0, 100), "D": (0.8, 120)})
+    found = table({"A": (0.5, 100), "C": (1.0, 100)})
+    c = compare_fronts(found, grid)["linear"]
+    assert (c.evaluations, c.grid_points, c.grid_front, c.found) == (2, 4, 2, 1)
+    assert c.coverage == 0.5 and c.objectives == ("ratio_kf", "cycles", "nj")
+    # normalised to the grid's range, reference 1.1: A = (0, 5/7) and B = (1, 0) dominate
+    # 1.1 (1.1 - 5/7) + 0.1 (5/7); the search's front is A alone (nj is constant)
+    a = 1.1 * (1.1 - 5 / 7)
+    assert c.hypervolume == pytest.approx(a / (a + 0.1 * 5 / 7), abs=0.01)

@@ -59,6 +59,8 @@ EXPORTS = {
     "read_space": "spikekal.api.space",
     "parse_space": "spikekal.api.space",
     "Space": "spikekal.api.space",
+    "compare_fronts": "spikekal.api.search",
+    "FrontComparison": "spikekal.api.search",
     "hardware_figures": "spikekal.analysis.hardware",
     "HardwareFigures": "spikekal.analysis.hardware",
 }
@@ -102,6 +104,8 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
                                             hardware_figures as hardware_figures)
     from spikekal.api.exploration import (Exploration as Exploration, explore as explore,
                                       read_table as read_table)
+    from spikekal.api.search import (FrontComparison as FrontComparison,
+                                     compare_fronts as compare_fronts)
     from spikekal.api.space import (Space as Space, parse_space as parse_space,
                                     read_space as read_space)
     from spikekal.hw.export import export_verilog as export_verilog

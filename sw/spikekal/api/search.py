@@ -14,7 +14,10 @@ new ten generations running (a space smaller than its budget).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from spikekal.api.space import Space
 from spikekal.errors import UserError
@@ -108,3 +111,52 @@ def _number(value) -> float | None:
         return None
     value = float(value)
     return None if math.isnan(value) else value
+
+
+@dataclass(frozen=True)
+class FrontComparison:
+    """A search's front against the grid's on one scenario: the search's evaluations of
+    the grid's points, the grid's front, how many of its points the search measured
+    (``coverage``: their share), and the hypervolume of the search's front over the
+    grid's (the objectives normalised to the grid's range, the reference 10 % past its
+    worst)."""
+
+    scenario: str
+    objectives: tuple[str, ...]
+    evaluations: int
+    grid_points: int
+    grid_front: int
+    found: int
+    coverage: float
+    hypervolume: float
+
+
+def compare_fronts(found, grid) -> dict[str, FrontComparison]:
+    """Per scenario of ``grid`` (a table of ``explore`` over a whole grid), what the
+    search table ``found`` found of its front (``analysis.pareto``)."""
+    from spikekal.analysis.pareto import hypervolume, normalise, objectives_of, pareto_mask
+
+    out = {}
+    for scenario in dict.fromkeys(grid["scenario"]):
+        full = grid[(grid["scenario"] == scenario) & (grid["status"] == "ok")]
+        mine = found[(found["scenario"] == scenario) & (found["status"] == "ok")]
+        if full.empty:
+            continue
+        names = list(objectives_of(full))
+        values = full[names].to_numpy(dtype=float)
+        low, high = values.min(axis=0), values.max(axis=0)
+        front = values[pareto_mask(values)]
+        ours = mine[names].to_numpy(dtype=float)
+        ours_front = ours[pareto_mask(ours)] if len(ours) else ours
+        reference = np.full(len(names), 1.1)
+        zero = np.zeros(len(names))
+        whole = hypervolume(normalise(front, low, high), reference, low=zero)
+        part = (hypervolume(normalise(ours_front, low, high), reference, low=zero)
+                if len(ours) else 0.0)
+        keys = set(mine["point"])
+        on_front = full[pareto_mask(values)]
+        hits = int(sum(p in keys for p in on_front["point"]))
+        out[scenario] = FrontComparison(scenario, tuple(names), len(mine), len(full),
+                                        len(front), hits, hits / len(front),
+                                        part / whole if whole > 0 else 1.0)
+    return out

@@ -27,6 +27,8 @@ def add_arguments(parser) -> None:
                         help="keep the points OUT holds from this code version, measure the "
                              "rest")
     parser.add_argument("--no-plot", action="store_true", help="write no figures")
+    parser.add_argument("--compare", metavar="GRID.parquet",
+                        help="after a search: how much of this grid table's front it found")
 
 
 def run_command(args) -> int:
@@ -38,6 +40,7 @@ def run_command(args) -> int:
     space = read_space(args.space)
     out = Path(args.out) if args.out else Path("results") / space.name
     check_output(out, args.resume)
+    grid = api.read_table(args.compare) if args.compare else None
     if not args.no_plot:
         from spikekal.analysis.front_plots import pyplot
         pyplot()                # fails now, not after the sweep, without matplotlib
@@ -51,6 +54,8 @@ def run_command(args) -> int:
                          resume=args.resume, plots=not args.no_plot, progress=bar)
     bar.done()
     print(report(result))
+    if grid is not None:
+        print(comparison(api.compare_fronts(result.table, grid)))
     for path in sorted(result.files):
         print(f"wrote {path}")
     return 0
@@ -78,6 +83,17 @@ def report(result) -> str:
               f"{result.tasks} tasks ({kinds or 'none'}) on {result.workers} worker(s) "
               f"({result.address}) in {result.seconds:.0f} s; code {result.code_version}"]
     return "\n".join(lines).lstrip("\n")
+
+
+def comparison(fronts) -> str:
+    """What a search found of a grid's front, per scenario."""
+    lines = [""]
+    for c in fronts.values():
+        lines.append(f"{c.scenario}: {c.evaluations} evaluations of {c.grid_points} grid points "
+                     f"found {c.found} of the grid front's {c.grid_front} ({c.coverage:.0%}); "
+                     f"hypervolume {c.hypervolume:.1%} of the grid front's "
+                     f"({', '.join(c.objectives)})")
+    return "\n".join(lines)
 
 
 def _fmt(value) -> str:
