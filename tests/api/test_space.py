@@ -123,3 +123,31 @@ def test_the_network_knobs_are_the_configurations_free_fields():
     knobs = allowed_knobs()
     assert {"lanes", "w_bits", "state_inputs", "ticks", "pem_every", "n_train", "q_v"} <= set(knobs)
     assert not {"n_state", "gain_elements", "input_range", "v_bits"} & set(knobs)
+
+
+def test_the_examples_are_valid_spaces():
+    from tests.support.paths import ROOT
+
+    spaces = {p.stem: read_space(p) for p in sorted((ROOT / "examples").glob("*.toml"))}
+    assert set(spaces) == {"small", "study", "search", "search-grid"}
+    study = spaces["study"]
+    # the study the issue asks for: LANES 1-8, three tick counts, two weight widths, all
+    # three scenarios
+    assert study.knobs["lanes"] == (1, 2, 4, 8) and len(study.knobs["ticks"]) == 3
+    assert len(study.knobs["w_bits"]) == 2 and study.scenarios == ("linear", "lorenz", "uav")
+    grid, search = spaces["search-grid"], spaces["search"]
+    assert grid.knobs == search.knobs and grid.search.method == "grid"
+    assert search.search.trials * 10 >= grid.size > search.search.trials * 9   # a tenth
+
+
+def test_the_errors_the_docs_quote_are_the_errors_given():
+    from tests.support.paths import DOCS
+
+    text = (DOCS / "exploration.md").read_text()
+    for content in ("[knobs]\nticks = [3]", "[knobs]\nspeed = [1]", "after = 20"):
+        with pytest.raises(UserError) as info:
+            parse_space(content, "bad.toml")
+        quoted = f"spikekal explore: error: {info.value}"
+        if "unknown knob" in quoted:                     # the docs cut the list short
+            quoted = quoted[:quoted.index("state_inputs, ") + len("state_inputs, ")]
+        assert quoted in text, quoted

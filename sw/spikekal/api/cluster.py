@@ -31,12 +31,11 @@ from spikekal.errors import UserError
 class TaskResult:
     """What one task gave: its value, or the reason it failed (``user_error``: bad input,
     a ``UserError``'s message; otherwise a fault, named with its place); the seconds it
-    ran and where (``in process``, or the Dask worker's address)."""
+    ran."""
 
     value: Any = None
     error: str | None = None
     seconds: float = 0.0
-    worker: str = "in process"
     user_error: bool = False
 
     @property
@@ -50,25 +49,13 @@ def run_task(fn: Callable, *args) -> TaskResult:
     try:
         value = fn(*args)
     except UserError as exc:
-        return TaskResult(error=str(exc), seconds=time.monotonic() - started,
-                          worker=_worker_name(), user_error=True)
+        return TaskResult(error=str(exc), seconds=time.monotonic() - started, user_error=True)
     except Exception as exc:        # any failure of one task is that task's result
         where = traceback.extract_tb(exc.__traceback__)[-1]
         place = f"{os.path.basename(where.filename)}:{where.lineno}"
         return TaskResult(error=f"{type(exc).__name__}: {exc} ({place})",
-                          seconds=time.monotonic() - started, worker=_worker_name())
-    return TaskResult(value, None, time.monotonic() - started, _worker_name())
-
-
-def _worker_name() -> str:
-    try:
-        from distributed import get_worker
-    except ModuleNotFoundError:
-        return "in process"
-    try:
-        return str(get_worker().address)
-    except ValueError:                        # not on a Dask worker
-        return "in process"
+                          seconds=time.monotonic() - started)
+    return TaskResult(value, None, time.monotonic() - started)
 
 
 class SerialRunner:
