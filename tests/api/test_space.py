@@ -55,8 +55,8 @@ def test_a_point_sets_the_network_and_the_nfu():
 
 
 def test_the_search_table():
-    space = parse_space('[search]\nmethod = "nsga2"\ntrials = 30\npopulation = 6\nseed = 4\n'
-                        '[knobs]\nticks = [4, 8]')
+    space = parse_space('scenarios = ["linear"]\n[search]\nmethod = "nsga2"\ntrials = 30\n'
+                        'population = 6\nseed = 4\n[knobs]\nticks = [4, 8]')
     assert (space.search.method, space.search.trials, space.search.population,
             space.search.seed) == ("nsga2", 30, 6, 4)
 

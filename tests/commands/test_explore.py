@@ -70,6 +70,16 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, argv, words
         assert word in lines[0], lines[0]
 
 
+def test_without_the_table_libraries_it_says_how_to_get_them(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "pyarrow" else real(name, *a))
+    status, _, err = cli(capsys, "explore", tmp_path / "any.toml")
+    assert status == 2 and "explore needs pyarrow: pip install 'spikekal[explore]'" in err
+
+
 def test_a_missing_space_file_and_a_table_in_the_way(tmp_path, capsys):
     status, _, err = cli(capsys, "explore", tmp_path / "none.toml")
     assert status == 2 and "none.toml: no such file" in err

@@ -97,6 +97,7 @@ def explore(space: Space | str | Path, *, out: str | Path | None = None,
     ``hardware_figures``; ``progress(Progress)`` after every row."""
     from spikekal.files import write_file
 
+    require_table_libraries()
     space = space if isinstance(space, Space) else read_space(space)
     code = measure.code_version()
     kept: dict[str, dict] = {}
@@ -138,6 +139,16 @@ def explore(space: Space | str | Path, *, out: str | Path | None = None,
     result.seconds = time.monotonic() - started
     result.task_seconds, result.tasks = sweep.task_seconds, sweep.tasks_run
     return result
+
+
+def require_table_libraries() -> None:
+    """pandas and pyarrow (the table, Parquet), or a UserError saying how to get them."""
+    import importlib.util
+
+    missing = [m for m in ("pandas", "pyarrow") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise UserError(f"explore needs {' and '.join(missing)}: pip install "
+                        "'spikekal[explore]'")
 
 
 def check_output(out, resume: bool) -> Path:

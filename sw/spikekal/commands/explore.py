@@ -33,10 +33,11 @@ def add_arguments(parser) -> None:
 
 def run_command(args) -> int:
     from spikekal import api
-    from spikekal.api.exploration import check_output
+    from spikekal.api.exploration import check_output, require_table_libraries
     from spikekal.api.space import read_space
     from spikekal.commands.progress import PointBar
 
+    require_table_libraries()
     space = read_space(args.space)
     out = Path(args.out) if args.out else Path("results") / space.name
     check_output(out, args.resume)
