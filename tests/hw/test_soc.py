@@ -10,6 +10,7 @@ import pytest
 
 from spikekal.errors import UserError
 from spikekal.hw.core.divider import EXTRA_CYCLES as DIVIDE_EXTRA
+from spikekal.hw.core.multiplier import EXTRA_CYCLES as MULTIPLY_EXTRA
 from spikekal.hw.core.layouts import Halt
 from spikekal.hw.core.retirement import trace_row
 from spikekal.hw.pysim_engine import run
@@ -96,6 +97,7 @@ def test_image_that_does_not_fit_is_refused():
     with pytest.raises(UserError, match="entry point"):
         check_entry(0x1000, TEST_RAM)
     assert ram_words([(RAM_BASE + 4, b"\x01\x02\x03\x04\x05")], 12) == [0, 0x04030201, 5]
+    assert ram_words([(RAM_BASE + 4, b"\x01\x00\x00\x00")], 16) == [0, 1]   # then the RAM's zeros
 
 
 def test_default_ram_holds_256_kib():
@@ -209,5 +211,5 @@ def test_load_into_an_ecall_register_costs_the_same_on_both(register):
 
 
 def test_iss_default_timing_is_the_core_cycle_model():
-    assert DEFAULT_TIMING == TimingModel(branch_taken=1, jal=1, jalr=1, load_use=1, mul=0,
-                                         div=DIVIDE_EXTRA, nfu_issue=1)
+    assert DEFAULT_TIMING == TimingModel(branch_taken=1, jal=1, jalr=1, load_use=1,
+                                         mul=MULTIPLY_EXTRA, div=DIVIDE_EXTRA, nfu_issue=1)

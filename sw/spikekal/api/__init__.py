@@ -33,6 +33,8 @@ EXPORTS = {
     "Simulation": "spikekal.engines.simulate",
     "read_trace": "spikekal.machine.trace",
     "compare_traces": "spikekal.engines.compare",
+    "compare_files": "spikekal.engines.compare",
+    "Comparison": "spikekal.engines.compare",
     "TraceDivergence": "spikekal.engines.compare",
     # the equivalence chain and the machine's costs
     "build_program": "spikekal.models.fixedpoint.golden",
@@ -72,9 +74,9 @@ def __getattr__(name: str):
     module = EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'spikekal.api' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+    # looked up each time, not kept here: a name patched in its module (a test's stub) is
+    # the one every caller sees, and none outlives the patch
+    return getattr(importlib.import_module(module), name)
 
 
 def __dir__() -> list[str]:
@@ -95,7 +97,9 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from spikekal.api.tables import (Reproduction as Reproduction, reproduce as reproduce,
                                      reproduce_each as reproduce_each)
     from spikekal.compiler.build import Build as Build
-    from spikekal.engines.compare import (TraceDivergence as TraceDivergence,
+    from spikekal.engines.compare import (Comparison as Comparison,
+                                          TraceDivergence as TraceDivergence,
+                                          compare_files as compare_files,
                                           compare_traces as compare_traces)
     from spikekal.engines.iss.bench import bench_iss as bench_iss
     from spikekal.engines.simulate import Simulation as Simulation, simulate as simulate

@@ -2,6 +2,7 @@
 ``spikekal filter``."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,32 +46,31 @@ class Filtered:
 
 
 def filter_observations(path, *, model: str = "cv", dt: float | None = None,
-                        q: float | None = None, r: float | None = None) -> Filtered:
+                        q: float | None = None, r: float | None = None,
+                        progress: Callable[[str, int, int], None] | None = None) -> Filtered:
     """Read a user's CSV (``read_observations``) and run every method on it."""
-    return filter_scenario(read_observations(path, model=model, dt=dt, q=q, r=r))
+    return filter_scenario(read_observations(path, model=model, dt=dt, q=q, r=r), progress)
 
 
-def filter_scenario(scenario: Scenario) -> Filtered:
+def filter_scenario(scenario: Scenario,
+                    progress: Callable[[str, int, int], None] | None = None) -> Filtered:
     """Every method of ``METHODS`` on ``scenario``. A method that diverges (a non-finite
     estimate) gives a warning and empty estimates from there on; the KF diverging is an
     error, since Spike-Kal learns from it. NumPy's overflow warnings are not shown: the
-    check says it once."""
+    check says it once. ``progress(method, steps done, steps)`` hears a long run go on."""
     from spikekal.models.filters.base import run_filter
     from spikekal.models.methods import methods_for
-    from spikekal.models.structure import steady_gain
 
-    with np.errstate(all="ignore"):      # Spike-Kal derives its structure from this gain
-        if not all(np.isfinite(a).all() for a in steady_gain(scenario)):
-            raise UserError("the filters' steady-state Kalman gain diverges on this data "
-                            "(the model linearised at the first observation, dt "
-                            f"{scenario.dt:g} s); check --model, the data's units and --q/--r")
     result = Filtered(scenario, {})
-    for name, factory in methods_for(scenario, ablations=False).items():
-        if name not in METHODS:
-            continue
+    methods = [(name, factory) for name, factory in
+               methods_for(scenario, ablations=False).items() if name in METHODS]
+    for k, (name, factory) in enumerate(methods, 1):
+        label = f"{name} ({k} of {len(methods)} methods)"
+        hook = None if progress is None else (
+            lambda done, label=label: progress(label, done, scenario.T))
         with np.errstate(all="ignore"):
             filt = factory(scenario)
-            x = run_filter(filt, scenario)[0]
+            x = run_filter(filt, scenario, progress=hook)[0]
         bad = ~np.isfinite(x).all(axis=1)
         step = int(np.flatnonzero(bad)[0]) if bad.any() else None
         if step is not None:

@@ -16,41 +16,47 @@ HELP = ("measure simulation speed of a target (iss, nfu, pysim, verilator: min/m
         "over repetitions) or the firmware's cycles per filter step (run)")
 
 TARGETS = ("iss", "nfu", "pysim", "run", "verilator")
+# The options only some targets read (option -> those targets): given to another target,
+# an error, not ignored.
+ONLY_FOR = {"insns": ("iss",), "build": ("verilator",), "out": ("run",)}
+DEFAULT_INSNS = 1_000_000
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("target", choices=TARGETS, help="what to measure")
     parser.add_argument("--repeat", type=int, default=5, help="repetitions (default 5)")
-    parser.add_argument("--insns", type=int, default=1_000_000,  # iss only (pysim: fixed loop)
-                        help="instructions per ALU-loop repetition, roughly (default 1000000); "
-                             "the NFU loop runs a tenth of that")
+    parser.add_argument("--insns", type=int,
+                        help="iss only: instructions per ALU-loop repetition, roughly (default "
+                             f"{DEFAULT_INSNS}); the NFU loop runs a tenth of that")
     parser.add_argument("--build", action="store_true",
                         help="verilator only: also time a build of each model from nothing")
     parser.add_argument("--out", metavar="FILE.json",
-                        help="run only: also write the figures as JSON")
+                        help="run only: also write the figures as JSON (checked before the "
+                             "work)")
 
 
-def measure(args) -> list[Measurement]:
-    """The target's figures (``run`` prints its tables and writes ``--out`` on the way)."""
+def measure(args, out=None) -> list[Measurement]:
+    """The target's figures (``run`` prints its tables and writes them as JSON into the
+    open file ``out`` on the way)."""
     from spikekal import api
 
     if args.target == "iss":
-        return api.bench_iss(args.repeat, args.insns)
+        return api.bench_iss(args.repeat, DEFAULT_INSNS if args.insns is None else args.insns)
     if args.target == "nfu":
         return api.bench_nfu(args.repeat)
     if args.target == "pysim":
         return api.bench_pysim(args.repeat)
     if args.target == "verilator":
         return api.bench_verilator(args.repeat, args.build)
-    return bench_run(args.repeat, args.out)
+    return bench_run(args.repeat, out)
 
 
-def bench_run(repeat: int, out: str | None) -> list[Measurement]:
-    """``spikekal bench run``: the cost tables, then the full-run wall time as samples."""
+def bench_run(repeat: int, out=None) -> list[Measurement]:
+    """``spikekal bench run``: the cost tables, then the full-run wall time as samples; the
+    figures as JSON into the open file ``out`` when given."""
     import json
 
     from spikekal import api
-    from spikekal.files import write_file
 
     figures = api.bench_costs(progress=lambda text: print(f"bench run: {text}", flush=True))
     times = api.full_run_seconds(repeat)
@@ -58,13 +64,14 @@ def bench_run(repeat: int, out: str | None) -> list[Measurement]:
     if out is not None:
         data = figures.to_json()
         data["full_linear_run_seconds"] = times
-        write_file(out, json.dumps(data, indent=2) + "\n")
-        print(f"wrote {out}")
+        out.write(json.dumps(data, indent=2) + "\n")
     return [Measurement("spikekal run linear (3000 steps, ISS)", "s", times)]
 
 
 def report(figures) -> str:
     """The tables of ``spikekal bench run`` (a ``BenchCosts``)."""
+    from spikekal.api import clock
+
     lanes = list(next(iter(figures.scenarios.values())).lanes)
     lines = [f"cycles per filter step after the teacher phase (mean of {figures.after_steps} "
              "steps, seed 0; the ISS's timing model, equal to the RTL's)", ""]
@@ -87,6 +94,7 @@ def report(figures) -> str:
         rest = one.cycles - one.network - one.adaptation
         lines.append(f"{name:<10}{one.network:9.0f}{soft.network:9.0f}"
                      f"{soft.network / one.network:9.1f}x{one.adaptation:12.0f}{rest:7.0f}")
+    lines += clock.bench_lines(figures)
     lines += ["", "energy per filter step after the teacher phase (nJ; the 45 nm activity model "
               "of docs/energy.md, LANES 1)", "",
               f"{'scenario':<10}{'Spike-Kal':>10}{'its NFU':>9}{'no NFU':>9}{'KF/EKF':>9}"
@@ -119,11 +127,21 @@ def _machine_line() -> str:
 
 
 def run_command(args) -> int:
+    from spikekal.files import Outputs
+
+    for option, targets in ONLY_FOR.items():
+        if getattr(args, option) not in (None, False) and args.target not in targets:
+            raise UserError(f"--{option} goes with bench {' or '.join(targets)} only "
+                            f"(bench {args.target} does not read it)")
     if args.repeat < 1:
         raise UserError(f"--repeat {args.repeat}: must be at least 1")
-    if args.insns < 1000:
+    if args.insns is not None and args.insns < 1000:
         raise UserError(f"--insns {args.insns}: must be at least 1000")
-    results = measure(args)
+    with Outputs() as outputs:   # --out is checked now, not after minutes of work
+        out = outputs.add("--out", args.out, "w") if args.out is not None else None
+        results = measure(args, out.file if out is not None else None)
+    if out is not None:
+        print(f"wrote {args.out}")
     print(f"spikekal bench {args.target}: {args.repeat} repetitions; {_machine_line()}")
     for name, unit, samples in results:
         print(f"  {name:<28} min {_figure(min(samples)):>12}  median "

@@ -1,6 +1,7 @@
 """``spikekal compare TRACE_A TRACE_B``: two commit traces, instruction by instruction
-(``spikekal.engines.compare``). Exit status 0 when they agree; otherwise 1 and the first
-divergence: instruction index, pc, field, both values, and the rows before it.
+(``spikekal.api.compare_files``), read chunk by chunk. Exit status 0 when they agree;
+otherwise 1 and the first divergence: instruction index, pc, field, both values, and
+the rows before it.
 """
 from __future__ import annotations
 
@@ -19,15 +20,15 @@ def add_arguments(parser) -> None:
 
 
 def run_command(args) -> int:
-    from spikekal.api import compare_traces, read_trace
+    from spikekal.api import compare_files
     from spikekal.engines.compare import report
 
     if args.context < 0:
         raise UserError(f"--context {args.context}: must be 0 or more")
-    a, b = read_trace(args.trace_a), read_trace(args.trace_b)
-    d = compare_traces(a, b)
-    if d is None:
-        print(f"traces agree: {len(a.records)} instructions")
+    found = compare_files(args.trace_a, args.trace_b, args.context)
+    if found.divergence is None:
+        print(f"traces agree: {found.instructions} instructions")
         return 0
-    print(report(a, b, d, (args.trace_a, args.trace_b), args.context), file=sys.stderr)
+    print(report(found.a, found.b, found.divergence, (args.trace_a, args.trace_b),
+                 args.context), file=sys.stderr)
     return 1

@@ -6,13 +6,15 @@ is unknown.
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 
 from spikekal.files import STDIO
-from spikekal.models.observations import MODELS, check_noise_levels
+from spikekal.models.observations import MODELS, check_options
 
 HELP = "filter a CSV of observations (optional true_* columns) with every method"
+PROGRESS_SECONDS = 10.0      # a long run's status line at most this often
 
 
 def add_arguments(parser) -> None:
@@ -31,13 +33,13 @@ def run_command(args) -> int:
     from spikekal.files import Outputs
     from spikekal.models.observations import write_estimates
 
-    check_noise_levels(args.q, args.r)
+    check_options(args.dt, args.q, args.r)
     with Outputs(inputs=[args.file]) as outputs:
         out = (outputs.add("--out", args.out, "w", newline="")
                if args.out is not None else None)
         report = sys.stderr if args.out == STDIO else sys.stdout   # the CSV takes stdout
         result = filter_observations(args.file, model=args.model, dt=args.dt, q=args.q,
-                                     r=args.r)
+                                     r=args.r, progress=_FilterProgress())
         for warning in result.warnings:
             print(f"spikekal filter: warning: {warning}", file=sys.stderr)
         scenario = result.scenario
@@ -53,6 +55,21 @@ def run_command(args) -> int:
         else:
             print("(use --out FILE.csv to save the estimates)", file=report)
     return 0
+
+
+class _FilterProgress:
+    """A status line on stderr for a long run (none for one that ends within
+    PROGRESS_SECONDS): the method, the steps done, the time so far."""
+
+    def __init__(self):
+        self.start = self.last = time.monotonic()
+
+    def __call__(self, method: str, done: int, steps: int) -> None:
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_SECONDS:
+            self.last = now
+            print(f"spikekal filter: {method}, step {done} of {steps} "
+                  f"({now - self.start:.0f} s)", file=sys.stderr, flush=True)
 
 
 def _print_errors(result, report) -> None:

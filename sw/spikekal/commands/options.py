@@ -11,7 +11,7 @@ def add_data_arguments(parser) -> None:
     """The options ``compile`` and ``run`` share for choosing the data."""
     parser.add_argument("scenario", choices=NAMES,
                         help="scenario (with --obs: its model, cv for linear/uav)")
-    parser.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    parser.add_argument("--seed", type=int, help="scenario seed (default 0; not with --obs)")
     parser.add_argument("--steps", type=int, help="filter steps (default: the whole run)")
     parser.add_argument("--obs", metavar="FILE.csv",
                         help="your observations instead of the scenario's (spikekal filter's CSV)")
@@ -34,5 +34,5 @@ def scenario_from(args):
 
     scenario = choose_scenario(args.scenario, seed=args.seed, steps=args.steps, obs=args.obs,
                                dt=args.dt, q=args.q, r=args.r)
-    what = str(args.obs) if args.obs else f"{args.scenario} seed {args.seed}"
+    what = str(args.obs) if args.obs else f"{args.scenario} seed {scenario.seed}"
     return scenario, what

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from pathlib import Path
 
-from spikekal.files import check_folder, write_file
+from spikekal.errors import UserError
+from spikekal.files import results_folder, write_file
 from spikekal.models.scenarios import BASE_NAMES
 
 HELP = "reproduce the paper's tables (every method, N seeds) and write DIR/<scenario>.json"
@@ -44,39 +46,51 @@ def add_arguments(parser) -> None:
 
 
 def run_command(args) -> int:
-    from spikekal.api.tables import (SWEEP, format_sweep, format_tables, reproduce_each,
-                                     scenario_names, scenario_options, sweep_json, table_json)
+    from spikekal.api.tables import SWEEP, reproduce_each, scenario_names, scenario_options
     from spikekal.commands.progress import RunCounter
 
     names = scenario_names(args.scenario, args.noise_step)
     scenario_options(args.steps, args.q, args.r, args.q_mismatch, args.r_mismatch)
+    if args.plot and args.sweep:
+        raise UserError("--plot goes with the main table: the sweep (--sweep) draws no "
+                        "figures")
     if args.plot:
         from spikekal.analysis import plots
         plots.pyplot()                # fails now, not after the runs, without matplotlib
     out = Path(args.out)
-    check_folder("--out", out)                         # before the runs, not after them
     settings = len(SWEEP) if args.sweep else 1
     progress = RunCounter("reproduce", len(names) * settings * max(args.seeds, 1))
-    for result in reproduce_each(args.scenario, seeds=args.seeds, sweep=args.sweep,
-                                 noise_step=args.noise_step, steps=args.steps, q=args.q,
-                                 r=args.r, q_mismatch=args.q_mismatch,
-                                 r_mismatch=args.r_mismatch, jobs=args.jobs,
-                                 scheduler=args.scheduler, traces=args.plot,
-                                 on_run=progress.step, on_scenario=progress.part_done):
-        if args.sweep:
-            print(format_sweep(result), flush=True)
-            _write_json(out / f"{result.name}-sweep.json", sweep_json(result))
-            continue
-        table = result.tables[0]
-        print(format_tables(result.name, result.seeds, table), flush=True)
-        _write_json(out / f"{result.name}.json", table_json(result.name, result.seeds, table))
-        if args.plot:
-            from spikekal.analysis import plots
-            assert result.traces is not None, "traces were asked for"
-            for path in plots.write_figures(out, result.name, result.traces):
-                print(f"wrote {path}")
+    with results_folder("--out", args.out):            # checked before the runs
+        for result in reproduce_each(args.scenario, seeds=args.seeds, sweep=args.sweep,
+                                     noise_step=args.noise_step, steps=args.steps, q=args.q,
+                                     r=args.r, q_mismatch=args.q_mismatch,
+                                     r_mismatch=args.r_mismatch, jobs=args.jobs,
+                                     scheduler=args.scheduler, traces=args.plot,
+                                     on_run=progress.step,
+                                     on_scenario=progress.part_done):
+            _report(result, args, out)
     progress.done()
     return 0
+
+
+def _report(result, args, out: Path) -> None:
+    """Print one scenario's tables and write its files."""
+    from spikekal.api.tables import format_sweep, format_tables, sweep_json, table_json
+
+    for warning in result.warnings:
+        print(f"spikekal reproduce: warning: {warning}", file=sys.stderr)
+    if args.sweep:
+        print(format_sweep(result), flush=True)
+        _write_json(out / f"{result.name}-sweep.json", sweep_json(result))
+        return
+    table = result.tables[0]
+    print(format_tables(result.name, result.seeds, table), flush=True)
+    _write_json(out / f"{result.name}.json", table_json(result.name, result.seeds, table))
+    if args.plot:
+        from spikekal.analysis import plots
+        assert result.traces is not None, "traces were asked for"
+        for path in plots.write_figures(out, result.name, result.traces):
+            print(f"wrote {path}")
 
 
 def _write_json(path: Path, data: dict) -> None:

@@ -32,9 +32,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--trace", metavar="FILE",
                         help="write the commit trace (Spike --log-commits format; '-' for "
                              "standard output, with --trace-format text)")
-    parser.add_argument("--trace-format", choices=("text", "npz", "both"), default="both",
-                        help="text: FILE only; npz: structured array in FILE; both (default): "
-                             "text in FILE and the array in FILE.npz")
+    parser.add_argument("--trace-format", choices=("text", "npz", "both"),
+                        help="with --trace: text: FILE only; npz: structured array in FILE; "
+                             "both (default): text in FILE and the array in FILE.npz")
     parser.add_argument("--max-insns", type=int, default=DEFAULT_MAX_INSNS, metavar="N",
                         help=f"stop after N retired instructions (default {DEFAULT_MAX_INSNS})")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
@@ -85,7 +85,11 @@ def _plan_outputs(args, outputs):
     host = (outputs.add("--host-trace", args.host_trace, "w").file
             if args.host_trace is not None else None)
     if args.trace is None:
+        if args.trace_format is not None:
+            raise UserError("--trace-format goes with --trace FILE (there is no trace to "
+                            "write)")
         return None, host, vcd
+    args.trace_format = args.trace_format or "both"
     if args.trace == "-" and args.trace_format != "text":
         raise UserError("--trace -: standard output takes only the text trace; add "
                         "--trace-format text")
@@ -144,10 +148,20 @@ def run_command(args) -> int:
     sys.stdout.flush()
     default = (outcome.reason == "limit" and args.max_cycles is None
                and args.max_insns == DEFAULT_MAX_INSNS)
-    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{args.engine}]"
+    print(f"spikekal sim: {outcome.message(_disassemble)}{_cpi(outcome)} [{_engine_name(args)}]"
           + (" (the default limit; --max-insns or --max-cycles sets another)" if default
              else ""), file=sys.stderr)
     return outcome.status
+
+
+def _engine_name(args) -> str:
+    """The engine as the summary names it; for verilator, which Verilator built the model
+    (``verilator: Verilator 5.006 ... at /usr/bin/verilator``)."""
+    if args.engine != "verilator":
+        return args.engine
+    from spikekal.hw.verilator.tools import in_use
+
+    return f"verilator: {in_use()}" if in_use() else args.engine
 
 
 def _cpi(outcome) -> str:

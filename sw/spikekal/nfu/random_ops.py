@@ -206,11 +206,20 @@ class RandomOps:
         return ops[:count]
 
 
+# Shifts fixed at elaboration as a network fixes them (the gateware's shifts by constants)
+FIXED_SHIFTS = (("K_V", 3), ("K_I", 2), ("K_IV", 1), ("K_TR", 2), ("K_DEC", 4), ("K_E", 3),
+                ("IN_SHIFT", 1), ("E_SHIFT", 5), ("LR_SHIFT", 4))
+
+
 # Configurations the differential suites run: a small unit at the default widths (sizes
-# not multiples of LANES, pre counts past 32), and one with narrow fields that saturate.
+# not multiples of LANES, pre counts past 32), one with narrow fields that saturate, and
+# the first with its shifts fixed at elaboration. The unit Spike-Kal runs on (every
+# register its network sets fixed) is the models' ``network_nfu``; the suites add it.
 def suite_configs(lanes: int) -> list[NFUConfig]:
     """The NFU configurations of the differential suites for one LANES setting."""
     return [NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes),
             NFUConfig(neurons=21, syn_rows=10, syn_cols=16, layers=2, lanes=lanes, v_bits=10,
                       i_bits=9, bias_bits=8, trace_bits=5, dec_bits=4, cnt_bits=3, w_bits=6,
-                      e_bits=5, reward_bits=4, amp_bits=3)]
+                      e_bits=5, reward_bits=4, amp_bits=3),
+            NFUConfig(neurons=37, syn_rows=34, syn_cols=8, layers=3, lanes=lanes,
+                      fixed=FIXED_SHIFTS)]

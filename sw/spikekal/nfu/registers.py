@@ -36,6 +36,7 @@ class Register:
     reset: int
     kind: str
     text: str
+    fixed: bool = False    # set at elaboration: lo = hi = reset (NFUConfig.fixed)
 
     @property
     def signed(self) -> bool:
@@ -90,7 +91,11 @@ def register_map(config: NFUConfig) -> dict[int, Register]:
     regs = {}
     for name, index, rng, reset, text in _SCALARS:
         kind = {"status": "w1c", "ro": "ro"}.get(rng, "rw")
-        regs[index] = Register(index, name, *ranges[rng], resets[reset], kind, text)
+        value = config.fixed_value(name)
+        if value is None:
+            regs[index] = Register(index, name, *ranges[rng], resets[reset], kind, text)
+        else:
+            regs[index] = Register(index, name, value, value, value, kind, text, fixed=True)
     for layer in range(config.layers):
         for k, field in enumerate(LAYER_FIELDS):
             index = LAYER_BASE + LAYER_STRIDE * layer + k
@@ -106,6 +111,6 @@ def index_of(name: str) -> int:
             return index
     if name.startswith("L") and "_" in name:
         layer, field = name[1:].split("_", 1)
-        if layer.isdigit() and field in LAYER_FIELDS:
+        if layer.isascii() and layer.isdigit() and field in LAYER_FIELDS:
             return LAYER_BASE + LAYER_STRIDE * int(layer) + LAYER_FIELDS.index(field)
     raise KeyError(name)

@@ -45,6 +45,7 @@ class Bench:
         self.registers = register_map(dut.config)
         self._memories = [*dut.neuron_mem, *dut.syn_mem]
         self._enables = None            # write enables, one bit per memory, once elaborated
+        self._collision = None          # a read meets a write to its address, in any memory
         self._dirty = (1 << len(self._memories)) - 1
         self._cells: list[list[tuple]] | None = None
         c = self.config
@@ -53,12 +54,19 @@ class Bench:
 
     async def _tick(self, ctx):
         self._dirty |= ctx.get(self._enables)
+        if ctx.get(self._collision):
+            raise Divergence("a memory read meets a write to its address in the same cycle: "
+                             "the FPGA flows leave that read undefined (NO_COLLISION)")
         await ctx.tick()
 
     async def execute(self, ctx, operation: Operation):
         """Issue one instruction and wait for its result: (rd value or None, latency, tag)."""
         if self._enables is None:
             self._enables = Cat(*[mem.write_ports[0].en.any() for mem in self._memories])
+            memories = [*self.dut.neuron_mem, *self.dut.pre_mem, *self.dut.syn_mem]
+            self._collision = Cat(*[
+                mem.read_ports[0].en & mem.write_ports[0].en.any()
+                & (mem.read_ports[0].addr == mem.write_ports[0].addr) for mem in memories]).any()
         p = self.dut.port
         ctx.set(p.valid, 1)
         ctx.set(p.insn, operation.word)

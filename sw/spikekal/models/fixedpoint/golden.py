@@ -96,27 +96,24 @@ def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConf
     alone. The golden model runs it, the compiler lowers it: one object, two meanings."""
     from spikekal.models.config import config_for
 
-    if variant not in kernels.VARIANTS:
-        raise UserError(f"unknown program variant {variant!r}; choose one of "
-                        f"{', '.join(kernels.VARIANTS)}")
-    if steps is not None and not 1 <= steps <= scenario.T:
-        raise UserError(f"steps must be in [1, {scenario.T}] for {scenario.name}, got {steps}")
     try:
         return kernels.build(scenario, config or config_for(scenario), nfu, variant, steps)
-    except ValueError as exc:
+    except ir.RangeError as exc:
         raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
 
 
 def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
                progress=None) -> GoldenRun:
     """Run the golden fixed-point model: ``program`` in Python on the golden NFU
-    semantics, with ``nfu``'s LANES (its sizes must be the program's; by default the
-    NFU it was built for). ``progress(t, context)`` after each step."""
+    semantics, with ``nfu``'s LANES and registers fixed at elaboration (its sizes and
+    widths must be the program's; by default the NFU it was built for).
+    ``progress(t, context)`` after each step."""
     from spikekal.nfu.semantics import NFUModel
 
     config = _config(program)
     nfu = nfu or program.nfu or NFUConfig()
-    if program.nfu is not None and replace(nfu, lanes=program.nfu.lanes) != program.nfu:
+    if (program.nfu is not None
+            and replace(nfu, lanes=program.nfu.lanes, fixed=program.nfu.fixed) != program.nfu):
         raise UserError("the program was built for another NFU (sizes or widths differ from "
                         "the run's); build it for this one")
     teacher = [(0, 0)]

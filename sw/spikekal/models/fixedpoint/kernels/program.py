@@ -2,9 +2,12 @@
 each part of the filter written by its own class."""
 from __future__ import annotations
 
+from numbers import Integral
+
 
 import numpy as np
 
+from spikekal.errors import UserError
 from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.linalg import (negate, sym)
@@ -22,9 +25,11 @@ VARIANTS = ("spikekal", "kf")
 
 def build(scenario, cfg: NetworkConfig, nfu: NFUConfig, variant: str = "spikekal",
           steps: int | None = None) -> ir.IntProgram:
-    """The program for ``scenario``'s observations (the first ``steps`` rows)."""
+    """The program for ``scenario``'s observations (the first ``steps`` rows; None: all).
+    A variant or step count out of range is a UserError naming it."""
     if variant not in VARIANTS:
-        raise ValueError(f"unknown program variant {variant!r}")
+        raise UserError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    check_steps(scenario, steps)
     program = ir.IntProgram(quantities=quantities(cfg), config=cfg, nfu=nfu,
                             shape=(scenario.n, scenario.m), variant=variant)
     Kernels(program, scenario, cfg, nfu, variant, lowering_for(scenario.model)).build()
@@ -34,6 +39,16 @@ def build(scenario, cfg: NetworkConfig, nfu: NFUConfig, variant: str = "spikekal
     program.steps = len(program.obs)
     return program
 
+
+def check_steps(scenario, steps) -> None:
+    """``steps`` is None (every step) or a whole number from 1 to the scenario's steps:
+    never a count that slicing would quietly turn into another."""
+    total = len(scenario.obs)
+    if steps is None:
+        return
+    if not isinstance(steps, Integral) or isinstance(steps, bool) or not 1 <= int(steps) <= total:
+        raise UserError(f"steps={steps!r}: must be a whole number from 1 to {total} (the "
+                        f"steps of scenario {scenario.name})")
 
 
 class Kernels(Teacher, Network, Adaptation):
