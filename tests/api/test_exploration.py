@@ -36,19 +36,25 @@ ONE_SEED = SMALL.replace("seeds = [0, 1]", "seeds = [0]").replace("steps = 60", 
 TIMING = ["accuracy_s", "cost_s", "hardware_s"]
 
 
-def stand_in_hardware(nfu, target, timeout):
+def stand_in_hardware(nfu, settings):
     """Area growing with LANES and the weight width, no clock (module level: picklable)."""
-    return HardwareFigures("core+nfu", target, 5000 * nfu.lanes + 10 * nfu.w_bits, 1000, 7,
-                           18.0, None, "not measured", "stand-in", 0.0)
+    return HardwareFigures("core+nfu", settings.label, 5000 * nfu.lanes + 10 * nfu.w_bits,
+                           1000, 7, 18.0, None, None, "not measured", "stand-in", 0.0)
 
 
-def killing_hardware(marker, nfu, target, timeout):
+def clocked_hardware(nfu, settings):
+    """The stand-in with a clock that falls with LANES."""
+    return HardwareFigures("core+nfu", settings.label, 5000 * nfu.lanes, 1000, 7, 18.0,
+                           60.0 / nfu.lanes, 55.0 / nfu.lanes, "", "clocked stand-in", 0.0)
+
+
+def killing_hardware(marker, nfu, settings):
     """The stand-in, but the first call kills its worker process (``marker`` records it)."""
     if not os.path.exists(marker):
         with open(marker, "w") as f:
             f.write(str(os.getpid()))
         os.kill(os.getpid(), 9)
-    return stand_in_hardware(nfu, target, timeout)
+    return stand_in_hardware(nfu, settings)
 
 
 def stand_in_cost(job):
@@ -105,6 +111,21 @@ def test_each_row_joins_its_tasks_and_shared_tasks_run_once(quick_cost, tmp_path
     csv = pd.read_csv(tmp_path / "points.csv")
     assert list(csv.columns) == list(table.columns) and len(csv) == 4
     assert (tmp_path / "space.toml").read_text() == SMALL
+
+
+def test_with_a_clock_a_step_is_in_microseconds_and_the_front_uses_them(quick_cost):
+    result = explore(parse_space(ONE_SEED), workers=1, plots=False, hardware=clocked_hardware)
+    table = result.table
+    for _, row in table.iterrows():
+        lanes = row["lanes"]
+        assert row["fmax_mhz"] == 60.0 / lanes and row["fmax_low_mhz"] == 55.0 / lanes
+        assert row["us_per_step"] == pytest.approx(row["cycles"] / (60.0 / lanes), rel=1e-12)
+        assert row["hardware"] == "pnr ecp5-25k x1" and "clocked stand-in" in \
+            row["hardware_note"]
+    assert result.objectives["linear"] == ("ratio_kf", "us_per_step", "luts", "nj")
+    # LANES 1 at 4 ticks has the fastest step (LANES 2 saves cycles, halves the clock)
+    front = table[table["pareto"]]
+    assert "lanes=1 ticks=4" in set(front["point"])
 
 
 def test_a_failing_point_is_recorded_with_its_reason_and_stops_no_other(quick_cost):

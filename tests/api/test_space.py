@@ -18,6 +18,7 @@ w_bits = [12, 16]
 state_inputs = [[], [0]]
 pem_stagger = [true, false]
 [hardware]
+measure = "synth"
 target = "xilinx"
 timeout = 600
 """
@@ -26,7 +27,9 @@ timeout = 600
 def test_a_space_names_scenarios_seeds_knobs_and_settings():
     space = parse_space(FULL, "full.toml", "full")
     assert space.scenarios == ("lorenz", "uav") and space.seeds == (3, 1)
-    assert (space.steps, space.after, space.target, space.timeout) == (400, 16, "xilinx", 600)
+    assert (space.steps, space.after) == (400, 16)
+    assert (space.hardware.measure, space.hardware.target, space.hardware.timeout) == (
+        "synth", "xilinx", 600)
     assert space.knobs == {"lanes": (1, 2, 4, 8), "n_train": (60, 80, 100), "w_bits": (12, 16),
                            "state_inputs": ((), (0,)), "pem_stagger": (True, False)}
     assert space.size == 4 * 3 * 2 * 2 * 2 and space.search.method == "grid"
@@ -41,7 +44,10 @@ def test_a_space_names_scenarios_seeds_knobs_and_settings():
 def test_the_defaults_are_every_scenario_one_seed_no_knob():
     space = parse_space("")
     assert space.scenarios == ("linear", "lorenz", "uav") and space.seeds == (0,)
-    assert space.grid() == [{}] and space.steps is None and space.target == "ice40"
+    assert space.grid() == [{}] and space.steps is None
+    # place and route of the machine on an ECP5-25F, one seed
+    assert (space.hardware.measure, space.hardware.device, space.hardware.seeds) == (
+        "pnr", "ecp5-25k", 1)
 
 
 def test_a_point_sets_the_network_and_the_nfu():
@@ -89,9 +95,15 @@ def test_the_search_table():
     ("[knobs]\nv_th = [\"big\"]", ["knobs.v_th", "number"]),
     ("[knobs]\nn_settle = [500]", ["knobs.n_settle = 500", "[0, 100]"]),
     ("[knobs]\nstate_inputs = [[5]]", ["knobs.state_inputs = [5]", "[0, 3]"]),
-    ('[hardware]\ntarget = "ecp5"', ["hardware.target", "ice40, xilinx, none"]),
+    ('[hardware]\ntarget = "ecp5"', ["hardware.target = 'ecp5'", "ice40, xilinx"]),
+    ('[hardware]\nmeasure = "fmax"', ["hardware.measure = 'fmax'", "none, synth, pnr"]),
+    ('[hardware]\nmeasure = 3', ["hardware.measure = 3", "none, synth, pnr"]),
+    ('[hardware]\ndevice = "ecp5-5k"', ["hardware.device = 'ecp5-5k'", "ecp5-25k", "up5k"]),
+    ("[hardware]\nseeds = 0", ["hardware.seeds = 0", "1..20"]),
+    ("[hardware]\nseeds = 2.5", ["hardware.seeds = 2.5", "1..20"]),
     ("[hardware]\ntimeout = -1", ["hardware.timeout", "seconds > 0"]),
-    ("[hardware]\nclock = 1", ["unknown key hardware.clock", "target, timeout"]),
+    ("[hardware]\nclock = 1", ["unknown key hardware.clock",
+                                "measure, device, seeds, target, timeout"]),
     ('[search]\nmethod = "annealing"', ["search.method", "grid, nsga2"]),
     ('[search]\nmethod = "nsga2"', ["search.trials is missing"]),
     ("[search]\ntrials = 5", ["search.trials", "nsga2"]),
@@ -135,6 +147,8 @@ def test_the_examples_are_valid_spaces():
     # three scenarios
     assert study.knobs["lanes"] == (1, 2, 4, 8) and len(study.knobs["ticks"]) == 3
     assert len(study.knobs["w_bits"]) == 2 and study.scenarios == ("linear", "lorenz", "uav")
+    assert study.hardware.label == "pnr ecp5-25k x1"
+    assert spaces["small"].hardware.measure == "none"         # under 3 minutes: no tools
     grid, search = spaces["search-grid"], spaces["search"]
     assert grid.knobs == search.knobs and grid.search.method == "grid"
     assert search.search.trials * 10 >= grid.size > search.search.trials * 9   # a tenth

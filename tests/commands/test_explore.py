@@ -12,7 +12,7 @@ steps = 30
 [knobs]
 lanes = [1, 2]
 [hardware]
-target = "none"
+measure = "none"
 """
 
 
@@ -56,12 +56,13 @@ def test_explore_prints_the_fronts_and_writes_the_table_and_figures(tmp_path, ca
 @pytest.mark.parametrize("content, argv, words", [
     ("[knobs]\nticks = [3]", [], ["knobs.ticks = 3", "power of two"]),
     ("seeds = [", [], ["not a TOML file"]),
+    ('[hardware]\nmeasure = "fmax"', [], ["hardware.measure = 'fmax'", "none, synth, pnr"]),
     ("", ["--workers", "0"], ["--workers must be at least 1"]),
     ("", ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], ["--workers is for a local"]),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, argv, words):
     space = tmp_path / "bad.toml"
-    space.write_text(content + ('\n[hardware]\ntarget = "none"\n' if "[" not in content[:1]
+    space.write_text(content + ('\n[hardware]\nmeasure = "none"\n' if "[" not in content[:1]
                                 else ""))
     status, _, err = cli(capsys, "explore", space, "--out", tmp_path / "o", "--no-plot", *argv)
     lines = err.strip().splitlines()

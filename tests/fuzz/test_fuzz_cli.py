@@ -38,7 +38,7 @@ def _files() -> dict[str, bytes]:
     program = assemble([("prog.s", SOURCE)])
     files = {"prog.s": SOURCE.encode(),
              "prog.elf": elf_bytes(program.entry, program.sections, program.symbols),
-             "space.toml": b'scenarios = ["linear"]\nsteps = 60\n[hardware]\ntarget = "none"\n',
+             "space.toml": b'scenarios = ["linear"]\nsteps = 60\n[hardware]\nmeasure = "none"\n',
              "data.csv": b"t,x\n" + b"".join(f"{0.1 * i:.1f},{(-1) ** i * 0.3 + 0.2 * i:.3f}\n"
                                              .encode() for i in range(30))}
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,23 +1,25 @@
 """The hardware figures of one NFU configuration: area and clock of the machine built with
 it, measured by the tools, once per configuration.
 
-``hardware_figures(nfu, target)`` synthesises the core with that NFU attached (the
-FPGA build: ``CoreTop`` without the retirement port, RAM left out, as ``spikekal synth
-core``) with Yosys and counts its cells: LUTs, flip-flops, DSPs, block RAMs. The clock
-needs place and route, which this build does not run: ``fmax_mhz`` is None and
-``fmax_note`` says so. Everything that asks for area or clock goes through this one
-function (``spikekal explore``), so place and route replaces synthesis here alone.
+The machine is the FPGA build: the core with the NFU attached, no retirement port, the
+RAM left out (``CoreTop(trace=False, nfu=...)``, the ``core+nfu`` design of ``spikekal
+synth``). ``hardware_figures(nfu, settings)`` measures it the way ``settings.measure``
+says:
 
-A result is kept in the user cache (``$SPIKEKAL_CACHE/hardware``, the folder rule of
-the Verilator cache) under the netlist's fingerprint (its RTLIL without source
-locations), the target and the Yosys version, so each configuration is synthesised
-once, and again only when its gateware changes. The fingerprint of a configuration is
-itself remembered under a hash of the package's sources, since working it out means
-elaborating the design (seconds).
+- ``pnr``: Yosys and nextpnr on ``settings.device`` (``spikekal.hw.pnr``, every path
+  register to register) with seeds 1..``settings.seeds``: the design's LUT4s,
+  flip-flops, DSPs and block RAMs and the best seed's fmax (the lowest beside it);
+- ``synth``: Yosys cell counts for ``settings.target`` (iCE40 or 7-series), no clock.
+
+Everything that asks for area or clock goes through this one function (``spikekal
+explore``). A result is kept in the user cache (``$SPIKEKAL_CACHE/hardware``, the folder
+rule of the Verilator cache) under the netlist's fingerprint, the flow and the tools'
+versions, so each configuration is measured once, and again only when its gateware
+changes. The fingerprint of a configuration is itself remembered under a hash of the
+package's sources, since working it out means elaborating the design (seconds).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -28,92 +30,175 @@ from spikekal.errors import UserError
 from spikekal.nfu.config import NFUConfig
 
 DESIGN = "core+nfu"
-NO_CLOCK = "not measured: this build synthesises only (no place and route)"
+MEASURES = ("none", "synth", "pnr")      # none: no area and clock figures
+SYNTH_TARGETS = ("ice40", "xilinx")       # the families synth.classify counts the cells of
+NO_CLOCK = "not measured: synthesis only (hardware.measure = synth)"
+
+
+@dataclass(frozen=True)
+class HardwareSettings:
+    """How the machine is measured: ``measure`` (``MEASURES``), the synthesis ``target``
+    of ``synth`` and its time-out in seconds, the ``device`` and the number of ``seeds``
+    of ``pnr``."""
+
+    measure: str = "pnr"
+    target: str = "ice40"
+    timeout: float = 3600.0
+    device: str = "ecp5-25k"
+    seeds: int = 1
+
+    @property
+    def label(self) -> str:
+        """The flow in a word or three: ``pnr ecp5-25k x1``, ``synth ice40``, ``none``."""
+        if self.measure == "pnr":
+            return f"pnr {self.device} x{self.seeds}"
+        return f"synth {self.target}" if self.measure == "synth" else "none"
 
 
 @dataclass(frozen=True)
 class HardwareFigures:
-    """Area and clock of the machine with one NFU configuration on one target.
+    """Area and clock of the machine with one NFU configuration, measured by ``flow``
+    (``HardwareSettings.label``).
 
-    ``luts`` are the target's LUTs (iCE40: 4-input), ``brams`` its block RAMs (iCE40
-    4 Kib, 7-series 36 Kib units); ``fmax_mhz`` None with ``fmax_note`` saying why;
-    ``source`` names the tool and flow; ``seconds`` the measurement took, when it was
-    made (a cached figure keeps it)."""
+    ``luts`` are 4-input LUTs (iCE40, ECP5: carry cells count as the LUTs they hold) or
+    7-series LUTs, ``brams`` block RAMs (iCE40 4 Kib, ECP5 18 Kib, 7-series 36 Kib
+    units); ``fmax_mhz`` the best seed's, ``fmax_low_mhz`` the lowest seed's (both None
+    without place and route, ``fmax_note`` saying why); ``source`` names the tools and
+    flow; ``seconds`` the measurement took, when it was made (a cached figure keeps it)."""
 
     design: str
-    target: str
+    flow: str
     luts: int
     ffs: int
     dsps: int
     brams: float
     fmax_mhz: float | None
+    fmax_low_mhz: float | None
     fmax_note: str
     source: str
     seconds: float
 
 
-def hardware_figures(nfu: NFUConfig, target: str = "ice40",
-                     timeout: float | None = None) -> HardwareFigures:
-    """The figures of the machine with the NFU ``nfu`` on ``target`` (``ice40`` or
-    ``xilinx``), from the cache or measured now (a synthesis longer than ``timeout``
-    seconds is a ``UserError``)."""
-    from spikekal.hw.synth import TARGETS
+def check_settings(settings: HardwareSettings) -> None:
+    """A ``UserError`` naming the field of ``settings`` that is out of range."""
+    from spikekal.hw.devices import DEVICES
 
-    if target not in TARGETS:
-        raise UserError(f"unknown synthesis target {target!r}; choose one of "
-                        f"{', '.join(TARGETS)}")
-    fingerprint = _fingerprint(nfu)
-    path = cache_dir() / f"{DESIGN}-{target}-{fingerprint}-{_yosys_key()}.json"
+    if settings.measure not in MEASURES:
+        raise UserError(f"hardware.measure = {settings.measure!r}; allowed: "
+                        f"{', '.join(MEASURES)}")
+    if settings.target not in SYNTH_TARGETS:
+        raise UserError(f"hardware.target = {settings.target!r}; allowed: "
+                        f"{', '.join(SYNTH_TARGETS)}")
+    if settings.device not in tuple(DEVICES):
+        raise UserError(f"hardware.device = {settings.device!r}; allowed: "
+                        f"{', '.join(DEVICES)}")
+    if (isinstance(settings.seeds, bool) or not isinstance(settings.seeds, int)
+            or not 1 <= settings.seeds <= 20):
+        raise UserError(f"hardware.seeds = {settings.seeds!r}; allowed: 1..20")
+
+
+def hardware_figures(nfu: NFUConfig,
+                     settings: HardwareSettings = HardwareSettings()) -> HardwareFigures:
+    """The figures of the machine with the NFU ``nfu``, from the cache or measured now (a
+    synthesis longer than ``settings.timeout`` seconds, or a design that does not fit the
+    device, is a ``UserError``)."""
+    check_settings(settings)
+    if settings.measure == "none":
+        raise UserError("hardware.measure = none: no hardware figures to measure")
+    fingerprint = _fingerprint(nfu, wrapped=settings.measure == "pnr")
+    flow = settings.label.replace(" ", "-")
+    path = cache_dir() / f"{DESIGN}-{flow}-{fingerprint}-{_tools_key(settings)}.json"
     try:
         return HardwareFigures(**json.loads(path.read_text()))
     except (OSError, ValueError, TypeError):
         pass
-    figures = _synthesise(nfu, target, timeout)
+    figures = (_place_and_route(nfu, settings) if settings.measure == "pnr"
+               else _synthesise(nfu, settings))
     _write_json(path, asdict(figures))
     return figures
 
 
-def _synthesise(nfu: NFUConfig, target: str, timeout: float | None) -> HardwareFigures:
-    from spikekal.hw.synth import classify, synthesize
+def _synthesise(nfu: NFUConfig, settings: HardwareSettings) -> HardwareFigures:
+    from spikekal.hw.synth import classify, rtlil_of, synthesize
 
     started = time.monotonic()
-    cells = classify(synthesize(_rtlil(nfu), target, timeout=timeout), target)
-    return HardwareFigures(DESIGN, target, cells.luts, cells.ffs, cells.dsps, cells.brams,
-                           None, NO_CLOCK, f"yosys {_yosys_key()} synth_{target}, cell counts",
+    target = settings.target
+    cells = classify(synthesize(rtlil_of(machine(nfu)), target, timeout=settings.timeout),
+                     target)
+    return HardwareFigures(DESIGN, settings.label, cells.luts, cells.ffs, cells.dsps,
+                           cells.brams, None, None, NO_CLOCK,
+                           f"yosys {_yosys_key()} synth_{target}, cell counts",
                            round(time.monotonic() - started, 1))
 
 
-def _rtlil(nfu: NFUConfig) -> str:
-    from amaranth.back import rtlil
+def _place_and_route(nfu: NFUConfig, settings: HardwareSettings) -> HardwareFigures:
+    from spikekal.hw import pnr
 
+    started = time.monotonic()
+    report = pnr.place_and_route(machine(nfu), settings.device,
+                                 seeds=range(1, settings.seeds + 1), name=DESIGN,
+                                 lanes=nfu.lanes, nfu="spikekal" if nfu.fixed else "general")
+    if not report.fits:
+        raise UserError(f"the machine does not fit {settings.device}: {report.error}")
+    res = report.resources
+    low, high = report.spread or (None, None)
+    versions = ", ".join(f"{k} {v}" for k, v in report.flow.get("versions", {}).items())
+    return HardwareFigures(DESIGN, settings.label, int(res["lut4"]), int(res["ff"]),
+                           int(res["dsp"]), float(res["bram"]), high, low, "",
+                           f"place and route on {report.part}, best of {settings.seeds} "
+                           f"seed(s) ({versions})", round(time.monotonic() - started, 1))
+
+
+def machine(nfu: NFUConfig):
+    """The machine the figures are of: the core with ``nfu``, no retirement port."""
     from spikekal.hw.core.synth_tops import CoreTop
 
-    return rtlil.convert(CoreTop(trace=False, nfu=nfu), name="top")
+    return CoreTop(trace=False, nfu=nfu)
 
 
-def fingerprint(rtlil: str) -> str:
-    """A hash of RTLIL without its source locations: the same netlist from any checkout."""
-    text = "\n".join(line for line in rtlil.splitlines()
-                     if not line.lstrip().startswith("attribute \\src "))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def _rtlil(nfu: NFUConfig, wrapped: bool) -> str:
+    """The machine's RTLIL as a flow reads it (place and route: inside its wrapper)."""
+    from spikekal.hw import pnr
+    from spikekal.hw.synth import rtlil_of
+
+    return pnr.wrapped_rtlil(machine(nfu)) if wrapped else rtlil_of(machine(nfu))
 
 
-def _fingerprint(nfu: NFUConfig) -> str:
-    """The netlist fingerprint of the machine with ``nfu``, remembered per source hash."""
+def _fingerprint(nfu: NFUConfig, wrapped: bool) -> str:
+    """The netlist fingerprint of the machine with ``nfu`` (``pnr.fingerprint``),
+    remembered per source hash."""
+    from spikekal.hw import pnr
     from spikekal.hw.verilator.export import sources_key
 
     memo = cache_dir() / "fingerprints.json"
-    key = f"{sources_key()[:16]}:{DESIGN}:{json.dumps(asdict(nfu), sort_keys=True)}"
+    key = (f"{sources_key()[:16]}:{DESIGN}:{'wrapped' if wrapped else 'bare'}:"
+           f"{json.dumps(asdict(nfu), sort_keys=True)}")
     try:
         known = json.loads(memo.read_text())
     except (OSError, ValueError):
         known = {}
     if key not in known:
-        known[key] = fingerprint(_rtlil(nfu))
+        known[key] = pnr.fingerprint(_rtlil(nfu, wrapped))
         # keep only this source version's entries: the file stays small
         known = {k: v for k, v in known.items() if k.startswith(key.split(":")[0])}
         _write_json(memo, known)
     return known[key]
+
+
+def _tools_key(settings: HardwareSettings) -> str:
+    """The tools' versions: Yosys, and nextpnr's wheel for place and route."""
+    import importlib.metadata
+
+    from spikekal.hw.devices import DEVICES
+
+    key = _yosys_key()
+    if settings.measure == "pnr":
+        family = DEVICES[settings.device].family
+        try:
+            key += "-nextpnr-" + importlib.metadata.version(f"yowasp-nextpnr-{family}")
+        except importlib.metadata.PackageNotFoundError:
+            key += "-nextpnr-path"
+    return key
 
 
 def _yosys_key() -> str:

@@ -29,7 +29,7 @@ import numpy as np
 
 from spikekal.api import measure
 from spikekal.api.cluster import Runner, TaskResult, open_runner
-from spikekal.api.space import NFU_KNOBS, Space, read_space, reported_names
+from spikekal.api.space import Space, machine_nfu, read_space, reported_names
 from spikekal.errors import UserError
 
 TABLE = "points"                 # OUT/points.parquet, OUT/points.csv
@@ -38,7 +38,7 @@ META_KEY = b"spikekal"           # the Parquet schema metadata the run records
 COST_FIELDS = {"cycles": "cycles", "worst": "cycles_worst", "instructions": "instructions",
                "network": "network_cycles", "adaptation": "adaptation_cycles", "nj": "nj",
                "nfu_nj": "nfu_nj"}
-HARDWARE_FIELDS = ("luts", "ffs", "dsps", "brams", "fmax_mhz")
+HARDWARE_FIELDS = ("luts", "ffs", "dsps", "brams", "fmax_mhz", "fmax_low_mhz")
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def explore(space: Space | str | Path, *, out: str | Path | None = None,
     without it); ``resume``: keep the rows ``out`` holds from this code version;
     ``workers`` local Dask workers (None: one per core; 1: in this process) or the Dask
     cluster at ``scheduler``; ``plots``: write the fronts' figures (needs matplotlib);
-    ``hardware(nfu, target, timeout)``: a stand-in for ``analysis.hardware``'s
+    ``hardware(nfu, settings)``: a stand-in for ``analysis.hardware``'s
     ``hardware_figures``; ``progress(Progress)`` after every row."""
     from spikekal.files import write_file
 
@@ -169,7 +169,7 @@ def row_key(space: Space, point: dict, scenario: str) -> str:
     measured with (the code version is a column of its own)."""
     return (f"{scenario} | {measure.knobs_text(tuple(point.items()))} | seeds="
             f"{','.join(map(str, space.seeds))} steps={space.steps} after={space.after} "
-            f"target={space.target}")
+            f"hardware={space.hardware.label}")
 
 
 def _resumable(path: Path, code: str) -> tuple[dict[str, dict], int]:
@@ -289,10 +289,14 @@ class Sweep:
                          for seed in s.seeds],
             "cost": [measure.CostJob(scenario, s.seeds[0], knobs, s.after, code)],
             "hardware": []}
-        if s.target != "none":
-            nfu = tuple((k, v) for k, v in knobs if k in NFU_KNOBS)
-            jobs["hardware"].append(measure.HardwareJob(nfu, s.target, s.timeout, code,
-                                                        self.provider))
+        if s.hardware.measure != "none":
+            try:
+                nfu = machine_nfu(scenario, point)
+            except UserError:
+                nfu = None       # no such unit: the point's program fails to build, saying why
+            if nfu is not None:
+                jobs["hardware"].append(measure.HardwareJob(nfu, s.hardware, code,
+                                                            self.provider))
         return jobs
 
     def _ready(self, plan: _Plan) -> bool:
@@ -365,7 +369,7 @@ def _columns(rows: list[dict]) -> list[str]:
     from spikekal.api.space import allowed_knobs
 
     head = ["scenario", "point"]
-    tail = ["origin", "trial", "seeds", "steps", "after", "target", "accuracy_s",
+    tail = ["origin", "trial", "seeds", "steps", "after", "hardware", "accuracy_s",
             "cost_s", "hardware_s", "code_version", "key"]
     names = list(dict.fromkeys(name for row in rows for name in row))
     knobs = [n for n in names if n in allowed_knobs()]
@@ -417,14 +421,14 @@ def make_row(space: Space, plan: _Plan, results: dict[str, TaskResult], key: str
     fmax = row["fmax_mhz"]
     row["us_per_step"] = (row["cycles"] / fmax if fmax and row["cycles"] is not None
                           else None)
-    row["hardware_note"] = ("no hardware figures (hardware.target = none)" if space.target
-                            == "none" else "" if hw is None else
+    row["hardware_note"] = ("no hardware figures (hardware.measure = none)"
+                            if space.hardware.measure == "none" else "" if hw is None else
                             f"{hw['source']}; fmax {hw['fmax_note'] or 'place and route'}")
     if errors:
         row["status"], row["error"] = "failed", " | ".join(errors)
     row["pareto"] = False
     row.update(origin=plan.origin, trial=plan.trial, seeds=",".join(map(str, space.seeds)),
-               steps=space.steps, after=space.after, target=space.target)
+               steps=space.steps, after=space.after, hardware=space.hardware.label)
     row["accuracy_s"] = round(sum(results[j.key].seconds for j in plan.jobs["accuracy"]), 3)
     row["cost_s"] = round(results[plan.jobs["cost"][0].key].seconds, 3)
     row["hardware_s"] = hw["seconds"] if hw else None

@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from spikekal.analysis.hardware import HardwareSettings
 from spikekal.errors import UserError
+from spikekal.nfu.config import NFUConfig
 
 Knobs = tuple[tuple[str, Any], ...]       # (name, value) pairs of a point, in the space's order
 
@@ -133,26 +135,24 @@ def cost(job: CostJob) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class HardwareJob:
-    """The hardware figures of one NFU (the point's NFU knobs) on a synthesis target."""
+    """The hardware figures of the machine with one NFU, measured as ``settings`` say."""
 
-    knobs: Knobs
-    target: str
-    timeout: float
+    nfu: NFUConfig
+    settings: HardwareSettings
     code: str
     provider: Callable | None = None        # tests: a stand-in for analysis.hardware
 
     @property
     def key(self) -> str:
-        return f"hardware {self.target} {knobs_text(self.knobs)} code={self.code}"
+        return f"hardware {self.settings.label} {self.nfu!r} code={self.code}"
 
 
 def hardware(job: HardwareJob) -> dict[str, Any]:
     """``analysis.hardware.HardwareFigures``'s fields."""
     from spikekal.analysis.hardware import hardware_figures
-    from spikekal.api.space import nfu_config
 
     provider = job.provider or hardware_figures
-    return asdict(provider(nfu_config(dict(job.knobs)), job.target, job.timeout))
+    return asdict(provider(job.nfu, job.settings))
 
 
 Job = ReferenceJob | AccuracyJob | CostJob | HardwareJob

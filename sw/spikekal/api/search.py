@@ -50,7 +50,7 @@ class _Study:
         self.optuna, self.space, self.scenario = optuna, space, scenario
         self.distributions = distributions
         self.study = optuna.create_study(
-            directions=["minimize"] * (4 if space.target != "none" else 3),
+            directions=["minimize"] * (4 if space.hardware.measure != "none" else 3),
             sampler=optuna.samplers.NSGAIISampler(population_size=space.search.population,
                                                   seed=space.search.seed))
         self.evaluated: set[str] = set()
@@ -99,7 +99,7 @@ class _Study:
             return None
         if self.objectives is None:
             time = next(t for t in TIMES if _number(row.get(t)) is not None)
-            area = (AREA,) if self.space.target != "none" else ()
+            area = (AREA,) if self.space.hardware.measure != "none" else ()
             self.objectives = (ACCURACY, time, *area, ENERGY)
         values = [_number(row.get(name)) for name in self.objectives]
         return [v for v in values if v is not None] if None not in values else None

@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from spikekal.analysis.hardware import HardwareSettings, check_settings
 from spikekal.errors import UserError
 
 # the NFU's fields a space may sweep: LANES, and the weight width, which the golden
@@ -31,8 +32,7 @@ INPUTS_KNOB = "state_inputs"
 FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
                 "parity_state", "adapted_elements", "state_inputs", "input_range")
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
-HARDWARE_KEYS = ("target", "timeout")
-TARGETS = ("ice40", "xilinx", "none")        # "none": no area and clock figures
+HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")
 METHODS = ("grid", "nsga2")
 RANGE_KEYS = ("start", "stop", "step", "factor")
@@ -54,16 +54,15 @@ class Search:
 class Space:
     """A design space: the scenarios and seeds every point is measured on, the knobs and
     their values (in the file's order), the steps of each accuracy run (None: the
-    scenario's), the steps measured on the machine after the teacher phase, the
-    synthesis target and time-out, the search, and the file's text."""
+    scenario's), the steps measured on the machine after the teacher phase, how the
+    hardware is measured, the search, and the file's text."""
 
     scenarios: tuple[str, ...]
     seeds: tuple[int, ...]
     knobs: dict[str, tuple]
     steps: int | None = None
     after: int = 32
-    target: str = "ice40"
-    timeout: float = 3600.0
+    hardware: HardwareSettings = field(default_factory=HardwareSettings)
     search: Search = field(default_factory=Search)
     text: str = ""
     name: str = "space"
@@ -113,24 +112,36 @@ def parse_space(text: str, origin: str = "space", name: str = "space") -> Space:
         _integer(origin, "steps", steps, 2, 1_000_000)
     after = data.get("after", 32)
     _integer(origin, "after", after, 1, 10_000)
-    hardware = _table(origin, "hardware", data.get("hardware", {}))
-    _known(origin, "hardware.", hardware, HARDWARE_KEYS)
-    target = hardware.get("target", "ice40")
-    if target not in TARGETS:
-        raise UserError(f"{origin}: hardware.target = {target!r}; allowed: "
-                        f"{', '.join(TARGETS)}")
-    timeout = hardware.get("timeout", 3600)
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
-        raise UserError(f"{origin}: hardware.timeout = {timeout!r}; allowed: seconds > 0")
+    hardware = _hardware(origin, _table(origin, "hardware", data.get("hardware", {})))
     search = _search(origin, _table(origin, "search", data.get("search", {})))
     knobs = _knobs(origin, _table(origin, "knobs", data.get("knobs", {})), scenarios, steps)
     _check_periods(origin, after, knobs)
-    space = Space(scenarios, seeds, knobs, steps, after, target, float(timeout), search, text,
-                  name)
+    space = Space(scenarios, seeds, knobs, steps, after, hardware, search, text, name)
     if space.size > MAX_POINTS:
         raise UserError(f"{origin}: the grid has {space.size} points; at most {MAX_POINTS} "
                         f"(sweep fewer values, or search: [search] method = \"nsga2\")")
     return space
+
+
+def _hardware(origin: str, table: dict) -> HardwareSettings:
+    """The ``[hardware]`` table: ``measure`` (none, synth, pnr; default pnr), pnr's
+    ``device`` and ``seeds`` (default ecp5-25k, 1), synth's ``target`` and ``timeout``."""
+    _known(origin, "hardware.", table, HARDWARE_KEYS)
+    defaults = HardwareSettings()
+    seeds = table.get("seeds", defaults.seeds)
+    if isinstance(seeds, bool) or not isinstance(seeds, int):
+        raise UserError(f"{origin}: hardware.seeds = {seeds!r}; allowed: 1..20")
+    timeout = table.get("timeout", defaults.timeout)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
+        raise UserError(f"{origin}: hardware.timeout = {timeout!r}; allowed: seconds > 0")
+    settings = HardwareSettings(table.get("measure", defaults.measure),
+                                table.get("target", defaults.target), float(timeout),
+                                table.get("device", defaults.device), seeds)
+    try:
+        check_settings(settings)
+    except UserError as error:
+        raise UserError(f"{origin}: {error}") from None
+    return settings
 
 
 def _check_periods(origin: str, after: int, knobs: dict) -> None:
@@ -339,3 +350,14 @@ def nfu_config(knobs: dict[str, Any]):
     from spikekal.nfu.config import NFUConfig
 
     return NFUConfig(**{k: v for k, v in knobs.items() if k in NFU_KNOBS})
+
+
+def machine_nfu(scenario: str, knobs: dict[str, Any]):
+    """The NFU a point runs on, as the gateware elaborates it: ``nfu_config``'s unit with
+    the registers the point's network never changes fixed (``network_nfu``; the machine
+    ``run_on_machine`` simulates)."""
+    from spikekal.models.fixedpoint.kernels.network import network_nfu
+
+    config = network_config(_scenario(scenario, None), knobs, _base_config(scenario, None))
+    nfu = nfu_config(knobs)
+    return network_nfu(config, nfu.lanes, nfu)
