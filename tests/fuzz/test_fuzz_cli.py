@@ -2,9 +2,10 @@
 a new command is fuzzed too), over real files, special paths and odd values (extreme
 floats, digits that are not ASCII, ``1_000``). Each run ends with a documented status
 and message; a failing run changes no file; no run leaves a temporary file. Long work
-(a reproduction, a synthesis, a benchmark, a run on an RTL engine, compiling or running
-Spike-Kal firmware) is replaced by a stub that stops the run as soon as it would begin:
-what is fuzzed is everything before it (for synth: before the design is elaborated).
+(a reproduction, an exploration, a synthesis, a benchmark, a run on an RTL engine,
+compiling or running Spike-Kal firmware) is replaced by a stub that stops the run as
+soon as it would begin: what is fuzzed is everything before it (for synth: before the
+design is elaborated).
 
 Some examples end otherwise: the stub delivers SIGTERM or SIGHUP to the process where
 the work would begin (status 128 + the signal, one line, no temporary, no file changed
@@ -53,6 +54,7 @@ def _files() -> dict[str, bytes]:
     program = assemble([("prog.s", SOURCE)])
     files = {"prog.s": SOURCE.encode(),
              "prog.elf": elf_bytes(program.entry, program.sections, program.symbols),
+             "space.toml": b'scenarios = ["linear"]\nsteps = 60\n[hardware]\nmeasure = "none"\n',
              "data.csv": b"t,x\n" + b"".join(f"{0.1 * i:.1f},{(-1) ** i * 0.3 + 0.2 * i:.3f}\n"
                                              .encode() for i in range(30)),
              "model.toml": MODEL}
@@ -97,13 +99,15 @@ def _stop(*args, **kwargs):
 @pytest.fixture(autouse=True)
 def no_long_work(monkeypatch):
     import spikekal.api
+    import spikekal.api.exploration
     import spikekal.api.designs
     import spikekal.api.tables
     import spikekal.commands.bench
     import spikekal.hw.export
     import spikekal.hw.synth
 
-    monkeypatch.setattr(spikekal.api.tables, "_Mapper", _stop)
+    monkeypatch.setattr(spikekal.api.tables, "open_runner", _stop)
+    monkeypatch.setattr(spikekal.api.exploration, "open_runner", _stop)
     monkeypatch.setattr(spikekal.api, "compile_filter", _stop)
     monkeypatch.setattr(spikekal.api, "run_on_machine", _stop)
     monkeypatch.setattr(spikekal.hw.synth, "rtlil_of", _stop)

@@ -67,6 +67,17 @@ EXPORTS = {
     "Clock": "spikekal.api.clock",
     # the energy model
     "energy_table": "spikekal.analysis.energy",
+    # the co-design loop: design spaces, their points measured, the fronts
+    "explore": "spikekal.api.exploration",
+    "Exploration": "spikekal.api.exploration",
+    "read_table": "spikekal.api.exploration",
+    "read_space": "spikekal.api.space",
+    "parse_space": "spikekal.api.space",
+    "Space": "spikekal.api.space",
+    "compare_fronts": "spikekal.api.search",
+    "FrontComparison": "spikekal.api.search",
+    "hardware_figures": "spikekal.analysis.hardware",
+    "HardwareFigures": "spikekal.analysis.hardware",
 }
 
 __all__ = sorted(EXPORTS)
@@ -112,6 +123,14 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from spikekal.api.clock import Clock as Clock, measured_clock as measured_clock
     from spikekal.api.designs import (CellCount as CellCount, cell_counts as cell_counts,
                                       place_and_route as place_and_route)
+    from spikekal.analysis.hardware import (HardwareFigures as HardwareFigures,
+                                            hardware_figures as hardware_figures)
+    from spikekal.api.exploration import (Exploration as Exploration, explore as explore,
+                                      read_table as read_table)
+    from spikekal.api.search import (FrontComparison as FrontComparison,
+                                     compare_fronts as compare_fronts)
+    from spikekal.api.space import (Space as Space, parse_space as parse_space,
+                                    read_space as read_space)
     from spikekal.hw.export import export_verilog as export_verilog
     from spikekal.hw.pnr import TimingReport as TimingReport
     from spikekal.hw.pysim_bench import bench_pysim as bench_pysim

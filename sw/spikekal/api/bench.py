@@ -22,7 +22,7 @@ import numpy as np
 from spikekal.errors import UserError
 from spikekal.models.config import NetworkConfig
 from spikekal.models.scenarios import BASE_NAMES
-from spikekal.nfu.config import LANES
+from spikekal.nfu.config import LANES, NFUConfig
 
 AFTER = 32                          # steps measured after the teacher phase (4 x pem_every)
 
@@ -67,28 +67,35 @@ class _MarkRows(list):
 
 
 def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
-               after: int = AFTER, config: NetworkConfig | None = None):
+               after: int = AFTER, config: NetworkConfig | None = None,
+               nfu: NFUConfig = NFUConfig()):
     """The firmware ``step_cost`` runs: ``n_train + after + 1`` steps (the last has no
-    successor), with ``config`` or ``config_for(scenario)``; the same for every LANES."""
+    successor), with ``config`` or ``config_for(scenario)``, for an NFU of ``nfu``'s
+    sizes and widths; the same for every LANES."""
     from spikekal.api.compile import compile_filter
     from spikekal.models.config import config_for
 
     config = config or config_for(scenario)
-    return compile_filter(scenario, steps=config.n_train + after + 1, no_nfu=no_nfu,
-                          variant=variant, config=config)
+    steps = config.n_train + after + 1
+    if steps > scenario.T:
+        raise UserError(f"{scenario.name}: measuring {after} steps after the teacher phase of "
+                        f"{config.n_train} needs {steps} steps; the scenario has {scenario.T}")
+    return compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
+                          config=config, nfu=nfu)
 
 
 def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
               after: int = AFTER, config: NetworkConfig | None = None,
-              build=None) -> StepCost:
-    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario`` (with
-    ``config``, the network configuration, or ``config_for(scenario)``; ``build``: that
-    firmware, ``cost_build``'s, when it is compiled already)."""
+              nfu: NFUConfig = NFUConfig(), build=None) -> StepCost:
+    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario``, with the
+    network configuration ``config`` (``config_for(scenario)`` by default) on an NFU of
+    ``nfu``'s sizes and widths at ``lanes`` (``build``: that firmware, ``cost_build``'s,
+    when it is compiled already)."""
     from spikekal.api.machine import run_build
     from spikekal.machine.trace import row_fields
 
     build = build or cost_build(scenario, variant=variant, no_nfu=no_nfu, after=after,
-                                config=config)
+                                config=config, nfu=nfu)
     steps = build.program.steps
     at = {s.name: s.value for s in build.linked.symbols if s.name in MARKS}
     rows = _MarkRows(at.values())

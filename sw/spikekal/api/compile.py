@@ -11,20 +11,21 @@ from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint import ir
 from spikekal.models.fixedpoint.golden import build_program
 from spikekal.models.scenarios.base import Scenario
+from spikekal.nfu.config import NFUConfig
 from spikekal.toolchain.asm import AsmError
 
 
 def compile_filter(scenario: Scenario, *, steps: int | None = None, no_nfu: bool = False,
                    variant: str = "spikekal", config: NetworkConfig | None = None,
-                   ram_size: int | None = None) -> Build:
+                   nfu: NFUConfig = NFUConfig(), ram_size: int | None = None) -> Build:
     """The firmware of ``scenario``'s first ``steps`` observations: the fixed-point program
-    (``build_program``) lowered to RV32IM + Xnfu assembly (``no_nfu``: the network in plain
-    RV32IM) and linked with the observations for a RAM of ``ram_size`` bytes. Without a
-    ``ram_size``, the default 256 KiB, unless the firmware's code and variables alone need
-    more: then the smallest power of two that holds them and the observations
-    (``Build.ram_size`` says which). The build holds the program, which ``run_golden``
-    runs to check the machine against."""
-    program = build_program(scenario, config, variant=variant, steps=steps)
+    (``build_program``, for an NFU of ``nfu``'s sizes and widths) lowered to RV32IM + Xnfu
+    assembly (``no_nfu``: the network in plain RV32IM) and linked with the observations
+    for a RAM of ``ram_size`` bytes. Without a ``ram_size``, the default 256 KiB, unless
+    the firmware's code and variables alone need more: then the smallest power of two
+    that holds them and the observations (``Build.ram_size`` says which). The build holds
+    the program, which ``run_golden`` runs to check the machine against."""
+    program = build_program(scenario, config, nfu=nfu, variant=variant, steps=steps)
     size = DEFAULT_RAM_SIZE if ram_size is None else ram_size
     try:
         return compile_program(program, no_nfu=no_nfu, ram_size=size)

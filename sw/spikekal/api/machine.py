@@ -26,7 +26,7 @@ from spikekal.models.config import NetworkConfig
 from spikekal.models.fixedpoint.golden import GoldenRun, Layout
 from spikekal.models.fixedpoint.kernels import VARIANTS
 from spikekal.models.scenarios.base import Scenario
-from spikekal.nfu.config import LANES
+from spikekal.nfu.config import LANES, NFUConfig
 
 CONTEXT_ROWS = 12            # commit-trace rows shown before a divergence
 PROGRESS_SECONDS = 10.0      # a slow engine's progress line at most this often
@@ -129,26 +129,28 @@ class MachineRun:
 def run_on_machine(scenario: Scenario, *, engine: str = "iss", lanes: int = 1,
                    steps: int | None = None, no_nfu: bool = False, variant: str = "spikekal",
                    trace=False, energy: bool = True, ram_size: int | None = None,
-                   config: NetworkConfig | None = None,
+                   config: NetworkConfig | None = None, nfu: NFUConfig = NFUConfig(),
                    progress: Callable[[str], None] | None = None) -> MachineRun:
     """Compile, run the golden model and the engine, compare; nothing is printed.
 
     ``steps``: the first steps of the scenario (all by default); ``lanes``: the NFU's
-    LANES (the same results, other cycles); ``no_nfu``: the network in plain RV32IM;
+    LANES (the same results, other cycles); ``config``: the network configuration
+    (``config_for(scenario)`` by default); ``nfu``: the NFU's sizes and widths (its
+    LANES are ``lanes``); ``no_nfu``: the network in plain RV32IM;
     ``variant``: ``spikekal`` or ``kf`` (the teacher alone); ``trace``: keep the commit
     trace (``rows``), to show the instructions before a divergence (or an object whose
     ``append`` takes each row: it keeps what it chooses); ``energy``: count the activity
     for the energy model (on the ISS: with another engine, a second run on it);
-    ``ram_size``: the machine's RAM (``compile_filter``'s choice by default); ``config``:
-    the network configuration (``config_for(scenario)`` by default); ``progress(line)``
-    hears each stage and, on a slow engine, the steps done."""
+    ``ram_size``: the machine's RAM (``compile_filter``'s choice by default);
+    ``progress(line)`` hears each stage and, on a slow engine, the steps done."""
     from spikekal.api.compile import compile_filter
 
     _check_options(engine, lanes, variant)
     say = progress or (lambda text: None)
     started = time.monotonic()
+    nfu = replace(nfu, lanes=lanes)
     build = compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
-                           ram_size=ram_size, config=config)
+                           ram_size=ram_size, config=config, nfu=nfu)
     say(f"compiled {build.program.steps} steps: {build.sizes()['text']} bytes of code "
         f"({time.monotonic() - started:.1f} s)")
     return run_build(scenario, build, engine=engine, lanes=lanes, no_nfu=no_nfu, trace=trace,
@@ -170,7 +172,8 @@ def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: i
     config = build.program.config
     assert config is not None, "build_program gives the program its configuration"
     started = time.monotonic()
-    nfu = network_nfu(config, lanes)    # the unit the network runs on (docs/hardware.md)
+    # the unit the network runs on (docs/hardware.md): the build's sizes and widths
+    nfu = network_nfu(config, lanes, build.program.nfu or NFUConfig())
     golden = run_golden(build.program, nfu=nfu)
     say(f"golden model: {len(golden.words)} words ({time.monotonic() - started:.1f} s)")
     started = time.monotonic()

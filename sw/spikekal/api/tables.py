@@ -1,18 +1,19 @@
 """Every method on the paper's scenarios over N seeds: the tables of ``spikekal reproduce``
 (the paper's Tables I-III in its shape, with the oracle, the baselines and the ablations)
-and the mismatch-factor sweep. Seeds run in a process pool.
+and the mismatch-factor sweep. Seeds run as tasks of ``api.cluster``: in this process,
+or on a local or remote Dask cluster, the path ``spikekal explore`` takes.
 """
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from spikekal.api.cluster import open_runner, run_all
 from spikekal.errors import UserError
 from spikekal.models.scenarios import BASE_NAMES, STEP_SUFFIX
 from spikekal.numerals import LARGEST, SMALLEST, in_range
@@ -108,7 +109,8 @@ def reproduce(scenario: str = "all", **options) -> Reproduction:
 def reproduce_each(scenario: str = "all", *, model=None, seeds: int = 10, sweep: bool = False,
                    noise_step: bool = False, steps: int | None = None, q: float | None = None,
                    r: float | None = None, q_mismatch: float | None = None,
-                   r_mismatch: float | None = None, jobs: int = 2, traces: bool = False,
+                   r_mismatch: float | None = None, jobs: int = 2,
+                   scheduler: str | None = None, traces: bool = False,
                    on_run: Callable[[str], None] | None = None,
                    on_scenario: Callable[[str, float], None] | None = None
                    ) -> Iterator[ScenarioTables]:
@@ -116,9 +118,10 @@ def reproduce_each(scenario: str = "all", *, model=None, seeds: int = 10, sweep:
     ``lorenz``, ``uav`` or ``all``; ``noise_step``: the variants whose noise changes mid-run),
     or ``model`` (a ModelFile: its seeded runs), over ``seeds`` seeds (0..N-1), the main
     table or with ``sweep`` the mismatch sweep; ``steps``, ``q``, ``r``, ``q_mismatch``,
-    ``r_mismatch`` change the scenarios' own; ``jobs`` worker processes; ``traces`` keeps
-    seed 0's traces for the figures. ``on_run(what)`` hears each run done,
-    ``on_scenario(name, seconds)`` each scenario."""
+    ``r_mismatch`` change the scenarios' own; ``jobs`` worker processes of a local Dask
+    cluster (1: in this process), or the Dask cluster at ``scheduler`` (``api.cluster``);
+    ``traces`` keeps seed 0's traces for the figures. ``on_run(what)`` hears each run
+    done, ``on_scenario(name, seconds)`` each scenario."""
     names = ([model.name + (STEP_SUFFIX if noise_step else "")] if model is not None
              else scenario_names(scenario, noise_step))
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
@@ -132,16 +135,23 @@ def reproduce_each(scenario: str = "all", *, model=None, seeds: int = 10, sweep:
         _scenario(name, model, 0, dict(base, steps=10))
     settings = ([dict(base, q_mismatch=qm, r_mismatch=rm) for qm, rm in SWEEP]
                 if sweep else [base])
-    with _Mapper(jobs) as mapper:
+    workers = None if scheduler is not None else jobs
+    with open_runner(workers, scheduler, flag="--jobs") as runner:
         for name in names:  # one scenario at a time, so its tables come as soon as they are done
             tasks = [(name, model, i, setting, seed, traces and seed == 0 and not sweep, sweep)
                      for i, setting in enumerate(settings) for seed in range(seeds)]
             started = time.monotonic()
             results = {}
-            for key, value in mapper(run_seed, tasks):
+            for task, result in run_all(runner, run_seed, tasks):
+                _, _, setting, _, seed, *_ = task
+                if not result.ok:
+                    what = f"{name} seed {seed}"
+                    if result.user_error:
+                        raise UserError(f"{what}: {result.error}")
+                    raise RuntimeError(f"{what} failed: {result.error}")
+                key, value = result.value
                 results[key] = value
                 if on_run is not None:
-                    _, setting, seed = key
                     on_run(f"{name} seed {seed}{f' setting {setting}' if setting else ''}")
             if on_scenario is not None:
                 on_scenario(name, time.monotonic() - started)
@@ -247,33 +257,6 @@ def run_seed(task) -> tuple:
     meta = {"states": scenario.reported_names, "dt": scenario.dt, "costs": method_costs(scenario)}
     return (name, setting_index, seed), {"rows": rows, "meta": meta, "traces": traces,
                                          "skipped": skipped}
-
-
-class _Mapper:
-    """``map`` over a process pool of ``jobs`` workers (plain ``map`` when jobs is 1)."""
-
-    def __init__(self, jobs: int):
-        self.pool = (ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts)
-                     if jobs > 1 else None)
-
-    def __enter__(self):
-        return self.pool.map if self.pool else map
-
-    def __exit__(self, *exc) -> None:
-        if self.pool:
-            self.pool.shutdown(cancel_futures=True)
-
-
-def _ignore_interrupts() -> None:
-    """In a worker: Ctrl-C, SIGTERM and SIGHUP are the parent's to handle (one message,
-    its status, the outputs cleaned up), not each worker's traceback."""
-    import signal
-
-    from spikekal.files import STOP_SIGNALS
-
-    for name in STOP_SIGNALS:
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), signal.SIG_IGN)
 
 
 def method_costs(scenario) -> dict:
