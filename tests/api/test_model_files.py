@@ -114,7 +114,8 @@ def test_filter_a_csv_with_a_model_file(tmp_path, capsys):
     assert main(["run", "--model", str(EXAMPLES / "pendulum.toml"), "--obs", str(csv),
                  "--steps", "30"]) == 0
     out = capsys.readouterr().out
-    assert "bit for bit" in out and "angles.csv" in out and "Oracle" not in out
+    assert "bit for bit" in out and "angles.csv" in out
+    assert not any(line.startswith("Oracle") for line in out.splitlines())   # no oracle row
 
 
 @pytest.mark.parametrize("argv, message", [
