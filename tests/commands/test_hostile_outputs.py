@@ -107,7 +107,8 @@ def test_bench_run_checks_out_before_the_work(tmp_path, capfd, monkeypatch, out)
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["iss", "--out", "x.json"], "--out goes with bench run or scaling only (bench iss does not read it)"),
+    (["iss", "--out", "x.json"],
+     "--out goes with bench run or scaling only (bench iss does not read it)"),
     (["nfu", "--insns", "5000"], "--insns goes with bench iss only (bench nfu does not read it)"),
     (["iss", "--build"], "--build goes with bench verilator only (bench iss does not read it)"),
 ])
