@@ -140,8 +140,9 @@ def test_the_network_knobs_are_the_configurations_free_fields():
 def test_the_examples_are_valid_spaces():
     from tests.support.paths import ROOT
 
-    spaces = {p.stem: read_space(p) for p in sorted((ROOT / "examples").glob("*.toml"))}
-    assert set(spaces) == {"small", "study", "search", "search-grid"}
+    # examples/ holds model files too (docs/models.md); these are the space files
+    spaces = {name: read_space(ROOT / "examples" / f"{name}.toml")
+              for name in ("small", "study", "search", "search-grid")}
     study = spaces["study"]
     # the study the issue asks for: LANES 1-8, three tick counts, two weight widths, all
     # three scenarios
