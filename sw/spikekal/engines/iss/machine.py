@@ -8,6 +8,8 @@ single index operation in the translated instructions.
 """
 from __future__ import annotations
 
+import mmap
+
 import sys
 
 from spikekal.errors import UserError
@@ -48,7 +50,9 @@ class Machine:
         self.console = console if console is not None else (lambda byte: None)
         self.regs = [0] * 33
         self.pc = RAM_BASE
-        self.ram = bytearray(ram_size)
+        # anonymous mappings: zero pages the OS gives on first touch, so a large RAM costs
+        # only what the program uses (a bytearray would be written whole at creation)
+        self.ram = mmap.mmap(-1, ram_size)
         view = memoryview(self.ram)
         self.s8 = view.cast("b")
         self.u16 = view.cast("H")
@@ -59,7 +63,7 @@ class Machine:
         # that word (its own and, for loads, the next one), so stores there invalidate.
         self.code: dict = {}
         self.decoded: dict = {}  # pc -> (Instr | None, word), for tracing and reports
-        self.watched = bytearray(ram_size // 4)
+        self.watched = mmap.mmap(-1, ram_size // 4)
         self.stall = [0]  # extra cycles beyond one per retired instruction
         self.instret = 0
         self.instret_offset = 0  # minstret = instret + offset (set by CSR writes)
