@@ -51,6 +51,36 @@ TEMP_PREFIX = ".spikekal-"
 DEFAULT_READ_LIMIT = 64 << 20
 
 
+def user_cache(part: str):
+    """``part/`` of the user's cache folder, where built models, measured clocks and
+    hardware figures are kept: ``$SPIKEKAL_CACHE``, else ``$XDG_CACHE_HOME/spikekal``,
+    else ``~/.cache/spikekal`` (a ``pathlib.Path``; not created here)."""
+    from pathlib import Path
+
+    base = os.environ.get("SPIKEKAL_CACHE")
+    if not base:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        base = str(Path(xdg) / "spikekal") if xdg else str(Path.home() / ".cache" / "spikekal")
+    return Path(base) / part
+
+
+def write_cache_json(path, data) -> None:
+    """Write ``data`` as JSON to a cache file ``path``, whole or not at all (a rename),
+    creating its folder; a cache that cannot be written only costs time, so an OSError is
+    ignored."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temp = path.with_name(f".{path.name}.{os.getpid()}")
+        temp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+        os.replace(temp, path)
+    except OSError:
+        pass
+
+
 def _reason(exc: OSError) -> str:
     if isinstance(exc, FileNotFoundError):
         return "no such file"

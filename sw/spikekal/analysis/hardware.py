@@ -21,12 +21,12 @@ package's sources, since working it out means elaborating the design (seconds).
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from spikekal.errors import UserError
+from spikekal.files import user_cache, write_cache_json
 from spikekal.nfu.config import NFUConfig
 
 DESIGN = "core+nfu"
@@ -114,7 +114,7 @@ def hardware_figures(nfu: NFUConfig,
         pass
     figures = (_place_and_route(nfu, settings) if settings.measure == "pnr"
                else _synthesise(nfu, settings))
-    _write_json(path, asdict(figures))
+    write_cache_json(path, asdict(figures))
     return figures
 
 
@@ -181,7 +181,7 @@ def _fingerprint(nfu: NFUConfig, wrapped: bool) -> str:
         known[key] = pnr.fingerprint(_rtlil(nfu, wrapped))
         # keep only this source version's entries: the file stays small
         known = {k: v for k, v in known.items() if k.startswith(key.split(":")[0])}
-        _write_json(memo, known)
+        write_cache_json(memo, known)
     return known[key]
 
 
@@ -218,22 +218,5 @@ def _yosys_key() -> str:
 
 
 def cache_dir() -> Path:
-    """``hardware/`` in the user cache folder: ``$SPIKEKAL_CACHE``, else
-    ``$XDG_CACHE_HOME/spikekal``, else ``~/.cache/spikekal``."""
-    base = os.environ.get("SPIKEKAL_CACHE")
-    if not base:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        base = str(Path(xdg) / "spikekal") if xdg else str(Path.home() / ".cache" / "spikekal")
-    return Path(base) / "hardware"
-
-
-def _write_json(path: Path, data) -> None:
-    """Write ``data`` whole or not at all (a rename); a cache that cannot be written only
-    costs time."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        temp = path.with_name(f".{path.name}.{os.getpid()}")
-        temp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-        os.replace(temp, path)
-    except OSError:
-        pass
+    """``hardware/`` in the user cache folder (``spikekal.files.user_cache``)."""
+    return user_cache("hardware")

@@ -15,11 +15,12 @@ package's sources.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+
+from spikekal.files import user_cache, write_cache_json
 
 TABLE_PATH = Path(__file__).with_name("fmax_table.json")
 # the designs `spikekal run` and `bench run` quote by default (LANES 1), on the parts the
@@ -56,13 +57,8 @@ class Clock:
 
 
 def cache_dir() -> Path:
-    """``timing/`` in the user cache folder: ``$SPIKEKAL_CACHE``, else
-    ``$XDG_CACHE_HOME/spikekal``, else ``~/.cache/spikekal``."""
-    base = os.environ.get("SPIKEKAL_CACHE")
-    if not base:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        base = str(Path(xdg) / "spikekal") if xdg else str(Path.home() / ".cache" / "spikekal")
-    return Path(base) / "timing"
+    """``timing/`` in the user cache folder (``spikekal.files.user_cache``)."""
+    return user_cache("timing")
 
 
 def _kind(design: str, nfu: str | None) -> str | None:
@@ -90,19 +86,8 @@ def current_fingerprint(design: str, lanes: int | None, nfu: str | None = "spike
         known = {k: v for k, v in known.items() if k.startswith(sources_key())}
         known[key] = pnr.fingerprint(pnr.wrapped_rtlil(
             component(design, lanes, _kind(design, nfu) or "spikekal")))
-        _write_json(memo, known)
+        write_cache_json(memo, known)
     return known[key]
-
-
-def _write_json(path: Path, data) -> None:
-    """Write ``data`` whole or not at all (a rename), creating the folder."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        temp = path.with_name(f".{path.name}.{os.getpid()}")
-        temp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-        os.replace(temp, path)
-    except OSError:
-        pass                # a cache that cannot be written only costs time
 
 
 def _entry(report) -> dict:
@@ -124,7 +109,7 @@ def _entry(report) -> dict:
 def record(report) -> None:
     """Keep a ``spikekal synth`` result in the user cache, for ``measured_clock``."""
     key = _key(report.design, report.lanes, report.device, report.nfu)
-    _write_json(cache_dir() / f"{key}-{report.fingerprint}.json", _entry(report))
+    write_cache_json(cache_dir() / f"{key}-{report.fingerprint}.json", _entry(report))
 
 
 def table() -> dict[str, dict]:

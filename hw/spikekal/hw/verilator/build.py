@@ -29,6 +29,7 @@ from importlib import resources
 from pathlib import Path
 
 from spikekal.errors import UserError
+from spikekal.files import user_cache
 from spikekal.hw.verilator import export, tools
 from spikekal.nfu.config import NFUConfig
 
@@ -60,12 +61,9 @@ class ModelConfig:
 
 
 def cache_dir() -> Path:
-    """The engine's cache folder (created on first use)."""
-    base = os.environ.get("SPIKEKAL_CACHE")
-    if not base:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        base = str(Path(xdg) / "spikekal") if xdg else str(Path.home() / ".cache" / "spikekal")
-    return Path(base) / "verilator"
+    """The engine's cache folder, ``verilator/`` in the user cache folder (created on first
+    use)."""
+    return user_cache("verilator")
 
 
 def model_library(config: ModelConfig, progress=None) -> Path:
