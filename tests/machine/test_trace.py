@@ -87,7 +87,7 @@ def test_traced_and_fast_runs_agree():
     _, traced_m, traced_out = traced(_sample_program(), nfu=NFUModel())
     fast_m, fast_out = execute(_sample_program(), nfu=NFUModel())
     assert traced_out == fast_out
-    assert traced_m.regs == fast_m.regs and traced_m.ram == fast_m.ram
+    assert traced_m.regs == fast_m.regs and traced_m.ram[:] == fast_m.ram[:]
     assert traced_m.nfu.state == fast_m.nfu.state
 
 
