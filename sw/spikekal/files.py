@@ -64,6 +64,18 @@ def user_cache(part: str):
     return Path(base) / part
 
 
+def read_cache_json(path):
+    """The JSON data of cache file ``path``, or None when it is missing or unreadable (a
+    cache miss, not an error)."""
+    import json
+    from pathlib import Path
+
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def write_cache_json(path, data) -> None:
     """Write ``data`` as JSON to a cache file ``path``, whole or not at all (a rename),
     creating its folder; a cache that cannot be written only costs time, so an OSError is

@@ -83,6 +83,23 @@ def fingerprint(rtlil: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def memoised_fingerprint(label: str, rtlil, memo) -> str:
+    """``fingerprint(rtlil())`` of the design ``label`` names, remembered in the JSON file
+    ``memo`` under the package's source hash (elaborating takes seconds); the file keeps
+    only this source version's entries, so it stays small."""
+    from spikekal.files import read_cache_json, write_cache_json
+    from spikekal.hw.verilator.export import sources_key
+
+    version = sources_key()
+    key = f"{version}:{label}"
+    known = read_cache_json(memo) or {}
+    if key not in known:
+        known = {k: v for k, v in known.items() if k.startswith(version)}
+        known[key] = fingerprint(rtlil())
+        write_cache_json(memo, known)
+    return known[key]
+
+
 # ---- tools ---------------------------------------------------------------------------------
 
 def _wheel_or_path(module: str, function: str, program: str, extra: str) -> list[str]:
@@ -333,7 +350,7 @@ def _run(argv: list[str], cwd: str, what: str) -> subprocess.CompletedProcess:
 
 
 class _ToolFailed(Exception):
-    pass
+    """A tool exited with an error: the design did not fit, or the flow broke."""
 
 
 def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1, 2, 3),

@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from spikekal.errors import UserError
-from spikekal.files import user_cache, write_cache_json
+from spikekal.files import read_cache_json, user_cache, write_cache_json
 from spikekal.nfu.config import NFUConfig
 
 DESIGN = "core+nfu"
@@ -108,10 +108,9 @@ def hardware_figures(nfu: NFUConfig,
     fingerprint = _fingerprint(nfu, wrapped=settings.measure == "pnr")
     flow = settings.label.replace(" ", "-")
     path = cache_dir() / f"{DESIGN}-{flow}-{fingerprint}-{_tools_key(settings)}.json"
-    try:
-        return HardwareFigures(**json.loads(path.read_text()))
-    except (OSError, ValueError, TypeError):
-        pass
+    cached = read_cache_json(path)
+    if isinstance(cached, dict) and set(cached) == {f.name for f in fields(HardwareFigures)}:
+        return HardwareFigures(**cached)        # (an entry of another shape is measured again)
     figures = (_place_and_route(nfu, settings) if settings.measure == "pnr"
                else _synthesise(nfu, settings))
     write_cache_json(path, asdict(figures))
@@ -168,21 +167,10 @@ def _fingerprint(nfu: NFUConfig, wrapped: bool) -> str:
     """The netlist fingerprint of the machine with ``nfu`` (``pnr.fingerprint``),
     remembered per source hash."""
     from spikekal.hw import pnr
-    from spikekal.hw.verilator.export import sources_key
 
-    memo = cache_dir() / "fingerprints.json"
-    key = (f"{sources_key()[:16]}:{DESIGN}:{'wrapped' if wrapped else 'bare'}:"
-           f"{json.dumps(asdict(nfu), sort_keys=True)}")
-    try:
-        known = json.loads(memo.read_text())
-    except (OSError, ValueError):
-        known = {}
-    if key not in known:
-        known[key] = pnr.fingerprint(_rtlil(nfu, wrapped))
-        # keep only this source version's entries: the file stays small
-        known = {k: v for k, v in known.items() if k.startswith(key.split(":")[0])}
-        write_cache_json(memo, known)
-    return known[key]
+    label = f"{DESIGN}:{'wrapped' if wrapped else 'bare'}:{json.dumps(asdict(nfu), sort_keys=True)}"
+    return pnr.memoised_fingerprint(label, lambda: _rtlil(nfu, wrapped),
+                                    cache_dir() / "fingerprints.json")
 
 
 def _tools_key(settings: HardwareSettings) -> str:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from spikekal.files import user_cache, write_cache_json
+from spikekal.files import read_cache_json, user_cache, write_cache_json
 
 TABLE_PATH = Path(__file__).with_name("fmax_table.json")
 # the designs `spikekal run` and `bench run` quote by default (LANES 1), on the parts the
@@ -71,23 +71,13 @@ def _key(design: str, lanes: int | None, device: str, nfu: str | None) -> str:
 
 def current_fingerprint(design: str, lanes: int | None, nfu: str | None = "spikekal") -> str:
     """The fingerprint of the design's wrapped RTLIL as the sources are now (memoised)."""
-    from spikekal.hw.verilator.export import sources_key
+    from spikekal.api.designs import component
+    from spikekal.hw import pnr
 
-    memo = cache_dir() / "fingerprints.json"
-    key = f"{sources_key()}:{_key(design, lanes, '', nfu)}"
-    try:
-        known = json.loads(memo.read_text())
-    except (OSError, ValueError):
-        known = {}
-    if key not in known:
-        from spikekal.hw import pnr
-        from spikekal.api.designs import component
-
-        known = {k: v for k, v in known.items() if k.startswith(sources_key())}
-        known[key] = pnr.fingerprint(pnr.wrapped_rtlil(
-            component(design, lanes, _kind(design, nfu) or "spikekal")))
-        write_cache_json(memo, known)
-    return known[key]
+    return pnr.memoised_fingerprint(
+        _key(design, lanes, "", nfu),
+        lambda: pnr.wrapped_rtlil(component(design, lanes, _kind(design, nfu) or "spikekal")),
+        cache_dir() / "fingerprints.json")
 
 
 def _entry(report) -> dict:
@@ -114,10 +104,7 @@ def record(report) -> None:
 
 def table() -> dict[str, dict]:
     """The committed table: key -> entry (empty if the file is missing)."""
-    try:
-        return json.loads(TABLE_PATH.read_text())["designs"]
-    except (OSError, ValueError, KeyError):
-        return {}
+    return (read_cache_json(TABLE_PATH) or {}).get("designs", {})
 
 
 def _clock(entry: dict, source: str) -> Clock:
@@ -140,11 +127,9 @@ def measured_clock(design: str, lanes: int | None, device: str = "ecp5-25k",
     key = _key(design, lanes, device, nfu)
     fingerprint = current_fingerprint(design, lanes, nfu)
     cached = cache_dir() / f"{key}-{fingerprint}.json"
-    try:
-        entry = json.loads(cached.read_text())
+    entry = read_cache_json(cached)
+    if entry is not None and "measured" in entry:
         return _clock(entry, f"your synth run of {entry['measured']}")
-    except (OSError, ValueError, KeyError):
-        pass
     entry = table().get(key)
     if entry is not None and entry["fingerprint"] == fingerprint:
         return _clock(entry, f"table of {entry['measured'][:10]}")
@@ -227,10 +212,7 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
         nfu = _kind(design, "spikekal")
         key = _key(design, lanes, device, nfu)
         cached = cache_dir() / f"{key}-{current_fingerprint(design, lanes, nfu)}.json"
-        try:
-            entry = json.loads(cached.read_text())
-        except (OSError, ValueError):
-            entry = None
+        entry = read_cache_json(cached)
         if entry is None or len(entry["seeds"]) != seeds:
             report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
                                          seeds=range(1, seeds + 1), name=design, lanes=lanes,
