@@ -28,6 +28,7 @@ from amaranth.lib import wiring
 
 from spikekal.errors import UserError
 from spikekal.hw import yosys_flows
+from spikekal.hw.tool_run import run_tool
 from spikekal.hw.devices import BELS, DEVICES, Device
 
 DUT = "dut"                 # the design's instance name inside the wrapper
@@ -336,7 +337,7 @@ def _logged_utilisation(log: str, family: str) -> dict[str, tuple[int, int]]:
 
 
 def _run(argv: list[str], cwd: str, what: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True)
+    proc = run_tool(argv, cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
         log = ""
         for name in sorted(os.listdir(cwd)):

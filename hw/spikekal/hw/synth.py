@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from spikekal.errors import UserError
 from spikekal.hw import yosys_flows
+from spikekal.hw.tool_run import run_tool
 
 TARGETS = tuple(yosys_flows.STANDARD)       # the cell-count families: ice40, xilinx
 
@@ -96,8 +97,8 @@ def synthesize(rtlil: str, target: str, top: str = "top", share: bool = False,
         script = (f"read_rtlil design.il; {yosys_flows.script(target, top, share)}; "
                   "tee -q -o stat.json stat -json")
         try:
-            proc = subprocess.run([*yosys_command(), "-q", "-p", script], cwd=tmp,
-                                  capture_output=True, text=True, timeout=timeout)
+            proc = run_tool([*yosys_command(), "-q", "-p", script], cwd=tmp,
+                            capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             raise UserError(f"yosys did not finish in {timeout:g} s ({target})") from None
         if proc.returncode != 0:
