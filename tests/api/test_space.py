@@ -152,6 +152,8 @@ def test_the_examples_are_valid_spaces():
     assert spaces["small"].hardware.measure == "none"         # under 3 minutes: no tools
     grid, search = spaces["search-grid"], spaces["search"]
     assert grid.knobs == search.knobs and grid.search.method == "grid"
+    # the same measurement settings, or the rows could not be compared
+    assert (grid.seeds, grid.steps, grid.hardware) == (search.seeds, search.steps, search.hardware)
     assert search.search.trials * 10 >= grid.size > search.search.trials * 9   # a tenth
 
 
