@@ -217,8 +217,9 @@ def test_a_local_cluster_of_two_workers_gives_the_serial_table(tmp_path):
     _same_values(serial.table, parallel.table)
 
 
-def test_the_searchs_rows_are_the_grids_and_the_same_on_every_run(quick_cost):
-    search = '[search]\nmethod = "nsga2"\ntrials = 3\npopulation = 2\n'
+@pytest.mark.parametrize("method", ["nsga2", "tpe"])
+def test_the_searchs_rows_are_the_grids_and_the_same_on_every_run(quick_cost, method):
+    search = f'[search]\nmethod = "{method}"\ntrials = 3\npopulation = 2\n'
     grid = explore(parse_space(ONE_SEED), workers=1, plots=False,
                    hardware=stand_in_hardware).table
     found = explore(parse_space(ONE_SEED + search), workers=1, plots=False,
@@ -226,7 +227,7 @@ def test_the_searchs_rows_are_the_grids_and_the_same_on_every_run(quick_cost):
     again = explore(parse_space(ONE_SEED + search), workers=1, plots=False,
                     hardware=stand_in_hardware)
     assert list(found.table["point"]) == list(again.table["point"])     # seeded
-    assert found.measured == 3 and set(found.table["origin"]) == {"nsga2"}
+    assert found.measured == 3 and set(found.table["origin"]) == {method}
     assert sorted(found.table["trial"])[0] == 0
     for _, row in found.table.iterrows():
         twin = grid[grid["point"] == row["point"]]

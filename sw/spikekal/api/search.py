@@ -1,11 +1,13 @@
-"""A multi-objective search of a design space too large to grid: Optuna's NSGA-II
-sampler proposes the points, ``explore``'s sweep measures them, and their rows go into
-the same table as a grid's (``origin`` ``nsga2``, ``trial`` its trial number).
+"""A multi-objective search of a design space too large to grid: an Optuna sampler
+(NSGA-II, ``nsga2``, or the multi-objective TPE, ``tpe``) proposes the points,
+``explore``'s sweep measures them, and their rows go into the same table as a grid's
+(``origin`` the method, ``trial`` its trial number).
 
 One study per scenario (each scenario has its own front), minimising the front's
 objectives (``analysis.pareto.objectives_of``: the MSE ratio to the KF/EKF, cycles or
-microseconds per step, LUTs, nJ). A generation (``population`` trials) is proposed,
-measured in parallel and told back before the next, in the order it was proposed,
+microseconds per step, LUTs, nJ). A batch of ``population`` trials (NSGA-II's
+generation; TPE's first batch at random, each later one from its model of the rows told)
+is proposed, measured in parallel and told back before the next, in the order proposed,
 so a seeded search is the same on any number of workers. A proposal measured before
 (in this run or a resumed one) is told its row again and costs no evaluation; the
 search stops after ``trials`` evaluations per scenario, or when it proposes nothing
@@ -26,12 +28,13 @@ STALE_GENERATIONS = 10
 
 
 def search(space: Space, sweep) -> None:
-    """Run the NSGA-II search of ``space`` on ``sweep`` (an ``explore.Sweep``)."""
+    """Run the search of ``space`` (its ``search.method``) on ``sweep`` (an
+    ``explore.Sweep``)."""
     try:
         import optuna
     except ModuleNotFoundError:
-        raise UserError("search.method = \"nsga2\" needs Optuna: pip install "
-                        "'spikekal[explore]'") from None
+        raise UserError(f"search.method = \"{space.search.method}\" needs Optuna: pip "
+                        "install 'spikekal[explore]'") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     distributions = {name: optuna.distributions.CategoricalDistribution(list(range(len(values))))
                      for name, values in space.knobs.items()}
@@ -44,15 +47,14 @@ def search(space: Space, sweep) -> None:
 
 
 class _Study:
-    """One scenario's NSGA-II study and its budget."""
+    """One scenario's study (NSGA-II or TPE) and its budget."""
 
     def __init__(self, optuna, space: Space, scenario: str, distributions: dict):
         self.optuna, self.space, self.scenario = optuna, space, scenario
         self.distributions = distributions
         self.study = optuna.create_study(
             directions=["minimize"] * (4 if space.hardware.measure != "none" else 3),
-            sampler=optuna.samplers.NSGAIISampler(population_size=space.search.population,
-                                                  seed=space.search.seed))
+            sampler=_sampler(optuna, space.search))
         self.evaluated: set[str] = set()
         self.stale = 0
         self.objectives: tuple[str, ...] | None = None
@@ -71,7 +73,7 @@ class _Study:
             trial = self.study.ask(self.distributions)
             point = {name: self.space.knobs[name][trial.params[name]]
                      for name in self.space.knobs}
-            key = sweep.add(point, self.scenario, "nsga2", trial.number)
+            key = sweep.add(point, self.scenario, self.space.search.method, trial.number)
             if key not in self.evaluated:
                 self.evaluated.add(key)
                 new += 1
@@ -103,6 +105,13 @@ class _Study:
             self.objectives = (ACCURACY, time, *area, ENERGY)
         values = [_number(row.get(name)) for name in self.objectives]
         return [v for v in values if v is not None] if None not in values else None
+
+
+def _sampler(optuna, search):
+    """The Optuna sampler of ``search.method``, seeded."""
+    if search.method == "tpe":
+        return optuna.samplers.TPESampler(n_startup_trials=search.population, seed=search.seed)
+    return optuna.samplers.NSGAIISampler(population_size=search.population, seed=search.seed)
 
 
 def _number(value) -> float | None:

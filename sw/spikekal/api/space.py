@@ -34,15 +34,18 @@ FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
 HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")
-METHODS = ("grid", "nsga2")
+SEARCHES = {"nsga2": "NSGA-II", "tpe": "TPE"}       # a search method: its name in reports
+METHODS = ("grid", *SEARCHES)
 RANGE_KEYS = ("start", "stop", "step", "factor")
 MAX_POINTS = 100_000                          # a grid larger than this is a mistake
 
 
 @dataclass(frozen=True)
 class Search:
-    """How the points are chosen: every point of the grid, or NSGA-II's ``trials``
-    evaluations per scenario in generations of ``population``."""
+    """How the points are chosen: every point of the grid, or a search's ``trials``
+    evaluations per scenario (``nsga2``: Optuna's NSGA-II in generations of
+    ``population``; ``tpe``: its multi-objective TPE, ``population`` points asked at a
+    time, the first of them at random)."""
 
     method: str = "grid"
     trials: int = 0
@@ -206,7 +209,8 @@ def _search(origin: str, table: dict) -> Search:
     if method == "grid":
         extra = [k for k in table if k != "method"]
         if extra:
-            raise UserError(f"{origin}: search.{extra[0]} needs search.method = \"nsga2\"")
+            raise UserError(f"{origin}: search.{extra[0]} needs a search: search.method = "
+                            f"{' or '.join(repr(m) for m in METHODS[1:])}")
         return Search()
     if "trials" not in table:
         raise UserError(f"{origin}: search.trials is missing; allowed: evaluations per "

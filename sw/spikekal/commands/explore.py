@@ -34,7 +34,7 @@ def add_arguments(parser) -> None:
 def run_command(args) -> int:
     from spikekal import api
     from spikekal.api.exploration import check_output, require_table_libraries
-    from spikekal.api.space import read_space
+    from spikekal.api.space import SEARCHES, read_space
     from spikekal.commands.progress import PointBar
 
     require_table_libraries()
@@ -48,7 +48,7 @@ def run_command(args) -> int:
     bar = PointBar("explore")
     search = space.search
     how = (f"a grid of {space.size} points" if search.method == "grid" else
-           f"NSGA-II, {search.trials} evaluations of {space.size} points")
+           f"{SEARCHES[search.method]}, {search.trials} evaluations of {space.size} points")
     print(f"explore: {how} x {len(space.scenarios)} scenarios, {len(space.seeds)} seeds; "
           f"writing to {out}/", flush=True)
     result = api.explore(space, out=out, scheduler=args.scheduler, workers=args.workers,
