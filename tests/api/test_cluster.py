@@ -1,6 +1,10 @@
 """Where tasks run (``spikekal.api.cluster``): in process in submission order, a task's
 failure its own result, the runner's options checked. The Dask runner's tests are in
 tests/api/test_exploration.py and tests/commands/test_reproduce.py (slow suite)."""
+import os
+import signal
+import time
+
 import pytest
 
 from spikekal.api.cluster import SerialRunner, open_runner, run_all, run_task
@@ -48,3 +52,16 @@ def test_run_all_gives_every_task_its_result():
 def test_bad_runner_options(workers, scheduler, words):
     with pytest.raises(UserError, match=words), open_runner(workers, scheduler):
         pass
+
+
+def test_a_local_workers_ignore_ctrl_c():
+    # Ctrl-C reaches the whole process group; only the client answers it, so a worker
+    # that gets SIGINT keeps running (the same process) and still takes tasks
+    with open_runner(workers=2) as runner:
+        before = runner.client.run(os.getpid)
+        for pid in before.values():
+            os.kill(pid, signal.SIGINT)
+        time.sleep(1.0)
+        assert runner.client.run(os.getpid) == before
+        runner.submit("sum", sum, [1, 2, 3])
+        assert runner.next_done()[1].value == 6

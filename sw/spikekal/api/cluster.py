@@ -10,12 +10,15 @@ only then recorded as failed. ``spikekal explore`` and ``spikekal reproduce --jo
 both run their tasks through here.
 
 With one worker and no scheduler the tasks run in this process, in the order they
-were submitted, and Dask is not imported.
+were submitted, and Dask is not imported. A local cluster's workers ignore Ctrl-C
+(``dask_setup``): it reaches the whole process group, and the client alone answers it.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
+import threading
 import time
 import traceback
 import uuid
@@ -99,7 +102,8 @@ class DaskRunner:
         if scheduler is None:
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                         processes=True, dashboard_address=None,
-                                        silence_logs=50)        # logging.CRITICAL
+                                        silence_logs=50,        # logging.CRITICAL
+                                        preload=[__name__])     # dask_setup below
             self.client = Client(self.cluster)
         else:
             try:
@@ -142,6 +146,15 @@ class DaskRunner:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def dask_setup(worker) -> None:
+    """Dask's preload hook, run in each local worker process as it starts: the worker
+    ignores SIGINT. A terminal's Ctrl-C reaches every process of the group; the client
+    answers it (the command says "interrupted" and closes the cluster, which stops the
+    workers), and a worker that took it too would print its own traceback and die."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 Runner = SerialRunner | DaskRunner
