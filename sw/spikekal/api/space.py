@@ -210,7 +210,7 @@ def _search(origin: str, table: dict) -> Search:
         extra = [k for k in table if k != "method"]
         if extra:
             raise UserError(f"{origin}: search.{extra[0]} needs a search: search.method = "
-                            f"{' or '.join(repr(m) for m in METHODS[1:])}")
+                            f"{' or '.join(repr(m) for m in SEARCHES)}")
         return Search()
     if "trials" not in table:
         raise UserError(f"{origin}: search.trials is missing; allowed: evaluations per "
