@@ -2,8 +2,13 @@
 
 Functions, not components: they return expression trees that the execute stage
 embeds, so the whole stage is one combinational level for Amaranth's simulator.
+
+One carry chain serves ADD, SUB, SLT and SLTU (``add_or_subtract``, the comparisons
+from its carry and sign), one right shifter all three shifts (SLL shifts the reversed
+operand right), and the branch condition takes both its orderings from one subtraction:
+each shared chain is one adder or barrel shifter fewer in LUTs on either FPGA family.
 """
-from amaranth import Mux
+from amaranth import Cat, Mux
 
 from spikekal.hw.core.layouts import AluOp
 
@@ -16,24 +21,51 @@ def select(sel, cases, default=0):
     return value
 
 
+def add_or_subtract(a, b, subtract):
+    """``(a + b or a - b, carry out)`` on 32 bits from one adder: a - b is a + ~b + 1,
+    the 1 entering as the carry out of a bit below bit 0 (both operands' low bit
+    ``subtract``). The carry out of a - b is 1 when a >= b unsigned."""
+    b_in = Mux(subtract, ~b, b)
+    total = Cat(subtract, a) + Cat(subtract, b_in)      # 34 bits
+    return total[1:33], total[33]
+
+
+def less_than(a, b, difference, carry):
+    """(signed a < b, unsigned a < b) from ``a - b``'s ``difference`` and ``carry`` out."""
+    signed = Mux(a[31] == b[31], difference[31], a[31])
+    return signed, ~carry
+
+
+def shift(op, a, shamt):
+    """SLL, SRL or SRA of ``a`` by ``shamt`` through one right shifter: SLL reverses the
+    operand before and the result after."""
+    left = op == AluOp.SLL
+    source = Mux(left, a[::-1], a)
+    fill = (op == AluOp.SRA) & a[31]
+    shifted = (Cat(source, fill).as_signed() >> shamt)[:32]
+    return Mux(left, shifted[::-1], shifted)
+
+
 def alu(op, a, b):
     """The 32-bit result of ALU operation ``op`` on ``a`` and ``b`` (shifts use b[4:0])."""
-    shamt = b[:5]
-    return select(op, {
-        AluOp.ADD: a + b,
-        AluOp.SUB: a - b,
-        AluOp.SLL: a << shamt,
-        AluOp.SLT: a.as_signed() < b.as_signed(),
-        AluOp.SLTU: a < b,
-        AluOp.XOR: a ^ b,
-        AluOp.SRL: a >> shamt,
-        AluOp.SRA: a.as_signed() >> shamt,
-        AluOp.OR: a | b,
-        AluOp.AND: a & b,
-    })[:32]
+    subtract = (op == AluOp.SUB) | (op == AluOp.SLT) | (op == AluOp.SLTU)
+    total, carry = add_or_subtract(a, b, subtract)
+    signed_less, unsigned_less = less_than(a, b, total, carry)
+    is_shift = (op == AluOp.SLL) | (op == AluOp.SRL) | (op == AluOp.SRA)
+    return Mux((op == AluOp.ADD) | (op == AluOp.SUB), total,
+               Mux(is_shift, shift(op, a, b[:5]),
+                   select(op, {
+                       AluOp.SLT: signed_less,
+                       AluOp.SLTU: unsigned_less,
+                       AluOp.XOR: a ^ b,
+                       AluOp.OR: a | b,
+                       AluOp.AND: a & b,
+                   })))[:32]
 
 
 def branch_taken(funct3, a, b):
     """Whether the B-type condition ``funct3`` holds (beq bne - - blt bge bltu bgeu)."""
-    cond = select(funct3[1:], {0: a == b, 2: a.as_signed() < b.as_signed(), 3: a < b})
+    difference, carry = add_or_subtract(a, b, 1)
+    signed_less, unsigned_less = less_than(a, b, difference, carry)
+    cond = select(funct3[1:], {0: a == b, 2: signed_less, 3: unsigned_less})
     return cond ^ funct3[0]

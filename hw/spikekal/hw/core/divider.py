@@ -65,12 +65,14 @@ class Divider(wiring.Component):
                 quotient.eq(next_q),
                 count.eq(count - 1),
             ]
+            # one negator for whichever the instruction wants
+            value = Mux(want_rem, next_r, next_q)
+            negate = Mux(want_rem, negate_r, negate_q)
             with m.If(count == 1):
                 m.d.sync += [
                     self.busy.eq(0),
                     self.done.eq(1),
-                    self.result.eq(Mux(want_rem, Mux(negate_r, -next_r, next_r),
-                                       Mux(negate_q, -next_q, next_q))),
+                    self.result.eq(Mux(negate, -value, value)),
                 ]
         with m.Elif(self.ack):
             m.d.sync += self.done.eq(0)
