@@ -32,8 +32,14 @@ class MemoryMap:
     registers: tuple[DeviceRegister, ...]
 
     def in_ram(self, addr: Value) -> Value:
-        """Whether ``addr`` lies in the RAM."""
-        return (addr >= self.ram_base) & (addr < self.ram_base + self.ram_size)
+        """Whether ``addr`` lies in the RAM: for a power-of-two RAM on a multiple of its
+        size, its high bits equal the base's (a LUT tree, where two comparisons are two
+        carry chains after the address adder, on the core's critical path)."""
+        size, base = self.ram_size, self.ram_base
+        if size & (size - 1) == 0 and base % size == 0:
+            low = size.bit_length() - 1
+            return addr[low:] == base >> low
+        return (addr >= base) & (addr < base + size)
 
     def _register_hit(self, addr: Value, size: Value, exit_only: bool) -> Value:
         hit = 0
