@@ -508,10 +508,13 @@ class _Builder:
         active = Cat(*[(group_base + self.lane_of(b, base_bank)) < r.n for b in range(L)])
         post_active = Cat(*[(group_base + self.lane_of(b, base_bank)) < r.post
                             for b in range(L)])
-        next_spike = Signal(6)               # lowest set bit of spikes_left (prop)
-        for k in reversed(range(MASK_BITS)):
-            with m.If(s.spikes_left[k]):
-                m.d.comb += next_spike.eq(k)
+        # the lowest set bit of spikes_left (prop; 0 when none is): isolated by one carry
+        # chain (x & -x), its index an OR per bit, not a 32-deep priority chain of muxes
+        # into the synapse address
+        next_spike = Signal(6)
+        lowest = s.spikes_left & (~s.spikes_left + 1)[:MASK_BITS]
+        m.d.comb += next_spike.eq(Cat(*[_or([lowest[k] for k in range(MASK_BITS) if k >> j & 1])
+                                        for j in range((MASK_BITS - 1).bit_length())]))
         last_spike = (s.spikes_left & (s.spikes_left - 1)) == 0
         last_group = s.group + 1 >= r.groups
         pre_now = r.pre_base + s.pre_row
