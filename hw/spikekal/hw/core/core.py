@@ -77,6 +77,18 @@ class Core(wiring.Component):
         next_pc = Mux(f_valid, ex.next_pc, self.reset_pc)  # f_valid: after cycle 0
         fx = ex.fx
         fg.d.comb += [decoder.insn.eq(f_insn), rd1.addr.eq(f_rs1), rd2.addr.eq(f_rs2)]
+        # forwarding and the load-use stall, decided now against the instruction leaving
+        # execute (it is in M/W when this word is in execute; a stall means it left none)
+        ahead = ex.fire & ex.writes
+        ahead_rd = ex.out.rd
+        dec_f = decoder.dec
+        reads_rs1 = (dec_f.rs1_used | dec_f.is_ecall) & (ahead_rd == f_rs1)
+        reads_rs2 = (dec_f.rs2_used | dec_f.is_ecall) & (ahead_rd == f_rs2)
+        m.d.sync += [
+            fx.fwd_rs1.eq(ahead & ~ex.loads & (ahead_rd == f_rs1)),
+            fx.fwd_rs2.eq(ahead & ~ex.loads & (ahead_rd == f_rs2)),
+            fx.load_use.eq(ahead & ex.loads & (reads_rs1 | reads_rs2)),
+        ]
         rg.d.comb += [
             self.ibus.addr.eq(next_pc),
             self.ibus.en.eq(~ex.stall),
@@ -109,18 +121,10 @@ class Core(wiring.Component):
         connect(nfu_port, flipped(self.nfu), ex.nfu)
 
         # ---- execute -> memory/writeback ------------------------------------------------
-        fwd = ex.fwd
         with m.If(ex.fire):
-            m.d.sync += [
-                xm.eq(ex.out),
-                fwd.rd_write.eq(ex.out.rd_write),
-                fwd.is_load.eq(ex.out.is_load),
-                fwd.rd.eq(ex.out.rd),
-                fwd.value.eq(ex.out.result),
-            ]
+            m.d.sync += [xm.eq(ex.out), ex.fwd_value.eq(ex.out.result)]
         with m.Else():
-            m.d.sync += [xm.valid.eq(0), xm.rd_write.eq(0), xm.is_load.eq(0),
-                         fwd.rd_write.eq(0), fwd.is_load.eq(0)]
+            m.d.sync += [xm.valid.eq(0), xm.rd_write.eq(0), xm.is_load.eq(0)]
         # While execute stalls it keeps the operands it read on entry; the one register
         # write it can miss (by the instruction ahead, in its first cycle) is kept here.
         late, wr = ex.late, ex.rf_write

@@ -1,6 +1,6 @@
 """The execute stage: operands with forwarding, hazards, datapath, CSRs, halts, data access.
 
-Its inputs are pipeline registers (``fx`` from fetch, ``fwd``/``late`` from
+Its inputs are pipeline registers (``fx`` from fetch, ``fwd_value``/``late`` from
 memory/writeback) and the register file's read data. The logic is three modules of
 expressions (``alu``, ``trap`` build the trees), each reading only the previous one's
 struct signal, because Amaranth's simulator re-runs a module whenever a signal it
@@ -70,7 +70,7 @@ class Execute(wiring.Component):
     """
 
     fx: In(FetchOut)
-    fwd: In(Forward)
+    fwd_value: In(32)
     late: In(Forward)
 
     dbus: Out(DataBus())
@@ -78,6 +78,8 @@ class Execute(wiring.Component):
     out: Out(ExecuteOut)
     stall: Out(1)
     fire: Out(1)
+    writes: Out(1)
+    loads: Out(1)
     next_pc: Out(32)
     redirect: Out(1)
     halting: Out(1)
@@ -126,19 +128,15 @@ class Execute(wiring.Component):
         o = Signal(Operands)
         nfu, divider, multiplier = self.nfu, units.divider, units.multiplier
         # fields are read through ``flat`` (one slice each, see spikekal.hw.flat)
-        fx, fwd, late = flat(self.fx), flat(self.fwd), flat(self.late)
+        fx, late = flat(self.fx), flat(self.late)
         dec = fx.dec
         unit = dec.unit
-        forwardable = fwd.rd_write & ~fwd.is_load
 
-        def operand(reg, read):
+        def operand(forwarded, reg, read):
             """The value of ``reg``: forwarded, else missed while stalled, else as read."""
-            return Mux(forwardable & (fwd.rd == reg), fwd.value,
+            return Mux(forwarded, self.fwd_value,
                        Mux(late.rd_write & (late.rd == reg), late.value, read))
-        rs1_used = dec.rs1_used | dec.is_ecall
-        rs2_used = dec.rs2_used | dec.is_ecall
-        hazard = fwd.is_load & fwd.rd_write & ((rs1_used & (fwd.rd == fx.rs1))
-                                               | (rs2_used & (fwd.rd == fx.rs2)))
+        hazard = fx.load_use
         unit_wait = (((unit == Unit.DIV) & ~divider.done)
                      | ((unit == Unit.MUL) & ~multiplier.done)
                      | ((unit == Unit.NFU) & ~(units.nfu_issued & nfu.result_valid)))
@@ -148,8 +146,8 @@ class Execute(wiring.Component):
         old = Mux(dec.csr_high, counter[32:], counter[:32])
         ops.d.comb += [
             o.x.eq(self.fx),
-            o.rs1.eq(operand(fx.rs1, self.rf_read[0].data)),
-            o.rs2.eq(operand(fx.rs2, self.rf_read[1].data)),
+            o.rs1.eq(operand(fx.fwd_rs1, fx.rs1, self.rf_read[0].data)),
+            o.rs2.eq(operand(fx.fwd_rs2, fx.rs2, self.rf_read[1].data)),
             o.load_use.eq(hazard),
             o.stall.eq(stalls),
             o.fire.eq(fx.valid & ~stalls),
@@ -219,8 +217,8 @@ class Execute(wiring.Component):
         unit = dec.unit
         funct3 = insn[12:15]
         addr, trap = d.addr, d.trap
-        writes_rd = Mux(unit == Unit.NFU, o.nfu_write, dec.rd_write)
         rd = insn[7:12]
+        writes_rd = Mux(unit == Unit.NFU, o.nfu_write, dec.rd_write) & (rd != 0)
         is_load = unit == Unit.LOAD
         is_store = unit == Unit.STORE
         size = funct3[:2]
@@ -252,7 +250,10 @@ class Execute(wiring.Component):
             out.pc.eq(x.pc),
             out.insn.eq(insn),
             out.rd.eq(rd),
-            out.rd_write.eq(writes_rd & (rd != 0) & ~trap),
+            # trap aside, for the forwarding decision (nothing behind a trap executes)
+            self.writes.eq(writes_rd),
+            self.loads.eq(is_load),
+            out.rd_write.eq(writes_rd & ~trap),
             out.result.eq(d.result),
             out.is_load.eq(is_load & ~trap),
             out.funct3.eq(funct3),

@@ -119,13 +119,18 @@ FetchOut = data.StructLayout({
     "rs1": 5,         # register numbers read (a7/a0 for ecall)
     "rs2": 5,
     "fetch_pc": 32,   # pc of the word in fetch behind it
+    # decided as the instruction ahead left execute (so execute compares no register
+    # numbers): it writes rs1 / rs2 and is no load, so its result is forwarded; it is a
+    # load writing a register this one reads, so this one waits a cycle. All three are
+    # cleared while execute stalls (the instruction ahead has then left M/W).
+    "fwd_rs1": 1,
+    "fwd_rs2": 1,
+    "load_use": 1,
 })
 
-# Memory/writeback -> execute forwarding: the rd value of the instruction ahead (and,
-# while execute stalls, the last register write it has missed).
+# The last register write a stalled execute has missed (memory/writeback -> execute).
 Forward = data.StructLayout({
     "rd_write": 1,
-    "is_load": 1,     # a load's value is not forwarded (load-use stall instead)
     "rd": 5,
     "value": 32,
 })
