@@ -6,8 +6,9 @@ import pytest
 
 from spikekal.models.config import NetworkConfig
 from spikekal.models.snn.decoder import Decoder, readout_slope
+from spikekal.models.snn.inputs import InputCoder
 from spikekal.models.snn.lif import Population
-from spikekal.models.snn.network import GainNetwork
+from spikekal.models.snn.network import GainNetwork, connectivity
 from spikekal.models.snn.plasticity import Eligibility, reward_update
 
 
@@ -114,12 +115,18 @@ def _lorenz_like_config(**changes):
 
 
 def test_coder_drives_by_magnitude_and_the_parity_follows_the_sign():
-    net = GainNetwork(_lorenz_like_config())
-    np.testing.assert_allclose(net.encode(np.array([-10.0, 0, 0])), [0.4375])   # 10/20 * 0.875
-    np.testing.assert_allclose(net.encode(np.array([30.0, 0, 0])), [0.875])     # saturated
-    np.testing.assert_array_equal(net.parities(np.array([-3.0, 1, 1])), [1, 1, -1])
-    np.testing.assert_array_equal(net.parities(np.array([0.0, 1, 1])), [1, 1, 1])
-    # the odd output has no synapse from the bias neuron, and it never becomes plastic
+    coder = InputCoder(_lorenz_like_config())
+    assert coder.size == 1
+    np.testing.assert_allclose(coder.drives(np.array([-10.0, 0, 0])), [0.4375])  # 10/20 * 0.875
+    np.testing.assert_allclose(coder.drives(np.array([30.0, 0, 0])), [0.875])    # saturated
+    np.testing.assert_array_equal(coder.parities(np.array([-3.0, 1, 1])), [1, 1, -1])
+    np.testing.assert_array_equal(coder.parities(np.array([0.0, 1, 1])), [1, 1, 1])
+
+
+def test_the_odd_output_has_no_synapse_from_the_bias_neuron():
+    cfg = _lorenz_like_config()
+    np.testing.assert_array_equal(connectivity(cfg), [[True, True], [True, True], [True, False]])
+    net = GainNetwork(cfg)          # and that synapse never becomes plastic
     assert net.weights[2, 1] == 0.0 and net.plastic[2, 1] == 0.0 and net.weights[0, 1] == 1.0
 
 

@@ -9,8 +9,19 @@ import numpy as np
 
 from spikekal.models.config import NetworkConfig
 from spikekal.models.snn.decoder import Decoder
+from spikekal.models.snn.inputs import InputCoder
 from spikekal.models.snn.lif import Population
 from spikekal.models.snn.plasticity import Eligibility, reward_update
+
+
+def connectivity(cfg: NetworkConfig) -> np.ndarray:
+    """Which input reaches which output (n_out x n_in, the bias neuron last): every state
+    input reaches every output, the bias neuron every output but the odd ones (which have
+    no constant)."""
+    elements = np.array(cfg.gain_elements, dtype=int)
+    mask = np.ones((len(elements), cfg.n_inputs), dtype=bool)
+    mask[np.isin(elements, cfg.odd_elements), cfg.n_inputs - 1] = False
+    return mask
 
 
 class GainNetwork:
@@ -24,35 +35,21 @@ class GainNetwork:
         self.pop = Population(n_in + n_out, cfg.k_mem, cfg.k_cur, cfg.k_trace, cfg.k_dec,
                               cfg.v_th, cfg.v_sat)
         self.pre, self.post = slice(0, n_in), slice(n_in, n_in + n_out)
-        # the bias neuron is the last input; an odd output has no constant, so no synapse from it
-        self.plastic = np.ones((n_out, n_in))
-        self.plastic[self.odd, n_in - 1] = 0.0
+        self.plastic = connectivity(cfg).astype(float)
         self.weights = np.full((n_out, n_in), cfg.w_init)
         self.weights[:, n_in - 1] = cfg.w_bias
         self.weights *= self.plastic
         self.elig = Eligibility(n_out, n_in, cfg.k_elig, cfg.a_plus, cfg.a_minus)
         self.decoder = Decoder(n_out, cfg.k_dec, self.odd)
-        self.components = list(cfg.state_inputs)
-        self.input_scale = cfg.drive_max / np.asarray(cfg.input_range, dtype=float)
+        self.coder = InputCoder(cfg)
         self.pop.bias[n_in - 1] = cfg.bias_drive
         self.parity = np.ones(n_out)
         self.counts = np.zeros(n_in + n_out)   # spikes per neuron in the last step
 
-    def encode(self, xh: np.ndarray) -> np.ndarray:
-        """Direct-current drive of the state inputs: |x_c| scaled, saturated at drive_max."""
-        return np.minimum(np.abs(xh[self.components]) * self.input_scale, self.cfg.drive_max)
-
-    def parities(self, xh: np.ndarray) -> np.ndarray:
-        """p_j: sign(x_parity) (1 at 0) for the odd elements, 1 for the others."""
-        if self.odd.any():
-            sign = -1.0 if xh[self.cfg.parity_state] < 0 else 1.0
-            return np.where(self.odd, sign, 1.0)
-        return self.parity
-
     def run(self, xh: np.ndarray, learn: bool) -> np.ndarray:
         """T ticks with the coded prior as input current; returns the flat gain (n*m)."""
         pop, pre, post, w = self.pop, self.pre, self.post, self.weights
-        pop.bias[:len(self.components)] = self.encode(xh)
+        pop.bias[:self.coder.size] = self.coder.drives(xh)
         self.counts[:] = 0.0
         for _ in range(self.cfg.ticks):
             s = pop.tick()
@@ -60,7 +57,7 @@ class GainNetwork:
             pop.propagate(w, pre, post)
             if learn:
                 self.elig.advance(s[pre], pop.tr[pre], s[post], pop.tr[post])
-        self.parity = self.parities(xh)
+        self.parity = self.coder.parities(xh)
         return self.flat(self.decoder.gain(pop.dec[post], self.parity))
 
     def flat(self, values: np.ndarray) -> np.ndarray:
