@@ -252,7 +252,8 @@ def test_decoder_only_has_no_network_and_unknown_ablation_is_refused():
     scenario = make("linear", 0, steps=10)
     filt = make_spikekal(scenario, "decoder-only")
     assert filt.net is None and filt.neurons is None
-    assert set(ABLATIONS) == {"full", "teacher-only", "decoder-only", "frozen-teacher"}
+    assert set(ABLATIONS) == {"full", "teacher-only", "decoder-only", "one-multiply",
+                              "frozen-teacher"}
     with pytest.raises(UserError, match="ablation"):
         make_spikekal(scenario, "nonsense")
 

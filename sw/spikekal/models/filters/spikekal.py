@@ -15,10 +15,11 @@ import numpy as np
 from spikekal.models.config import NetworkConfig, config_for
 from spikekal.errors import UserError
 from spikekal.models.filters.base import missing
+from spikekal.models.filters.one_multiply import AffineGain
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
 
-ABLATIONS = ("full", "teacher-only", "decoder-only", "frozen-teacher")
+ABLATIONS = ("full", "teacher-only", "decoder-only", "one-multiply", "frozen-teacher")
 
 
 class SpikeKal:
@@ -28,8 +29,10 @@ class SpikeKal:
     ``teacher`` is a KF/EKF object with the same convention, started at the same x.
     Ablations: ``full`` network + adaptation; ``teacher-only`` network trained
     by the teacher, no adaptation (the paper's method); ``decoder-only`` K from decoder
-    constants alone (no spiking network), adapted like ``full``; ``frozen-teacher`` K
-    frozen at the teacher's final gain.
+    constants alone (no spiking network), adapted like ``full``; ``one-multiply`` the
+    network replaced by the best affine function of its low-passed inputs, fitted on the
+    teacher (``spikekal.models.filters.one_multiply``), its constants adapted like
+    ``full``; ``frozen-teacher`` K frozen at the teacher's final gain.
     """
 
     def __init__(self, model, teacher, cfg: NetworkConfig, ablation: str = "full"):
@@ -45,10 +48,12 @@ class SpikeKal:
         self.K = np.zeros((n, m))
         self.t = 0
         self.net = GainNetwork(cfg) if ablation in ("full", "teacher-only") else None
+        self.affine = AffineGain(cfg) if ablation == "one-multiply" else None
         self.elements = np.array(cfg.gain_elements, dtype=int)
-        self.c = np.zeros(len(self.elements))      # decoder constants of the decoder-only ablation
-        self.adapter = (PredictionErrorAdapter(cfg, self.H)
-                        if cfg.adapt and ablation in ("full", "decoder-only") else None)
+        # the constants of the ablations without a network (the one-multiply's are its fit's)
+        self.c = self.affine.c if self.affine is not None else np.zeros(len(self.elements))
+        self.adapter = (PredictionErrorAdapter(cfg, self.H) if cfg.adapt and ablation in
+                        ("full", "decoder-only", "one-multiply") else None)
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
         self.neurons = cfg.neurons if self.net is not None else None   # '-' without a network
@@ -116,7 +121,15 @@ class SpikeKal:
         self._next_step()
 
     def _network_gain(self) -> tuple[np.ndarray, np.ndarray]:
-        """Flat gain and the parity of each output (decoder constants alone without a network)."""
+        """Flat gain and the parity of each output (decoder constants alone without a network,
+        the affine read-out and its constants for the one-multiply)."""
+        if self.affine is not None:
+            part = self.affine.run(self.xh)
+            self.network_share = np.zeros(self.cfg.n_state * self.cfg.n_obs)
+            self.network_share[self.elements] = part
+            out = self.network_share.copy()
+            out[self.elements] += self.affine.parity * self.c
+            return out, self.affine.parity
         if self.net is None:
             out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
             out[self.elements] = self.c
@@ -132,6 +145,8 @@ class SpikeKal:
         error = parity * (target - k)[self.elements]         # in the parity frame
         if self.net is None:
             self.c += 2.0 ** -cfg.k_lr_settle * error
+            if self.affine is not None and self.t >= cfg.n_settle:
+                self.affine.record(target)
             return
         dec = self.net.decoder
         if self.t < cfg.n_settle:       # the teacher's start-up transient: constants only
@@ -153,18 +168,23 @@ class SpikeKal:
         c[self._adapted] += step
         if self.box is not None:
             lo, hi = self.box
-            share = (np.zeros(len(self.elements)) if self.net is None
-                     else self.net.decoder.network_part(self.net.pop.dec[self.net.post]))
+            share = (self.net.decoder.network_part(self.net.pop.dec[self.net.post])
+                     if self.net is not None else self.affine.part()
+                     if self.affine is not None else np.zeros(len(self.elements)))
             np.clip(c, lo - share, hi - share, out=c)
 
     def _next_step(self):
-        """Count the step; at the end of the teacher phase freeze its gain (for
-        ``frozen-teacher``) and set the box the applied gain stays in."""
+        """Count the step; at the end of the teacher phase fit the one-multiply's read-out
+        (here, so a missed last teacher step does not skip it), freeze the teacher's gain
+        (for ``frozen-teacher``) and set the box the applied gain stays in."""
         self.t += 1
         if self.t == self.cfg.n_train:
+            if self.affine is not None:
+                self.affine.fit()
             last = np.asarray(self.teacher.K, dtype=float).reshape(-1)
             self._frozen = last.copy()
-            parity = self.net.parity if self.net is not None else np.ones(len(self.elements))
+            parity = (self.net.parity if self.net is not None else self.affine.parity
+                      if self.affine is not None else np.ones(len(self.elements)))
             k = parity * last[self.elements]
             b = 2.0 ** self.cfg.k_box
             odd = np.isin(self.elements, self.cfg.odd_elements)
