@@ -279,8 +279,8 @@ def test_a_long_filter_run_says_how_far_it_got(tmp_path, capfd, monkeypatch):
     status, _, err = run(capfd, "filter", path)
     assert status == 0
     lines = err.splitlines()
-    assert lines[:2] == ["spikekal filter: KF (1 of 4 methods), step 20 of 50 (0 s)",
-                         "spikekal filter: KF (1 of 4 methods), step 40 of 50 (0 s)"]
-    assert len(lines) == 8 and lines[-1].startswith("spikekal filter: Spike-Kal (4 of 4 "
-                                                    "methods), step 40 of 50")
+    assert lines[:2] == ["spikekal filter: KF (1 of 6 methods), step 20 of 50 (0 s)",
+                         "spikekal filter: KF (1 of 6 methods), step 40 of 50 (0 s)"]
+    assert len(lines) == 12 and lines[-1].startswith("spikekal filter: Spike-Kal (one-multiply) "
+                                                     "(6 of 6 methods), step 40 of 50")
     assert os.listdir(tmp_path) == ["long.csv"]

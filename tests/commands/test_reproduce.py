@@ -11,7 +11,8 @@ import pytest
 from spikekal.commands.cli import main
 from spikekal.models.scenarios import make
 
-MAIN = {"KF", "Oracle KF", "Adaptive KF", "SNN Kalman", "Spike-Kal"}
+MAIN = {"KF", "Oracle KF", "Adaptive KF", "IMM", "SNN Kalman", "Spike-Kal",
+        "Spike-Kal (one-multiply)"}
 
 
 def cli(capsys, *argv):
@@ -49,12 +50,18 @@ def test_reproduce_writes_exactly_the_schema(tmp_path, capsys):
     assert data["methods"]["KF"]["neurons"] is None
     assert data["methods"]["Spike-Kal"]["neurons"] == 5           # bias neuron and four outputs
     assert data["methods"]["Spike-Kal (decoder only)"]["neurons"] is None
+    assert data["methods"]["Spike-Kal (one-multiply)"]["neurons"] is None
+    assert data["methods"]["IMM"]["neurons"] is None
     assert set(data["cost_per_step"]) == {"KF", "Spike-Kal (teacher phase)",
                                           "Spike-Kal (after training)"}
     assert set(data["cost_per_step"]["KF"]) == {"macs", "divisions", "nfu"}
-    assert data["wins"]["against"] == "Spike-Kal (decoder only)"
-    assert list(data["wins"]["seeds_below"]) == ["X", "Y", "Vx", "Vy"]
-    assert all(0 <= v <= 2 for v in data["wins"]["seeds_below"].values())
+    assert [w["against"] for w in data["wins"]] == [
+        "Spike-Kal (decoder only)", "Spike-Kal (teacher only)", "Spike-Kal (one-multiply)"]
+    for wins in data["wins"]:
+        assert wins["method"] == "Spike-Kal"
+        assert list(wins["seeds_below"]) == ["X", "Y", "Vx", "Vy"]
+        assert all(0 <= v <= 2 for v in wins["seeds_below"].values())
+    assert "Spike-Kal below Spike-Kal (one-multiply), seeds of 2: X " in out
     assert "[0.19]" in out and "Oracle KF" in out and "MAE" in out
 
 
@@ -210,6 +217,7 @@ def test_filter_a_csv_with_truth_and_missed_frames(tmp_path, capsys):
     status, out, _ = cli(capsys, "filter", str(path), "--out", str(out_path))
     assert status == 0
     assert "MSE X" in out and "Spike-Kal" in out and "Oracle" not in out
+    assert "\nIMM " in out and "\nSpike-Kal (one-multiply) " in out
     rows = list(csv.reader(out_path.open()))
     assert rows[0][:3] == ["t", "KF:X", "KF:Y"] and len(rows) == 401
     kf_x = np.array([float(r[1]) for r in rows[1:]])

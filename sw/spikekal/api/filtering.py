@@ -11,8 +11,10 @@ from spikekal.errors import UserError
 from spikekal.models.observations import read_observations
 from spikekal.models.scenarios.base import Scenario
 
-# Methods that need the true noise (the oracle) are left out for user data.
-METHODS = ("KF", "EKF", "Adaptive KF", "SNN Kalman", "Spike-Kal")
+# Methods that need the true noise (the oracle) are left out for user data; of Spike-Kal's
+# ablations the one-multiply rival is run, what the network has to beat.
+METHODS = ("KF", "EKF", "Adaptive KF", "IMM", "SNN Kalman", "Spike-Kal",
+           "Spike-Kal (one-multiply)")
 
 
 @dataclass
@@ -69,7 +71,7 @@ def filter_scenario(scenario: Scenario,
 
     result = Filtered(scenario, {})
     methods = [(name, factory) for name, factory in
-               methods_for(scenario, ablations=False).items() if name in METHODS]
+               methods_for(scenario).items() if name in METHODS]
     for k, (name, factory) in enumerate(methods, 1):
         label = f"{name} ({k} of {len(methods)} methods)"
         hook = None if progress is None else (

@@ -37,6 +37,10 @@ SWEEP = ((1.0, 1.0), (0.3, 3.0), (0.1, 1.0), (1.0, 10.0), (0.1, 10.0),
 # SNN Kalman ignores Q and R, the ablations are not the question of the sweep, and the
 # fixed-point row is the float Spike-Kal's to within its tolerance (fixed-point.md).
 SWEEP_SKIP = ("SNN Kalman", "Spike-Kal (fixed point)")
+# The rows Spike-Kal's per-seed wins are counted against: what the network and the
+# adaptation each add, and the affine rival the network must beat.
+WINS_AGAINST = ("Spike-Kal (decoder only)", "Spike-Kal (teacher only)",
+                "Spike-Kal (one-multiply)")
 
 
 
@@ -66,15 +70,15 @@ class MethodFigures:
 @dataclass
 class Table:
     """One scenario and setting over the seeds: every method in table order, the cost per
-    observed step of the Kalman row and Spike-Kal (``spikekal.analysis.opcount``), and per
-    state on how many seeds Spike-Kal is below its decoder-only ablation (None when that
-    row was not run)."""
+    observed step of the Kalman row and Spike-Kal (``spikekal.analysis.opcount``), and for
+    each row of ``WINS_AGAINST`` that was run, per state on how many seeds Spike-Kal is
+    below it."""
 
     states: tuple[str, ...]
     dt: float
     methods: dict[str, MethodFigures]
     costs: dict[str, dict]
-    wins: list[int] | None
+    wins: dict[str, list[int]]
 
 
 @dataclass
@@ -268,25 +272,25 @@ def method_costs(scenario) -> dict:
     return step_costs(scenario, config_for(scenario))
 
 
-def _wins(per_seed: list, method: str, against: str) -> list[int] | None:
-    """Per reported state, on how many seeds ``method``'s MSE is below ``against``'s."""
-    if not all(method in r["rows"] and against in r["rows"] for r in per_seed):
-        return None
-    return [int(v) for v in sum(r["rows"][method]["summary"]["mse"]
-                                < r["rows"][against]["summary"]["mse"]
-                                for r in per_seed)]
+def _wins(per_seed: list, method: str = "Spike-Kal") -> dict[str, list[int]]:
+    """For each row of WINS_AGAINST run on every seed (as ``method``): per reported
+    state, on how many seeds ``method``'s MSE is below that row's."""
+    return {against: [int(v) for v in sum(r["rows"][method]["summary"]["mse"]
+                                          < r["rows"][against]["summary"]["mse"]
+                                          for r in per_seed)]
+            for against in WINS_AGAINST
+            if all(method in r["rows"] and against in r["rows"] for r in per_seed)}
 
 
 def _collect(results: dict, name: str, setting: int, seeds: int) -> Table:
     """Per method over seeds: mean/std figures, convergence time and neurons; the cost
-    per step and the per-seed wins of Spike-Kal over its decoder-only ablation."""
+    per step and the per-seed wins of Spike-Kal over its ablations."""
     from spikekal.analysis import metrics
 
     per_seed = [results[(name, setting, s)] for s in range(seeds)]
     meta = per_seed[0]["meta"]
     methods = [m for m in per_seed[0]["rows"] if all(m in r["rows"] for r in per_seed)]
-    table = Table(tuple(meta["states"]), meta["dt"], {}, meta["costs"],
-                  _wins(per_seed, "Spike-Kal", "Spike-Kal (decoder only)"))
+    table = Table(tuple(meta["states"]), meta["dt"], {}, meta["costs"], _wins(per_seed))
     reference_level = None      # the first row's (KF/EKF) final level, per state
     for method in methods:
         row = per_seed[0]["rows"][method]
@@ -315,9 +319,9 @@ def _number(value: float) -> float | None:
 
 def table_json(name: str, seeds: int, table: Table) -> dict:
     """The schema: scenario, seeds, methods -> neurons, mse, mae, mse_std per state;
-    cost_per_step -> method -> macs, divisions, nfu; wins -> Spike-Kal's per-state count
-    of seeds below its decoder-only ablation (null when that row is not run)."""
-    states, wins = table.states, table.wins
+    cost_per_step -> method -> macs, divisions, nfu; wins -> one entry per ablation of
+    ``WINS_AGAINST`` that was run: Spike-Kal's per-state count of seeds below it."""
+    states = table.states
     return {"scenario": name, "seeds": seeds, "methods": {
         method: {"neurons": row.neurons,
                  "mse": {s: _number(v) for s, v in zip(states, row.mse, strict=True)},
@@ -325,9 +329,9 @@ def table_json(name: str, seeds: int, table: Table) -> dict:
                  "mse_std": {s: _number(v) for s, v in zip(states, row.mse_std, strict=True)}}
         for method, row in table.methods.items()},
         "cost_per_step": table.costs,
-        "wins": None if wins is None else {"method": "Spike-Kal",
-                                           "against": "Spike-Kal (decoder only)",
-                                           "seeds_below": dict(zip(states, wins, strict=True))}}
+        "wins": [{"method": "Spike-Kal", "against": against,
+                  "seeds_below": dict(zip(states, counts, strict=True))}
+                 for against, counts in table.wins.items()]}
 
 
 def sweep_json(result: ScenarioTables) -> dict:
@@ -371,9 +375,11 @@ def format_tables(name: str, seeds: int, table: Table) -> str:
                   f"{'Method':28s}{'Neurons':>8s}" + "".join(f"{s:>{width}s}" for s in states)]
         lines += [f"{method:28s}{neurons:>8s}" + "".join(f"{c:>{width}s}" for c in cells)
                   for method, neurons, cells in body]
-    if table.wins is not None:
-        lines += ["", f"Spike-Kal below Spike-Kal (decoder only), seeds of {seeds}: "
-                  + ", ".join(f"{s} {w}" for s, w in zip(states, table.wins, strict=True))]
+    if table.wins:
+        lines.append("")
+    lines += [f"Spike-Kal below {against}, seeds of {seeds}: "
+              + ", ".join(f"{s} {w}" for s, w in zip(states, counts, strict=True))
+              for against, counts in table.wins.items()]
     lines += ["", "Cost per observed step (multiply-accumulates, divisions, NFU instructions; "
               "structural zeros and ones skipped: docs/spikekal.md):"]
     lines += [f"{method:28s}{c['macs']:>8.4g} MAC{c['divisions']:>4g} div{c['nfu']:>5d} NFU"

@@ -80,10 +80,10 @@ class _FilterProgress:
 
 def _print_errors(result, report) -> None:
     states = result.scenario.reported_names
-    print(f"{'Method':14s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states),
+    print(f"{'Method':26s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states),
           file=report)
     for (name, estimates), mse in zip(result.methods.items(), result.mse().values(),
                                       strict=True):
         neurons = estimates.neurons
         cells = "".join(f"{v:14.4g}" if np.isfinite(v) else f"{'diverged':>14s}" for v in mse)
-        print(f"{name:14s}{'-' if neurons is None else neurons:>8}" + cells, file=report)
+        print(f"{name:26s}{'-' if neurons is None else neurons:>8}" + cells, file=report)

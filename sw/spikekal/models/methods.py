@@ -3,16 +3,22 @@
 Rows in table order. The Kalman rows are called EKF for a nonlinear scenario (lorenz).
 ``Spike-Kal (fixed point)`` is the golden integer model
 (``spikekal.models.fixedpoint.golden``), the filter the firmware computes bit for bit.
-The ablation rows are Spike-Kal with parts removed (docs/spikekal.md): ``teacher only``
-is the paper's method (teacher-guided training, no teacher-free adaptation), ``decoder
-only`` gives K from the decoder constants without the spiking network, ``frozen
-teacher`` freezes K at the teacher's final gain.
+``IMM`` is the interacting-multiple-model filter (``spikekal.models.filters.imm``), the
+standard classical filter for a manoeuvring target.
+The ablation rows are Spike-Kal with parts removed or replaced (docs/spikekal.md):
+``teacher only`` is the paper's method (teacher-guided training, no teacher-free
+adaptation), ``decoder only`` gives K from the decoder constants without the spiking
+network, ``one-multiply`` replaces the network by the best affine function of its
+low-passed inputs (fitted on the teacher: the rival the network must beat), ``frozen
+teacher`` freezes K at the teacher's final gain. They are float rows: the fixed-point
+chain implements the full Spike-Kal only.
 """
 from __future__ import annotations
 
 from collections.abc import Callable
 
 from spikekal.models.filters.adaptive import make_adaptive
+from spikekal.models.filters.imm import make_imm
 from spikekal.models.filters.kalman import make_kf, make_oracle
 from spikekal.models.filters.snn_kalman import make_snn_kalman
 from spikekal.models.filters.spikekal import make_spikekal
@@ -21,6 +27,7 @@ from spikekal.models.fixedpoint.golden import make_fixed_point
 ABLATION_ROWS = {
     "Spike-Kal (teacher only)": "teacher-only",
     "Spike-Kal (decoder only)": "decoder-only",
+    "Spike-Kal (one-multiply)": "one-multiply",
     "Spike-Kal (frozen teacher)": "frozen-teacher",
 }
 
@@ -36,6 +43,7 @@ def methods_for(scenario, ablations: bool = True) -> dict[str, Callable]:
         kalman_name("KF", scenario): make_kf,
         kalman_name("Oracle KF", scenario): make_oracle,
         "Adaptive KF": make_adaptive,
+        "IMM": make_imm,
         "SNN Kalman": make_snn_kalman,
         "Spike-Kal": make_spikekal,
         "Spike-Kal (fixed point)": make_fixed_point,
