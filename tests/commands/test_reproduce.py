@@ -130,9 +130,11 @@ def test_plot_writes_the_figures(tmp_path, capsys):
     status, _, _ = cli(capsys, "reproduce", "uav", "--seeds", "1", "--steps", "60", "--jobs", "1",
                        "--plot", "--out", str(tmp_path))
     assert status == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["uav-gain.png", "uav-network-share.png",
-                                                            "uav-trajectories.png", "uav.json"]
-    assert (tmp_path / "uav-gain.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "uav-error.png", "uav-gain.png", "uav-network-share.png", "uav-trajectories.png",
+        "uav.json"]
+    for figure in ("uav-gain.png", "uav-error.png"):
+        assert (tmp_path / figure).read_bytes()[:4] == b"\x89PNG"
 
 
 @pytest.mark.parametrize("argv,words", [

@@ -1,5 +1,7 @@
 """Figures in the shape of the paper's Figs 3-5: truth, observations and estimates per
-state over time, and each gain element over time. matplotlib is imported here only."""
+state over time, and each gain element over time; beside them each method's error over
+time, the ablation rows included (on a 200 px axis a 0.1 px error is invisible in a
+trajectory). matplotlib is imported here only."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,6 +12,10 @@ from spikekal.errors import UserError
 
 # Methods drawn in the figures (all rows would crowd them); the rest are in the tables.
 SHOWN = ("KF", "EKF", "Oracle KF", "Oracle EKF", "Adaptive KF", "SNN Kalman", "Spike-Kal")
+# Methods in the error-over-time figure: the classical rivals, Spike-Kal and its ablations.
+ERROR_SHOWN = ("KF", "EKF", "Oracle KF", "Oracle EKF", "Adaptive KF", "IMM", "Spike-Kal",
+               "Spike-Kal (teacher only)", "Spike-Kal (decoder only)", "Spike-Kal (one-multiply)")
+ERROR_WINDOW_S = 1.0      # the moving average of the squared error, in seconds
 
 
 def pyplot():
@@ -24,8 +30,8 @@ def pyplot():
 
 
 def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
-    """Write ``<name>-trajectories.png``, ``<name>-gain.png`` and
-    ``<name>-network-share.png`` for one seed's run."""
+    """Write ``<name>-trajectories.png``, ``<name>-error.png`` (with truth),
+    ``<name>-gain.png`` and ``<name>-network-share.png`` for one seed's run."""
     plt = pyplot()
     scenario = traces["scenario"]
     time = np.arange(scenario.T) * scenario.dt
@@ -53,6 +59,8 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     fig.tight_layout()
     paths = [out / f"{name}-trajectories.png"]
     _save(plt, fig, paths[0])
+    if scenario.truth is not None:
+        paths.append(_error_over_time(plt, out, name, traces, time))
 
     n, m = scenario.n, scenario.m
     fig, axes = plt.subplots(n, m, figsize=(4.5 * m, 1.8 * n), sharex=True, squeeze=False)
@@ -68,10 +76,38 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
     fig.suptitle(f"{name}: gain over time (seed {scenario.seed})")
     fig.tight_layout()
     paths.append(out / f"{name}-gain.png")
-    _save(plt, fig, paths[1])
+    _save(plt, fig, paths[-1])
     if "Spike-Kal" in traces.get("shares", {}):
         paths.append(_network_share(plt, out, name, traces, time))
     return paths
+
+
+def _error_over_time(plt, out: Path, name: str, traces: dict, time: np.ndarray) -> Path:
+    """Per reported state, each method's squared error, a moving average over
+    ERROR_WINDOW_S, on a log scale (the rivals and Spike-Kal solid, its ablations dashed)."""
+    scenario = traces["scenario"]
+    shown = [m for m in traces["estimates"] if m in ERROR_SHOWN]
+    window = max(1, int(round(ERROR_WINDOW_S / scenario.dt)))
+    kernel = np.ones(window) / window
+    rows = len(scenario.reported)
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.3 * rows), sharex=True, squeeze=False)
+    for ax, i in zip(axes[:, 0], scenario.reported, strict=True):
+        for method in shown:
+            error = traces["estimates"][method][:, i] - scenario.truth[:, i]
+            smooth = np.convolve(error ** 2, kernel, mode="same")
+            style = "--" if method.startswith("Spike-Kal (") else "-"
+            ax.plot(time, smooth, style, lw=1.2 if method == "Spike-Kal" else 0.8,
+                    label=method)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"{scenario.state_names[i]} error^2", fontsize=8)
+    axes[0, 0].legend(loc="upper right", fontsize=6, ncol=3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(f"{name}: squared error, {ERROR_WINDOW_S:g} s moving average "
+                 f"(seed {scenario.seed}; dashed: Spike-Kal's ablations)")
+    fig.tight_layout()
+    path = out / f"{name}-error.png"
+    _save(plt, fig, path)
+    return path
 
 
 def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) -> Path:
