@@ -203,8 +203,6 @@ class _Ranges:
     bits_now: Value     # the spike mask inside the layer
     spikes: Value       # bits_now is not empty
     j_now: Value        # a reward's post neuron
-    pre_nz: Value       # pre is not 0
-    post_nz: Value      # post is not 0
 
 
 @dataclass
@@ -452,33 +450,23 @@ class _Builder:
         row_avail = _room(d["W_BASE"], c.syn_rows, cb)
         # each bound capped first at the count's limit (a power of two), then compared at
         # the limit's width
-        pre_bounds = [_capped(v, MASK_BITS) for v in (d["PRE_COUNT"], pre_avail, row_avail)]
-        post_bounds = [_capped(v, c.syn_cols) for v in (d["POST_COUNT"], post_avail)]
-        pre = wire(rm, Mux(layer_ok, _least(pre_bounds), 0), "pre")
-        post = wire(rm, Mux(layer_ok, _least(post_bounds), 0), "post")
-        # What SETUP decides this cycle is taken from the bounds themselves, not from their
-        # least (a compare chain after the descriptor's subtractions): pre is below a count
-        # when one of its bounds is, j below post when below each of its bounds, the least
-        # nonzero when every bound is, and the bits below the least are those below each.
-        layer_range = wire(rm, layer_ok & _or(
-            [_less(v, d["PRE_COUNT"]) for v in pre_bounds]
-            + [_less(v, d["POST_COUNT"]) for v in post_bounds]), "layer_range")
+        pre = wire(rm, Mux(layer_ok, _least([_capped(v, MASK_BITS) for v in (
+            d["PRE_COUNT"], pre_avail, row_avail)]), 0), "pre")
+        post = wire(rm, Mux(layer_ok, _least([_capped(v, c.syn_cols) for v in (
+            d["POST_COUNT"], post_avail)]), 0), "post")
+        layer_range = wire(rm, layer_ok & (_less(pre, d["PRE_COUNT"]) | _less(post,
+                                                                               d["POST_COUNT"])),
+                           "layer_range")
         j_now = o.rs1[8:32]
-        reward_miss = wire(rm, is_reward & layer_ok & ~_and([_less(j_now, v) for v in post_bounds]),
-                           "reward_miss")
-        pre_nz = wire(rm, layer_ok & _and([v != 0 for v in pre_bounds]), "pre_nz")
-        post_nz = wire(rm, layer_ok & _and([v != 0 for v in post_bounds]), "post_nz")
+        reward_miss = wire(rm, is_reward & layer_ok & ~_less(j_now, post), "reward_miss")
         pre_eff = wire(rm, Mux(reward_miss, 0, pre), "pre_eff")
-        # the mask's bits below pre: shifted constants, one small function per bit; some
+        # the mask's bits below pre: a shifted constant, one small function per bit; some
         # are set when rs2's lowest set bit lies below pre (found from rs2 alone)
-        ones = Const((1 << MASK_BITS) - 1, MASK_BITS)
-        below_pre = Mux(layer_ok, ones, 0)
-        for bound in pre_bounds:
-            below_pre = below_pre & ~(ones << Value.cast(bound)[:6])[:MASK_BITS]
+        below_pre = ~(Const((1 << MASK_BITS) - 1, MASK_BITS) << pre[:6])[:MASK_BITS]
         bits_now = wire(rm, o.rs2 & below_pre, "bits_now")
         spikes = wire(rm, bits_now.any(), "spikes")
         return _Ranges(in_memory, synapse_ok, count, span_n, layer_ok, pre, post, d, layer_range,
-                       reward_miss, pre_eff, bits_now, spikes, j_now, pre_nz, post_nz)
+                       reward_miss, pre_eff, bits_now, spikes, j_now)
 
     def addresses(self) -> _Addresses:
         """The neuron row each bank addresses: the range base (rs1, or a layer's post base
@@ -844,13 +832,13 @@ class _Builder:
                     with m.Switch(o.op):
                         with m.Case(Op.PROP):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.post))
-                            m.d.comb += more.eq(rg.spikes & rg.post_nz)
+                            m.d.comb += more.eq(rg.spikes & (rg.post != 0))
                         with m.Case(Op.ELIG):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.post))
-                            m.d.comb += more.eq(rg.pre_nz & rg.post_nz)
+                            m.d.comb += more.eq((rg.pre != 0) & (rg.post != 0))
                         with m.Case(Op.REWARD):
                             m.d.sync += span.groups.eq(self.ceil_groups(rg.pre_eff))
-                            m.d.comb += more.eq(~rg.reward_miss & rg.pre_nz)
+                            m.d.comb += more.eq(rg.pre_eff != 0)
                 with m.Case(Op.GET_N, Op.SET_N, Op.INJECT):
                     m.d.comb += set_range.eq(~rg.neuron_ok)
                 with m.Case(Op.GET_S, Op.SET_S):
