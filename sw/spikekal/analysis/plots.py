@@ -87,7 +87,8 @@ def _error_over_time(plt, out: Path, name: str, traces: dict, time: np.ndarray) 
     ERROR_WINDOW_S, on a log scale (the rivals and Spike-Kal solid, its ablations dashed)."""
     scenario = traces["scenario"]
     shown = [m for m in traces["estimates"] if m in ERROR_SHOWN]
-    window = max(1, int(round(ERROR_WINDOW_S / scenario.dt)))
+    # at most the run's length: a longer kernel would make the average longer than the run
+    window = max(1, min(int(round(ERROR_WINDOW_S / scenario.dt)), len(scenario.truth)))
     kernel = np.ones(window) / window
     rows = len(scenario.reported)
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.3 * rows), sharex=True, squeeze=False)
