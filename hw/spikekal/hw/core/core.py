@@ -82,11 +82,12 @@ class Core(wiring.Component):
         ahead = ex.fire & ex.writes
         ahead_rd = ex.out.rd
         dec_f = decoder.dec
-        reads_rs1 = (dec_f.rs1_used | dec_f.is_ecall) & (ahead_rd == f_rs1)
-        reads_rs2 = (dec_f.rs2_used | dec_f.is_ecall) & (ahead_rd == f_rs2)
+        hit_rs1, hit_rs2 = ahead_rd == f_rs1, ahead_rd == f_rs2
+        reads_rs1 = (dec_f.rs1_used | dec_f.is_ecall) & hit_rs1
+        reads_rs2 = (dec_f.rs2_used | dec_f.is_ecall) & hit_rs2
         m.d.sync += [
-            fx.fwd_rs1.eq(ahead & ~ex.loads & (ahead_rd == f_rs1)),
-            fx.fwd_rs2.eq(ahead & ~ex.loads & (ahead_rd == f_rs2)),
+            fx.fwd_rs1.eq(ahead & ~ex.loads & hit_rs1),
+            fx.fwd_rs2.eq(ahead & ~ex.loads & hit_rs2),
             fx.load_use.eq(ahead & ex.loads & (reads_rs1 | reads_rs2)),
         ]
         rg.d.comb += [
