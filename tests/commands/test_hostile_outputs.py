@@ -202,16 +202,26 @@ def test_sigterm_keeps_a_whole_trace_of_what_ran(tmp_path, capfd, monkeypatch, )
 @pytest.mark.slow
 @pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGHUP", 129)])
 def test_a_signal_to_a_real_compile_leaves_no_temporary(tmp_path, name, status):
-    proc = subprocess.Popen([sys.executable, "-m", "spikekal", "compile", "linear", "-o",
-                             "fw.elf", "-S", "fw.s"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not temporaries(tmp_path) and time.monotonic() < deadline:   # the outputs are open
-        time.sleep(0.05)
-    proc.send_signal(getattr(signal, name))
-    _, err = proc.communicate(timeout=60)
+    """The observations come through a FIFO nobody writes to, so the compile waits with
+    both outputs open for as long as the test takes to signal it (no race with a fast
+    compile on a busy machine)."""
+    os.mkfifo(tmp_path / "obs.csv")
+    proc = subprocess.Popen([sys.executable, "-m", "spikekal", "compile", "linear", "--obs",
+                             "obs.csv", "-o", "fw.elf", "-S", "fw.s"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(temporaries(tmp_path)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the compile ended before it read its observations"
+        assert len(temporaries(tmp_path)) == 2
+        proc.send_signal(getattr(signal, name))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait()
     assert (proc.returncode, err) == (status, f"spikekal compile: terminated by {name}\n")
-    assert os.listdir(tmp_path) == []
+    assert os.listdir(tmp_path) == ["obs.csv"]
 
 
 # ---- a reader that closes early -------------------------------------------------------------
