@@ -12,7 +12,7 @@ import random
 from amaranth import Module, Signal
 from amaranth.sim import Simulator
 
-from spikekal.hw.core.alu import alu, branch_taken
+from spikekal.hw.core.alu import alu, branch_taken, shifter
 from spikekal.hw.core.layouts import AluOp
 from tests.support.bits import M32, signed32
 
@@ -48,9 +48,10 @@ def test_alu_and_branch_condition_follow_the_specification():
     pairs = [(a, b) for a in CORNERS for b in CORNERS]
     pairs += [(rng.getrandbits(32), rng.getrandbits(32)) for _ in range(300)]
     a, b, op, funct3 = Signal(32), Signal(32), Signal(AluOp), Signal(3)
-    result, taken = Signal(32), Signal()
+    result, taken, shifted = Signal(32), Signal(), Signal(32)
     m = Module()
-    m.d.comb += [result.eq(alu(op, a, b)), taken.eq(branch_taken(funct3, a, b))]
+    m.d.comb += [shifted.eq(shifter(op, a, b[:5])), result.eq(alu(op, a, b, shifted)),
+                 taken.eq(branch_taken(funct3, a, b))]
 
     async def bench(ctx):
         for x, y in pairs:

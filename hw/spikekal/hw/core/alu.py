@@ -36,24 +36,26 @@ def less_than(a, b, difference, carry):
     return signed, ~carry
 
 
-def shift(op, a, shamt):
-    """SLL, SRL or SRA of ``a`` by ``shamt`` through one right shifter: SLL reverses the
-    operand before and the result after."""
+def shifter(op, a, shamt):
+    """The one right shifter of SLL, SRL and SRA: ``a`` (reversed for SLL) shifted right
+    by ``shamt``, filled with ``a``'s sign for SRA. ``alu`` reverses SLL's result back;
+    the caller holds this value in a signal first, because Amaranth's simulator copies
+    an expression into each of a reversal's 32 slices."""
     left = op == AluOp.SLL
     source = Mux(left, a[::-1], a)
     fill = (op == AluOp.SRA) & a[31]
-    shifted = (Cat(source, fill).as_signed() >> shamt)[:32]
-    return Mux(left, shifted[::-1], shifted)
+    return (Cat(source, fill).as_signed() >> shamt)[:32]
 
 
-def alu(op, a, b):
-    """The 32-bit result of ALU operation ``op`` on ``a`` and ``b`` (shifts use b[4:0])."""
+def alu(op, a, b, shifted):
+    """The 32-bit result of ALU operation ``op`` on ``a`` and ``b``; ``shifted`` is a
+    signal holding ``shifter(op, a, b[:5])``."""
     subtract = (op == AluOp.SUB) | (op == AluOp.SLT) | (op == AluOp.SLTU)
     total, carry = add_or_subtract(a, b, subtract)
     signed_less, unsigned_less = less_than(a, b, total, carry)
     is_shift = (op == AluOp.SLL) | (op == AluOp.SRL) | (op == AluOp.SRA)
     return Mux((op == AluOp.ADD) | (op == AluOp.SUB), total,
-               Mux(is_shift, shift(op, a, b[:5]),
+               Mux(is_shift, Mux(op == AluOp.SLL, shifted[::-1], shifted),
                    select(op, {
                        AluOp.SLT: signed_less,
                        AluOp.SLTU: unsigned_less,
