@@ -53,12 +53,9 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
             pad = 0.25 * (high - low) + 1e-9
             ax.set_ylim(low - pad, high + pad)
         ax.set_ylabel(scenario.state_names[i])
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=4)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: truth, observations and estimates (seed {scenario.seed})")
-    fig.tight_layout()
     paths = [out / f"{name}-trajectories.png"]
-    _save(plt, fig, paths[0])
+    _finish(plt, fig, axes, f"{name}: truth, observations and estimates (seed {scenario.seed})",
+            paths[0], columns=4)
     if scenario.truth is not None:
         paths.append(_error_over_time(plt, out, name, traces, time))
 
@@ -70,13 +67,9 @@ def write_figures(out: Path, name: str, traces: dict) -> list[Path]:
             for method in shown:
                 ax.plot(time, traces["gains"][method][:, i, j], lw=0.8, label=method)
             ax.set_ylabel(f"K[{scenario.state_names[i]},{j}]", fontsize=8)
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=2)
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    fig.suptitle(f"{name}: gain over time (seed {scenario.seed})")
-    fig.tight_layout()
     paths.append(out / f"{name}-gain.png")
-    _save(plt, fig, paths[-1])
+    _finish(plt, fig, axes, f"{name}: gain over time (seed {scenario.seed})", paths[-1],
+            columns=2)
     if "Spike-Kal" in traces.get("shares", {}):
         paths.append(_network_share(plt, out, name, traces, time))
     return paths
@@ -101,13 +94,10 @@ def _error_over_time(plt, out: Path, name: str, traces: dict, time: np.ndarray) 
                     label=method)
         ax.set_yscale("log")
         ax.set_ylabel(f"{scenario.state_names[i]} error^2", fontsize=8)
-    axes[0, 0].legend(loc="upper right", fontsize=6, ncol=3)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: squared error, {ERROR_WINDOW_S:g} s moving average "
-                 f"(seed {scenario.seed}; dashed: Spike-Kal's ablations)")
-    fig.tight_layout()
     path = out / f"{name}-error.png"
-    _save(plt, fig, path)
+    _finish(plt, fig, axes, f"{name}: squared error, {ERROR_WINDOW_S:g} s moving average "
+            f"(seed {scenario.seed}; dashed: Spike-Kal's ablations)", path, columns=3,
+            fontsize=6)
     return path
 
 
@@ -132,13 +122,9 @@ def _network_share(plt, out: Path, name: str, traces: dict, time: np.ndarray) ->
         ax.plot(time, network[:, i, j], lw=0.8, label="from the network")
         ax.plot(time, gain[:, i, j] - network[:, i, j], lw=0.8, label="from the constant")
         ax.set_ylabel(f"K[{scenario.state_names[i]},{j}]", fontsize=8)
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{name}: Spike-Kal's gain, the network's and the constant's part "
-                 f"(seed {scenario.seed})")
-    fig.tight_layout()
     path = out / f"{name}-network-share.png"
-    _save(plt, fig, path)
+    _finish(plt, fig, axes, f"{name}: Spike-Kal's gain, the network's and the constant's part "
+            f"(seed {scenario.seed})", path, columns=3)
     return path
 
 
@@ -160,12 +146,24 @@ def machine_figure(file, scenario, x_machine: np.ndarray, golden) -> None:
             ax.plot(time, scenario.truth[:steps, i], color="k", lw=1.2, label="truth")
         ax.plot(time, x_machine[:, i], lw=0.9, label="Spike-Kal on the machine")
         ax.set_ylabel(scenario.state_names[i])
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{scenario.name}: Spike-Kal run as firmware ({steps} steps)")
+    _finish(plt, fig, axes, f"{scenario.name}: Spike-Kal run as firmware ({steps} steps)",
+            file, columns=3)
+
+
+def _finish(plt, fig, axes, title: str, target, *, columns: int, fontsize: int = 7) -> None:
+    """The common end of a figure over time: the legend in the first panel, the time axis
+    under the last row, the title; then saved to ``target``, a path (``_save``) or an open
+    binary file."""
+    axes[0, 0].legend(loc="upper right", fontsize=fontsize, ncol=columns)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(file, dpi=120, format="png")
-    plt.close(fig)
+    if isinstance(target, Path):
+        _save(plt, fig, target)
+    else:
+        fig.savefig(target, dpi=120, format="png")
+        plt.close(fig)
 
 
 def _save(plt, fig, path: Path, option: str = "--out") -> None:
