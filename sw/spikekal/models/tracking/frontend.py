@@ -112,4 +112,4 @@ def start_spread(y: np.ndarray, dt: float, order: int) -> np.ndarray:
     for _ in range(order):
         d = np.diff(d, axis=0) / dt
     spread = np.array([np.max(np.abs(col[np.isfinite(col)]), initial=0.0) for col in d.T])
-    return np.where(spread > 0, spread, 1.0) + 1e-12
+    return np.where(spread > 0, spread, dt ** -order)   # none seen: one unit per step

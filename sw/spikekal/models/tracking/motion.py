@@ -18,6 +18,8 @@ import numpy as np
 
 MODELS = ("cv", "ca")
 ORDER = {"cv": 2, "ca": 3}      # states per axis
+# The derivatives' state-name prefixes (a position X: velocity VX, acceleration AX).
+DERIVATIVES = (("V", "velocity"), ("A", "acceleration"))
 
 
 def axis_transition(model: str, dt: float) -> np.ndarray:
@@ -60,5 +62,5 @@ def observation(model: str, axes: int) -> np.ndarray:
 
 def state_names(model: str, positions) -> tuple[str, ...]:
     """Names of the states: X, Y, then VX, VY, then AX, AY."""
-    prefixes = ("", "V", "A")[:ORDER[model]]
+    prefixes = ("",) + tuple(prefix for prefix, _ in DERIVATIVES[:ORDER[model] - 1])
     return tuple(p + name for p in prefixes for name in positions)

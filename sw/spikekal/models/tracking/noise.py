@@ -143,8 +143,22 @@ def _parabola_peak(u: np.ndarray, ll: np.ndarray, i: int) -> float:
 
 
 def fit_noise(y: np.ndarray, dt: float, models=motion.MODELS) -> NoiseFit:
-    """The model of largest likelihood among ``models`` and its per-axis (q, r)."""
-    fits = {model: fit_model(y, dt, model) for model in models}
+    """The model of largest likelihood among ``models`` and its per-axis (q, r).
+
+    Each axis is fitted in units of its own spread and of the time step (so any scale
+    the data and the time have within the filters' range works alike, and the batched
+    filter's covariances stay far from overflow), then converted back: r scales with the
+    spread s, q with s dt^-(2d-1)/2, the log-likelihood by -n log s."""
+    y = np.asarray(y, dtype=float)
+    with np.errstate(invalid="ignore"):
+        scale = np.nanmax(y, axis=0) - np.nanmin(y, axis=0)
+    scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+    fits = {}
+    for model in models:
+        axes, used = fit_model(y / scale, 1.0, model)
+        rate = dt ** -(motion.ORDER[model] - 0.5)
+        fits[model] = ([AxisNoise(q=a.q * s * rate, r=a.r * s, loglik=a.loglik - used * math.log(s))
+                        for a, s in zip(axes, scale, strict=True)], used)
     candidates = {model: float(sum(a.loglik for a in axes)) for model, (axes, _) in fits.items()}
     model = max(candidates, key=lambda name: candidates[name])
     axes, used = fits[model]

@@ -43,14 +43,14 @@ class TimeGrid:
 
 
 def time_grid(path, t: np.ndarray | None, rows: int, dt: float | None = None) -> TimeGrid:
-    """The grid of a track: from ``dt`` alone without a time column, else from the
-    stamps (on the grid of ``dt`` when it is given)."""
-    if dt is not None and not (math.isfinite(dt) and dt > 0):
-        raise UserError(f"--dt must be a finite time step > 0, got {dt}")
-    if t is None:
-        if dt is None:
-            raise UserError(f"{path}: no column 't'; give the time step with --dt")
+    """The grid of a track: every row the next step of ``dt`` when it is given (it
+    overrides the time column, as ``--dt`` does), else from the stamps."""
+    if dt is not None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise UserError(f"--dt must be a finite time step > 0, got {dt}")
         return TimeGrid(dt, np.arange(rows), 0.0)
+    if t is None:
+        raise UserError(f"{path}: no column 't'; give the time step with --dt")
     with np.errstate(all="ignore"):        # stamps 1e308 apart: an infinite step, refused
         steps = np.diff(t)
     if not np.all(steps > 0):
@@ -58,9 +58,7 @@ def time_grid(path, t: np.ndarray | None, rows: int, dt: float | None = None) ->
         raise UserError(f"{path}: column 't' must increase from row to row (data row "
                         f"{row + 1} is at {t[row]:g}, after {t[row - 1]:g})")
     span = float(t[-1] - t[0])
-    candidates = [dt] if dt is not None else [float(steps.min()) / k
-                                              for k in range(1, MAX_DIVISOR + 1)]
-    for step in candidates:
+    for step in (float(steps.min()) / k for k in range(1, MAX_DIVISOR + 1)):
         units = (t - t[0]) / step
         slots = np.rint(units)
         offset = float(np.max(np.abs(units - slots)))
@@ -72,9 +70,6 @@ def time_grid(path, t: np.ndarray | None, rows: int, dt: float | None = None) ->
             grid = TimeGrid(step, slots.astype(np.int64), offset * step)
             _check_size(path, grid, rows)
             return grid
-    if dt is not None:
-        raise UserError(f"{path}: the time stamps are not on a grid of --dt {dt:g} s (within "
-                        f"{SNAP_TOLERANCE:.0%} of a step); give another --dt or resample")
     raise UserError(f"{path}: the time stamps fit no common time step (the shortest interval "
                     f"{steps.min():g} s over {span:g} s, tried down to 1/{MAX_DIVISOR} of it); "
                     "resample the track to a regular grid")
