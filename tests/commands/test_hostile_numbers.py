@@ -7,6 +7,7 @@ One test per row of the "Numbers" table of docs/robustness.md, which names them
 documented outcome: one line and status 2 where the input is wrong, the right result
 where it is merely unusual.
 """
+import csv
 import json
 import math
 
@@ -85,22 +86,32 @@ def test_extreme_numbers_are_refused_in_one_line(tmp_path, capfd, plain, argv, m
 def test_the_noise_fit_scales_with_the_time_step(plain, dt):
     """In units of the time step: r is the same at any dt, q scales as dt^-1.5 (its
     variance over a step, q^2 dt^3, is what the data shows)."""
-    from spikekal.models.observations import estimate_cv_noise, read_csv
+    from spikekal.models.observations import read_csv
+    from spikekal.models.tracking.noise import fit_noise
 
     _, columns = read_csv(plain)
     obs = columns["x"][:, None]
-    q1, r1 = estimate_cv_noise(plain, obs, 1.0)
-    q, r = estimate_cv_noise(plain, obs, dt)
-    assert r == pytest.approx(r1, rel=1e-9) and q == pytest.approx(q1 * dt ** -1.5, rel=1e-9)
+    one, fit = fit_noise(obs, 1.0, ("cv",)), fit_noise(obs, dt, ("cv",))
+    assert fit.r[0] == pytest.approx(one.r[0], rel=1e-9)
+    assert fit.q[0] == pytest.approx(one.q[0] * dt ** -1.5, rel=1e-9)
 
 
 @pytest.mark.parametrize("dt", ["1e-70", "1e70"])
 def test_filter_works_at_extreme_time_steps_within_the_range(capfd, plain, tmp_path, dt):
     out = tmp_path / "est.csv"
     status, text, err = run(capfd, "filter", plain, "--dt", dt, "--out", out)
-    assert (status, err) == (0, "") and f"dt {float(dt):g} s" in text
-    rows = np.loadtxt(out, delimiter=",", skiprows=1)
-    assert rows.shape[0] == 200 and np.isfinite(rows).all()
+    # SNN Kalman is not invariant to the time unit: at 1e70 s its estimate leaves the
+    # data by 1e138 (main printed that as a number; it is now reported as diverged)
+    diverging = {"1e-70": [], "1e70": ["SNN Kalman"]}[dt]
+    assert status == 0 and f"dt {float(dt):g} s" in text
+    assert [line.split(" diverged")[0] for line in err.splitlines()] == [
+        f"spikekal filter: warning: {name}" for name in diverging]
+    rows = list(csv.reader(out.open()))
+    assert len(rows) == 201
+    for column, name in enumerate(rows[0][1:], 1):
+        cells = [row[column] for row in rows[1:]]
+        if name.split(":")[0] not in diverging:
+            assert all(np.isfinite(float(cell)) for cell in cells), name
 
 
 def test_numpy_warnings_are_one_line_after_a_run_and_dropped_after_an_error(monkeypatch,

@@ -173,7 +173,7 @@ CSV_CASES = [
     ("t,x\n0,1\n", ["bad.csv", "at least 2 data rows"]),
     ("t,true_x\n0,1\n0.1,2\n", ["bad.csv", "no observation columns"]),
     ("t,x\n0,1\n,2\n0.2,3\n", ["bad.csv:3:1", "empty time cell"]),
-    ("t,x\n0,1\n0.1,2\n0.5,3\n", ["bad.csv", "evenly spaced"]),
+    ("t,x\n0,1\n0.1,2\n0.1,3\n", ["bad.csv", "must increase"]),
     ("x\n1\n2\n3\n", ["bad.csv", "--dt"]),
     ("t,x\n0,\n0.1,\n0.2,\n", ["bad.csv", "every observation cell is empty"]),
     ("t,x,true_x\n0,1,1\n0.1,2,\n0.2,3,3\n", ["bad.csv", "'true_x' has empty cells"]),
@@ -227,8 +227,8 @@ def test_filter_a_csv_with_truth_and_missed_frames(tmp_path, capsys):
 
 
 def test_cv_noise_estimate_recovers_q_and_r():
-    from spikekal.models.observations import estimate_cv_noise
+    from spikekal.models.tracking.noise import fit_noise
 
-    s = make("linear", 0, q=1.5, r=1.6, steps=20000)
-    q, r = estimate_cv_noise("sim", s.obs, s.dt)
-    assert abs(q / 1.5 - 1) < 0.25 and abs(r / 1.6 - 1) < 0.05
+    s = make("linear", 0, q=1.5, r=1.6, steps=5000)
+    fit = fit_noise(s.obs, s.dt, ("cv",))
+    assert np.allclose(fit.q, 1.5, rtol=0.25) and np.allclose(fit.r, 1.6, rtol=0.05), fit

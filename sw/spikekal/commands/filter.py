@@ -1,8 +1,11 @@
 """``spikekal filter FILE.csv``: every method that needs no true noise, on a user's
 observations (``spikekal.api.filter_observations``; the CSV's form is in
-``spikekal.models.observations``), with the constant-velocity, the Lorenz or a model
-file's model (``--model``). There is no oracle row: the true noise of user data is
-unknown.
+``spikekal.models.observations``), with a tracking model (constant velocity or
+acceleration, or the one the data prefer), the Lorenz or a model file's model
+(``--model``). For a track it prints what the front end found (docs/real-tracks.md): the
+noise and model estimated, the fit check, the gated outliers and their times, and the
+raw measurements' row beside the methods'. There is no oracle row: the true noise of
+user data is unknown.
 """
 from __future__ import annotations
 
@@ -16,13 +19,15 @@ from spikekal.models.observations import MODELS, check_options
 
 HELP = "filter a CSV of observations (optional true_* columns) with every method"
 PROGRESS_SECONDS = 10.0      # a long run's status line at most this often
+SHOWN_OUTLIERS = 20          # the gated outliers' times printed, at most
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("file", help="CSV file with a header row")
     parser.add_argument("--dt", type=float, help="time step in s (default: from the t column)")
-    parser.add_argument("--model", default="cv", metavar="{cv,lorenz,FILE.toml}",
-                        help="state model: constant velocity (default), Lorenz (X1 observed) "
+    parser.add_argument("--model", default="auto", metavar="{auto,cv,ca,lorenz,FILE.toml}",
+                        help="state model: constant velocity or acceleration, auto (default: "
+                             "the one the data's likelihood prefers), Lorenz (X1 observed) "
                              "or a model file (docs/models.md: its observation columns, Q, R, "
                              "x0, P0)")
     parser.add_argument("--q", type=float, help="process-noise level the filters assume")
@@ -46,17 +51,22 @@ def run_command(args) -> int:
                                      r=args.r, progress=_FilterProgress())
         for warning in result.warnings:
             print(f"spikekal filter: warning: {warning}", file=sys.stderr)
-        scenario = result.scenario
-        noise = ", ".join(f"{k} {scenario.params[k]:.4g}" for k in ("q", "r")
-                          if isinstance(scenario.params.get(k), float))
-        noise = ", filters' " + noise if noise else ""
-        print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model "
-              f"{scenario.name if model_file else args.model}{noise}", file=report)
+        scenario, track = result.scenario, result.track
+        if track is None:
+            noise = ", ".join(f"{k} {scenario.params[k]:.4g}" for k in ("q", "r")
+                              if isinstance(scenario.params.get(k), float))
+            noise = ", filters' " + noise if noise else ""
+            print(f"{args.file}: {scenario.T} steps, dt {scenario.dt:g} s, model "
+                  f"{scenario.name if model_file else args.model}{noise}", file=report)
+        else:
+            _print_track(args.file, track, scenario, report)
         if scenario.truth is not None:
             _print_errors(result, report)
         if out is not None:
+            origin = np.zeros(scenario.m) if track is None else track.origin
             write_estimates(out.file, scenario.times, scenario.state_names,
-                            {name: (e.neurons, e.x) for name, e in result.methods.items()})
+                            {name: (e.neurons, _uncentred(e.x, origin))
+                             for name, e in result.methods.items()})
             print(f"wrote {args.out}", file=report)
         else:
             print("(use --out FILE.csv to save the estimates)", file=report)
@@ -78,12 +88,50 @@ class _FilterProgress:
                   f"({now - self.start:.0f} s)", file=sys.stderr, flush=True)
 
 
+def _uncentred(x: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """Estimates with the positions moved back from the first fix's frame."""
+    x = x.copy()
+    x[:, :len(origin)] += origin
+    return x
+
+
+def _print_track(path, track, scenario, report) -> None:
+    """What the front end found: steps, model, noise, the fit check, the outliers."""
+    grid = track.grid
+    missed = grid.steps - len(grid.slots)
+    gaps = f" ({missed} missed frames between the rows)" if missed else ""
+    q = " / ".join(f"{v:.4g}" for v in track.q)
+    r = " / ".join(f"{v:.4g}" for v in track.r)
+    print(f"{path}: {scenario.T} steps, dt {scenario.dt:g} s{gaps}, model {track.model}, "
+          f"q {q}, r {r}", file=report)
+    if track.fit is not None:
+        likelihoods = ", ".join(f"{name} {value:.6g}"
+                                for name, value in track.fit.candidates.items())
+        print(f"  noise by maximum likelihood over the innovations, per axis (q: white-noise "
+              f"{'acceleration' if track.model == 'cv' else 'jerk'} density, r: observation "
+              f"std); log-likelihood {likelihoods}", file=report)
+    print(f"  fit: {track.check.summary()}", file=report)
+    steps = track.outlier_steps
+    if steps:
+        times = ", ".join(f"{step * grid.dt if scenario.times is None else scenario.times[step]:g}"
+                          for step in steps[:SHOWN_OUTLIERS])
+        more = len(steps) - SHOWN_OUTLIERS
+        print(f"  gated {len(steps)} outliers (NIS above {track.gated.threshold:.3g}), left "
+              f"out as missed frames, at t = {times} s"
+              + (f" and {more} more" if more > 0 else ""), file=report)
+    else:
+        print("  no outliers gated", file=report)
+
+
 def _print_errors(result, report) -> None:
+    """The MSE table: for a track the raw measurements first, then every method."""
+    from spikekal.api.filtering import MEASUREMENTS
+
     states = result.scenario.reported_names
     print(f"{'Method':26s}{'Neurons':>8s}" + "".join(f"{'MSE ' + s:>14s}" for s in states),
           file=report)
-    for (name, estimates), mse in zip(result.methods.items(), result.mse().values(),
-                                      strict=True):
-        neurons = estimates.neurons
-        cells = "".join(f"{v:14.4g}" if np.isfinite(v) else f"{'diverged':>14s}" for v in mse)
+    for name, mse in result.mse().items():
+        neurons = result.methods[name].neurons if name in result.methods else None
+        blank = "-" if name == MEASUREMENTS else "diverged"
+        cells = "".join(f"{v:14.4g}" if np.isfinite(v) else f"{blank:>14s}" for v in mse)
         print(f"{name:26s}{'-' if neurons is None else neurons:>8}" + cells, file=report)

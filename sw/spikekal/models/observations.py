@@ -2,15 +2,19 @@
 ``run --obs``).
 
 The CSV has a header row. A column ``t`` (optional) gives the time of each row; columns
-``true_<name>`` (optional) give ground truth; every other column is an observation.
-An empty observation cell is a missed frame (predict only). Model ``cv`` (default):
-constant velocity, one position per observation column, velocities estimated;
-model ``lorenz``: one observation column (X1) of the Lorenz system. Unless ``q``/``r``
-are given, the CV filters' noise comes from the observations by the method of moments
-of their second differences at several lags (``estimate_cv_noise``). A model file
-(``spikekal.models.modelfile``) names its observation columns and brings its own Q, R,
-x0 and P0 (``q``, ``r`` and ``dt`` set its noise levels and time step). The true noise
-of user data is unknown, so its scenario has no true Q and R (and the tables no oracle).
+``true_<name>`` (optional) give ground truth; every other column is an observation
+(``lat``/``latitude`` with ``lon``/``lng``/``longitude``: degrees, converted to east and
+north metres ``E``, ``N`` at the first fix). An empty observation cell is a missed frame
+(predict only). Models ``cv`` and ``ca`` (constant velocity or acceleration, one position
+per observation column) and ``auto`` (default: the one the data's likelihood prefers) go
+through the tracking front end (``spikekal.models.tracking``, docs/real-tracks.md): the
+rows on a time grid (gaps are missed frames), positions relative to the first fix, the
+noise by maximum likelihood unless ``q`` and ``r`` are given, glitches gated, the fit
+checked. Model ``lorenz``: one observation column (X1) of the Lorenz system, evenly
+spaced. A model file (``spikekal.models.modelfile``) names its observation columns and
+brings its own Q, R, x0 and P0 (``q``, ``r`` and ``dt`` set its noise levels and time
+step). The true noise of user data is unknown, so its scenario has no true Q and R (and
+the tables no oracle).
 """
 from __future__ import annotations
 
@@ -22,29 +26,35 @@ import numpy as np
 
 from spikekal.errors import UserError
 from spikekal.models.scenarios.base import Scenario
+from spikekal.models.tracking.frontend import Track
 from spikekal.numerals import LARGEST, SMALLEST, in_range, to_float
 
 TIME_COLUMN = "t"
 TRUTH_PREFIX = "true_"
-# Spike-Kal's network takes at most 16 states (spikekal.models.config, n_state) and the CV
-# model has two per observation column; the filters' cost grows with the cube of the state.
-MAX_CV_COLUMNS = 8
-# The CV model's name of the velocity of observation column ``x``.
-VELOCITY_PREFIX = "V"
-MODELS = ("cv", "lorenz")
+# Spike-Kal's network takes at most 16 states (spikekal.models.config, n_state); the CV
+# model has two per observation column, CA three; the filters' cost grows with the cube of
+# the state.
+MAX_STATES = 16
+MAX_CV_COLUMNS = MAX_STATES // 2
+TRACK_MODELS = ("auto", "cv", "ca")      # the tracking front end's (spikekal.models.tracking)
+MODELS = TRACK_MODELS + ("lorenz",)
+PER_COLUMN = {"cv": "two", "ca": "three"}      # states per observation column
+LATITUDE, LONGITUDE = ("lat", "latitude"), ("lon", "lng", "longitude")
 
 
-def read_observations(path, *, model="cv", dt: float | None = None,
+def read_observations(path, *, model="auto", dt: float | None = None,
                       q: float | None = None, r: float | None = None) -> Scenario:
     """The scenario of a user's CSV (docs above): its observations and any truth, the
-    ``model`` (``cv`` or ``lorenz``), the time step ``dt`` (default: the ``t`` column)
-    and the noise levels the filters assume (default: estimated from the data for cv,
-    the Lorenz scenario's for lorenz); ``model`` may also be a ModelFile. There are no
-    true Q and R."""
+    ``model`` (``auto``, ``cv``, ``ca`` or ``lorenz``), the time step ``dt`` (default:
+    the ``t`` column) and the noise levels the filters assume (default: estimated from
+    the data for the tracking models, the Lorenz scenario's for lorenz); ``model`` may
+    also be a ModelFile. There are no true Q and R."""
     check_options(dt, q, r)
     if not isinstance(model, str):
         header, columns = read_csv(path)
         return build_model_scenario(path, header, columns, model, dt=dt, q=q, r=r)
+    if model in TRACK_MODELS:
+        return read_track(path, model=model, dt=dt, q=q, r=r).scenario
     if model not in MODELS:
         raise UserError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
     header, columns = read_csv(path)
@@ -122,62 +132,86 @@ def check_options(dt: float | None, q: float | None, r: float | None) -> None:
                             f"{LARGEST:g} (the filters square it and some square that)")
 
 
-def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: float | None,
-                   q: float | None, r: float | None) -> Scenario:
-    """A Scenario (no true Q/R) from the CSV columns and the options.
-
-    Everything the filters would overflow on is refused here, for every command that
-    reads a CSV (filter, compile, run): data, time step and noise past the float range,
-    and a steady-state gain that diverges (Spike-Kal's structure comes from it)."""
-    from spikekal.models.scenarios.base import Model
-    from spikekal.models.scenarios.models import (LinearModel, constant_velocity,
-                                                  white_noise_acceleration)
+def read_track(path, *, model="auto", dt: float | None = None, q: float | None = None,
+               r: float | None = None) -> Track:
+    """What the tracking front end makes of a user's CSV (docs above): the scenario the
+    filters run on, the time grid, the model and noise (estimated where not given), the
+    gated outliers, the fit check. Everything the filters would overflow on is refused,
+    as in ``build_scenario``."""
+    from spikekal.models.tracking.frontend import prepare
+    from spikekal.models.tracking.motion import ORDER
+    from spikekal.models.tracking.timegrid import grid_times, time_grid
 
     check_options(dt, q, r)
-    obs_names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
-    if not obs_names:
-        raise UserError(f"{path}: no observation columns (every column is t or true_*)")
+    if model not in TRACK_MODELS:
+        raise UserError(f"unknown model {model!r}; choose one of {', '.join(TRACK_MODELS)}")
+    header, columns = read_csv(path)
+    obs_names = _observation_names(path, header)
+    obs_names, columns = _local_metres(path, obs_names, dict(columns))
     obs = np.column_stack([columns[name] for name in obs_names])
     if np.isnan(obs).all():
         raise UserError(f"{path}: every observation cell is empty")
     k = len(obs_names)
-    if model == "cv" and k > MAX_CV_COLUMNS:
-        raise UserError(f"{path}: {k} observation columns; model cv takes at most "
-                        f"{MAX_CV_COLUMNS} (Spike-Kal's network has at most "
-                        f"{2 * MAX_CV_COLUMNS} states, two per column)")
+    shown = "cv" if model == "auto" else model
+    if k * ORDER[shown] > MAX_STATES:
+        raise UserError(f"{path}: {k} observation columns; model {shown} takes at most "
+                        f"{MAX_STATES // ORDER[shown]} (Spike-Kal's network has at most "
+                        f"{MAX_STATES} states, {PER_COLUMN[shown]} per column)")
+    if model == "auto" and k * ORDER["ca"] > MAX_STATES:
+        model = "cv"                     # ca would not fit Spike-Kal's network
+    for name, column in zip(obs_names, obs.T, strict=True):
+        _check_scale(path, name, column)
+    t = columns.get(TIME_COLUMN)
+    grid = time_grid(path, t, len(obs), dt)
+    truth = {name.removeprefix(TRUTH_PREFIX): _truth_column(path, name, columns[name])
+             for name in columns if name.startswith(TRUTH_PREFIX)}
+    _check_state_names(path, obs_names, shown)
+    if q is None or r is None:
+        for name, column in zip(obs_names, obs.T, strict=True):
+            _check_fittable(path, name, column)
+    with np.errstate(all="ignore"):        # checked below, with what made it overflow
+        track = prepare(obs, truth, grid, obs_names, model, q, r, grid_times(grid, t))
+    _check_state_names(path, obs_names, track.model)
+    _check_covariances(path, track.scenario)
+    return track
+
+
+def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: float | None,
+                   q: float | None, r: float | None) -> Scenario:
+    """The Lorenz scenario (no true Q/R) of the CSV's one observation column (X1) and
+    the options.
+
+    Everything the filters would overflow on is refused here and in ``read_track``, for
+    every command that reads a CSV (filter, compile, run): data, time step and noise past
+    the float range, and a steady-state gain that diverges (Spike-Kal's structure comes
+    from it)."""
+    from spikekal.models.modelfile.build import build_model
+    from spikekal.models.scenarios import builtin_model
+
+    check_options(dt, q, r)
+    if model != "lorenz":
+        raise UserError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
+    obs_names = _observation_names(path, header)
+    obs = np.column_stack([columns[name] for name in obs_names])
+    if np.isnan(obs).all():
+        raise UserError(f"{path}: every observation cell is empty")
+    k = len(obs_names)
     for name, column in zip(obs_names, obs.T, strict=True):
         _check_scale(path, name, column)
     dt = _time_step(path, columns.get(TIME_COLUMN), dt)
-    state_names = ("X1", "X2", "X3") if model == "lorenz" else _cv_names(path, obs_names)
+    state_names = ("X1", "X2", "X3")
     truth, reported = _truth(path, columns, state_names, len(obs))
-    plant: Model
-    if model == "lorenz":
-        if k != 1:
-            raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
-                            f"got {k}")
-        from spikekal.models.modelfile.build import build_model
-        from spikekal.models.scenarios import builtin_model
-        lorenz = builtin_model("lorenz")
-        values = lorenz.values({"dt": dt})
-        plant = build_model(lorenz, values)
-        q = values["q"] if q is None else q
-        r = values["r"] if r is None else r
-        Q, R = q ** 2 * np.eye(3), np.array([[r ** 2]])
-        first = obs[~np.isnan(obs[:, 0])][0]
-        x0, P0 = np.array([first[0], 0.0, 0.0]), np.diag([r ** 2, 100.0, 100.0])
-    else:
-        plant = LinearModel(constant_velocity(dt, k), np.hstack([np.eye(k), np.zeros((k, k))]))
-        if q is None or r is None:
-            q_est, r_est = estimate_cv_noise(path, obs, dt, obs_names)
-            q, r = (q_est if q is None else q), (r_est if r is None else r)
-        with np.errstate(all="ignore"):        # checked below, with what made it overflow
-            Q, R = white_noise_acceleration(dt, [q] * k), r ** 2 * np.eye(k)
-            first = np.array([col[~np.isnan(col)][0] for col in obs.T])
-            span = np.nanmax(obs, axis=0) - np.nanmin(obs, axis=0)
-            duration = dt * len(obs)
-            x0 = np.concatenate([first, np.zeros(k)])
-            P0 = np.diag(np.concatenate([np.full(k, max(r, 1e-9) ** 2),
-                                         (span / duration) ** 2 + 1e-12]))
+    if k != 1:
+        raise UserError(f"{path}: model lorenz takes exactly 1 observation column (X1), "
+                        f"got {k}")
+    lorenz = builtin_model("lorenz")
+    values = lorenz.values({"dt": dt})
+    plant = build_model(lorenz, values)
+    q = values["q"] if q is None else q
+    r = values["r"] if r is None else r
+    Q, R = q ** 2 * np.eye(3), np.array([[r ** 2]])
+    first = obs[~np.isnan(obs[:, 0])][0]
+    x0, P0 = np.array([first[0], 0.0, 0.0]), np.diag([r ** 2, 100.0, 100.0])
     scenario = Scenario(name="csv", state_names=state_names, dt=dt, model=plant, Q=Q, R=R,
                         Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth, obs=obs,
                         reported=reported, burn_in=0, params={"q": float(q), "r": float(r)},
@@ -186,18 +220,78 @@ def build_scenario(path, header: list[str], columns: dict, *, model: str, dt: fl
     return scenario
 
 
-def _cv_names(path, obs_names: list[str]) -> tuple[str, ...]:
-    """The CV model's states: each observed position, then its velocity (``V`` + name).
-    A velocity named like an observation column would make that name (and its
-    ``true_`` column) mean two states: refused."""
-    velocities = [VELOCITY_PREFIX + name for name in obs_names]
-    for name, velocity in zip(obs_names, velocities, strict=True):
-        if velocity in obs_names:
-            raise UserError(f"{path}: column {velocity!r} is an observation, and model cv "
-                            f"also names the velocity of column {name!r} {velocity!r} (so "
-                            f"{TRUTH_PREFIX}{velocity} would be both); rename column "
-                            f"{velocity!r}")
-    return tuple(obs_names) + tuple(velocities)
+def _observation_names(path, header: list[str]) -> list[str]:
+    """The observation columns: every column but t and the true_ ones."""
+    names = [h for h in header if h != TIME_COLUMN and not h.startswith(TRUTH_PREFIX)]
+    if not names:
+        raise UserError(f"{path}: no observation columns (every column is t or true_*)")
+    return names
+
+
+def _local_metres(path, names: list[str], columns: dict) -> tuple[list[str], dict]:
+    """Latitude/longitude observation columns (and their true_ columns) as east and north
+    metres on the tangent plane at the first fix (``models.tracking.geodesy``); other
+    columns as they are."""
+    from spikekal.models.tracking.geodesy import east_north
+
+    lower = [n.lower() for n in names]
+    lat = next((names[i] for i, n in enumerate(lower) if n in LATITUDE), None)
+    lon = next((names[i] for i, n in enumerate(lower) if n in LONGITUDE), None)
+    if lat is None and lon is None:
+        return names, columns
+    if lat is None or lon is None:
+        raise UserError(f"{path}: column {lat or lon!r} needs its partner (latitude and "
+                        "longitude together, in degrees), or convert it to metres")
+    both = ~np.isnan(columns[lat]) & ~np.isnan(columns[lon])
+    if not both.any():
+        raise UserError(f"{path}: no row has both {lat!r} and {lon!r}")
+    if np.nanmax(np.abs(columns[lat])) > 90 or np.nanmax(np.abs(columns[lon])) > 360:
+        raise UserError(f"{path}: columns {lat!r}/{lon!r} are not degrees of latitude and "
+                        "longitude; convert them to metres (or rename them)")
+    rest = [n for n in names if n not in (lat, lon)]
+    if "E" in rest or "N" in rest:
+        raise UserError(f"{path}: columns E/N would collide with the metres converted from "
+                        f"{lat!r}/{lon!r}; rename them")
+    origin = (float(columns[lat][both][0]), float(columns[lon][both][0]))
+    for prefix in ("", TRUTH_PREFIX):
+        if prefix + lat in columns and prefix + lon in columns:
+            columns[prefix + "E"], columns[prefix + "N"] = east_north(
+                columns.pop(prefix + lat), columns.pop(prefix + lon), origin)
+    return ["E", "N"] + rest, columns
+
+
+def _check_fittable(path, name: str, y: np.ndarray) -> None:
+    """An observation column the noise can be estimated from: enough observations, not
+    constant, not a straight line (else a UserError naming the column)."""
+    values = y[~np.isnan(y)]
+    if values.size < 8:
+        raise UserError(f"{path}: column {name!r} has {values.size} observations, too few to "
+                        "estimate the noise; give --q and --r")
+    scale = float(np.ptp(values))
+    if not scale > 0:
+        raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
+                        "estimate; give --q and --r")
+    d2 = np.diff(y / scale, 2)
+    if not np.any(np.abs(d2[~np.isnan(d2)]) > 1e-12):
+        raise UserError(f"{path}: column {name!r} is a straight line (every second "
+                        "difference is zero): there is no noise to estimate; give --q "
+                        "and --r")
+
+
+def _check_state_names(path, obs_names: list[str], model: str) -> None:
+    """The states of ``model``: each observed position, then its velocity (``V`` + name)
+    and for ca its acceleration (``A`` + name). A derivative named like an observation
+    column would make that name (and its ``true_`` column) mean two states: refused."""
+    from spikekal.models.tracking.motion import DERIVATIVES, ORDER
+
+    for prefix, what in DERIVATIVES[:ORDER[model] - 1]:
+        for name in obs_names:
+            state = prefix + name
+            if state in obs_names:
+                raise UserError(f"{path}: column {state!r} is an observation, and model "
+                                f"{model} also names the {what} of column {name!r} {state!r} "
+                                f"(so {TRUTH_PREFIX}{state} would be both); rename column "
+                                f"{state!r}")
 
 
 def _check_covariances(path, scenario) -> None:
@@ -297,16 +391,20 @@ def _truth(path, columns, state_names, T):
     truth = np.full((T, len(state_names)), np.nan)
     for i in present:
         name = TRUTH_PREFIX + state_names[i]
-        column = columns[name]
-        if np.isnan(column).any():
-            raise UserError(f"{path}: column {name!r} has empty cells")
-        largest = float(np.abs(column).max())
-        if largest > LARGEST:
-            raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the errors square "
-                            f"it, so values must stay within {LARGEST:g} (rescale the column, "
-                            "e.g. to other units)")
-        truth[:, i] = column
+        truth[:, i] = _truth_column(path, name, columns[name])
     return truth, tuple(present)
+
+
+def _truth_column(path, name: str, column: np.ndarray) -> np.ndarray:
+    """A true_ column, full and within the range the errors square."""
+    if np.isnan(column).any():
+        raise UserError(f"{path}: column {name!r} has empty cells")
+    largest = float(np.abs(column).max())
+    if largest > LARGEST:
+        raise UserError(f"{path}: column {name!r} reaches {largest:.3g}; the errors square "
+                        f"it, so values must stay within {LARGEST:g} (rescale the column, "
+                        "e.g. to other units)")
+    return column
 
 
 def _check_scale(path, name: str, column: np.ndarray) -> None:
@@ -323,58 +421,6 @@ def _check_scale(path, name: str, column: np.ndarray) -> None:
         raise UserError(f"{path}: column {name!r} varies by only {spread:.3g}; the filters "
                         f"square the data, so it must vary by {SMALLEST:g} or more (rescale "
                         "the column, e.g. to other units)")
-
-
-# The least noise the fit gives, as a share of an axis's spread (see estimate_cv_noise).
-FLOOR = 1e-6
-
-
-def estimate_cv_noise(path, obs: np.ndarray, dt: float, names=None) -> tuple[float, float]:
-    """(q, r) of a white-noise-acceleration CV model, fitted to the observations.
-
-    Per axis, the lag-L second difference y_{t+L} - 2 y_t + y_{t-L} has variance
-    6 r^2 + (2/3) q^2 (L dt)^3; fitting that line in (L dt)^3 over L = 1, 2, 4, ...
-    (least squares on relative error) gives r^2 from the intercept and q^2 from the
-    slope. At a fast sample rate the process term only shows at long lags, hence the
-    range of L. Each axis is fitted in units of its own spread and of the time step
-    (so any scale the data and the time have works alike); r is at least FLOOR of the
-    axis's spread, q at least what moves it by FLOOR of its spread over the whole run;
-    axes are averaged. An axis with nothing to fit (constant, or a straight line: every second
-    difference zero) is a UserError naming the column, suggesting --q and --r.
-    """
-    r2, q2 = [], []
-    T = obs.shape[0]
-    lags = [L for L in (2 ** k for k in range(16)) if L <= max(1, T // 8)]
-    names = names or [f"column {j + 1}" for j in range(obs.shape[1])]
-    for name, y in zip(names, obs.T, strict=True):
-        scale = float(np.nanmax(y) - np.nanmin(y))
-        if not scale > 0:
-            raise UserError(f"{path}: column {name!r} is constant: there is no noise to "
-                            "estimate; give --q and --r")
-        y = y / scale
-        points = []
-        for L in lags:
-            d2 = y[2 * L:] - 2 * y[L:-L] + y[:-2 * L]
-            d2 = d2[~np.isnan(d2)]
-            if d2.size >= 10:
-                points.append((float(L) ** 3, float(np.mean(d2 ** 2))))
-        if len(points) >= 2 and not any(v > 1e-24 for _, v in points):
-            raise UserError(f"{path}: column {name!r} is a straight line (every second "
-                            "difference is zero): there is no noise to estimate; give --q "
-                            "and --r")
-        points = [(x, v) for x, v in points if v > 0]
-        if len(points) < 2:
-            continue
-        x, v = np.array(points).T
-        A = np.column_stack([np.ones_like(x), x]) / v[:, None]
-        intercept, slope = np.linalg.lstsq(A, np.ones_like(v), rcond=None)[0]
-        with np.errstate(over="ignore"):   # an infinite level is refused with the covariances
-            r2.append(max(intercept / 6, FLOOR ** 2) * scale ** 2)
-            q2.append(max(1.5 * slope, FLOOR ** 2 / T ** 3) * scale ** 2 / dt ** 3)
-    if not r2:
-        raise UserError(f"{path}: too few consecutive observations to estimate the noise; "
-                        "give --q and --r")
-    return math.sqrt(float(np.mean(q2))), math.sqrt(float(np.mean(r2)))
 
 
 def _cell(value: float) -> str:
