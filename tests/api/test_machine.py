@@ -235,3 +235,27 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, 
 def test_compile_filter_refuses_a_program_past_the_ram():
     with pytest.raises(UserError, match="does not fit"):
         compile_filter(make("uav", 0), ram_size=32 * 1024)
+
+
+def test_a_track_runs_on_the_machine_with_the_noise_filter_estimates(tmp_path):
+    """``run --obs`` on a track with gaps in its stamps: the scenario ``spikekal filter``
+    makes (the same grid, model and estimated noise), bit for bit on the ISS, the
+    machine's accuracy within 2 % of the float Spike-Kal's over the rows with truth."""
+    from spikekal.api import choose_scenario, filter_observations, run_on_machine
+    from spikekal.api.machine import accuracy_table
+    from tests.models.tracking.simulate import track_csv, turning_track
+
+    truth, obs = turning_track(240, seed=2)
+    keep = np.sort(np.random.default_rng(3).choice(np.arange(1, 240), 199, replace=False))
+    keep = np.concatenate([[0], keep])
+    path = track_csv(tmp_path / "track.csv", keep * 1.0, obs[keep], truth[keep])
+    scenario = choose_scenario("linear", obs=path)
+    track = filter_observations(path).track
+    assert track is not None and scenario.T == keep[-1] + 1
+    assert np.array_equal(scenario.Q, track.scenario.Q)
+    assert np.array_equal(scenario.obs, track.scenario.obs, equal_nan=True)
+    run = run_on_machine(scenario)
+    assert run.equal
+    table = accuracy_table(run)
+    assert np.allclose(table["Spike-Kal (fixed point, machine)"], table["Spike-Kal (float)"],
+                       rtol=0.02)

@@ -314,8 +314,8 @@ def _costs(profile, golden: GoldenRun, config: NetworkConfig, outcome: Outcome, 
 
 
 def accuracy_table(run: MachineRun) -> dict[str, list[float]]:
-    """Per method, the MSE of the reported states over the run's steps (empty without
-    ground truth): the machine, the float Spike-Kal, the KF/EKF, and the oracle when the
+    """Per method, the MSE of the reported states over the run's steps that have ground
+    truth (empty without any): the machine, the float Spike-Kal, the KF/EKF, and the oracle when the
     true noise is known (a simulated scenario; ``run.notes`` says why it is missing)."""
     scenario, steps = run.scenario, run.golden.layout.steps
     if scenario.truth is None:
@@ -345,8 +345,9 @@ def accuracy_table(run: MachineRun) -> dict[str, list[float]]:
     else:
         run.notes.append(f"no {oracle} row: the oracle is told the true noise of every step, "
                          "and the true noise of this data is unknown")
+    known = ~np.isnan(truth).any(axis=1)   # a track's grid steps between its rows have none
     with np.errstate(all="ignore"):        # a diverging filter's MSE is inf, shown as such
         for name, factory in rows:
             table[name] = run_filter(factory(cut), cut)[0][:, idx]
-        return {name: np.mean((est - truth) ** 2, axis=0).tolist()
+        return {name: np.mean((est[known] - truth[known]) ** 2, axis=0).tolist()
                 for name, est in table.items()}

@@ -54,9 +54,10 @@ def choose_scenario(name: str | None, *, model: ModelFile | str | Path | None = 
                     r: float | None = None) -> Scenario:
     """The scenario firmware is compiled for: ``name`` for ``seed`` (default 0), or with
     ``obs`` (and no seed: the CSV is the data) that
-    scenario's model (``lorenz`` for lorenz, constant velocity otherwise) on the
-    observations of a user's CSV, with the time step ``dt`` and noise levels ``q``, ``r``
-    the filters assume (default: the CSV's t column and the noise estimated from it).
+    scenario's model (``lorenz`` for lorenz, otherwise the motion model the tracking front
+    end chooses, as ``spikekal filter`` does) on the observations of a user's CSV, with
+    the time step ``dt`` and noise levels ``q``, ``r`` the filters assume (default: the
+    CSV's t column and the noise estimated from it).
     With ``model`` (a model file) instead of a name: its seeded run, or with ``obs`` its
     filters on the CSV (``dt``, ``q``, ``r`` set the model's time step and noise levels).
     ``steps`` (checked here against the data's length) is how many steps will run."""
@@ -88,8 +89,8 @@ def choose_scenario(name: str | None, *, model: ModelFile | str | Path | None = 
             scenario = make_scenario(name, seed)
             where = f"scenario {name}"
         else:
-            cv = "lorenz" if name.removesuffix(STEP_SUFFIX) == "lorenz" else "cv"
-            scenario = read_observations(obs, model=cv, dt=dt, q=q, r=r)
+            kind = "lorenz" if name.removesuffix(STEP_SUFFIX) == "lorenz" else "auto"
+            scenario = read_observations(obs, model=kind, dt=dt, q=q, r=r)
             where = str(obs)
     if steps is not None and steps > scenario.T:
         unit = "rows" if obs is not None else "steps"
