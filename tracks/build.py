@@ -12,7 +12,7 @@ the recording's stale positions (a state vector repeating the last fix: no new p
 and its glitches dropped (a fix farther from the line between its neighbours than both
 MAX_ACCELERATION over the two intervals and JITTER_FACTOR times the recording's median
 such distance, its own position jitter, allow); converted to east/north metres on the
-tangent plane at the first fix (spikekal.tracking.geodesy); that is the truth. The
+tangent plane at the first fix (spikekal.models.tracking.geodesy); that is the truth. The
 observations add Gaussian noise of sigma per axis, drawn from numpy's default_rng(seed):
 sigma is the track's nominal
 noise or JITTER_MARGIN times the recording's own position jitter, whichever is larger
@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "sw"))       # spikekal.tracking.geodesy, numpy only
+sys.path.insert(0, str(HERE.parent / "sw"))       # spikekal.models.tracking.geodesy, numpy only
 
-from spikekal.tracking.geodesy import east_north  # noqa: E402  (after the path is set)
-from spikekal.tracking.noise import fit_model  # noqa: E402
+from spikekal.models.tracking.geodesy import east_north  # noqa: E402  (after the path is set)
+from spikekal.models.tracking.noise import fit_model  # noqa: E402
 
 MAX_ACCELERATION = 30.0     # m/s^2 (3 g): no aircraft of these samples turns harder
 JITTER_FACTOR = 6.0         # a glitch stands this far beyond the recording's typical jitter
@@ -117,7 +117,7 @@ def glitches(t, east, north) -> np.ndarray:
 def recording_jitter(t, east, north) -> float:
     """The larger axis's white position noise of the recording itself: the observation
     std of the constant-velocity model fitted to it by maximum likelihood."""
-    from spikekal.tracking.timegrid import on_grid, time_grid
+    from spikekal.models.tracking.timegrid import on_grid, time_grid
 
     grid = time_grid("recording", t, len(t))
     axes, _ = fit_model(on_grid(grid, np.column_stack([east, north])), grid.dt, "cv")
