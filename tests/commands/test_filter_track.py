@@ -7,6 +7,7 @@ import csv
 import re
 
 import numpy as np
+import pytest
 
 from spikekal.commands.cli import main
 from tests.models.tracking.simulate import track_csv, turning_track
@@ -48,3 +49,18 @@ def test_a_diverging_method_is_diverged_in_the_table_never_a_number(tmp_path, ca
     for name in [line.split(" diverged")[0].rsplit(": ", 1)[1] for line in err.splitlines()]:
         row = next(line for line in text.splitlines() if line.startswith(name + " "))
         assert row.split()[-2:] == ["diverged", "diverged"], row
+
+
+@pytest.mark.parametrize("header, rows, words", [
+    ("t,lat", ["0,47.0", "1,47.1"], "column 'lat' needs its partner"),
+    ("t,lat,lon", ["0,147.0,8.0", "1,147.1,8.1"], "are not degrees of latitude and longitude"),
+    ("t,lat,lon,E", ["0,47.0,8.0,1", "1,47.1,8.1,2"], "columns E/N would collide"),
+    ("t,x", ["0,1", "1,2", f"{2 + np.pi / 100},3"], "fit no common time step"),
+    ("t,x", ["0,1", "1,2", "1000,3"], "resample it to a coarser grid or give --dt"),
+])
+def test_a_bad_track_is_one_line_naming_the_column(tmp_path, capsys, header, rows, words):
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join([header] + rows) + "\n")
+    assert main(["filter", str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1 and words in err, err
