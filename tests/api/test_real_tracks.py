@@ -1,0 +1,31 @@
+"""The targets of docs/real-tracks.md on the real-track test set (tracks/), with every
+default of ``spikekal filter``: what holds is asserted; what does not (the adaptive KF
+and SNN Kalman above the raw measurements, Spike-Kal above the best classical filter) is
+measured and said in the page's "Against the targets"."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spikekal.api import filter_observations
+from spikekal.api.filtering import MEASUREMENTS
+
+TRACKS = Path(__file__).resolve().parents[2] / "tracks"
+TEST_SET = ("kiruna", "vienna", "samu31", "rega_zh", "belevingsvlucht")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TEST_SET)
+def test_the_filters_beat_the_raw_measurements_on_a_recorded_track(name):
+    result = filter_observations(TRACKS / f"{name}.csv")
+    m = result.scenario.m
+    mse = {method: values[:m] for method, values in result.mse().items()}
+    raw = mse[MEASUREMENTS]
+    for method in ("KF", "IMM", "Spike-Kal", "Spike-Kal (one-multiply)"):
+        assert np.all(mse[method] <= raw), (name, method, mse[method], raw)
+    assert np.all(mse["Spike-Kal"] <= 0.95 * raw), (name, mse["Spike-Kal"], raw)
+    # a method that diverged is NaN (printed "diverged"), never a number past the data
+    for method, values in mse.items():
+        assert np.all(np.isnan(values) | (values < 1e4 * raw)), (name, method, values)
