@@ -78,6 +78,18 @@ def test_fetch_outside_ram_is_a_bus_error_at_the_target():
         (Halt.BUS_ERROR_FETCH, 0x4000, 0x4000)
 
 
+def test_running_off_the_end_of_ram_is_a_bus_error_at_its_end():
+    """The sequential fetch after the RAM's last word, a taken branch below its first:
+    each decided from its own candidate's check (``Execute.next_fault``)."""
+    result = run_asm(f"j last\n.space {TEST_RAM - 8}\nlast: addi a0, a0, 1\n")
+    assert (result.halt.halt, result.halt.pc, result.halt.halt_value) == \
+        (Halt.BUS_ERROR_FETCH, RAM_BASE + TEST_RAM, RAM_BASE + TEST_RAM)
+    assert result.retired[-2].pc == RAM_BASE + TEST_RAM - 4
+    result = run_asm("nop\nbeq zero, zero, . - 8" + EXIT)
+    assert (result.halt.halt, result.halt.pc, result.halt.halt_value) == \
+        (Halt.BUS_ERROR_FETCH, RAM_BASE - 4, RAM_BASE - 4)
+
+
 def test_vcd_waveform_holds_the_retirement_port(tmp_path):
     path = tmp_path / "run.vcd"
     result = run_asm("li a0, 5\nadd a1, a0, a0" + EXIT, vcd=str(path))

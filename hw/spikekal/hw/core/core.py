@@ -10,7 +10,7 @@ register write, retirement record. This module holds the pipeline registers betw
 the stages and the wiring (execute's ports joined to the core's with
 ``wiring.connect``); docs/core.md has the diagram, hazards and the cycle model.
 """
-from amaranth import Module, Mux, Signal, Value
+from amaranth import Const, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import Out, connect, flipped
 
@@ -51,7 +51,7 @@ class Core(wiring.Component):
         if isinstance(reset_pc, int) and reset_pc & 3:
             raise ValueError(f"reset pc {reset_pc:#x} is not 4-byte aligned")
         self.memory_map = memory_map
-        self.reset_pc = reset_pc
+        self.reset_pc = Const(reset_pc, 32) if isinstance(reset_pc, int) else reset_pc
         self.has_nfu = nfu
         super().__init__()
 
@@ -71,10 +71,11 @@ class Core(wiring.Component):
         # ---- fetch: the word for pc_f is on the port; decode it, read its registers --
         pc_f = Signal(32)
         f_valid = Signal()                      # false only before the first word arrives
-        f_err = ~self.memory_map.in_ram(pc_f)
+        f_err = Signal(init=1)                  # pc_f is outside the RAM (decided with pc_f)
         f_insn = Mux(f_err, 0, self.ibus.data)  # word 0 is illegal
         f_rs1, f_rs2 = source_registers(f_insn)
         next_pc = Mux(f_valid, ex.next_pc, self.reset_pc)  # f_valid: after cycle 0
+        next_err = Mux(f_valid, ex.next_fault, ~self.memory_map.in_ram(self.reset_pc))
         fx = ex.fx
         fg.d.comb += [decoder.insn.eq(f_insn), rd1.addr.eq(f_rs1), rd2.addr.eq(f_rs2)]
         # forwarding and the load-use stall, decided now against the instruction leaving
@@ -100,6 +101,7 @@ class Core(wiring.Component):
         with m.If(~ex.stall):
             m.d.sync += [
                 pc_f.eq(next_pc),
+                f_err.eq(next_err),
                 fx.fetch_pc.eq(next_pc),
                 f_valid.eq(1),
                 fx.valid.eq(f_valid & ~ex.redirect & ~ex.halting & ~self.halted),

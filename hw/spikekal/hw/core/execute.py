@@ -45,6 +45,7 @@ Datapath = data.StructLayout({
     "o": Operands,
     "addr": 32,
     "target": 32,
+    "target_in_ram": 1,
     "redirect": 1,     # jump or taken branch (the target may still trap)
     "csr_writes": 1,
     "csr_new": 32,
@@ -75,7 +76,8 @@ class Execute(wiring.Component):
     the counter registers (a CSR write replaces one half of either); ``counting``
     holds what the instruction that left execute last does to them, applied a cycle
     later (so no counter's enable waits for the halt decision) and forwarded to the
-    reads in between (``counters``).
+    reads in between (``counters``). ``next_pc`` and ``next_fault`` (whether that word is
+    outside the RAM) are what fetch takes when execute advances.
     """
 
     fx: In(FetchOut)
@@ -90,6 +92,7 @@ class Execute(wiring.Component):
     writes: Out(1)
     loads: Out(1)
     next_pc: Out(32)
+    next_fault: Out(1)
     redirect: Out(1)
     halting: Out(1)
 
@@ -194,6 +197,7 @@ class Execute(wiring.Component):
             d.o.eq(o),
             d.addr.eq(addr),
             d.target.eq(target),
+            d.target_in_ram.eq(self._map.in_ram(target)),
             d.redirect.eq(redirect),
             d.csr_writes.eq(csr_writes),
             d.exit.eq(self._map.is_exit(addr, unit == Unit.STORE, funct3[:2])),
@@ -237,6 +241,12 @@ class Execute(wiring.Component):
         bytes_mask = Mux(size == 0, 0b0001, Mux(size == 1, 0b0011, 0b1111))
         store_value = Mux(size == 0, rs2[:8], Mux(size == 1, rs2[:16], rs2))
         mem_ok = (is_load | is_store) & ~trap
+        # a jump or taken branch traps only on a misaligned target (``trap``'s conditions),
+        # so the fetch does not wait for the whole halt decision (the load/store checks);
+        # fetch takes next_pc only when execute advances, so ``steer`` needs no stall
+        steer = x.valid & d.redirect & ~d.target[1]
+        taken = steer & fire
+        sequential = (x.fetch_pc + 4)[:32]
         is_nfu = x.valid & (unit == Unit.NFU)
         nfu_insn = Mux(is_nfu, insn, 0)
         out, dbus = self.out, self.dbus
@@ -249,8 +259,11 @@ class Execute(wiring.Component):
             nfu.valid.eq(is_nfu & ~o.load_use & ~o.nfu_issued),
             self.stall.eq(o.stall),
             self.fire.eq(fire),
-            self.redirect.eq(fire & d.redirect & ~trap),
-            self.next_pc.eq(Mux(fire & d.redirect & ~trap, d.target, (x.fetch_pc + 4)[:32])),
+            self.redirect.eq(taken),
+            self.next_pc.eq(Mux(steer, d.target, sequential)),
+            # whether the word at next_pc faults, from each candidate's own check (a
+            # check after the choice would lengthen fetch's path to the register file)
+            self.next_fault.eq(~Mux(steer, d.target_in_ram, self._map.in_ram(sequential))),
             self.halting.eq(fire & (trap | d.exit)),
             dbus.en.eq(fire & mem_ok),
             dbus.write.eq(is_store),
