@@ -31,6 +31,10 @@ INPUTS_KNOB = "state_inputs"
 # structure derives (models.structure); state_inputs is a knob of its own
 FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
                 "parity_state", "adapted_elements", "state_inputs", "input_range")
+# the float model's evidence inputs (issue 21): the golden model, the compiler and the
+# firmware do not implement them, so a point on the machine cannot have them
+FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
+                     "evidence_plastic", "pem_evidence", "k_pem_ev", "pem_tie_lag")
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
 HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")
@@ -85,7 +89,8 @@ def network_knobs() -> tuple[str, ...]:
     """The NetworkConfig fields a knob may set."""
     from spikekal.models.config import NetworkConfig
 
-    return tuple(f.name for f in fields(NetworkConfig) if f.name not in FIXED_FIELDS)
+    return tuple(f.name for f in fields(NetworkConfig)
+                 if f.name not in FIXED_FIELDS + FLOAT_ONLY_FIELDS)
 
 
 def allowed_knobs() -> tuple[str, ...]:

@@ -17,8 +17,9 @@ from dataclasses import dataclass, fields, replace
 from spikekal.errors import UserError
 
 SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
+EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per channel
 _SHIFT_FIELDS = (
-    "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
+    "k_ev_var", "k_ev_range", "k_pem_ev", "k_lag_range", "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
     "k_lr_w", "k_lr_c", "k_lr_settle", "k_pem_mu", "k_pem_lambda", "k_pem_ridge", "k_box",
 )
 
@@ -81,6 +82,21 @@ class NetworkConfig:
                                  # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient
                                  # summed over the D steps
     pem_stagger: bool = True     # channel j's block step at steps = j (mod D), not all at 0
+    # evidence inputs (issue 21; off by default, float model only: the fixed-point model,
+    # the compiler and the firmware do not implement them). Per observation channel, in
+    # this order: "nu" the squared normalised innovation nu^2 / v, "lag" its lag product
+    # nu_t nu_{t-1} / v as a push-pull pair (positive part, negative part); v the running
+    # innovation variance, its reciprocal a power of two (a shift).
+    evidence_inputs: tuple[str, ...] = ()
+    k_ev_var: int = 6            # v += (nu^2 - v) 2^-k: 64-step innovation variance
+    k_ev_range: int = 2          # nu^2 / v that drives a "nu" input at drive_max: 2^k
+    k_lag_range: int = 1         # |lag| / v that drives a "lag" input at drive_max: 2^k
+    w_evidence: float = 0.0      # initial weight of an evidence input's synapses
+    evidence_plastic: bool = True   # R-STDP moves the evidence synapses in the teacher phase
+    pem_evidence: bool = True    # the teacher-free adaptation also moves the evidence
+                                 # coefficients (the network's evidence weights)
+    k_pem_ev: int = 3            # ... at 2^-k of the Gauss-Newton step
+    pem_tie_lag: bool = True     # ... a lag pair as one signed coefficient (+b, -b)
     # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
     # q_x, q_p, q_psi, q_n, q_s follow the data (spikekal.models.fixedpoint.formats.derive)
     q_x: int = 16                # state, prior, observation, innovation
@@ -98,7 +114,8 @@ class NetworkConfig:
     q_sq: int = 16               # squares of the teacher's gain (the odd read-out size)
 
     def __post_init__(self):
-        for name in ("adapt", "pem_stagger"):
+        for name in ("adapt", "pem_stagger", "evidence_plastic", "pem_evidence",
+                     "pem_tie_lag"):
             if not isinstance(getattr(self, name), bool):
                 raise UserError(f"config field {name} must be true or false, got "
                                 f"{getattr(self, name)!r}")
@@ -150,6 +167,12 @@ class NetworkConfig:
             raise UserError("config field parity_state must name a state when odd_elements is "
                             "not empty")
         _check_indices(self, "state_inputs", self.n_state)
+        if (not isinstance(self.evidence_inputs, tuple)
+                or len(set(self.evidence_inputs)) != len(self.evidence_inputs)
+                or not set(self.evidence_inputs) <= set(EVIDENCE_KINDS)):
+            raise UserError(f"config field evidence_inputs must be distinct kinds of "
+                            f"{', '.join(EVIDENCE_KINDS)}, got {self.evidence_inputs!r}")
+        _check_float(self, "w_evidence", self.w_min, self.w_max)
         if len(self.input_range) != len(self.state_inputs):
             raise UserError(f"config field input_range needs one value per state input "
                             f"({len(self.state_inputs)}), got {len(self.input_range)}")
@@ -160,9 +183,15 @@ class NetworkConfig:
                                 f"got {value!r}")
 
     @property
+    def n_evidence(self) -> int:
+        """Evidence input neurons (all observation channels; 0 by default)."""
+        return self.n_obs * sum(EVIDENCE_KINDS[k] for k in self.evidence_inputs)
+
+    @property
     def n_inputs(self) -> int:
-        """Input neurons: one per coded state component, then the bias neuron."""
-        return len(self.state_inputs) + 1
+        """Input neurons: one per coded state component, the evidence inputs, then the
+        bias neuron."""
+        return len(self.state_inputs) + self.n_evidence + 1
 
     @property
     def n_outputs(self) -> int:

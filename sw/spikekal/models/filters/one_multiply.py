@@ -56,19 +56,25 @@ class AffineGain:
         self.cfg = cfg
         self.coder = InputCoder(cfg)
         self.odd = self.coder.odd
-        self.reaches = connectivity(cfg)[:, :self.coder.size]   # the bias is the constant
+        size = self.coder.size + cfg.n_evidence                 # state drives, then evidence
+        self.reaches = connectivity(cfg)[:, :size]              # the bias is the constant
         self.shift = 2.0 ** -max(cfg.k_dec - (cfg.ticks.bit_length() - 1), 0)
         outputs = len(cfg.gain_elements)
-        self.low = np.zeros(self.coder.size)                    # L(u)
-        self.beta = np.zeros((outputs, self.coder.size))
+        self.ev = slice(self.coder.size, size)                  # the evidence columns
+        self.low = np.zeros(size)                               # L(u)
+        self.beta = np.zeros((outputs, size))
         self.c = np.zeros(outputs)
         self.parity = np.ones(outputs)
         self.samples: list[tuple[np.ndarray, np.ndarray]] = []  # (L(u), p K*) per step
 
-    def run(self, xh: np.ndarray) -> np.ndarray:
-        """One step: low-pass the drives; returns ``p_j beta_j . L(u)`` per output (the
-        part that plays the network's role, applied frame)."""
-        self.low += (self.coder.drives(xh) - self.low) * self.shift
+    def run(self, xh: np.ndarray, evidence: np.ndarray | None = None) -> np.ndarray:
+        """One step: low-pass the drives (the state's, then the evidence drives, as the
+        network's inputs get them); returns ``p_j beta_j . L(u)`` per output (the part
+        that plays the network's role, applied frame)."""
+        u = self.coder.drives(xh)
+        if evidence is not None:
+            u = np.concatenate([u, evidence])
+        self.low += (u - self.low) * self.shift
         self.parity = self.coder.parities(xh)
         return self.parity * self.part()
 

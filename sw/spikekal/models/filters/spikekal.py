@@ -16,6 +16,7 @@ from spikekal.models.config import NetworkConfig, config_for
 from spikekal.errors import UserError
 from spikekal.models.filters.base import missing
 from spikekal.models.filters.one_multiply import AffineGain
+from spikekal.models.snn.inputs import EvidenceCoder
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
 
@@ -52,7 +53,13 @@ class SpikeKal:
         self.elements = np.array(cfg.gain_elements, dtype=int)
         # the constants of the ablations without a network (the one-multiply's are its fit's)
         self.c = self.affine.c if self.affine is not None else np.zeros(len(self.elements))
-        self.adapter = (PredictionErrorAdapter(cfg, self.H) if cfg.adapt and ablation in
+        # the evidence inputs (cfg.evidence_inputs): the network's, or the one-multiply's
+        self.evidence = (EvidenceCoder(cfg) if cfg.n_evidence and ablation in
+                         ("full", "teacher-only", "one-multiply") else None)
+        channel = ((self.evidence.channel, self.evidence.combinations(cfg.pem_tie_lag))
+                   if self.evidence is not None and cfg.pem_evidence else None)
+        self._ev_mean: np.ndarray | None = None
+        self.adapter = (PredictionErrorAdapter(cfg, self.H, channel) if cfg.adapt and ablation in
                         ("full", "decoder-only", "one-multiply") else None)
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
@@ -96,7 +103,8 @@ class SpikeKal:
             return
         n, m = self.cfg.n_state, self.cfg.n_obs
         dy = np.asarray(z, dtype=float).reshape(m) - self.H @ self.xh
-        k, parity = self._network_gain()
+        evidence = self.evidence.observe(dy) if self.evidence is not None else None
+        k, parity = self._network_gain(evidence)
         if self.training:
             self.teacher.update(z)
             target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
@@ -114,17 +122,32 @@ class SpikeKal:
             x = self.xh + self.K @ dy
         if self.adapter is not None:
             since = None if self.training else self.t - self.cfg.n_train
-            step = self.adapter.step(dy, self.K, parity[self._adapted], since)
+            step = self.adapter.step(dy, self.K, parity[self._adapted], since,
+                                     self._regressors())
             if step is not None and not self.training:
                 self._adapt(step)
         self.x = x
         self._next_step()
 
-    def _network_gain(self) -> tuple[np.ndarray, np.ndarray]:
+    def _regressors(self) -> np.ndarray | None:
+        """The evidence coefficients' regressors of this step: the low-passed evidence
+        drives (the network's input decoder traces; the one-multiply's L(u))."""
+        if self.evidence is None:
+            return None
+        phi = (self.net.evidence_rates() if self.net is not None
+               else self.affine.low[self.affine.ev])
+        # centred on a running mean, so a coefficient is not collinear with the constant
+        if self._ev_mean is None:
+            self._ev_mean = phi.copy()
+        else:
+            self._ev_mean += (phi - self._ev_mean) * 2.0 ** -self.cfg.k_ev_var
+        return phi - self._ev_mean
+
+    def _network_gain(self, evidence=None) -> tuple[np.ndarray, np.ndarray]:
         """Flat gain and the parity of each output (decoder constants alone without a network,
         the affine read-out and its constants for the one-multiply)."""
         if self.affine is not None:
-            part = self.affine.run(self.xh)
+            part = self.affine.run(self.xh, evidence)
             self.network_share = np.zeros(self.cfg.n_state * self.cfg.n_obs)
             self.network_share[self.elements] = part
             out = self.network_share.copy()
@@ -134,7 +157,7 @@ class SpikeKal:
             out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
             out[self.elements] = self.c
             return out, np.ones(len(self.elements))
-        k = self.net.run(self.xh, learn=self.training)
+        k = self.net.run(self.xh, learn=self.training, evidence=evidence)
         self.network_share = self.net.network_part()
         return k, self.net.parity
 
@@ -165,7 +188,22 @@ class SpikeKal:
         """Teacher-free phase: the prediction-error step moves the decoder constants,
         kept so that the applied gain stays inside the box (no wind-up at its edge)."""
         c = self.c if self.net is None else self.net.decoder.c
-        c[self._adapted] += step
+        a = self.adapter
+        c[self._adapted] += step[:a.constants]
+        if len(step) > a.constants:      # the evidence coefficients
+            out = self._adapted[a.owner[a.constants:]]
+            # per output, the change of each evidence input's coefficient
+            db = np.zeros((len(c), self.cfg.n_evidence))
+            np.add.at(db, out, step[a.constants:, None] * a.combos)
+            # K_j = c_j + b_j . (phi - mean): the constant takes the change of the mean part
+            c -= db @ self._ev_mean
+            if self.net is not None:     # K_j's network part is about a_j sum_i w_ji rate_i
+                w, cfg = self.net.weights, self.cfg
+                slope = self.net.decoder.a
+                w[:, self.net.ev] += db / np.where(slope > 0, slope, np.inf)[:, None]
+                np.clip(w, cfg.w_min, cfg.w_max, out=w)
+            else:
+                self.affine.beta[:, self.affine.ev] += db
         if self.box is not None:
             lo, hi = self.box
             share = (self.net.decoder.network_part(self.net.pop.dec[self.net.post])
@@ -197,6 +235,8 @@ class SpikeKal:
             self.teacher.update(None)
         if self.adapter is not None:
             self.adapter.skip()
+        if self.evidence is not None:
+            self.evidence.skip()
         self.x = self.xh.copy()
         self._next_step()
 

@@ -84,13 +84,31 @@ def ldl_solve(N: np.ndarray, g: np.ndarray, floor: float) -> np.ndarray:
 class PredictionErrorAdapter:
     """Sensitivities, block normalisers and guarded Gauss-Newton steps for the adapted elements."""
 
-    def __init__(self, cfg: NetworkConfig, H: np.ndarray):
+    def __init__(self, cfg: NetworkConfig, H: np.ndarray, evidence_channel=None):
         n, m = cfg.n_state, cfg.n_obs
         self.n, self.m, self.H = n, m, np.asarray(H, dtype=float)
         self.elements = np.array(cfg.adapted_elements, dtype=int)
-        size = len(self.elements)
-        self.state = self.elements // m           # psi row r gets e_j at state i
-        self.obs = self.elements % m
+        # parameters: the adapted elements' constants, then (evidence_channel given: the
+        # channel of each evidence input) one coefficient per adapted element and
+        # evidence input of its channel, K_el += b phi_i (docs/spikekal.md, "Evidence inputs")
+        # evidence_channel: a (channel of each evidence input, combinations) pair; each
+        # combination (a row over the evidence inputs) is one regressor phi . row: a
+        # push-pull pair shares one signed coefficient (row +1, -1)
+        owner, combos = list(range(len(self.elements))), []
+        if evidence_channel is not None:
+            channel, rows = evidence_channel
+            for a, el in enumerate(self.elements):
+                for row in rows:
+                    if np.all(channel[row != 0] == el % m):
+                        owner.append(a)
+                        combos.append(row)
+        self.owner = np.array(owner, dtype=int)
+        self.combos = np.array(combos, dtype=float) if combos else np.zeros((0, 0))
+        self.constants = len(self.elements)
+        self.ev_rate = 2.0 ** -cfg.k_pem_ev       # the evidence coefficients' slower steps
+        size = len(owner)
+        self.state = self.elements[self.owner] // m   # psi row r gets e_j phi_r at state i
+        self.obs = self.elements[self.owner] % m
         self.blocks = [np.flatnonzero(self.obs == j) for j in range(m) if (self.obs == j).any()]
         self.block_channel = [int(self.obs[B[0]]) for B in self.blocks]
         self.k_mu, self.t0 = cfg.k_pem_mu, cfg.pem_t0
@@ -115,12 +133,16 @@ class PredictionErrorAdapter:
         """Carry the sensitivities to the new prior ``xh = f(x)``; J the sensitivity transition."""
         self.psi = self._pending @ J.T
 
-    def step(self, e: np.ndarray, K: np.ndarray, parity: np.ndarray, since_teacher: int | None):
+    def step(self, e: np.ndarray, K: np.ndarray, parity: np.ndarray, since_teacher: int | None,
+             phi: np.ndarray | None = None):
         """One observed step: e the innovation, K (n x m) the gain this step used, parity
         the read-out sign of each adapted element. ``since_teacher`` is None during the
         teacher phase (sensitivities and normaliser only), else the steps since it ended.
-        Returns the change of the decoder constants of the adapted elements, or None on a
+        ``phi`` the evidence regressors of this step's gain (with evidence coefficients).
+        Returns the change of the decoder constants of the adapted elements (then of the
+        evidence coefficients), or None on a
         step where no channel's block step is due (never when pem_every is 1)."""
+        parity = parity[self.owner]
         Psi = self.psi @ self.H.T                  # d(H xh)/dK_el, one row per element
         g = parity * (Psi @ e)                     # in the decoder constants' frame
         self.steps += 1
@@ -132,12 +154,18 @@ class PredictionErrorAdapter:
             self.grad += g
         d = None
         if due.any():
-            d = np.zeros(len(self.elements))
+            d = np.zeros(len(self.owner))
             if since_teacher is not None and learn:
                 self._block_steps(d, due, parity, since_teacher)
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
-        rows[self._rows, self.state] += e[self.obs]
+        if len(self.owner) > self.constants:
+            reg = np.ones(len(self.owner))
+            c = self.constants
+            reg[c:] = self.combos @ phi
+            rows[self._rows, self.state] += e[self.obs] * reg
+        else:
+            rows[self._rows, self.state] += e[self.obs]
         self._pending = rows
         return d
 
@@ -174,6 +202,7 @@ class PredictionErrorAdapter:
                 ridge = self.ridge * np.trace(N) / len(B)
                 d[B] = mu * block_solve(N + ridge * np.eye(len(B)), self.grad[B], ridge)
                 self.grad[B] = 0.0
+        d[self.constants:] *= self.ev_rate
         np.clip(d, -self.step_max, self.step_max, out=d)
 
     def skip(self) -> None:
