@@ -95,6 +95,9 @@ class NetworkConfig:
     evidence_plastic: bool = True   # R-STDP moves the evidence synapses in the teacher phase
     pem_evidence: bool = True    # the teacher-free adaptation also moves the evidence
                                  # coefficients (the network's evidence weights)
+    lag_prior: float = 0.0       # > 0: at the end of the teacher phase the lag pair's
+                                 # coefficient of every even element is set to
+                                 # +-lag_prior |K*_j| (K* the teacher's last gain)
     k_pem_ev: int = 3            # ... at 2^-k of the Gauss-Newton step
     pem_tie_lag: bool = True     # ... a lag pair as one signed coefficient (+b, -b)
     # fixed-point formats: fraction bits of each quantity's 32-bit word (fixed-point.md);
@@ -173,6 +176,7 @@ class NetworkConfig:
             raise UserError(f"config field evidence_inputs must be distinct kinds of "
                             f"{', '.join(EVIDENCE_KINDS)}, got {self.evidence_inputs!r}")
         _check_float(self, "w_evidence", self.w_min, self.w_max)
+        _check_float(self, "lag_prior", 0.0, 64.0)
         if len(self.input_range) != len(self.state_inputs):
             raise UserError(f"config field input_range needs one value per state input "
                             f"({len(self.state_inputs)}), got {len(self.input_range)}")

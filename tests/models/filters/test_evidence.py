@@ -84,3 +84,22 @@ def test_without_evidence_adaptation_the_evidence_weights_stay_where_the_teacher
     # silent evidence synapses that never move: the filter is the one without them
     assert np.all(filt.net.weights[:, filt.net.ev] == 0.0)
     np.testing.assert_array_equal(filt.x, plain.x)
+
+
+@pytest.mark.parametrize("ablation", ["full", "one-multiply"])
+def test_lag_prior_sets_the_lag_pairs_coefficients_from_the_teachers_last_gain(ablation):
+    scenario = make("uav", 2, steps=120)
+    filt = make_spikekal(scenario, ablation=ablation, evidence_inputs=("lag",),
+                         lag_prior=2.0, pem_evidence=False)
+    _run(filt, scenario)
+    size = np.abs(np.asarray(filt.teacher.K).reshape(-1)[filt.elements])
+    channel = filt.elements % scenario.m
+    rows = np.arange(len(filt.elements))
+    if ablation == "full":
+        w, a = filt.net.weights[:, filt.net.ev], filt.net.decoder.a
+        expected = np.clip(2.0 * size / a, filt.cfg.w_min, filt.cfg.w_max)
+    else:
+        w, expected = filt.affine.beta[:, filt.affine.ev], 2.0 * size
+    np.testing.assert_allclose(w[rows, 2 * channel], expected)      # lag+ raises the gain
+    np.testing.assert_allclose(w[rows, 2 * channel + 1], -expected)  # lag- lowers it
+    assert np.all(w[rows, 2 * (1 - channel)] == 0.0)                 # the other channel's pair

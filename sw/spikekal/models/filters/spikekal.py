@@ -228,6 +228,33 @@ class SpikeKal:
             odd = np.isin(self.elements, self.cfg.odd_elements)
             lo = np.where(odd, 0.0, np.minimum(k / b, k * b))     # an odd element may reach 0
             self.box = (lo, np.maximum(k / b, k * b))
+            if self.cfg.lag_prior > 0 and self.evidence is not None:
+                self._set_lag_prior(np.abs(k) * ~odd)
+
+    def _set_lag_prior(self, size: np.ndarray):
+        """The lag pair's coefficients of each even element set to +-lag_prior |K*_j|
+        (``lag_prior``): a gain that rises while successive innovations agree and falls
+        while they alternate; on the network, the weights b / a_j of the lag+ and lag-
+        synapses (a_j the read-out slope, a power of two)."""
+        cfg = self.cfg
+        kinds = list(cfg.evidence_inputs)
+        if "lag" not in kinds:
+            return
+        per = 1 + 2 * ("lag" in kinds) - ("nu" not in kinds)   # inputs per channel
+        first = 1 if kinds[0] == "nu" else 0                     # the lag+ column in a channel
+        m = cfg.n_obs
+        b = cfg.lag_prior * size
+        for j, e in enumerate(self.elements):
+            col = (e % m) * per + first
+            if self.net is not None:
+                a = self.net.decoder.a[j]
+                w = b[j] / a if a > 0 else 0.0
+                self.net.weights[j, self.net.ev.start + col] = np.clip(w, cfg.w_min, cfg.w_max)
+                self.net.weights[j, self.net.ev.start + col + 1] = np.clip(-w, cfg.w_min,
+                                                                           cfg.w_max)
+            elif self.affine is not None:
+                self.affine.beta[j, self.affine.ev.start + col] = b[j]
+                self.affine.beta[j, self.affine.ev.start + col + 1] = -b[j]
 
     def _skip(self):
         """Missed observation: the posterior is the prior; sensitivities just propagate."""
