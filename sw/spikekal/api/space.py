@@ -34,7 +34,7 @@ FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements
 # the float model's evidence inputs (issue 21): the golden model, the compiler and the
 # firmware do not implement them, so a point on the machine cannot have them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
-                     "evidence_plastic", "pem_evidence", "k_pem_ev", "pem_tie_lag")
+                     "evidence_plastic", "pem_evidence", "k_pem_ev", "pem_tie_lag", "lag_prior")
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
 HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")
