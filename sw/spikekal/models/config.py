@@ -19,7 +19,8 @@ from spikekal.errors import UserError
 SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
 EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per channel
 _SHIFT_FIELDS = (
-    "k_ev_var", "k_ev_range", "k_pem_ev", "k_lag_range", "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
+    "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
+    "k_ev_var", "k_ev_range", "k_lag_range", "k_pem_ev",
     "k_lr_w", "k_lr_c", "k_lr_settle", "k_pem_mu", "k_pem_lambda", "k_pem_ridge", "k_box",
 )
 

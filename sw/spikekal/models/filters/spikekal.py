@@ -134,8 +134,11 @@ class SpikeKal:
         drives (the network's input decoder traces; the one-multiply's L(u))."""
         if self.evidence is None:
             return None
-        phi = (self.net.evidence_rates() if self.net is not None
-               else self.affine.low[self.affine.ev])
+        if self.net is not None:
+            phi = self.net.evidence_rates()
+        else:
+            assert self.affine is not None, "evidence without a network is the one-multiply's"
+            phi = self.affine.low[self.affine.ev]
         # centred on a running mean, so a coefficient is not collinear with the constant
         if self._ev_mean is None:
             self._ev_mean = phi.copy()
@@ -189,12 +192,14 @@ class SpikeKal:
         kept so that the applied gain stays inside the box (no wind-up at its edge)."""
         c = self.c if self.net is None else self.net.decoder.c
         a = self.adapter
+        assert a is not None, "only the adaptation steps"
         c[self._adapted] += step[:a.constants]
         if len(step) > a.constants:      # the evidence coefficients
+            assert self._ev_mean is not None, "the regressors came before the step"
             out = self._adapted[a.owner[a.constants:]]
             # per output, the change of each evidence input's coefficient
             db = np.zeros((len(c), self.cfg.n_evidence))
-            np.add.at(db, out, step[a.constants:, None] * a.combos)
+            np.add.at(db, out, step[a.constants:].reshape(-1, 1) * a.combos)
             # K_j = c_j + b_j . (phi - mean): the constant takes the change of the mean part
             c -= db @ self._ev_mean
             if self.net is not None:     # K_j's network part is about a_j sum_i w_ji rate_i
@@ -203,6 +208,7 @@ class SpikeKal:
                 w[:, self.net.ev] += db / np.where(slope > 0, slope, np.inf)[:, None]
                 np.clip(w, cfg.w_min, cfg.w_max, out=w)
             else:
+                assert self.affine is not None, "evidence without a network is the one-multiply's"
                 self.affine.beta[:, self.affine.ev] += db
         if self.box is not None:
             lo, hi = self.box

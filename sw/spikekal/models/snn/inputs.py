@@ -76,14 +76,17 @@ class EvidenceCoder:
     def combinations(self, tie: bool) -> np.ndarray:
         """The adaptation's regressors over the inputs (one row each): every input alone,
         or with ``tie`` a lag pair as one signed regressor (lag+ minus lag-)."""
-        rows, i = [], 0
+        eye, i = np.eye(self.size), 0
+        rows: list[np.ndarray] = []
         for _ in range(self.cfg.n_obs):
             for kind in self.cfg.evidence_inputs:
                 if kind == "nu" or not tie:
-                    for _ in range(1 if kind == "nu" else 2):
-                        rows.append(np.eye(self.size)[i]); i += 1
+                    width = 1 if kind == "nu" else 2
+                    rows.extend(eye[i:i + width])
                 else:
-                    rows.append(np.eye(self.size)[i] - np.eye(self.size)[i + 1]); i += 2
+                    width = 2
+                    rows.append(eye[i] - eye[i + 1])
+                i += width
         return np.array(rows)
 
     def observe(self, nu: np.ndarray) -> np.ndarray:

@@ -162,6 +162,7 @@ class PredictionErrorAdapter:
         if len(self.owner) > self.constants:
             reg = np.ones(len(self.owner))
             c = self.constants
+            assert phi is not None, "evidence coefficients need their regressors"
             reg[c:] = self.combos @ phi
             rows[self._rows, self.state] += e[self.obs] * reg
         else:
