@@ -16,6 +16,7 @@ from spikekal.models.config import NetworkConfig, config_for
 from spikekal.errors import UserError
 from spikekal.models.filters.base import missing
 from spikekal.models.filters.one_multiply import AffineGain
+from spikekal.models.snn.inputs import EvidenceCoder
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
 
@@ -52,7 +53,13 @@ class SpikeKal:
         self.elements = np.array(cfg.gain_elements, dtype=int)
         # the constants of the ablations without a network (the one-multiply's are its fit's)
         self.c = self.affine.c if self.affine is not None else np.zeros(len(self.elements))
-        self.adapter = (PredictionErrorAdapter(cfg, self.H) if cfg.adapt and ablation in
+        # the evidence inputs (cfg.evidence_inputs): the network's, or the one-multiply's
+        self.evidence = (EvidenceCoder(cfg) if cfg.n_evidence and ablation in
+                         ("full", "teacher-only", "one-multiply") else None)
+        channel = ((self.evidence.channel, self.evidence.combinations(cfg.pem_tie_lag))
+                   if self.evidence is not None and cfg.pem_evidence else None)
+        self._ev_mean: np.ndarray | None = None
+        self.adapter = (PredictionErrorAdapter(cfg, self.H, channel) if cfg.adapt and ablation in
                         ("full", "decoder-only", "one-multiply") else None)
         adapted = np.array(cfg.adapted_elements, dtype=int)
         self._adapted = np.searchsorted(self.elements, adapted)   # their output index
@@ -96,7 +103,8 @@ class SpikeKal:
             return
         n, m = self.cfg.n_state, self.cfg.n_obs
         dy = np.asarray(z, dtype=float).reshape(m) - self.H @ self.xh
-        k, parity = self._network_gain()
+        evidence = self.evidence.observe(dy) if self.evidence is not None else None
+        k, parity = self._network_gain(evidence)
         if self.training:
             self.teacher.update(z)
             target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
@@ -114,17 +122,35 @@ class SpikeKal:
             x = self.xh + self.K @ dy
         if self.adapter is not None:
             since = None if self.training else self.t - self.cfg.n_train
-            step = self.adapter.step(dy, self.K, parity[self._adapted], since)
+            step = self.adapter.step(dy, self.K, parity[self._adapted], since,
+                                     self._regressors())
             if step is not None and not self.training:
                 self._adapt(step)
         self.x = x
         self._next_step()
 
-    def _network_gain(self) -> tuple[np.ndarray, np.ndarray]:
+    def _regressors(self) -> np.ndarray | None:
+        """The evidence coefficients' regressors of this step: the low-passed evidence
+        drives (the network's input decoder traces; the one-multiply's L(u))."""
+        if self.evidence is None:
+            return None
+        if self.net is not None:
+            phi = self.net.evidence_rates()
+        else:
+            assert self.affine is not None, "evidence without a network is the one-multiply's"
+            phi = self.affine.low[self.affine.ev]
+        # centred on a running mean, so a coefficient is not collinear with the constant
+        if self._ev_mean is None:
+            self._ev_mean = phi.copy()
+        else:
+            self._ev_mean += (phi - self._ev_mean) * 2.0 ** -self.cfg.k_ev_var
+        return phi - self._ev_mean
+
+    def _network_gain(self, evidence=None) -> tuple[np.ndarray, np.ndarray]:
         """Flat gain and the parity of each output (decoder constants alone without a network,
         the affine read-out and its constants for the one-multiply)."""
         if self.affine is not None:
-            part = self.affine.run(self.xh)
+            part = self.affine.run(self.xh, evidence)
             self.network_share = np.zeros(self.cfg.n_state * self.cfg.n_obs)
             self.network_share[self.elements] = part
             out = self.network_share.copy()
@@ -134,7 +160,7 @@ class SpikeKal:
             out = np.zeros(self.cfg.n_state * self.cfg.n_obs)
             out[self.elements] = self.c
             return out, np.ones(len(self.elements))
-        k = self.net.run(self.xh, learn=self.training)
+        k = self.net.run(self.xh, learn=self.training, evidence=evidence)
         self.network_share = self.net.network_part()
         return k, self.net.parity
 
@@ -165,7 +191,25 @@ class SpikeKal:
         """Teacher-free phase: the prediction-error step moves the decoder constants,
         kept so that the applied gain stays inside the box (no wind-up at its edge)."""
         c = self.c if self.net is None else self.net.decoder.c
-        c[self._adapted] += step
+        a = self.adapter
+        assert a is not None, "only the adaptation steps"
+        c[self._adapted] += step[:a.constants]
+        if len(step) > a.constants:      # the evidence coefficients
+            assert self._ev_mean is not None, "the regressors came before the step"
+            out = self._adapted[a.owner[a.constants:]]
+            # per output, the change of each evidence input's coefficient
+            db = np.zeros((len(c), self.cfg.n_evidence))
+            np.add.at(db, out, step[a.constants:].reshape(-1, 1) * a.combos)
+            # K_j = c_j + b_j . (phi - mean): the constant takes the change of the mean part
+            c -= db @ self._ev_mean
+            if self.net is not None:     # K_j's network part is about a_j sum_i w_ji rate_i
+                w, cfg = self.net.weights, self.cfg
+                slope = self.net.decoder.a
+                w[:, self.net.ev] += db / np.where(slope > 0, slope, np.inf)[:, None]
+                np.clip(w, cfg.w_min, cfg.w_max, out=w)
+            else:
+                assert self.affine is not None, "evidence without a network is the one-multiply's"
+                self.affine.beta[:, self.affine.ev] += db
         if self.box is not None:
             lo, hi = self.box
             share = (self.net.decoder.network_part(self.net.pop.dec[self.net.post])
@@ -190,6 +234,33 @@ class SpikeKal:
             odd = np.isin(self.elements, self.cfg.odd_elements)
             lo = np.where(odd, 0.0, np.minimum(k / b, k * b))     # an odd element may reach 0
             self.box = (lo, np.maximum(k / b, k * b))
+            if self.cfg.lag_prior > 0 and self.evidence is not None:
+                self._set_lag_prior(np.abs(k) * ~odd)
+
+    def _set_lag_prior(self, size: np.ndarray):
+        """The lag pair's coefficients of each even element set to +-lag_prior |K*_j|
+        (``lag_prior``): a gain that rises while successive innovations agree and falls
+        while they alternate; on the network, the weights b / a_j of the lag+ and lag-
+        synapses (a_j the read-out slope, a power of two)."""
+        cfg = self.cfg
+        kinds = list(cfg.evidence_inputs)
+        if "lag" not in kinds:
+            return
+        per = 1 + 2 * ("lag" in kinds) - ("nu" not in kinds)   # inputs per channel
+        first = 1 if kinds[0] == "nu" else 0                     # the lag+ column in a channel
+        m = cfg.n_obs
+        b = cfg.lag_prior * size
+        for j, e in enumerate(self.elements):
+            col = (e % m) * per + first
+            if self.net is not None:
+                a = self.net.decoder.a[j]
+                w = b[j] / a if a > 0 else 0.0
+                self.net.weights[j, self.net.ev.start + col] = np.clip(w, cfg.w_min, cfg.w_max)
+                self.net.weights[j, self.net.ev.start + col + 1] = np.clip(-w, cfg.w_min,
+                                                                           cfg.w_max)
+            elif self.affine is not None:
+                self.affine.beta[j, self.affine.ev.start + col] = b[j]
+                self.affine.beta[j, self.affine.ev.start + col + 1] = -b[j]
 
     def _skip(self):
         """Missed observation: the posterior is the prior; sensitivities just propagate."""
@@ -197,6 +268,8 @@ class SpikeKal:
             self.teacher.update(None)
         if self.adapter is not None:
             self.adapter.skip()
+        if self.evidence is not None:
+            self.evidence.skip()
         self.x = self.xh.copy()
         self._next_step()
 
