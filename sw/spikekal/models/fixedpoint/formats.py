@@ -15,17 +15,21 @@ import numpy as np
 
 MARGIN = 8.0          # headroom over a quantity's estimated peak
 FRACTION_CAP = 24     # no quantity needs more fraction bits than the gains
+INVERSE_FLOOR = -30   # det S of a track (s ~ 1e6 m^2, m = 2) needs q_s ~ -14
+ADJUGATE_BITS = 15    # significant bits of the reciprocal's mantissa (executor.recip)
 
 
-def fraction_bits(peak: float, cap: int = FRACTION_CAP) -> int:
-    """The most fraction bits that keep MARGIN x ``peak`` inside a signed 32-bit word (0
-    for a peak past the word's range, infinite included: the program build then says
-    which constant does not fit)."""
+def fraction_bits(peak: float, cap: int = FRACTION_CAP, floor: int = 0) -> int:
+    """The most fraction bits that keep MARGIN x ``peak`` inside a signed 32-bit word, at
+    least ``floor`` (0: a peak past the word's range, infinite included, gets 0 and the
+    program build then says which constant does not fit; a negative floor lets a
+    quantity whose values are products of several covariances, det S, be held at a scale
+    2^-q, its words then counting units of 2^-q)."""
     peak = float(peak)
-    if not MARGIN * peak < 2.0 ** 31:
-        return 0
+    if not math.isfinite(peak):
+        return floor
     peak = max(peak, 1e-9)
-    return max(0, min(cap, 31 - math.ceil(math.log2(MARGIN * peak)) - 1))
+    return max(floor, min(cap, 31 - math.ceil(math.log2(MARGIN * peak)) - 1))
 
 
 def state_peak(scenario) -> float:
@@ -45,19 +49,59 @@ def state_peak(scenario) -> float:
     return peak
 
 
-def inverse_peak(scenario) -> float:
-    """The largest entry expected of adj(S), det(S) and P H^T adj(S) (m >= 2): from the
-    first step's S = H P1 H^T + R, P1 = J P0 J^T + Q, by Hadamard's bound det S <= s^m
-    (s its largest diagonal entry) and |adj| <= s^(m-1)."""
+def first_prediction(scenario):
+    """(P1, S1): the first step's prior covariance P1 = J P0 J^T + Q and its S1 = H P1 H^T
+    + R (inf past the float range)."""
     P0 = np.asarray(scenario.P0, dtype=float)
     H = np.asarray(scenario.H, dtype=float)
-    m = H.shape[0]
-    with np.errstate(all="ignore"):      # past the float range it is inf: 0 fraction bits
+    with np.errstate(all="ignore"):
         J = np.asarray(scenario.model.jacobian(np.asarray(scenario.x0, dtype=float)),
                        dtype=float)
         P1 = J @ P0 @ J.T + np.asarray(scenario.Q, dtype=float)
-        s = np.max(np.diag(H @ P1 @ H.T + np.asarray(scenario.R, dtype=float)))
-        return float(max(s ** m, np.max(np.abs(P1 @ H.T)) * s ** (m - 1), s ** (m - 1)))
+        return P1, H @ P1 @ H.T + np.asarray(scenario.R, dtype=float)
+
+
+def covariance_peak(scenario) -> float:
+    """The largest covariance entry known before the run: P0 and R, and the first step's
+    prior P1 and S1, which exceed them when P0's derivative variances are carried over a
+    long step (a track's 5 s: P1's position variance gains dt^2 times the velocity's)."""
+    P1, S1 = first_prediction(scenario)
+    with np.errstate(all="ignore"):
+        return float(max(np.max(np.diag(scenario.P0)) + np.max(np.diag(scenario.R)),
+                         np.max(np.abs(P1)), np.max(np.abs(S1))))
+
+
+def inverse_peak(scenario) -> float:
+    """The largest entry expected of det(S) and P H^T adj(S) (m >= 2): from the first
+    step's S = H P1 H^T + R, P1 = J P0 J^T + Q, by Hadamard's bound det S <= s^m (s its
+    largest diagonal entry) and |adj| <= s^(m-1)."""
+    P1, S1 = first_prediction(scenario)
+    m = S1.shape[0]
+    with np.errstate(all="ignore"):      # past the float range it is inf
+        s = np.max(np.diag(S1))
+        return float(max(s ** m, np.max(np.abs(P1 @ np.asarray(scenario.H, dtype=float).T))
+                         * s ** (m - 1), s ** (m - 1)))
+
+
+def adjugate_peak(scenario) -> float:
+    """The largest entry expected of adj(S) (its cofactors, m >= 2): s^(m-1)."""
+    _, S1 = first_prediction(scenario)
+    with np.errstate(all="ignore"):
+        return float(np.max(np.diag(S1)) ** (S1.shape[0] - 1))
+
+
+def adjugate_bits(scenario, q_s: int) -> int:
+    """The adjugate's format: the inverse's, as long as that resolves the adjugate's
+    smallest expected entry (S >= R, so a cofactor is at least about r^(m-1), r R's
+    smallest diagonal entry) to ADJUGATE_BITS significant bits, the reciprocal's mantissa;
+    else (a large det S held at a scale, q_s < 0) the finest format holding its peak. An
+    adjugate rounded to a few bits is a gain off by as much (a track's 5 s S ~ 5e4 held
+    at 2^14 gave K 6 % off)."""
+    m = np.asarray(scenario.H).shape[0]
+    r = float(np.min(np.diag(np.asarray(scenario.R, dtype=float))))
+    if m < 2 or (r > 0 and r ** (m - 1) * 2.0 ** q_s >= 2.0 ** (ADJUGATE_BITS - 1)):
+        return q_s
+    return fraction_bits(adjugate_peak(scenario))
 
 
 def model_points(scenario, every: int = 10) -> list[np.ndarray]:
@@ -97,11 +141,11 @@ def derive(scenario) -> dict:
     """The data-dependent formats of a scenario's configuration (q_f: for a nonlinear
     model, from the range of its intermediates; a linear model's is the default)."""
     q_x = fraction_bits(state_peak(scenario))
-    cov = float(np.max(np.diag(scenario.P0)) + np.max(np.diag(scenario.R)))
-    q_p = fraction_bits(cov)
+    q_p = fraction_bits(covariance_peak(scenario))
     q_psi = max(0, q_x - 2)          # a sensitivity is about a state over a gain of 1/4 or more
+    q_s = fraction_bits(inverse_peak(scenario), floor=INVERSE_FLOOR)
     out = {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4),
-           "q_s": fraction_bits(inverse_peak(scenario))}
+           "q_s": q_s, "q_a": adjugate_bits(scenario, q_s)}
     if scenario.nonlinear:
         out["q_f"] = fraction_bits(model_peak(scenario))
     return out

@@ -233,11 +233,13 @@ class Adaptation(KernelBase):
             return
         if size == 1:
             adj, det = [[sym(1.0)]], Nr[0][0]
+            extra = None
         else:
-            adj, det_form = adjugate(Nr)
-            det = self.mat(det_form, f"detN[{tag}]", "normaliser")
+            adj, det, extra = adjugate(Nr)[0], *self._block_determinant(Nr, tag)
         exponent = b.pow2exp(self.var(f"detN_exp[{tag}]", "integer"), det)
         shift = b.add(self.var(f"step_shift[{tag}]", "integer"), exponent, mu)
+        if extra is not None:
+            b.add(shift, shift, extra)
         with b.when(self.flag(f"detN_ok[{tag}]", exponent, "gt", ir.POW2_NONE)):
             for i, el in enumerate(block):
                 u = Form()
@@ -249,6 +251,28 @@ class Adaptation(KernelBase):
                 d = b.dot(self.var(f"d[{el}]", "gain"), terms, cfg.q_n - cfg.q_k,
                           shift_var=shift)
                 self._apply_step(el, d, step_max)
+
+    def _block_determinant(self, Nr, tag):
+        """(det, extra) of a block of two: det(N + ridge) shifted right by q_n + extra,
+        extra = max(0, bitlen(Nr00) + bitlen(Nr11) - 30 - q_n) chosen at run time, so
+        that it fits a word (det <= Nr00 Nr11 < 2^(bitlen00 + bitlen11) on the product
+        format 2 q_n); only its power of two is used, 2^(pow2exp + extra). The normaliser
+        grows as the square of the innovations (a track's 5 s: N ~ 6e6, det ~ 4e13), past
+        any fixed format of det; where det fits the normaliser's format extra is 0, the
+        determinant as before."""
+        b, q_n = self.b, self.cfg.q_n
+        _, det_form = adjugate(Nr)
+        bits = [b.bitlen(self.var(f"detN_bits[{tag}][{i}]", "integer"), Nr[i][i])
+                for i in range(2)]
+        extra = b.add(self.var(f"detN_extra[{tag}]", "integer"), bits[0], bits[1])
+        b.add(extra, extra, -30 - q_n)
+        b.clamp(extra, extra, 0, 32)           # Nr < 2^31: bitlen00 + bitlen11 <= 62
+        det = self.var(f"detN[{tag}]", "normaliser")
+        terms = [(a, c, s) if s < 0 else (a, c) for a, c, s in det_form.quad]
+        if det_form.lin or det_form.const:
+            raise ValueError(f"detN[{tag}]: a determinant of variables only")
+        b.dot(det, terms, q_n, shift_var=extra)
+        return det, extra
 
     def _apply_step(self, el, d, step_max) -> None:
         """c += d clamped at +-step_max, then kept so the applied gain stays in the box."""

@@ -16,7 +16,8 @@ FACTOR_BITS = 20             # L of an LDL^T solve: |L_ij| <~ sqrt(b 2^k_ridge),
 
 def quantities(cfg: NetworkConfig) -> dict[str, int]:
     """Quantity -> fraction bits (the report lines of fixed-point.md)."""
-    return {"state": cfg.q_x, "covariance": cfg.q_p, "inverse": cfg.q_s, "gain": cfg.q_k,
+    return {"state": cfg.q_x, "covariance": cfg.q_p, "inverse": cfg.q_s, "adjugate": cfg.q_a,
+            "gain": cfg.q_k,
             "model": cfg.q_f,
             "psi": cfg.q_psi, "normaliser": cfg.q_n, "nfu.v": cfg.q_v, "nfu.dec": cfg.q_dec,
             "nfu.reward": cfg.q_r, "gain.squares": cfg.q_sq, "sine": SINE_BITS,

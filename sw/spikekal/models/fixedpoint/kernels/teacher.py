@@ -92,7 +92,7 @@ class Teacher(KernelBase):
                 adj, det_form = adjugate(S)
             else:
                 adj, det_form = self._adjugate3(S)
-            adj = mat.matrix(adj, "adjS", "inverse", symmetric=True)
+            adj = mat.matrix(adj, "adjS", "adjugate", symmetric=True)
             det = mat(det_form, "detS", "inverse")
             T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "inverse")
         r = self.var("recipS", "reciprocal")
@@ -160,7 +160,7 @@ class Teacher(KernelBase):
                 f = (product(S[r[0]][c[0]], S[r[1]][c[1]])
                      + negate(product(S[r[0]][c[1]], S[r[1]][c[0]])))
                 cof[i][j] = cof[j][i] = self.mat(f if (i + j) % 2 == 0 else negate(f),
-                                                 f"cofS[{i}][{j}]", "inverse")
+                                                 f"cofS[{i}][{j}]", "adjugate")
         det = Form()
         for j in range(3):
             det = det + product(cof[0][j], S[0][j])
