@@ -90,18 +90,19 @@ def adjugate_peak(scenario) -> float:
         return float(np.max(np.diag(S1)) ** (S1.shape[0] - 1))
 
 
-def adjugate_bits(scenario, q_s: int) -> int:
+def adjugate_bits(scenario, q_s: int, q_p: int) -> int:
     """The adjugate's format: the inverse's, as long as that resolves the adjugate's
     smallest expected entry (S >= R, so a cofactor is at least about r^(m-1), r R's
     smallest diagonal entry) to ADJUGATE_BITS significant bits, the reciprocal's mantissa;
-    else (a large det S held at a scale, q_s < 0) the finest format holding its peak. An
-    adjugate rounded to a few bits is a gain off by as much (a track's 5 s S ~ 5e4 held
-    at 2^14 gave K 6 % off)."""
+    else (a large det S held at a scale, q_s < 0) the finest format holding its peak, but
+    no finer than its entries are formed in (products of m - 1 covariances: S's own
+    entries for m = 2). An adjugate rounded to a few bits is a gain off by as much (a
+    track's 5 s S ~ 5e4 held at 2^14 gave K 6 % off)."""
     m = np.asarray(scenario.H).shape[0]
     r = float(np.min(np.diag(np.asarray(scenario.R, dtype=float))))
     if m < 2 or (r > 0 and r ** (m - 1) * 2.0 ** q_s >= 2.0 ** (ADJUGATE_BITS - 1)):
         return q_s
-    return fraction_bits(adjugate_peak(scenario))
+    return min(fraction_bits(adjugate_peak(scenario)), (m - 1) * q_p)
 
 
 def model_points(scenario, every: int = 10) -> list[np.ndarray]:
@@ -145,7 +146,7 @@ def derive(scenario) -> dict:
     q_psi = max(0, q_x - 2)          # a sensitivity is about a state over a gain of 1/4 or more
     q_s = fraction_bits(inverse_peak(scenario), floor=INVERSE_FLOOR)
     out = {"q_x": q_x, "q_p": q_p, "q_psi": q_psi, "q_n": max(0, q_psi - 4),
-           "q_s": q_s, "q_a": adjugate_bits(scenario, q_s)}
+           "q_s": q_s, "q_a": adjugate_bits(scenario, q_s, q_p)}
     if scenario.nonlinear:
         out["q_f"] = fraction_bits(model_peak(scenario))
     return out
