@@ -88,7 +88,7 @@ class NetworkConfig:
     q_psi: int = 14              # prediction-error sensitivities psi
     q_n: int = 10                # normaliser N and gradient g
     q_s: int = 16                # the determinant of S (m >= 2) and P H^T adj(S); may be < 0
-    q_a: int = 16                # the adjugate (cofactors) of S (m >= 2)
+    q_a: int = 16                # the adjugate (cofactors) of S (m >= 2); may be < 0
     q_k: int = 24                # gains, decoder constants, adaptation steps, the box
     q_f: int = 24                # model constants and Jacobian entries
     q_v: int = 14                # NFU membrane, current, drive and weights (V_TH = 2^q_v)
@@ -112,8 +112,9 @@ class NetworkConfig:
         for name in _SHIFT_FIELDS:
             _check_int(self, name, *SHIFT_RANGE)
         _check_int(self, "k_reward", -15, 15)
-        _check_int(self, "q_s", -30, 30)   # det S of large covariances: a scale 2^-q_s
-        for name in ("q_x", "q_p", "q_psi", "q_n", "q_a", "q_k", "q_f", "q_v", "q_tr", "q_dec",
+        for name in ("q_s", "q_a"):        # det S, adj S of large covariances: a scale 2^-q
+            _check_int(self, name, -30, 30)
+        for name in ("q_x", "q_p", "q_psi", "q_n", "q_k", "q_f", "q_v", "q_tr", "q_dec",
                      "q_e",
                      "q_r", "q_sq"):
             _check_int(self, name, 0, 30)
