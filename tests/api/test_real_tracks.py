@@ -29,3 +29,28 @@ def test_the_filters_beat_the_raw_measurements_on_a_recorded_track(name):
     # a method that diverged is NaN (printed "diverged"), never a number past the data
     for method, values in mse.items():
         assert np.all(np.isnan(values) | (values < 1e4 * raw)), (name, method, values)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TEST_SET)
+def test_the_golden_fixed_point_follows_the_float_filter_on_a_recorded_track(name):
+    """The machine's arithmetic on a track's scales (5 s steps, r ~130 m, kilometres from
+    the first fix; a constant-acceleration model): no saturation, the whole-run MSE
+    within 2 % of the float Spike-Kal's (issue 22). Its formats once saturated det S at
+    step 0 here and diverged."""
+    from spikekal.models.filters.base import run_filter
+    from spikekal.models.filters.spikekal import make_spikekal
+    from spikekal.models.fixedpoint.golden import build_program, run_golden
+    from spikekal.models.observations import read_track
+
+    scenario = read_track(TRACKS / f"{name}.csv").scenario
+    golden = run_golden(build_program(scenario))
+    assert golden.saturations == {}, (name, golden.saturations)
+    idx, truth = list(scenario.reported), scenario.truth
+    known = ~np.isnan(truth[:, idx]).all(axis=1)
+
+    def mse(x):
+        return np.mean((x[known][:, idx] - truth[known][:, idx]) ** 2, axis=0)
+
+    ratio = mse(golden.x) / mse(run_filter(make_spikekal(scenario), scenario)[0])
+    assert np.all(np.abs(ratio - 1) < 0.02), (name, ratio.round(4))
