@@ -3,6 +3,7 @@ the wrapper, the fingerprint, the reports read from Yosys and nextpnr output wri
 hand, the command and its files, the clock lookup; real runs of nextpnr in the slow suite."""
 import importlib.util
 import json
+import subprocess
 import re
 
 import pytest
@@ -186,6 +187,26 @@ def test_synth_device_runs_place_and_route_writes_both_reports_and_caches(
     assert cached == ["core+nfu-L1-spikekal-up5k-abcd.json", "core-L0-none-up5k-abcd.json"]
 
 
+def test_a_seed_that_does_not_route_in_time_is_left_out(monkeypatch):
+    """nextpnr stopped after SEED_SECONDS on one seed: the report keeps the others and
+    names it; stopped on every seed, the design is reported as not placed."""
+    calls = []
+
+    def tool(argv, **options):
+        calls.append(options.get("timeout"))
+        if "nextpnr" in " ".join(argv) and "2" == argv[argv.index("--seed") + 1]:
+            raise subprocess.TimeoutExpired(argv, options["timeout"])
+        raise AssertionError("only the timed-out seed reaches the tool")
+    monkeypatch.setattr(pnr, "run_tool", tool)
+    with pytest.raises(pnr._ToolTimedOut, match="nextpnr did not finish within 900 s"):
+        pnr._run(["nextpnr-ecp5", "--seed", "2"], ".", "nextpnr", pnr.SEED_SECONDS)
+    assert calls == [900]
+    report = _timing_report(fmaxes=(50.0, 51.0))
+    report.seeds[1].seed, report.unrouted = 3, [2]
+    assert "seeds 1, 3: 50.00, 51.00 MHz; not routed within 900 s: seed 2" in \
+        timing_report.render([report])
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--seeds", "0"], "--seeds 0: must be 1..20"),
     (["-o", "-"], "-o -: the report is printed anyway"),
@@ -257,7 +278,8 @@ def test_the_committed_table_covers_every_design_runs_quote():
         assert entry["fits"] == (entry["fmax_mhz"] is not None)
         if entry["fits"]:
             low, high = entry["spread_mhz"]
-            assert low <= entry["fmax_mhz"] == high and len(entry["seeds"]) == 3
+            assert low <= entry["fmax_mhz"] == high
+            assert sorted(entry["seeds"] + entry["unrouted"]) == [1, 2, 3]
 
 
 @pytest.mark.slow

@@ -139,6 +139,11 @@ def tool_versions(device: Device) -> dict[str, str]:
 
 # ---- the flow ------------------------------------------------------------------------------
 
+# One seed's place and route at most this long: nextpnr's router can circle without end on
+# a congested placement (iCE40 UP5K, the core, seed 3: 2,450 wires overused for 20 minutes,
+# where seeds 1 and 2 route in two); such a seed is reported as unrouted, the others stand.
+SEED_SECONDS = 900
+
 def yosys_script(device: Device) -> str:
     """The Yosys commands from the wrapped RTLIL to the mapped, flattened netlist."""
     dut = f"top.{DUT}"
@@ -200,8 +205,9 @@ class TimingReport:
     fits: bool
     resources: dict[str, float]               # the design's own cells (wrapper excluded)
     utilisation: dict[str, tuple[int, int]]   # (used, available) per bel, whole wrapped design
-    seeds: list[SeedResult] = field(default_factory=list)
+    seeds: list[SeedResult] = field(default_factory=list)   # the seeds that routed
     error: str = ""
+    unrouted: list[int] = field(default_factory=list)   # seeds stopped after SEED_SECONDS
     flow: dict = field(default_factory=dict)  # Yosys script, nextpnr options, tool versions
 
     @property
@@ -336,8 +342,12 @@ def _logged_utilisation(log: str, family: str) -> dict[str, tuple[int, int]]:
     return out
 
 
-def _run(argv: list[str], cwd: str, what: str) -> subprocess.CompletedProcess:
-    proc = run_tool(argv, cwd=cwd, capture_output=True, text=True)
+def _run(argv: list[str], cwd: str, what: str,
+         seconds: float | None = None) -> subprocess.CompletedProcess:
+    try:
+        proc = run_tool(argv, cwd=cwd, capture_output=True, text=True, timeout=seconds)
+    except subprocess.TimeoutExpired:
+        raise _ToolTimedOut(f"{what} did not finish within {seconds:g} s") from None
     if proc.returncode != 0:
         log = ""
         for name in sorted(os.listdir(cwd)):
@@ -352,6 +362,10 @@ def _run(argv: list[str], cwd: str, what: str) -> subprocess.CompletedProcess:
 
 class _ToolFailed(Exception):
     """A tool exited with an error: the design did not fit, or the flow broke."""
+
+
+class _ToolTimedOut(Exception):
+    """A tool ran past its time limit and was stopped."""
 
 
 def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1, 2, 3),
@@ -383,7 +397,11 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
             say(f"{name}: place and route on {dev.name}, seed {seed}")
             try:
                 _run([*nextpnr_command(dev.family), *nextpnr_arguments(dev, seed)], tmp,
-                     "nextpnr")
+                     "nextpnr", SEED_SECONDS)
+            except _ToolTimedOut:
+                say(f"{name}: seed {seed} not routed within {SEED_SECONDS} s; left out")
+                report.unrouted.append(seed)
+                continue
             except _ToolFailed as failed:
                 report.fits, report.error = False, str(failed)
                 report.utilisation = _logged_utilisation(os.path.join(tmp, f"nextpnr{seed}.log"),
@@ -394,4 +412,7 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
             netlist = netlist or _Netlist(os.path.join(tmp, "netlist.json"))
             report.utilisation = _utilisation(result, dev.family)
             report.seeds.append(_critical_path(result, netlist, seed))
+    if not report.seeds:
+        report.fits = False
+        report.error = f"no seed routed within {SEED_SECONDS} s (seeds {report.unrouted})"
     return report

@@ -2,7 +2,7 @@
 critical paths with their source locations and the flow that measured them."""
 from __future__ import annotations
 
-from spikekal.hw.pnr import TimingReport
+from spikekal.hw.pnr import SEED_SECONDS, TimingReport
 
 
 def _used(report: TimingReport, cls: str) -> str:
@@ -55,7 +55,9 @@ def render(reports: list[TimingReport]) -> str:
             continue
         lines += ["", f"{r.design}{'' if r.lanes is None else f' LANES {r.lanes}'} on {r.device} "
                   f"({r.part}), seeds {', '.join(str(s.seed) for s in r.seeds)}: "
-                  + ", ".join(f"{s.fmax_mhz:.2f}" for s in r.seeds) + " MHz",
+                  + ", ".join(f"{s.fmax_mhz:.2f}" for s in r.seeds) + " MHz"
+                  + (f"; not routed within {SEED_SECONDS} s: seed "
+                     f"{', '.join(map(str, r.unrouted))}" if r.unrouted else ""),
                   f"  start: {best.start.name} ({best.start.cell_type}, {best.start.src or '?'})",
                   f"  end:   {best.end.name} ({best.end.cell_type}, {best.end.src or '?'})"]
         other = [r.utilisation[c] for c in ("dsp", "bram", "spram") if c in r.utilisation]

@@ -88,6 +88,7 @@ def _entry(report) -> dict:
             "fits": report.fits, "error": report.error, "fmax_mhz": report.fmax_mhz,
             "spread_mhz": report.spread, "seeds": [s.seed for s in report.seeds],
             "fmax_per_seed": [round(s.fmax_mhz, 3) for s in report.seeds],
+            "unrouted": report.unrouted,
             "critical_path": None if best is None else
             f"{best.start.name} -> {best.end.name}",
             "resources": report.resources, "utilisation":
@@ -213,7 +214,9 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
         key = _key(design, lanes, device, nfu)
         cached = cache_dir() / f"{key}-{current_fingerprint(design, lanes, nfu)}.json"
         entry = read_cache_json(cached)
-        if entry is None or len(entry["seeds"]) != seeds:
+        if entry is not None:      # kept before seeds had a time limit: every seed routed
+            entry = {"unrouted": [], **entry}
+        if entry is None or len(entry["seeds"]) + len(entry["unrouted"]) != seeds:
             report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
                                          seeds=range(1, seeds + 1), name=design, lanes=lanes,
                                          nfu=nfu, progress=say)
