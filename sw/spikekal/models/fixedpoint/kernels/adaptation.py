@@ -235,7 +235,8 @@ class Adaptation(KernelBase):
             adj, det = [[sym(1.0)]], Nr[0][0]
             extra = None
         else:
-            adj, det, extra = adjugate(Nr)[0], *self._block_determinant(Nr, tag)
+            adj = adjugate(Nr)[0]
+            det, extra = self._block_determinant(Nr, tag)
         exponent = b.pow2exp(self.var(f"detN_exp[{tag}]", "integer"), det)
         shift = b.add(self.var(f"step_shift[{tag}]", "integer"), exponent, mu)
         if extra is not None:
