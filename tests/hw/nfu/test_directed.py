@@ -234,3 +234,27 @@ def test_out_of_range_operands_flag_and_clip(lanes):
     assert cycles_of("nfu.clear", steps, results) == [2 + -(-5 // lanes)]  # 5 neurons left
     assert cycles_of("nfu.elig", steps, results) == [5 + 32 * -(-2 // lanes)]  # pre 32, post 2
     assert cycles_of("nfu.reward", steps, results) == [4, 4]
+
+
+@pytest.mark.parametrize("lanes", LANES)
+def test_a_layer_clips_against_bases_never_written_and_each_rewrite(lanes):
+    """The descriptor memory keeps each field's bound beside it: a layer whose bases were
+    never written clips against the reset bases (0), and each later write of one field
+    moves the clipping (N 40, 36 synapse rows, 8 columns)."""
+    config = small(lanes)
+    status = op("nfu.cfgr", imm=0, rd=9)
+    clear = cfgw("STATUS", 7)
+    groups = -(-8 // lanes)
+    steps = no_check([cfgw("L1_PRE_COUNT", 40), cfgw("L1_POST_COUNT", 10)])
+    # pre = min(40 capped at 32, 40 - 0, 36 - 0) = 32, post = min(10 capped at 8, 40 - 0)
+    steps += [(op("nfu.elig", 1), None), (status, 1), (clear, None)]
+    steps += no_check([cfgw("L1_W_BASE", 30)])             # pre = 36 - 30 = 6
+    steps += [(op("nfu.elig", 1), None), (status, 1), (clear, None)]
+    steps += no_check([cfgw("L1_PRE_COUNT", 4), cfgw("L1_POST_COUNT", 3),
+                       cfgw("L1_POST_BASE", 38)])          # pre 4, post = min(3, 40 - 38)
+    steps += [(op("nfu.elig", 1), None), (status, 1), (clear, None)]
+    steps += no_check([cfgw("L1_POST_BASE", 37)])          # post 3: nothing clipped
+    steps += [(op("nfu.elig", 1), None), (status, 0)]
+    results = run_steps(config, steps)
+    assert cycles_of("nfu.elig", steps, results) == [
+        5 + 32 * groups, 5 + 6 * groups, 5 + 4 * -(-2 // lanes), 5 + 4 * -(-3 // lanes)]

@@ -50,6 +50,18 @@ SINGLE = (Op.SET_N, Op.SET_S, Op.INJECT, Op.CFGW)   # done in SETUP: latency 1
 DESCRIPTOR_BITS = 16                                # a layer descriptor field (DESC_MAX)
 
 
+def descriptor_bounds(config: NFUConfig) -> dict:
+    """Per layer descriptor field, the count it bounds a layer's range to: (the size its
+    base lies in, or None for a count; the cap of the count). A field's bound is
+    min(cap, size - field) (0 when the field is not below the size) or min(cap, field):
+    the pre count is the least of PRE_COUNT's, PRE_BASE's and W_BASE's bounds, the post
+    count the lesser of POST_COUNT's and POST_BASE's."""
+    N = config.neurons
+    return {"PRE_BASE": (N, MASK_BITS), "PRE_COUNT": (None, MASK_BITS),
+            "POST_BASE": (N, config.syn_cols), "POST_COUNT": (None, config.syn_cols),
+            "W_BASE": (config.syn_rows, MASK_BITS)}
+
+
 class Phase(enum.Enum, shape=2):  # type: ignore[call-arg]  # an untyped base to mypy
     """Control state: waiting, resolving ranges (cycle 1), stepping through memory."""
 
@@ -117,8 +129,19 @@ class NFU(wiring.Component):
                                attrs=NO_COLLISION) for _ in range(L)]
         self.syn_mem = [Memory(shape=self.syn_row.width, depth=c.synapses // L, init=[],
                                attrs=NO_COLLISION) for _ in range(L)]
-        self.layer_mem = Memory(shape=DESCRIPTOR_BITS * len(LAYER_FIELDS), depth=c.layers,
-                                init=[], attrs=NO_COLLISION)
+        # each descriptor field is stored with its bound (``descriptor_bounds``), made when the
+        # field is written, so that SETUP's range clipping starts from the bounds; a row's
+        # reset value is the all-zero descriptor's
+        self.bounds = descriptor_bounds(c)
+        self.bound_bits = max(cap for _, cap in self.bounds.values()).bit_length()
+        self.descriptor_bits = DESCRIPTOR_BITS + self.bound_bits
+        zero_row = 0
+        for k, name in enumerate(LAYER_FIELDS):
+            size, cap = self.bounds[name]
+            zero_row |= (min(cap, size) if size else 0) << (
+                self.descriptor_bits * k + DESCRIPTOR_BITS)
+        self.layer_mem = Memory(shape=self.descriptor_bits * len(LAYER_FIELDS), depth=c.layers,
+                                init=[zero_row] * c.layers, attrs=NO_COLLISION)
         # the writable scalar registers as fields of one signal: pysim then updates one value
         # per clock edge rather than one per register (the NFU is idle most cycles in a SoC)
         writable = {index: reg for index, reg in self.registers.items()
@@ -132,8 +155,9 @@ class NFU(wiring.Component):
                     if reg.kind != "ro" and index < LAYER_BASE}
         for layer in range(c.layers):
             for k in range(len(LAYER_FIELDS)):
+                start = self.descriptor_bits * k
                 self.cfg[LAYER_BASE + LAYER_STRIDE * layer + k] = self.layer_mem.data[layer][
-                    DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
+                    start:start + DESCRIPTOR_BITS]
 
     def elaborate(self, platform):
         return _Builder(self).build()
@@ -169,10 +193,12 @@ class _Addresses:
 
 @dataclass
 class _Descriptor:
-    """The layer descriptor an operation names (field name -> value, there in SETUP) and
-    the descriptor memory's write port (a cfgw of a descriptor field)."""
+    """The layer descriptor an operation names (field name -> value, and -> its bound,
+    there in SETUP) and the descriptor memory's write port (a cfgw of a descriptor
+    field)."""
 
     fields: dict
+    bounds: dict
     write: Any                # a lib.memory WritePort
 
 
@@ -422,9 +448,13 @@ class _Builder:
         is_cfg = (dec_op == Op.CFGR) | (dec_op == Op.CFGW)
         m.d.comb += [read.addr.eq(Mux(is_cfg, imm_layer, port.rs1)[:bits]),
                      read.en.eq(port.valid & port.ready)]
-        layer_write = self.nfu.layer_mem.write_port(granularity=DESCRIPTOR_BITS)
-        return _Descriptor({name: read.data[DESCRIPTOR_BITS * k:DESCRIPTOR_BITS * (k + 1)]
-                            for k, name in enumerate(LAYER_FIELDS)}, layer_write)
+        width = self.nfu.descriptor_bits
+        layer_write = self.nfu.layer_mem.write_port(granularity=width)
+        chunks = [read.data[width * k:width * (k + 1)] for k in range(len(LAYER_FIELDS))]
+        return _Descriptor(
+            {name: chunk[:DESCRIPTOR_BITS] for name, chunk in zip(LAYER_FIELDS, chunks)},
+            {name: chunk[DESCRIPTOR_BITS:] for name, chunk in zip(LAYER_FIELDS, chunks)},
+            layer_write)
 
     def ranges(self, descriptor: _Descriptor) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
@@ -445,18 +475,18 @@ class _Builder:
         layer_ok = wire(rm, Mux(is_reward, below(o.rs1[:8], c.layers), below(o.rs1, c.layers)),
                         "layer_ok")
         d = {name: wire(rm, value, f"d_{name}") for name, value in descriptor.fields.items()}
-        pre_avail = _room(d["PRE_BASE"], N, cb)
-        post_avail = _room(d["POST_BASE"], N, cb)
-        row_avail = _room(d["W_BASE"], c.syn_rows, cb)
-        # each bound capped first at the count's limit (a power of two), then compared at
-        # the limit's width
-        pre = wire(rm, Mux(layer_ok, _least([_capped(v, MASK_BITS) for v in (
-            d["PRE_COUNT"], pre_avail, row_avail)]), 0), "pre")
-        post = wire(rm, Mux(layer_ok, _least([_capped(v, c.syn_cols) for v in (
-            d["POST_COUNT"], post_avail)]), 0), "post")
-        layer_range = wire(rm, layer_ok & (_less(pre, d["PRE_COUNT"]) | _less(post,
-                                                                               d["POST_COUNT"])),
-                           "layer_range")
+        bound = {name: wire(rm, value, f"b_{name}") for name, value in descriptor.bounds.items()}
+        pre_bound = _least([bound[name] for name in ("PRE_COUNT", "PRE_BASE", "W_BASE")])
+        post_bound = _least([bound[name] for name in ("POST_COUNT", "POST_BASE")])
+        pre = wire(rm, Mux(layer_ok, pre_bound, 0), "pre")
+        post = wire(rm, Mux(layer_ok, post_bound, 0), "post")
+        # a count was clipped: it is above its cap, or another bound is below it (the
+        # least is never above the count's own bound)
+        pre_cap, post_cap = MASK_BITS, c.syn_cols
+        layer_range = wire(rm, layer_ok & (
+            _less(Const(pre_cap), d["PRE_COUNT"]) | (pre_bound != bound["PRE_COUNT"])
+            | _less(Const(post_cap), d["POST_COUNT"]) | (post_bound != bound["POST_COUNT"])),
+            "layer_range")
         j_now = o.rs1[8:32]
         reward_miss = wire(rm, is_reward & layer_ok & ~_less(j_now, post), "reward_miss")
         pre_eff = wire(rm, Mux(reward_miss, 0, pre), "pre_eff")
@@ -756,7 +786,8 @@ class _Builder:
         write = descriptor.write
         bits = max(0, (c.layers - 1).bit_length())
         m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
-                     write.data.eq(value.replicate(len(LAYER_FIELDS)))]
+                     write.data.eq(Cat(*[Cat(value, self.descriptor_bound(name, value))
+                                         for name in LAYER_FIELDS]))]
         with m.If(self.in_setup & ((o.op == Op.CFGR) | (o.op == Op.CFGW))):
             with m.If(is_layer):
                 with m.Switch(field):
@@ -775,6 +806,15 @@ class _Builder:
                     with m.Default():
                         m.d.comb += set_cfg.eq(1)
         return cfg_value, (set_cfg, status_clear)
+
+    def descriptor_bound(self, name: str, value):
+        """The bound of descriptor field ``name`` holding ``value`` (``descriptor_bounds``),
+        ``bound_bits`` wide."""
+        size, cap = self.nfu.bounds[name]
+        if size is not None:
+            value = _room(value, size, self.count_bits)
+        bound = Value.cast(_capped(value, cap))
+        return Cat(bound, Const(0, self.nfu.bound_bits - len(bound)))
 
     def _register_access(self, index, reg, saturated, cfg_value, set_cfg, status_clear):
         """One scalar register's case of ``configuration_access``."""
