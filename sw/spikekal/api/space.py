@@ -21,6 +21,7 @@ from typing import Any
 
 from spikekal.analysis.hardware import HardwareSettings, check_settings
 from spikekal.errors import UserError
+from spikekal.models.config import FLOAT_ONLY_FIELDS
 
 # the NFU's fields a space may sweep: LANES, and the weight width, which the golden
 # model, the firmware and the gateware take as a parameter (bit-exact at every width:
@@ -31,10 +32,6 @@ INPUTS_KNOB = "state_inputs"
 # structure derives (models.structure); state_inputs is a knob of its own
 FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
                 "parity_state", "adapted_elements", "state_inputs", "input_range")
-# the float model's evidence inputs (issue 21): the golden model, the compiler and the
-# firmware do not implement them, so a point on the machine cannot have them
-FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
-                     "evidence_plastic", "pem_evidence", "k_pem_ev", "pem_tie_lag", "lag_prior")
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
 HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")

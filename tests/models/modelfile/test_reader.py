@@ -86,6 +86,8 @@ def test_a_good_file_reads_as_written():
      "config field k_pem_mu must be an integer in [0, 15]"),
     (bad(18, "steps = 50\n[network]\ngain_elements = 3"), "20: network.gain_elements",
      "not a field of the network configuration that a model may set"),
+    (bad(18, "steps = 50\n[network]\nlag_prior = 2.0"), "20: network.lag_prior",
+     "an evidence-input setting, which only the float model implements"),
 ])
 def test_a_bad_file_names_its_line_key_and_reason(text, where, reason):
     with pytest.raises(UserError) as info:

@@ -430,13 +430,18 @@ class _Reader:
         building the configuration."""
         from dataclasses import fields
 
-        from spikekal.models.config import NetworkConfig
+        from spikekal.models.config import FLOAT_ONLY_FIELDS, NetworkConfig
 
         table = self._get(("network",), {})
         derived = {"n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
                    "parity_state", "adapted_elements", "state_inputs", "input_range"}
         known = {f.name for f in fields(NetworkConfig)} - derived
         for key, value in table.items():
+            if key in FLOAT_ONLY_FIELDS:
+                raise self.fail(("network", key), "an evidence-input setting, which only the "
+                                                  "float model implements; a model file's "
+                                                  "network runs on the machine too "
+                                                  "(docs/spikekal.md)")
             if key not in known:
                 raise self.fail(("network", key), "not a field of the network configuration "
                                                   "that a model may set (docs/spikekal.md)")
