@@ -1,7 +1,7 @@
 """The targets of docs/real-tracks.md on the real-track test set (tracks/), with every
-default of ``spikekal filter``: what holds is asserted; what does not (the adaptive KF
-and SNN Kalman above the raw measurements, Spike-Kal above the best classical filter) is
-measured and said in the page's "Against the targets"."""
+default of ``spikekal filter``: what holds is asserted; what does not (SNN Kalman above
+the raw measurements, Spike-Kal above the best classical filter) is measured and said in
+the page's "Against the targets"."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,7 +23,7 @@ def test_the_filters_beat_the_raw_measurements_on_a_recorded_track(name):
     m = result.scenario.m
     mse = {method: values[:m] for method, values in result.mse().items()}
     raw = mse[MEASUREMENTS]
-    for method in ("KF", "IMM", "Spike-Kal", "Spike-Kal (one-multiply)"):
+    for method in ("KF", "Adaptive KF", "IMM", "Spike-Kal", "Spike-Kal (one-multiply)"):
         assert np.all(mse[method] <= raw), (name, method, mse[method], raw)
     assert np.all(mse["Spike-Kal"] <= 0.95 * raw), (name, mse["Spike-Kal"], raw)
     # a method that diverged is NaN (printed "diverged"), never a number past the data

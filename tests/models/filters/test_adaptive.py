@@ -84,3 +84,39 @@ def test_runs_through_missed_frames_within_its_limits():
     f = make_adaptive(s)
     est, _ = run_filter(f, s)
     assert np.isfinite(est).all() and f.q_limits[0] <= f.q_scale <= f.q_limits[1]
+
+
+def test_with_r_held_only_the_q_scale_moves():
+    """The two steps by hand with ``adapt_r`` false: R stays 2, the KF update uses it, and
+    the Q scale follows the same lag-1 correlation."""
+    f = scalar(q_rate=0.5, adapt_r=False)
+    f.predict()                               # P = 5
+    f.update([3.0])                           # c0 = 6.3 as before
+    assert f.R[0, 0] == 2.0
+    assert f.x[0] == pytest.approx(15 / 7) and f.P[0, 0] == pytest.approx(10 / 7)
+    f.predict()
+    f.update([f.x[0] + 2.0])                  # c1 = 0.6, c0 = 6.07
+    assert f.R[0, 0] == 2.0 and f.q_scale == pytest.approx(math.exp(0.5 * 0.6 / 6.07))
+
+
+def test_a_track_holds_the_r_its_likelihood_fitted(tmp_path):
+    """On a track with the noise from the data, make_adaptive holds R (a manoeuvre's
+    innovations are process noise); with r given by the user, R adapts as elsewhere."""
+    from spikekal.models.observations import read_track
+
+    rng = np.random.default_rng(22)
+    t = np.arange(200.0)
+    east, north = 2000 * np.sin(t / 30), 2000 * np.cos(t / 30)
+    rows = ["t,E,N"] + [f"{a},{b + rng.normal(0, 20)},{c + rng.normal(0, 20)}"
+                        for a, b, c in zip(t, east, north, strict=True)]
+    path = tmp_path / "turn.csv"
+    path.write_text("\n".join(rows) + "\n")
+    fitted = read_track(path).scenario
+    f = make_adaptive(fitted)
+    start = f.R.copy()
+    run_filter(f, fitted)
+    assert fitted.r_fitted and np.array_equal(f.R, start)
+    given = read_track(path, r=20.0).scenario
+    f = make_adaptive(given)
+    run_filter(f, given)
+    assert not given.r_fitted and not np.array_equal(f.R, given.R)

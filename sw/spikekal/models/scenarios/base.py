@@ -40,6 +40,7 @@ class Scenario:
     params: dict = field(default_factory=dict)   # the constants that built it (for docs/tables)
     times: np.ndarray | None = None  # the time of each step, where the data gave it (a CSV's t)
     network: dict = field(default_factory=dict)  # the network constants tuned for this model
+    r_fitted: bool = False          # R is the likelihood fit of these observations (a track's)
 
     @property
     def n(self) -> int:

@@ -70,6 +70,7 @@ def prepare(obs: np.ndarray, truth: dict, grid: TimeGrid, positions, model: str 
         scenario = _scenario(y, truth, grid, positions, model, q, r, origin, times)
         gated = gate(scenario)
     scenario.obs = gated.obs
+    scenario.r_fitted = given[1] is None
     return Track(scenario, grid, model, tuple(float(v) for v in q), tuple(float(v) for v in r),
                  fit, gated, nis_check(gated.nis, gated.normalised), origin, y)
 
