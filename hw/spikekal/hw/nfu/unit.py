@@ -104,8 +104,8 @@ class NFU(wiring.Component):
     ``neuron_row``), a copy of their trace and spike fields in ``pre_mem[b]`` (read
     as presynaptic neurons, ``pre_row``) and its synapses' weight and eligibility in
     ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``. The layer
-    descriptors are the rows of ``layer_mem`` (one 16-bit field per descriptor field),
-    read whole when an operation is accepted. Configuration register k is ``cfg[k]``: a
+    descriptors are the rows of ``layer_mem`` (per descriptor field its 16 bits and its
+    bound, ``descriptor_bounds``), read whole when an operation is accepted. Configuration register k is ``cfg[k]``: a
     field of the signal ``cfg_file``, a constant for a register fixed at elaboration, or
     a field of a ``layer_mem`` row.
     """
@@ -138,7 +138,7 @@ class NFU(wiring.Component):
         zero_row = 0
         for k, name in enumerate(LAYER_FIELDS):
             size, cap = self.bounds[name]
-            zero_row |= (min(cap, size) if size else 0) << (
+            zero_row |= (0 if size is None else min(cap, size)) << (
                 self.descriptor_bits * k + DESCRIPTOR_BITS)
         self.layer_mem = Memory(shape=self.descriptor_bits * len(LAYER_FIELDS), depth=c.layers,
                                 init=[zero_row] * c.layers, attrs=NO_COLLISION)
