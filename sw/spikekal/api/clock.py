@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from spikekal.files import read_cache_json, user_cache, write_cache_json
+from spikekal.files import read_cache_json, user_cache, write_cache_json, write_file
 
 TABLE_PATH = Path(__file__).with_name("fmax_table.json")
 # the designs `spikekal run` and `bench run` quote by default (LANES 1), on the parts the
@@ -233,7 +233,7 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
                      "`python -m spikekal.api.clock` (spikekal.hw.pnr's flow below)",
             "flow": flow,
             "designs": designs}
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    write_file(path, json.dumps(data, indent=1, sort_keys=True) + "\n")   # whole or absent
     return data
 
 
