@@ -130,10 +130,12 @@ class Core(wiring.Component):
             m.d.sync += [xm.valid.eq(0), xm.rd_write.eq(0), xm.is_load.eq(0)]
         # While execute stalls it keeps the operands it read on entry; the one register
         # write it can miss (by the instruction ahead, in its first cycle) is kept here.
+        # fx is held while execute stalls, so the write is matched to its sources here.
         late, wr = ex.late, ex.rf_write
         with m.If(~ex.stall):
-            m.d.sync += late.rd_write.eq(0)
+            m.d.sync += [late.rs1.eq(0), late.rs2.eq(0)]
         with m.Elif(wr.en):
-            m.d.sync += [late.rd_write.eq(1), late.rd.eq(wr.addr), late.value.eq(wr.data)]
+            m.d.sync += [late.rs1.eq(wr.addr == fx.rs1), late.rs2.eq(wr.addr == fx.rs2),
+                         late.value.eq(wr.data)]
 
         return m

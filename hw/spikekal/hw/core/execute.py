@@ -144,10 +144,10 @@ class Execute(wiring.Component):
         dec = fx.dec
         unit = dec.unit
 
-        def operand(forwarded, reg, read):
-            """The value of ``reg``: forwarded, else missed while stalled, else as read."""
-            return Mux(forwarded, self.fwd_value,
-                       Mux(late.rd_write & (late.rd == reg), late.value, read))
+        def operand(forwarded, missed, read):
+            """A source register's value: forwarded, else missed while stalled, else as
+            read."""
+            return Mux(forwarded, self.fwd_value, Mux(missed, late.value, read))
         hazard = fx.load_use
         unit_wait = (((unit == Unit.DIV) & ~divider.done)
                      | ((unit == Unit.MUL) & ~multiplier.done)
@@ -156,8 +156,8 @@ class Execute(wiring.Component):
         cycle, instret = self.counters()
         counter = Mux(dec.csr_cycle, cycle, instret)
         old = Mux(dec.csr_high, counter[32:], counter[:32])
-        rs1 = operand(fx.fwd_rs1, fx.rs1, self.rf_read[0].data)
-        rs2 = operand(fx.fwd_rs2, fx.rs2, self.rf_read[1].data)
+        rs1 = operand(fx.fwd_rs1, late.rs1, self.rf_read[0].data)
+        rs2 = operand(fx.fwd_rs2, late.rs2, self.rf_read[1].data)
         a, b = alu_inputs(fx, rs1, rs2)
         ops.d.comb += [
             o.x.eq(self.fx),

@@ -128,10 +128,12 @@ FetchOut = data.StructLayout({
     "load_use": 1,
 })
 
-# The last register write a stalled execute has missed (memory/writeback -> execute).
+# The last register write a stalled execute has missed (memory/writeback -> execute):
+# whether it went to the stalled instruction's rs1, to its rs2 (decided when it was
+# written, so the operand's choice is two register bits, not a compare), and its value.
 Forward = data.StructLayout({
-    "rd_write": 1,
-    "rd": 5,
+    "rs1": 1,
+    "rs2": 1,
     "value": 32,
 })
 
