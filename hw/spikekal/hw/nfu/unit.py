@@ -105,9 +105,9 @@ class NFU(wiring.Component):
     as presynaptic neurons, ``pre_row``) and its synapses' weight and eligibility in
     ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``. The layer
     descriptors are the rows of ``layer_mem`` (per descriptor field its 16 bits and its
-    bound, ``descriptor_bounds``), read whole when an operation is accepted. Configuration register k is ``cfg[k]``: a
-    field of the signal ``cfg_file``, a constant for a register fixed at elaboration, or
-    a field of a ``layer_mem`` row.
+    bound, ``descriptor_bounds``), read whole when an operation is accepted.
+    Configuration register k is ``cfg[k]``: a field of the signal ``cfg_file``, a
+    constant for a register fixed at elaboration, or a field of a ``layer_mem`` row.
     """
 
     port: In(NFUPort())
@@ -450,11 +450,11 @@ class _Builder:
                      read.en.eq(port.valid & port.ready)]
         width = self.nfu.descriptor_bits
         layer_write = self.nfu.layer_mem.write_port(granularity=width)
-        chunks = [read.data[width * k:width * (k + 1)] for k in range(len(LAYER_FIELDS))]
-        return _Descriptor(
-            {name: chunk[:DESCRIPTOR_BITS] for name, chunk in zip(LAYER_FIELDS, chunks)},
-            {name: chunk[DESCRIPTOR_BITS:] for name, chunk in zip(LAYER_FIELDS, chunks)},
-            layer_write)
+        chunks = {name: read.data[width * k:width * (k + 1)]
+                  for k, name in enumerate(LAYER_FIELDS)}
+        return _Descriptor({name: chunk[:DESCRIPTOR_BITS] for name, chunk in chunks.items()},
+                           {name: chunk[DESCRIPTOR_BITS:] for name, chunk in chunks.items()},
+                           layer_write)
 
     def ranges(self, descriptor: _Descriptor) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
