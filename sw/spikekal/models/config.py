@@ -21,7 +21,7 @@ EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per chan
 # the evidence inputs' fields (issue 21): only the float model implements them (not the
 # golden model, the compiler or the firmware), so nothing that runs on the machine has them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
-                   "evidence_plastic", "pem_evidence", "lag_prior", "k_pem_ev", "pem_tie_lag")
+                     "evidence_plastic", "pem_evidence", "lag_prior", "k_pem_ev", "pem_tie_lag")
 _SHIFT_FIELDS = (
     "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
     "k_ev_var", "k_ev_range", "k_lag_range", "k_pem_ev",
