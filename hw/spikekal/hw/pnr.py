@@ -144,6 +144,7 @@ def tool_versions(device: Device) -> dict[str, str]:
 # where seeds 1 and 2 route in two); such a seed is reported as unrouted, the others stand.
 SEED_SECONDS = 900
 
+
 def yosys_script(device: Device) -> str:
     """The Yosys commands from the wrapped RTLIL to the mapped, flattened netlist."""
     dut = f"top.{DUT}"

@@ -214,8 +214,6 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
         key = _key(design, lanes, device, nfu)
         cached = cache_dir() / f"{key}-{current_fingerprint(design, lanes, nfu)}.json"
         entry = read_cache_json(cached)
-        if entry is not None:      # kept before seeds had a time limit: every seed routed
-            entry = {"unrouted": [], **entry}
         if entry is None or len(entry["seeds"]) + len(entry["unrouted"]) != seeds:
             report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
                                          seeds=range(1, seeds + 1), name=design, lanes=lanes,

@@ -23,7 +23,7 @@ import numpy as np
 from spikekal.models.config import NetworkConfig
 from spikekal.models.snn.decoder import readout_slope
 from spikekal.models.snn.inputs import InputCoder
-from spikekal.models.snn.network import connectivity
+from spikekal.models.snn.network import connectivity, evidence_columns
 
 
 def fit_affine(features: np.ndarray, targets: np.ndarray, intercept: bool,
@@ -56,11 +56,11 @@ class AffineGain:
         self.cfg = cfg
         self.coder = InputCoder(cfg)
         self.odd = self.coder.odd
-        size = self.coder.size + cfg.n_evidence                 # state drives, then evidence
+        self.ev = evidence_columns(cfg)                         # state drives, then evidence
+        size = self.ev.stop
         self.reaches = connectivity(cfg)[:, :size]              # the bias is the constant
         self.shift = 2.0 ** -max(cfg.k_dec - (cfg.ticks.bit_length() - 1), 0)
         outputs = len(cfg.gain_elements)
-        self.ev = slice(self.coder.size, size)                  # the evidence columns
         self.low = np.zeros(size)                               # L(u)
         self.beta = np.zeros((outputs, size))
         self.c = np.zeros(outputs)

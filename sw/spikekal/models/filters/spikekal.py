@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spikekal.models.config import NetworkConfig, config_for
+from spikekal.models.config import EVIDENCE_KINDS, NetworkConfig, config_for
 from spikekal.errors import UserError
 from spikekal.models.filters.base import missing
 from spikekal.models.filters.one_multiply import AffineGain
@@ -246,8 +246,8 @@ class SpikeKal:
         kinds = list(cfg.evidence_inputs)
         if "lag" not in kinds:
             return
-        per = 1 + 2 * ("lag" in kinds) - ("nu" not in kinds)   # inputs per channel
-        first = 1 if kinds[0] == "nu" else 0                     # the lag+ column in a channel
+        per = sum(EVIDENCE_KINDS[k] for k in kinds)              # inputs per channel
+        first = sum(EVIDENCE_KINDS[k] for k in kinds[:kinds.index("lag")])   # lag+'s column
         m = cfg.n_obs
         b = cfg.lag_prior * size
         for j, e in enumerate(self.elements):

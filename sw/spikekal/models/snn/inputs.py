@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from spikekal.models.config import NetworkConfig
+from spikekal.models.config import EVIDENCE_KINDS, NetworkConfig
+from spikekal.models.snn.pem import pow2_reciprocal
 
 
 class InputCoder:
@@ -61,12 +62,10 @@ class EvidenceCoder:
     only."""
 
     def __init__(self, cfg: NetworkConfig):
-        from spikekal.models.config import EVIDENCE_KINDS
-
         self.cfg = cfg
         m = cfg.n_obs
         per = sum(EVIDENCE_KINDS[k] for k in cfg.evidence_inputs)
-        self.size = m * per
+        self.size = cfg.n_evidence
         self.channel = np.repeat(np.arange(m), per)
         self.var: np.ndarray | None = None
         self.prev: np.ndarray | None = None
@@ -91,8 +90,6 @@ class EvidenceCoder:
 
     def observe(self, nu: np.ndarray) -> np.ndarray:
         """This step's drives from its innovation nu (m)."""
-        from spikekal.models.snn.pem import pow2_reciprocal
-
         cfg, dmax = self.cfg, self.cfg.drive_max
         nu = np.asarray(nu, dtype=float)
         nu2 = nu * nu

@@ -24,9 +24,7 @@ def connectivity(cfg: NetworkConfig) -> np.ndarray:
     mask[np.isin(elements, cfg.odd_elements), cfg.n_inputs - 1] = False
     if cfg.n_evidence:
         channel = EvidenceCoder(cfg).channel
-        first = len(cfg.state_inputs)
-        mask[:, first:first + cfg.n_evidence] = (elements[:, None] % cfg.n_obs
-                                                 == channel[None, :])
+        mask[:, evidence_columns(cfg)] = elements[:, None] % cfg.n_obs == channel[None, :]
     return mask
 
 

@@ -88,12 +88,11 @@ class PredictionErrorAdapter:
         n, m = cfg.n_state, cfg.n_obs
         self.n, self.m, self.H = n, m, np.asarray(H, dtype=float)
         self.elements = np.array(cfg.adapted_elements, dtype=int)
-        # parameters: the adapted elements' constants, then (evidence_channel given: the
-        # channel of each evidence input) one coefficient per adapted element and
-        # evidence input of its channel, K_el += b phi_i (docs/spikekal.md, "Evidence inputs")
-        # evidence_channel: a (channel of each evidence input, combinations) pair; each
-        # combination (a row over the evidence inputs) is one regressor phi . row: a
-        # push-pull pair shares one signed coefficient (row +1, -1)
+        # parameters: the adapted elements' constants, then, with ``evidence_channel`` (the
+        # channel of each evidence input, and the combinations: rows over the evidence
+        # inputs, each one regressor phi . row, a push-pull pair sharing one signed
+        # coefficient as +1, -1), one coefficient per adapted element and combination of
+        # its channel, K_el += b phi . row (docs/spikekal.md, "Evidence inputs")
         owner, combos = list(range(len(self.elements))), []
         if evidence_channel is not None:
             channel, rows = evidence_channel
@@ -159,14 +158,12 @@ class PredictionErrorAdapter:
                 self._block_steps(d, due, parity, since_teacher)
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
-        if len(self.owner) > self.constants:
-            reg = np.ones(len(self.owner))
-            c = self.constants
+        reg = e[self.obs]
+        if len(self.owner) > self.constants:      # an evidence coefficient's row: e phi . row
             assert phi is not None, "evidence coefficients need their regressors"
-            reg[c:] = self.combos @ phi
-            rows[self._rows, self.state] += e[self.obs] * reg
-        else:
-            rows[self._rows, self.state] += e[self.obs]
+            reg = reg.copy()
+            reg[self.constants:] *= self.combos @ phi
+        rows[self._rows, self.state] += reg
         self._pending = rows
         return d
 
