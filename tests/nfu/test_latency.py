@@ -30,10 +30,10 @@ def test_table_formula_equals_function(row):
 
 
 @pytest.mark.parametrize("lanes, tick14, prop_3spikes_8post, elig_6x8, reward_6pre, clear_14", [
-    (1, 20, 27, 53, 10, 16),
-    (2, 13, 15, 29, 7, 9),
-    (4, 10, 9, 17, 6, 6),
-    (8, 8, 6, 11, 5, 4),
+    (1, 20, 27, 53, 11, 16),
+    (2, 13, 15, 29, 8, 9),
+    (4, 10, 9, 17, 7, 6),
+    (8, 8, 6, 11, 6, 4),
 ])
 def test_hand_values(lanes, tick14, prop_3spikes_8post, elig_6x8, reward_6pre, clear_14):
     assert latency.cycles("nfu.tick", lanes, n=14) == tick14

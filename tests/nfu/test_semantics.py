@@ -243,7 +243,7 @@ def rewarded(layered):
     return layered
 
 
-@pytest.mark.parametrize("lanes, cycles", [(1, 7), (2, 6), (4, 5), (8, 5)])
+@pytest.mark.parametrize("lanes, cycles", [(1, 8), (2, 7), (4, 6), (8, 6)])
 def test_reward_hand_vector(rewarded, lanes, cycles):
     nfu = NFUModel(NFUConfig(lanes=lanes))
     nfu.state = rewarded.state.copy()
@@ -273,10 +273,10 @@ def test_reward_bounds_and_reward_saturation(rewarded):
 
 def test_reward_out_of_range_post_and_layer(rewarded):
     before = rewarded.state.copy()
-    assert rewarded.reward(4 << 8, 100) == (None, 4)        # post count is 4
+    assert rewarded.reward(4 << 8, 100) == (None, 5)        # post count is 4
     assert status(rewarded) == STATUS_RANGE
     rewarded.cfg_write(0, 0xFF)
-    assert rewarded.reward(7 | 1 << 8, 100) == (None, 4)
+    assert rewarded.reward(7 | 1 << 8, 100) == (None, 5)
     assert status(rewarded) == STATUS_LAYER
     assert rewarded.state.synapses.tolist() == before.synapses.tolist()
 

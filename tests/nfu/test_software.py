@@ -736,6 +736,6 @@ def test_the_nfu_column_is_one_issue_cycle_plus_the_latency():
     assert by_case[("tick", "9 neurons, all spike")] == (1 + 6 + 9, 1 + 6 + 2)
     assert by_case[("prop", "2 -> 4, 2 spikes")] == (1 + 3 + 2 * 4, 1 + 3 + 2)
     assert by_case[("elig", "2 x 3, both pre spike")] == (1 + 5 + 2 * 3, 1 + 5 + 2)
-    assert by_case[("reward", "2 pre rows")] == (1 + 4 + 2, 1 + 4 + 1)
+    assert by_case[("reward", "2 pre rows")] == (1 + 5 + 2, 1 + 5 + 1)
     assert by_case[("get_dec", "")] == (4, 4)
     assert all(soft > nfu1 for _, _, soft, nfu1, _, _ in rows)

@@ -293,7 +293,7 @@ NFU: list[Instr] = [
             "5 + pre*ceil(post/LANES)"),
     _nfu_op("nfu.reward", 3, ("rs1", "rs2"),
             "w += (R * e) >> lr on post neuron rs1[31:8] of layer rs1[7:0], R = rs2",
-            "4 + ceil(pre/LANES)"),
+            "5 + ceil(pre/LANES)"),
     _nfu_op("nfu.inject", 4, ("rs1", "rs2"),
             "injected current of neuron rs1 = saturate(rs2 >> IN_SHIFT, rounded)", "1"),
     _nfu_op("nfu.clear", 5, ("rs1", "rs2"),

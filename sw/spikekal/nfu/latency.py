@@ -17,7 +17,7 @@ def ceil_div(a: int, b: int) -> int:
 
 # cycles of an operation with steps beside its steps (one a cycle): the issue, SETUP and
 # the pipeline's stages up to the one that writes (docs/hardware.md, "Architecture")
-OVERHEAD = {"tick": 6, "prop": 3, "elig": 5, "reward": 4, "clear": 2}
+OVERHEAD = {"tick": 6, "prop": 3, "elig": 5, "reward": 5, "clear": 2}
 
 
 def tick(lanes: int, n: int) -> int:

@@ -152,7 +152,7 @@ class Reference:
         for i in range(pre):
             w = self.s["w"][wb + i][j] + rshr(rw * self.s["e"][wb + i][j], self.r("LR_SHIFT"))
             self.s["w"][wb + i][j] = min(max(w, self.r("W_MIN")), self.r("W_MAX"))
-        return None, 4 + ceil_div(pre, self.c.lanes)
+        return None, 5 + ceil_div(pre, self.c.lanes)
 
     def inject(self, neuron: int, value: int):
         """The neuron's injected current = value >> IN_SHIFT (rounded), saturated."""

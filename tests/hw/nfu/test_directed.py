@@ -180,7 +180,7 @@ def test_empty_and_full_masks_and_maximum_counts(lanes):
         6 + -(-31 // lanes)]
     assert cycles_of("nfu.clear", steps, results) == [2 + -(-40 // lanes)]
     assert cycles_of("nfu.elig", steps, results) == [5 + 32 * groups]
-    assert cycles_of("nfu.reward", steps, results) == [4 + -(-32 // lanes)]
+    assert cycles_of("nfu.reward", steps, results) == [5 + -(-32 // lanes)]
 
 
 @pytest.mark.parametrize("lanes", LANES)
@@ -233,7 +233,7 @@ def test_out_of_range_operands_flag_and_clip(lanes):
     results = run_steps(config, steps)
     assert cycles_of("nfu.clear", steps, results) == [2 + -(-5 // lanes)]  # 5 neurons left
     assert cycles_of("nfu.elig", steps, results) == [5 + 32 * -(-2 // lanes)]  # pre 32, post 2
-    assert cycles_of("nfu.reward", steps, results) == [4, 4]
+    assert cycles_of("nfu.reward", steps, results) == [5, 5]
 
 
 @pytest.mark.parametrize("lanes", LANES)

@@ -52,10 +52,10 @@ def test_latency_formula_over_random_operands(lanes):
 
 
 @pytest.mark.parametrize("lanes, ticks, props, eligs, rewards",
-                         [(1, 6 + 14, 3 + 3 * 8, 5 + 6 * 8, 4 + 6),
-                          (2, 6 + 7, 3 + 3 * 4, 5 + 6 * 4, 4 + 3),
-                          (4, 6 + 4, 3 + 3 * 2, 5 + 6 * 2, 4 + 2),
-                          (8, 6 + 2, 3 + 3 * 1, 5 + 6 * 1, 4 + 1)])
+                         [(1, 6 + 14, 3 + 3 * 8, 5 + 6 * 8, 5 + 6),
+                          (2, 6 + 7, 3 + 3 * 4, 5 + 6 * 4, 5 + 3),
+                          (4, 6 + 4, 3 + 3 * 2, 5 + 6 * 2, 5 + 2),
+                          (8, 6 + 2, 3 + 3 * 1, 5 + 6 * 1, 5 + 1)])
 def test_hand_worked_latencies_on_the_linear_layout(lanes, ticks, props, eligs, rewards):
     """14 neurons ticked, 3 of 6 input spikes into 8 outputs, 6 x 8 eligibilities, 6 rows."""
     config = NFUConfig(neurons=16, syn_rows=8, syn_cols=8, layers=1, lanes=lanes)

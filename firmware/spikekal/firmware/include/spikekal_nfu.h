@@ -25,7 +25,7 @@
     __asm__ volatile (".insn r 0x0b, 0, 2, x0, %0, x0" : : "r"((uint32_t)(rs1)))
 
 /* nfu.reward rs1, rs2: w += (R * e) >> lr on post neuron rs1[31:8] of layer rs1[7:0], R = rs2.
-   Latency in cycles: 4 + ceil(pre/LANES). */
+   Latency in cycles: 5 + ceil(pre/LANES). */
 #define NFU_REWARD(rs1, rs2) \
     __asm__ volatile (".insn r 0x0b, 0, 3, x0, %0, %1" : : "r"((uint32_t)(rs1)), "r"((uint32_t)(rs2)))
 

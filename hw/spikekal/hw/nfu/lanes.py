@@ -20,7 +20,7 @@ from spikekal.hw.nfu.arith import leak, leak_borrow, minus, round_bit, saturate,
 from spikekal.nfu.config import BIAS, CNT, DEC, SPK, TR, I, NFUConfig, V
 
 # the stage in which each operation writes its results (stage 1: its data arrive)
-WRITE_STAGE = {"tick": 5, "prop": 2, "elig": 4, "reward": 3}
+WRITE_STAGE = {"tick": 5, "prop": 2, "elig": 4, "reward": 4}
 STAGES = max(WRITE_STAGE.values())
 
 
@@ -233,16 +233,19 @@ def elig_lane(regs: Registers, comb: Module, e_old, tr_post, spk_post, shared: E
 
 def reward_lane(regs: Registers, comb: Module, w_old, e_old, reward, b: int, cfg: Config,
                 c: NFUConfig) -> Value:
-    """w = min(max(w + rshr(R e, LR_SHIFT), W_MIN), W_MAX): stage 1 the product R e,
-    stage 2 the rounded sum (saturated to one bit beyond w, which keeps the clamp's
-    result), stage 3 the clamp. Returns the value to write."""
+    """w = min(max(w + rshr(R e, LR_SHIFT), W_MIN), W_MAX): stage 1 registers the memory's
+    w and e (a block RAM's output goes to a register, not into a multiplier), stage 2 the
+    product R e, stage 3 the rounded sum (saturated to one bit beyond w, which keeps the
+    clamp's result), stage 4 the clamp. Returns the value to write."""
     lr = cfg["LR_SHIFT"]
 
     def w(expr, name):
         return wire(comb, expr, f"reward{b}_{name}")
 
-    product = regs.add("product", w(reward * e_old, "product"))
-    weight = regs.add("w", w_old)
+    e1 = regs.add("e_read", e_old)
+    w1 = regs.add("w_read", w_old)
+    product = regs.add("product", w(reward * e1, "product"))
+    weight = regs.add("w", w1)
     total = regs.add("t", w(saturate(weight + (product >> lr) + round_bit(product, lr),
                                      signed(c.w_bits + 1)), "t"))
     w_min, w_max = cfg["W_MIN"], cfg["W_MAX"]

@@ -256,7 +256,7 @@ class _Data:
 @dataclass
 class _Lanes:
     """What the datapaths write: per bank, the tick's fields (stage 5), prop's current
-    (stage 2), elig's eligibility (stage 4), reward's weight (stage 3); and the tick's
+    (stage 2), elig's eligibility (stage 4), reward's weight (stage 4); and the tick's
     spikes (stage 4)."""
 
     tick: list
@@ -277,7 +277,7 @@ class _Writes:
     tick: Value          # stage 5 holds a tick step
     prop: Value          # stage 2 holds prop's last spike of a group
     elig: Value          # stage 4 holds an elig step
-    reward: Value        # stage 3 holds a reward step
+    reward: Value        # stage 4 holds a reward step
     field_hot: Value     # one bit per field: the operation's field
     set_value: Value
     inject_value: Value
@@ -747,7 +747,7 @@ class _Builder:
 
     def synapse_writes(self, ports: _Ports, addresses: _Addresses, lanes_: _Lanes,
                        w: _Writes):
-        """The synapse-row writes of set (SETUP), elig (stage 4) and reward (stage 3)."""
+        """The synapse-row writes of set (SETUP), elig and reward (stage 4)."""
         nfu, L = self.nfu, self.lanes
         sm = self.m.submodules.strobes
         here = wire(sm, Const(1, 1) << addresses.synapse_bank if L > 1 else Const(1, 1),
