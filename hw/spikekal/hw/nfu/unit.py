@@ -20,7 +20,7 @@ the module hierarchy (and so pysim's processes) stays flat.
 from dataclasses import dataclass
 from typing import Any
 
-from amaranth import Array, Cat, Const, Module, Mux, Signal, Value, signed, unsigned
+from amaranth import Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, enum, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In
@@ -217,8 +217,9 @@ class _Ranges:
 
     neuron_ok: Value    # rs1 is a neuron
     synapse_ok: Value   # rs1 is a synapse
-    count: Value        # rs2 saturated to a count's width (a span below it is below rs2)
     span_n: Value       # neurons a tick or clear processes
+    span_clipped: Value  # span_n is below rs2
+    span_any: Value     # span_n is not 0
     layer_ok: Value     # the layer index exists
     pre: Value          # the layer's pre count, clipped
     post: Value         # its post count, clipped
@@ -226,8 +227,9 @@ class _Ranges:
     layer_range: Value  # the clipping changed a count
     reward_miss: Value  # a reward's post neuron lies outside the layer
     pre_eff: Value      # pre rows a reward updates (0 on a miss)
-    bits_now: Value     # the spike mask inside the layer
-    spikes: Value       # bits_now is not empty
+    spikes: Value       # the spike mask has bits inside the layer
+    first_now: Value    # the index of the mask's lowest set bit (prop's first spike)
+    rest_now: Value     # the mask's bits inside the layer above that one
     j_now: Value        # a reward's post neuron
 
 
@@ -279,7 +281,8 @@ class _Writes:
     elig: Value          # stage 4 holds an elig step
     reward: Value        # stage 4 holds a reward step
     field_hot: Value     # one bit per field: the operation's field
-    set_value: Value
+    neuron_set: list     # per neuron field, the value a set writes (the saturated operand)
+    synapse_set: list    # per synapse field, the same
     inject_value: Value
 
 
@@ -319,18 +322,21 @@ class _Builder:
         self.in_setup = self.phase == Phase.SETUP
         self.in_run = self.phase == Phase.RUN
         self.busy = self.phase != Phase.IDLE
+        # operand: the value a write saturates (rs1 for cfgw, else rs2), chosen at accept so
+        # that no operation decode lies before the saturations
         self.operation = Signal(data.StructLayout({
-            "op": Op, "field": 3, "rs1": 32, "rs2": 32, "tag": 5, "imm": 12}), name="operation")
+            "op": Op, "field": 3, "rs1": 32, "rs2": 32, "operand": 32, "tag": 5, "imm": 12}),
+            name="operation")
         # group: lane group (tick, clear, prop, elig) or row block (reward); pre_row: pre
-        # row within a group (elig); more: a step remains to be issued; spikes_left: mask
-        # bits still to propagate (prop)
+        # row within a group (elig); more: a step remains to be issued; spike, rest: the
+        # mask bit prop issues next (its index, found the cycle before) and the bits after it
         self.step = Signal(data.StructLayout({
-            "group": cb, "pre_row": 6, "more": 1, "spikes_left": MASK_BITS}), name="step")
+            "group": cb, "pre_row": 6, "more": 1, "spike": 6, "rest": MASK_BITS}), name="step")
         # n counts neurons (tick, clear) or pre rows (elig, reward); get_bank/get_ok: where a
         # get's row is and whether it exists; reward: the saturated reward operand
         self.span = Signal(data.StructLayout({
             "n": cb, "post": cb, "groups": cb, "pre_base": 16, "post_base": 16, "w_base": 16,
-            "j": 24, "bits": MASK_BITS, "get_bank": max(1, self.lane_bits), "get_ok": 1,
+            "j": 24, "first": 6, "rest": MASK_BITS, "get_bank": max(1, self.lane_bits), "get_ok": 1,
             "reward": signed(c.reward_bits)}), name="span")
         self.info_layout = _step_info(c, cb)
         self.pipeline = Signal(data.ArrayLayout(self.info_layout, STAGES), name="pipeline")
@@ -429,7 +435,7 @@ class _Builder:
                         if shape.signed else (0, (1 << shape.width) - 1))
                 assert (reg.lo, reg.hi) == full, f"{reg.name}: a saturation is its clamp"
                 shapes.append(shape)
-        operand = wire(sm, Mux(o.op == Op.CFGW, o.rs1, o.rs2), "operand")
+        operand = o.operand
         values = {}
         for k, shape in enumerate(dict.fromkeys(shapes)):
             value, fits = saturate_fits(operand.as_signed() if shape.signed else operand, shape)
@@ -470,6 +476,11 @@ class _Builder:
         avail = fit(N - o.rs1[:cb - 1], unsigned(cb))    # used only when rs1 < N
         count = wire(rm, saturate(o.rs2, unsigned(cb)), "count")   # above any span: rs2
         span_n = wire(rm, Mux(in_memory, _min(_min(count, avail), limit), 0), "span_n")
+        # whether span_n is below the count, and not 0, decided beside it (SETUP's flags and
+        # its marker come from these, not from the minimum)
+        span_clipped = wire(rm, Mux(in_memory, (avail < count) | (limit < count), count != 0),
+                            "span_clipped")
+        span_any = wire(rm, in_memory & (o.rs2 != 0), "span_any")   # avail, limit >= 1
         is_reward = o.op == Op.REWARD
         # the layer: rs1, or rs1[7:0] for a reward
         layer_ok = wire(rm, Mux(is_reward, below(o.rs1[:8], c.layers), below(o.rs1, c.layers)),
@@ -491,12 +502,16 @@ class _Builder:
         reward_miss = wire(rm, is_reward & layer_ok & ~_less(j_now, post), "reward_miss")
         pre_eff = wire(rm, Mux(reward_miss, 0, pre), "pre_eff")
         # the mask's bits below pre: a shifted constant, one small function per bit; some
-        # are set when rs2's lowest set bit lies below pre (found from rs2 alone)
+        # are set when rs2's lowest set bit lies below pre. That bit and the rest of the
+        # mask after it are found from rs2 alone, beside the descriptor's path
         below_pre = ~(Const((1 << MASK_BITS) - 1, MASK_BITS) << pre[:6])[:MASK_BITS]
-        bits_now = wire(rm, o.rs2 & below_pre, "bits_now")
-        spikes = wire(rm, bits_now.any(), "spikes")
-        return _Ranges(in_memory, synapse_ok, count, span_n, layer_ok, pre, post, d, layer_range,
-                       reward_miss, pre_eff, bits_now, spikes, j_now)
+        mask = o.rs2[:MASK_BITS]
+        spikes = wire(rm, (mask & below_pre).any(), "spikes")
+        first_now = wire(rm, _lowest_index(mask), "first_now")
+        rest_now = wire(rm, _without_lowest(mask) & below_pre, "rest_now")
+        return _Ranges(in_memory, synapse_ok, span_n, span_clipped, span_any, layer_ok, pre,
+                       post, d, layer_range, reward_miss, pre_eff, spikes, first_now, rest_now,
+                       j_now)
 
     def addresses(self) -> _Addresses:
         """The neuron row each bank addresses: the range base (rs1, or a layer's post base
@@ -538,14 +553,9 @@ class _Builder:
         active = Cat(*[(group_base + self.lane_of(b, base_bank)) < r.n for b in range(L)])
         post_active = Cat(*[(group_base + self.lane_of(b, base_bank)) < r.post
                             for b in range(L)])
-        # the lowest set bit of spikes_left (prop; 0 when none is): isolated by one carry
-        # chain (x & -x), its index an OR per bit, not a 32-deep priority chain of muxes
-        # into the synapse address
-        next_spike = Signal(6)
-        lowest = s.spikes_left & (~s.spikes_left + 1)[:MASK_BITS]
-        m.d.comb += next_spike.eq(Cat(*[_or([lowest[k] for k in range(MASK_BITS) if k >> j & 1])
-                                        for j in range((MASK_BITS - 1).bit_length())]))
-        last_spike = (s.spikes_left & (s.spikes_left - 1)) == 0
+        # prop's spike index is a register: the synapse address is w_base plus it, and the
+        # search for the next one runs beside, into the register
+        last_spike = s.rest == 0
         last_group = s.group + 1 >= r.groups
         pre_now = r.pre_base + s.pre_row
         # row * (columns / LANES) + group: the group is below columns / LANES while a step
@@ -562,15 +572,17 @@ class _Builder:
                     m.d.comb += [last_issue.eq(last_group), info.active.eq(active)]
                     m.d.sync += step.group.eq(s.group + 1)
                 with m.Case(Op.PROP):
-                    m.d.comb += [syn_offset.eq(next_spike),
+                    m.d.comb += [syn_offset.eq(s.spike),
                                  last_issue.eq(last_group & last_spike),
-                                 info.first.eq(s.spikes_left == r.bits),
+                                 info.first.eq(s.rest == r.rest),
                                  info.last.eq(last_spike), info.active.eq(post_active),
                                  info.rot.eq((syn_rot - base_bank)[:lb] if L > 1 else 0)]
                     with m.If(last_spike):
-                        m.d.sync += [step.spikes_left.eq(r.bits), step.group.eq(s.group + 1)]
+                        m.d.sync += [step.spike.eq(r.first), step.rest.eq(r.rest),
+                                     step.group.eq(s.group + 1)]
                     with m.Else():
-                        m.d.sync += step.spikes_left.eq(s.spikes_left & (s.spikes_left - 1))
+                        m.d.sync += [step.spike.eq(_lowest_index(s.rest)),
+                                     step.rest.eq(_without_lowest(s.rest))]
                 with m.Case(Op.ELIG):
                     last_row = s.pre_row + 1 >= r.n
                     m.d.comb += [syn_offset.eq(s.pre_row),
@@ -674,25 +686,13 @@ class _Builder:
         m.submodules.strobes = sm = Module()
         st = self.stage
         in_setup = self.in_setup
-        # a set takes the operand saturated to its field's shape: a choice among the
-        # distinct field shapes, decided from the operation and field
-        fields = [(Op.SET_N, f, _field_shape(c, field)) for f, field in enumerate(NEURON_SCHEMA)]
-        fields += [(Op.SET_S, f, _field_shape(c, field))
-                   for f, field in enumerate(SYNAPSE_SCHEMA)]
-        classes = list(dict.fromkeys(shape for _, _, shape in fields))
-        which = Signal(range(len(classes)), name="set_class")
-        with sm.Switch(Cat(o.field, o.op == Op.SET_S)):
-            for op, f, shape in fields:
-                with sm.Case(f | (op == Op.SET_S) << 3):
-                    sm.d.comb += which.eq(classes.index(shape))
-        set_value = wire(sm, Array([saturated.values[shape][0] for shape in classes])[which],
-                         "set_value")
+        # a set writes the operand saturated to its field's shape into that field's slot of
+        # the row (no choice among shapes: the other fields' slots are not enabled)
+        neuron_set = [saturated.values[_field_shape(c, field)][0] for field in NEURON_SCHEMA]
+        synapse_set = [saturated.values[_field_shape(c, field)][0] for field in SYNAPSE_SCHEMA]
         bias_shape = _field_shape(c, NEURON_SCHEMA[BIAS])
         if isinstance(cfg["IN_SHIFT"], int) and cfg["IN_SHIFT"] == 0:
-            # an inject decodes as field 0 (V): when V and bias share a shape, the value
-            # a set of field 0 takes is the injected one
-            same = bias_shape == _field_shape(c, NEURON_SCHEMA[V])
-            inject_value = set_value if same else saturated.values[bias_shape][0]
+            inject_value = neuron_set[BIAS]            # an inject is a set of the bias
         else:
             inject_value = wire(sm, saturate(rshr(o.rs2.as_signed(), cfg["IN_SHIFT"]),
                                              bias_shape), "inject_value")
@@ -706,7 +706,7 @@ class _Builder:
             elig=wire(sm, st[WRITE_STAGE["elig"]].valid & (o.op == Op.ELIG), "w_elig"),
             reward=wire(sm, st[WRITE_STAGE["reward"]].valid & (o.op == Op.REWARD), "w_reward"),
             field_hot=wire(sm, Const(1, 1) << o.field, "field_hot"),
-            set_value=set_value, inject_value=inject_value)
+            neuron_set=neuron_set, synapse_set=synapse_set, inject_value=inject_value)
 
     def neuron_writes(self, ports: _Ports, addresses: _Addresses, issue: _Issue,
                       lanes_: _Lanes, w: _Writes, cfg: Config):
@@ -721,19 +721,23 @@ class _Builder:
             bk = addresses.bank_modules[b]
             enables, values = [], []
             for f in range(len(NEURON_FIELDS)):
+                # set and inject write in SETUP, clear, tick and prop while running: the
+                # operand's saturation, the deepest value, passes one mux
                 selects = [w.set_n & here[b] & w.field_hot[f]]
-                value = w.set_value
+                written = w.neuron_set[f]
                 if f == BIAS:
                     selects.append(w.inject & here[b])
-                    if w.inject_value is not w.set_value:
-                        value = Mux(w.inject, w.inject_value, value)
+                    if w.inject_value is not written:
+                        written = Mux(w.inject, w.inject_value, written)
+                    value = written
                 else:
                     selects += [issue.clear_write & active[b], w.tick & tick_stage.active[b]]
-                    value = Mux(issue.clear_write, cfg["V_REST"] if f == V else 0, value)
+                    running = cfg["V_REST"] if f == V else 0      # a clear's value
                     if f == I:
                         selects.append(w.prop & prop_stage.active[b])
-                        value = Mux(w.prop, lanes_.prop[b], value)
-                    value = Mux(w.tick, lanes_.tick[b][f], value)
+                        running = Mux(w.prop, lanes_.prop[b], running)
+                    running = Mux(w.tick, lanes_.tick[b][f], running)
+                    value = Mux(self.in_setup, written, running)
                 enables.append(_or(selects))
                 values.append(value)
             addr = Mux(w.tick, tick_stage.neuron_row[b],
@@ -765,8 +769,8 @@ class _Builder:
                 write.en.eq(nfu.syn_row.enable(bk, [w_en, e_en])),
                 write.addr.eq(Mux(w.reward, reward_stage.synapse_addr[b],
                                   Mux(w.elig, elig_stage.synapse_addr[b], single))),
-                write.data.eq(nfu.syn_row.pack([Mux(w.reward, lanes_.reward[b], w.set_value),
-                                                Mux(w.elig, lanes_.elig[b], w.set_value)])),
+                write.data.eq(nfu.syn_row.pack([Mux(w.reward, lanes_.reward[b], w.synapse_set[W]),
+                                                Mux(w.elig, lanes_.elig[b], w.synapse_set[E])])),
             ]
 
     # ---- configuration access ---------------------------------------------------------
@@ -785,8 +789,10 @@ class _Builder:
         value, fits = saturated.values[unsigned(DESCRIPTOR_BITS)]
         write = descriptor.write
         bits = max(0, (c.layers - 1).bit_length())
+        # a bound from rs1 itself: the same as from its saturation (every size and cap lies
+        # below the saturation's bound), without the operand's mux and saturation before it
         m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
-                     write.data.eq(Cat(*[Cat(value, self.descriptor_bound(name, value))
+                     write.data.eq(Cat(*[Cat(value, self.descriptor_bound(name, o.rs1))
                                          for name in LAYER_FIELDS]))]
         with m.If(self.in_setup & ((o.op == Op.CFGR) | (o.op == Op.CFGW))):
             with m.If(is_layer):
@@ -858,7 +864,7 @@ class _Builder:
         with m.If(self.in_setup):
             with m.Switch(o.op):
                 with m.Case(Op.TICK, Op.CLEAR):
-                    m.d.comb += [set_range.eq(rg.span_n < rg.count), more.eq(rg.span_n != 0)]
+                    m.d.comb += [set_range.eq(rg.span_clipped), more.eq(rg.span_any)]
                     m.d.sync += [span.n.eq(rg.span_n), span.groups.eq(self.ceil_groups(rg.span_n))]
                 with m.Case(Op.PROP, Op.ELIG, Op.REWARD):
                     m.d.comb += [set_layer.eq(~rg.layer_ok),
@@ -866,8 +872,9 @@ class _Builder:
                     m.d.sync += [span.n.eq(rg.pre_eff), span.post.eq(rg.post),
                                  span.pre_base.eq(d["PRE_BASE"]),
                                  span.post_base.eq(d["POST_BASE"]), span.w_base.eq(d["W_BASE"]),
-                                 span.j.eq(rg.j_now), span.bits.eq(rg.bits_now),
-                                 step.spikes_left.eq(rg.bits_now),
+                                 span.j.eq(rg.j_now), span.first.eq(rg.first_now),
+                                 span.rest.eq(rg.rest_now), step.spike.eq(rg.first_now),
+                                 step.rest.eq(rg.rest_now),
                                  span.reward.eq(self.reward_operand(saturated))]
                     with m.Switch(o.op):
                         with m.Case(Op.PROP):
@@ -956,7 +963,9 @@ class _Builder:
                 with m.If(port.valid):
                     m.d.sync += [phase.eq(Phase.SETUP), operation.op.eq(dec_op),
                                  operation.field.eq(dec_field), operation.rs1.eq(port.rs1),
-                                 operation.rs2.eq(port.rs2), operation.tag.eq(port.tag),
+                                 operation.rs2.eq(port.rs2),
+                                 operation.operand.eq(Mux(dec_op == Op.CFGW, port.rs1, port.rs2)),
+                                 operation.tag.eq(port.tag),
                                  operation.imm.eq(port.insn[20:32]), step.group.eq(0),
                                  step.pre_row.eq(0), self.pipeline.eq(0)]
             with m.Case(Phase.SETUP):
@@ -967,6 +976,19 @@ class _Builder:
         with m.If(self.busy):
             m.d.sync += self.pipeline.eq(Cat(issue_info, Value.cast(self.pipeline)[
                 :len(issue_info) * (STAGES - 1)]))
+
+
+def _lowest_index(mask):
+    """The index of ``mask``'s lowest set bit (0 when none is): the bit isolated by one carry
+    chain (x & -x), its index an OR per bit, not a priority chain of muxes."""
+    lowest = mask & (~mask + 1)[:len(mask)]
+    return Cat(*[_or([lowest[k] for k in range(len(mask)) if k >> j & 1])
+                 for j in range((len(mask) - 1).bit_length())])
+
+
+def _without_lowest(mask):
+    """``mask`` with its lowest set bit cleared."""
+    return mask & (mask - 1)[:len(mask)]
 
 
 def _min(a, b):
@@ -1014,5 +1036,5 @@ def _less(small, wide):
 
 
 def _room(base, size: int, bits: int):
-    """size - base when base < size (16-bit ``base``), else 0: ``bits`` wide."""
-    return Mux(base < size, fit(size - base[:bits - 1], unsigned(bits)), 0)
+    """size - base when base < size (unsigned ``base``), else 0: ``bits`` wide."""
+    return Mux(below(base, size), fit(size - base[:bits - 1], unsigned(bits)), 0)
