@@ -31,8 +31,6 @@ Operands = data.StructLayout({
     "x": FetchOut,
     "rs1": 32,
     "rs2": 32,
-    "a": 32,           # the ALU's operands: rs1, the pc or 0; rs2 or the immediate
-    "b": 32,
     "side": 32,        # rd value from the CSR (its old value), divider or NFU
     "shifted": 32,     # the ALU's right shifter on this level's operands (see alu.shifter)
     "load_use": 1,
@@ -57,6 +55,16 @@ Datapath = data.StructLayout({
     "halt": Halt,
     "halt_value": 32,
 })
+
+
+def alu_inputs(x, rs1, rs2):
+    """The ALU's operands ``(a, b)`` for the instruction ``x`` (a ``FetchOut``) reading
+    ``rs1`` and ``rs2``: a is rs1, the pc or 0, b is rs2 or the immediate. Level 1 (the
+    shifter) and level 2 (the ALU) each make their own: made once and carried in
+    ``Operands``, they cost the core 195 LUT4s and 1.6 MHz on ECP5 (docs/core.md)."""
+    dec = x.dec
+    return (Mux(dec.a_sel == ASel.RS1, rs1, Mux(dec.a_sel == ASel.PC, x.pc, 0)),
+            Mux(dec.b_imm, x.imm, rs2))
 
 
 class Execute(wiring.Component):
@@ -152,14 +160,11 @@ class Execute(wiring.Component):
         old = Mux(dec.csr_high, counter[32:], counter[:32])
         rs1 = operand(fx.fwd_rs1, late.rs1, self.rf_read[0].data)
         rs2 = operand(fx.fwd_rs2, late.rs2, self.rf_read[1].data)
-        a = Mux(dec.a_sel == ASel.RS1, rs1, Mux(dec.a_sel == ASel.PC, fx.pc, 0))
-        b = Mux(dec.b_imm, fx.imm, rs2)
+        a, b = alu_inputs(fx, rs1, rs2)
         ops.d.comb += [
             o.x.eq(self.fx),
             o.rs1.eq(rs1),
             o.rs2.eq(rs2),
-            o.a.eq(a),
-            o.b.eq(b),
             o.shifted.eq(shifter(dec.alu_op, a, b[:5])),
             o.load_use.eq(hazard),
             o.stall.eq(stalls),
@@ -181,6 +186,7 @@ class Execute(wiring.Component):
         dec, insn = x.dec, x.insn
         unit = dec.unit
         funct3 = insn[12:15]
+        a, b = alu_inputs(x, rs1, rs2)
         csr_src = Mux(funct3[2], insn[15:20], rs1)
         addr = (rs1 + x.imm)[:32]
         target = (Mux(dec.is_jalr, rs1, x.pc) + x.imm)[:32] & ~1
@@ -201,7 +207,7 @@ class Execute(wiring.Component):
             d.csr_new.eq(select(funct3[:2], {1: csr_src, 2: of.side | csr_src,
                                              3: of.side & ~csr_src})),
             d.result.eq(select(unit, {
-                Unit.ALU: alu(dec.alu_op, of.a, of.b, of.shifted),
+                Unit.ALU: alu(dec.alu_op, a, b, of.shifted),
                 Unit.JUMP: (x.pc + 4)[:32],
             }, of.side)),
             divider.dividend.eq(rs1),
