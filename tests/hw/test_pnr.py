@@ -207,6 +207,22 @@ def test_a_seed_that_does_not_route_in_time_is_left_out(monkeypatch):
         timing_report.render([report])
 
 
+def test_a_failing_tool_is_reported_from_its_own_log_else_by_its_exit_code(monkeypatch,
+                                                                           tmp_path):
+    """Under -q Yosys prints an internal error to its log only (an ABC9 assertion did): the
+    failure names the log's last ERROR line; with nothing anywhere, the exit code."""
+    def tool(argv, **options):
+        return subprocess.CompletedProcess(argv, 1, stdout="", stderr="")
+    monkeypatch.setattr(pnr, "run_tool", tool)
+    nothing = r"^yosys failed \(exit code 1\): it printed nothing$"
+    with pytest.raises(pnr._ToolFailed, match=nothing):
+        pnr._run(["yosys", "-q"], str(tmp_path), "yosys")
+    (tmp_path / "yosys.log").write_text("4.19 ABC9\nERROR: Assert `x' failed in rtlil.cc\n")
+    (tmp_path / "nextpnr1.log").write_text("ERROR: not this tool's\n")
+    with pytest.raises(pnr._ToolFailed, match=r"\(exit code 1\): ERROR: Assert `x' failed"):
+        pnr._run(["yosys", "-q"], str(tmp_path), "yosys")
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--seeds", "0"], "--seeds 0: must be 1..20"),
     (["-o", "-"], "-o -: the report is printed anyway"),

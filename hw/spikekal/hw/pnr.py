@@ -350,14 +350,17 @@ def _run(argv: list[str], cwd: str, what: str,
     except subprocess.TimeoutExpired:
         raise _ToolTimedOut(f"{what} did not finish within {seconds:g} s") from None
     if proc.returncode != 0:
+        # the tool's own log (yosys -l, nextpnr -l): under -q an internal error is there only
         log = ""
         for name in sorted(os.listdir(cwd)):
-            if name.startswith("nextpnr") and name.endswith(".log"):
+            if name.startswith(what) and name.endswith(".log"):
                 with open(os.path.join(cwd, name)) as f:
                     log = f.read()
         text = (proc.stderr + proc.stdout + log).strip()
         errors = [line for line in text.splitlines() if "ERROR" in line]
-        raise _ToolFailed(f"{what} failed: {(errors[-1] if errors else text[-400:]).strip()}")
+        detail = (errors[-1] if errors else text[-400:]).strip()
+        raise _ToolFailed(f"{what} failed (exit code {proc.returncode}): "
+                          f"{detail or 'it printed nothing'}")
     return proc
 
 
@@ -388,7 +391,7 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
             f.write(rtlil)
         say(f"{name}: synthesis for {dev.name}")
         try:
-            _run([*yosys_command(), "-q", "-p", script], tmp, "yosys")
+            _run([*yosys_command(), "-q", "-l", "yosys.log", "-p", script], tmp, "yosys")
         except _ToolFailed as failed:
             raise UserError(str(failed)) from None
         with open(os.path.join(tmp, "stat.json")) as f:
