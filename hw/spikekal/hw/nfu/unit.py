@@ -929,12 +929,14 @@ class _Builder:
             position = (spike_stage.group * L + lane)[:5]
             new_bits = new_bits | ((lanes_.spikes[b] & spike_stage.active[b]) << position)
         s1 = self.stage[1]
-        with m.If(accept):
+        # the cases exclude each other (a get's stage 1 is never IDLE, SETUP or a tick's);
+        # the get, whose data come from a memory read, passes the last mux only
+        with m.If(s1.final & self.is_op(Op.GET_N, Op.GET_S)):
+            m.d.sync += self.result.eq(Mux(r.get_ok, get, 0))
+        with m.Elif(accept):
             m.d.sync += self.result.eq(0)
         with m.Elif(self.in_setup & (o.op == Op.CFGR)):
             m.d.sync += self.result.eq(cfg_value)
-        with m.Elif(s1.final & self.is_op(Op.GET_N, Op.GET_S)):
-            m.d.sync += self.result.eq(Mux(r.get_ok, get, 0))
         with m.Elif(spike_stage.valid & (o.op == Op.TICK)):
             m.d.sync += self.result.eq(self.result | new_bits)
         final_in = [issue.info.final] + [self.stage[k].final for k in range(1, STAGES + 1)]
