@@ -333,7 +333,9 @@ class _Builder:
         self.step = Signal(data.StructLayout({
             "group": cb, "pre_row": 6, "more": 1, "spike": 6, "rest": MASK_BITS}), name="step")
         # n counts neurons (tick, clear) or pre rows (elig, reward); get_bank/get_ok: where a
-        # get's row is and whether it exists; reward: the saturated reward operand
+        # get's row is and whether it exists; reward: the saturated reward operand; first,
+        # rest: the index of prop's first spike inside the layer and the mask bits after it
+        # (where each group of post neurons starts)
         self.span = Signal(data.StructLayout({
             "n": cb, "post": cb, "groups": cb, "pre_base": 16, "post_base": 16, "w_base": 16,
             "j": 24, "first": 6, "rest": MASK_BITS, "get_bank": max(1, self.lane_bits), "get_ok": 1,
@@ -687,9 +689,13 @@ class _Builder:
         st = self.stage
         in_setup = self.in_setup
         # a set writes the operand saturated to its field's shape into that field's slot of
-        # the row (no choice among shapes: the other fields' slots are not enabled)
-        neuron_set = [saturated.values[_field_shape(c, field)][0] for field in NEURON_SCHEMA]
-        synapse_set = [saturated.values[_field_shape(c, field)][0] for field in SYNAPSE_SCHEMA]
+        # the row (no choice among shapes: the other fields' slots are not enabled); a
+        # signal per field (without them Yosys 0.71's ABC9 fails an internal assertion on
+        # the unit at LANES 2)
+        neuron_set = [wire(sm, saturated.values[_field_shape(c, field)][0], f"set_n{k}")
+                      for k, field in enumerate(NEURON_SCHEMA)]
+        synapse_set = [wire(sm, saturated.values[_field_shape(c, field)][0], f"set_s{k}")
+                       for k, field in enumerate(SYNAPSE_SCHEMA)]
         bias_shape = _field_shape(c, NEURON_SCHEMA[BIAS])
         if isinstance(cfg["IN_SHIFT"], int) and cfg["IN_SHIFT"] == 0:
             inject_value = neuron_set[BIAS]            # an inject is a set of the bias
