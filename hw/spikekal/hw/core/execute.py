@@ -23,7 +23,7 @@ from spikekal.hw.core.layouts import (PIPELINE_FILL, ASel, DataBus, ExecuteOut, 
 from spikekal.hw.core.multiplier import Multiplier
 from spikekal.hw.core.pma import MemoryMap
 from spikekal.hw.nfu.port import NFUPort
-from spikekal.hw.core.trap import decide_halt, why_illegal
+from spikekal.hw.core.trap import decide_halt, misaligned_target, why_illegal
 from spikekal.hw.flat import flat
 
 # Level 1 -> level 2 of the execute stage (see ``Execute.elaborate``).
@@ -243,10 +243,10 @@ class Execute(wiring.Component):
         bytes_mask = Mux(size == 0, 0b0001, Mux(size == 1, 0b0011, 0b1111))
         store_value = Mux(size == 0, rs2[:8], Mux(size == 1, rs2[:16], rs2))
         mem_ok = (is_load | is_store) & ~trap
-        # a jump or taken branch traps only on a misaligned target (``trap``'s conditions),
-        # so the fetch does not wait for the whole halt decision (the load/store checks);
-        # fetch takes next_pc only when execute advances, so ``steer`` needs no stall
-        steer = x.valid & d.redirect & ~d.target[1]
+        # fetch steers on the jump's own trap condition (``misaligned_target``), not on the
+        # whole halt decision (the load/store checks); it takes next_pc only when execute
+        # advances, so ``steer`` needs no stall
+        steer = x.valid & d.redirect & ~misaligned_target(d.target)
         taken = steer & fire
         sequential = (x.fetch_pc + 4)[:32]
         is_nfu = x.valid & (unit == Unit.NFU)

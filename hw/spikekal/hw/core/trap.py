@@ -13,6 +13,15 @@ from spikekal.isa.table import ECALL_EXIT
 from spikekal.machine.outcome import Illegal
 
 
+def misaligned_target(target):
+    """Whether a jump or taken branch to ``target`` traps: the only trap such an
+    instruction takes that depends on what it computes (bit 1; bit 0 is cleared). Its
+    other traps (fetch error, illegal) are decided with the rest of the halt; fetch may
+    steer on this condition alone, since nothing younger than a halting instruction
+    takes effect."""
+    return target[1]
+
+
 def _conditions(memory_map, fx, addr, target, redirect, csr_known, csr_writes):
     """The trap conditions of ``fx``, as a dict of named expressions."""
     dec, insn = fx.dec, fx.insn
@@ -28,7 +37,7 @@ def _conditions(memory_map, fx, addr, target, redirect, csr_known, csr_writes):
         "illegal": (unit == Unit.ILLEGAL) | ((unit == Unit.CSR) & (
             ~csr_known | (csr_writes & read_only))),
         "system": unit == Unit.SYSTEM,
-        "target": redirect & target[1],
+        "target": redirect & misaligned_target(target),
         "misaligned": (is_load | is_store) & misaligned,
         "bus": (is_load | is_store) & ~ok,
     }
