@@ -303,12 +303,9 @@ def test_the_committed_table_covers_every_design_runs_quote():
 def test_the_wider_nfus_get_through_the_flows_synthesis(lanes, tmp_path):
     """The place-and-route flow's Yosys script on the NFU at LANES 2 and 4 (ECP5): the unit
     once made Yosys 0.71 fail an internal assertion in ABC9 at LANES 2 only."""
-    from spikekal.hw.synth import yosys_command
-
     require_nextpnr()
-    (tmp_path / "design.il").write_text(pnr.wrapped_rtlil(designs.component("nfu", lanes)))
-    pnr._run([*yosys_command(), "-q", "-l", "yosys.log", "-p",
-              pnr.yosys_script(DEVICES["ecp5-25k"])], str(tmp_path), "yosys")
+    pnr.synthesise(pnr.wrapped_rtlil(designs.component("nfu", lanes)), DEVICES["ecp5-25k"],
+                   str(tmp_path))
     assert (tmp_path / "netlist.json").exists()
 
 

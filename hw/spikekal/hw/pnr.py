@@ -372,6 +372,21 @@ class _ToolTimedOut(Exception):
     """A tool ran past its time limit and was stopped."""
 
 
+def synthesise(rtlil: str, dev: Device, folder: str) -> None:
+    """Run the flow's Yosys script (``yosys_script``) on ``rtlil`` in ``folder``, which then
+    holds design.il, netlist.json, stat.json and yosys.log; a failure is a UserError with
+    the tool's own last error line."""
+    from spikekal.hw.synth import yosys_command
+
+    with open(os.path.join(folder, "design.il"), "w") as f:
+        f.write(rtlil)
+    try:
+        _run([*yosys_command(), "-q", "-l", "yosys.log", "-p", yosys_script(dev)], folder,
+             "yosys")
+    except _ToolFailed as failed:
+        raise UserError(str(failed)) from None
+
+
 def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1, 2, 3),
                     name: str = "design", lanes: int | None = None, nfu: str | None = None,
                     progress=None) -> TimingReport:
@@ -380,20 +395,13 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
     dev = DEVICES[device] if isinstance(device, str) else device
     say = progress or (lambda text: None)
     rtlil = wrapped_rtlil(design)
-    script = yosys_script(dev)
-    from spikekal.hw.synth import yosys_command
-
     report = TimingReport(name, lanes, nfu, dev.name, dev.part, fingerprint(rtlil), True, {}, {},
-                          flow={"yosys": script, "nextpnr": nextpnr_arguments(dev, "N"),
+                          flow={"yosys": yosys_script(dev),
+                                "nextpnr": nextpnr_arguments(dev, "N"),
                                 "versions": tool_versions(dev)})
     with tempfile.TemporaryDirectory(prefix="spikekal-pnr-") as tmp:
-        with open(os.path.join(tmp, "design.il"), "w") as f:
-            f.write(rtlil)
         say(f"{name}: synthesis for {dev.name}")
-        try:
-            _run([*yosys_command(), "-q", "-l", "yosys.log", "-p", script], tmp, "yosys")
-        except _ToolFailed as failed:
-            raise UserError(str(failed)) from None
+        synthesise(rtlil, dev, tmp)
         with open(os.path.join(tmp, "stat.json")) as f:
             report.resources = design_resources(json.load(f), dev.family)
         netlist = None
