@@ -215,12 +215,13 @@ def test_a_failing_tool_is_reported_from_its_own_log_else_by_its_exit_code(monke
         return subprocess.CompletedProcess(argv, 1, stdout="", stderr="")
     monkeypatch.setattr(pnr, "run_tool", tool)
     nothing = r"^yosys failed \(exit code 1\): it printed nothing$"
+    argv = ["yosys", "-q", "-l", "yosys.log"]
     with pytest.raises(pnr._ToolFailed, match=nothing):
-        pnr._run(["yosys", "-q"], str(tmp_path), "yosys")
+        pnr._run(argv, str(tmp_path), "yosys")
     (tmp_path / "yosys.log").write_text("4.19 ABC9\nERROR: Assert `x' failed in rtlil.cc\n")
     (tmp_path / "nextpnr1.log").write_text("ERROR: not this tool's\n")
     with pytest.raises(pnr._ToolFailed, match=r"\(exit code 1\): ERROR: Assert `x' failed"):
-        pnr._run(["yosys", "-q"], str(tmp_path), "yosys")
+        pnr._run(argv, str(tmp_path), "yosys")
 
 
 @pytest.mark.parametrize("argv, message", [

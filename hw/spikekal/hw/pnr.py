@@ -343,6 +343,19 @@ def _logged_utilisation(log: str, family: str) -> dict[str, tuple[int, int]]:
     return out
 
 
+def _named_log(argv: list[str], cwd: str) -> str:
+    """The text of the log the command line names (``-l FILE``, as yosys and nextpnr take
+    it; under -q an internal error is only there), or "" when it names none or the tool
+    wrote none."""
+    if "-l" not in argv[:-1]:
+        return ""
+    path = os.path.join(cwd, argv[argv.index("-l") + 1])
+    if not os.path.exists(path):
+        return ""
+    with open(path) as f:
+        return f.read()
+
+
 def _run(argv: list[str], cwd: str, what: str,
          seconds: float | None = None) -> subprocess.CompletedProcess:
     try:
@@ -350,13 +363,7 @@ def _run(argv: list[str], cwd: str, what: str,
     except subprocess.TimeoutExpired:
         raise _ToolTimedOut(f"{what} did not finish within {seconds:g} s") from None
     if proc.returncode != 0:
-        # the tool's own log (yosys -l, nextpnr -l): under -q an internal error is there only
-        log = ""
-        for name in sorted(os.listdir(cwd)):
-            if name.startswith(what) and name.endswith(".log"):
-                with open(os.path.join(cwd, name)) as f:
-                    log = f.read()
-        text = (proc.stderr + proc.stdout + log).strip()
+        text = (proc.stderr + proc.stdout + _named_log(argv, cwd)).strip()
         errors = [line for line in text.splitlines() if "ERROR" in line]
         detail = (errors[-1] if errors else text[-400:]).strip()
         raise _ToolFailed(f"{what} failed (exit code {proc.returncode}): "
