@@ -41,8 +41,9 @@ def test_random_sequence_matches_golden(lanes, which):
 def test_long_random_sequences_match_golden(lanes, which, total):
     config = suite_configs(lanes)[which]
     total //= 4 if which >= 2 else 1        # the fixed units share their datapaths' tests
-    done, size = 0, min(total, 5000)
-    for chunk in range(total // size):      # the soak run goes on from the slow run's seeds
+    done = 0
+    for chunk, start in enumerate(range(0, total, 5000)):   # the soak run goes on from the
+        size = min(5000, total - start)                      # slow run's seeds
         seed = 10_000 + 1000 * which + 10 * lanes + chunk
         done += len(run_differential(config, RandomOps(config, seed).sequence(size), seed=seed))
     assert done == total
