@@ -75,11 +75,22 @@ def test_fixed_registers_are_canonical_and_take_only_their_value():
     assert not register_map(c)[index_of("K_I")].fixed
 
 
+def test_a_fixed_descriptor_field_takes_only_its_value_in_its_own_layer():
+    c = NFUConfig(fixed=(("L1_POST_BASE", 9),))
+    post_base = register_map(c)[index_of("L1_POST_BASE")]
+    assert (post_base.lo, post_base.hi, post_base.reset, post_base.fixed) == (9, 9, 9, True)
+    other = register_map(c)[index_of("L0_POST_BASE")]
+    assert (other.lo, other.hi, other.reset, other.fixed) == (0, 0xFFFF, 0, False)
+
+
 @pytest.mark.parametrize("fixed, message", [
-    ((("STATUS", 0),), "'STATUS' is not a writable scalar register"),
-    ((("NEURONS", 64),), "'NEURONS' is not a writable scalar register"),
-    ((("L0_PRE_BASE", 1),), "'L0_PRE_BASE' is not a writable scalar register"),
-    ((("NOPE", 1),), "'NOPE' is not a writable scalar register"),
+    ((("STATUS", 0),), "'STATUS' is not a writable register"),
+    ((("NEURONS", 64),), "'NEURONS' is not a writable register"),
+    ((("L4_PRE_BASE", 1),), "'L4_PRE_BASE' is not a writable register (a decay shift, "
+                            "threshold, amplitude, bound or mode, or a field L0_PRE_BASE .. "
+                            "L3_W_BASE of a layer descriptor)"),
+    ((("L0_PRE_BASE", 1 << 16),), "L0_PRE_BASE = 65536 out of range: must be 0..65535"),
+    ((("NOPE", 1),), "'NOPE' is not a writable register"),
     ((("K_V", 16),), "K_V = 16 out of range: must be 0..15"),
     ((("V_TH", 1 << 23),), "V_TH = 8388608 out of range"),
     ((("K_V", 1), ("K_V", 2)), "K_V given twice"),

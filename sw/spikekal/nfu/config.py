@@ -119,10 +119,11 @@ class NFUConfig:
 
 def _checked_fixed(config: NFUConfig) -> tuple[tuple[str, int], ...]:
     """``config.fixed`` in canonical form (sorted by name); each name a writable scalar
-    register, each value inside the register's range for this configuration."""
+    register or a field of one of this configuration's layer descriptors, each value
+    inside the register's range."""
     if config.fixed == ():
         return ()
-    from spikekal.nfu.registers import LAYER_BASE, index_of, register_map
+    from spikekal.nfu.registers import index_of, register_map
 
     try:
         items = [(name, value) for name, value in config.fixed]
@@ -138,9 +139,11 @@ def _checked_fixed(config: NFUConfig) -> tuple[tuple[str, int], ...]:
         except KeyError:
             index = -1
         reg = general.get(index)
-        if reg is None or reg.kind != "rw" or index >= LAYER_BASE:
-            raise UserError(f"NFU config fixed: {name!r} is not a writable scalar register "
-                            "(a decay shift, threshold, amplitude, bound or mode)")
+        if reg is None or reg.kind != "rw":
+            raise UserError(f"NFU config fixed: {name!r} is not a writable register (a decay "
+                            "shift, threshold, amplitude, bound or mode, or a field "
+                            f"L0_PRE_BASE .. L{config.layers - 1}_W_BASE of a layer "
+                            "descriptor)")
         if (not isinstance(value, int) or isinstance(value, bool)
                 or not reg.lo <= value <= reg.hi):
             raise UserError(f"NFU config fixed: {name} = {value!r} out of range: "

@@ -51,6 +51,12 @@ class RandomOps:
         self.c = config
         self.rng = random.Random(seed)
         self.registers = register_map(config)
+        # the layers a prop, elig or reward names: those that can have synapses (a layer
+        # whose pre or post count is fixed at 0 has none)
+        counts = [[config.fixed_value(f"L{layer}_{field}") for field in ("PRE_COUNT",
+                                                                         "POST_COUNT")]
+                  for layer in range(config.layers)]
+        self.live_layers = [layer for layer, fixed in enumerate(counts) if 0 not in fixed]
 
     def _pick(self, choices):
         return self.rng.choice(choices)
@@ -81,7 +87,7 @@ class RandomOps:
 
     def layer(self) -> int:
         r = self.rng
-        return r.randrange(self.c.layers) if r.random() < 0.92 else self._pick(
+        return self._pick(self.live_layers) if r.random() < 0.92 else self._pick(
             [self.c.layers, 255, r.getrandbits(32)])
 
     def mask(self) -> int:

@@ -99,8 +99,13 @@ def register_map(config: NFUConfig) -> dict[int, Register]:
     for layer in range(config.layers):
         for k, field in enumerate(LAYER_FIELDS):
             index = LAYER_BASE + LAYER_STRIDE * layer + k
-            regs[index] = Register(index, f"L{layer}_{field}", 0, DESC_MAX, 0, "rw",
-                                   f"layer {layer} descriptor: {field.lower().replace('_', ' ')}")
+            name, text = f"L{layer}_{field}", \
+                f"layer {layer} descriptor: {field.lower().replace('_', ' ')}"
+            value = config.fixed_value(name)
+            if value is None:
+                regs[index] = Register(index, name, 0, DESC_MAX, 0, "rw", text)
+            else:
+                regs[index] = Register(index, name, value, value, value, "rw", text, fixed=True)
     return regs
 
 

@@ -1,6 +1,7 @@
 """Gateware NFU against the golden model: seeded random operation sequences for every LANES,
 result, latency and the whole NFU state compared after every operation."""
 import collections
+from dataclasses import replace
 import os
 
 import pytest
@@ -14,24 +15,41 @@ from spikekal.nfu.semantics import NFUModel
 from spikekal.nfu.registers import STATUS_CFG, STATUS_LAYER, STATUS_RANGE, index_of
 
 LANES = (1, 2, 4, 8)
-CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts", 3: "spikekal"}
+CONFIGS = {0: "default-widths", 1: "narrow-widths", 2: "fixed-shifts", 3: "spikekal",
+           4: "fixed-descriptors"}
+# descriptor fields fixed in some layers only (PRE_BASE in every one: no memory chunk),
+# some of them past a memory or a cap, so that SETUP clips from constant bounds
+MIXED_DESCRIPTORS = (("L0_PRE_BASE", 0), ("L1_PRE_BASE", 3), ("L2_PRE_BASE", 30),
+                     ("L0_PRE_COUNT", 6), ("L2_PRE_COUNT", 40), ("L1_POST_BASE", 9),
+                     ("L0_POST_COUNT", 5), ("L2_W_BASE", 33))
 DEFAULT_OPS = 1000      # per configuration: 1,000 each at LANES 1 (Spike-Kal's unit) and 8
 SLOW_OPS = 10_000       # 25,000 per LANES with the fixed units' quarters, in CI
 SOAK_OPS = 50_000       # 125,000 per LANES, beyond CI's budget: pytest -m soak
 
 
 def suite_configs(lanes: int) -> list:
-    """The differential suites' units (``CONFIGS``): the general ones and Spike-Kal's."""
-    return [*general_configs(lanes), network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes)]
+    """The differential suites' units (``CONFIGS``): the general ones, Spike-Kal's, and
+    one with some descriptor fields fixed."""
+    general = general_configs(lanes)
+    return [*general, network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes),
+            replace(general[0], fixed=MIXED_DESCRIPTORS)]
 
 
-@pytest.mark.parametrize("lanes, which", [(1, 3), (8, 1)],   # every pair in the slow test below
-                         ids=["1-spikekal", "8-narrow-widths"])
+@pytest.mark.parametrize("lanes, which", [(1, 3), (8, 1), (2, 4)],   # every pair: slow test
+                         ids=["1-spikekal", "8-narrow-widths", "2-fixed-descriptors"])
 def test_random_sequence_matches_golden(lanes, which):
     config = suite_configs(lanes)[which]
     seed = 100 * which + lanes
     ops = RandomOps(config, seed).sequence(DEFAULT_OPS)
     assert len(run_differential(config, ops, seed=seed)) == DEFAULT_OPS
+
+
+def test_a_field_fixed_in_one_layer_only_is_picked_by_the_layer():
+    """Every field stored in some layer (the memory holds them all) but two of them fixed
+    in one layer each: the constant is picked by the layer an operation names."""
+    config = replace(general_configs(1)[0], fixed=(("L1_POST_BASE", 9), ("L2_PRE_COUNT", 3)))
+    ops = RandomOps(config, 7).sequence(DEFAULT_OPS)
+    assert len(run_differential(config, ops, seed=7)) == DEFAULT_OPS
 
 
 @pytest.mark.parametrize("total", [pytest.param(SLOW_OPS, id="slow", marks=pytest.mark.slow),

@@ -105,9 +105,11 @@ class NFU(wiring.Component):
     as presynaptic neurons, ``pre_row``) and its synapses' weight and eligibility in
     ``syn_mem[b]`` (``syn_row``); placement in ``spikekal.hw.nfu.banks``. The layer
     descriptors are the rows of ``layer_mem`` (per descriptor field its 16 bits and its
-    bound, ``descriptor_bounds``), read whole when an operation is accepted.
-    Configuration register k is ``cfg[k]``: a field of the signal ``cfg_file``, a
-    constant for a register fixed at elaboration, or a field of a ``layer_mem`` row.
+    bound, ``descriptor_bounds``), read whole when an operation is accepted; a field
+    fixed at elaboration is a constant, and ``layer_mem`` holds only the fields some
+    layer can write. Configuration register k is ``cfg[k]``: a field of the signal
+    ``cfg_file``, a constant for a register fixed at elaboration, or a field of a
+    ``layer_mem`` row.
     """
 
     port: In(NFUPort())
@@ -131,17 +133,27 @@ class NFU(wiring.Component):
                                attrs=NO_COLLISION) for _ in range(L)]
         # each descriptor field is stored with its bound (``descriptor_bounds``), made when the
         # field is written, so that SETUP's range clipping starts from the bounds; a row's
-        # reset value is the all-zero descriptor's
+        # reset value is the all-zero descriptor's. A field fixed at elaboration in a layer
+        # (NFUConfig.fixed) is a constant there, and the rows hold only the fields some
+        # layer can write (none: no memory)
         self.bounds = descriptor_bounds(c)
         self.bound_bits = max(cap for _, cap in self.bounds.values()).bit_length()
         self.descriptor_bits = DESCRIPTOR_BITS + self.bound_bits
+        self.fixed_descriptors = {
+            name: [self.registers[LAYER_BASE + LAYER_STRIDE * layer + k].reset
+                   if self.registers[LAYER_BASE + LAYER_STRIDE * layer + k].fixed else None
+                   for layer in range(c.layers)]
+            for k, name in enumerate(LAYER_FIELDS)}
+        self.stored_fields = tuple(name for name in LAYER_FIELDS
+                                   if None in self.fixed_descriptors[name])
+        self.any_fixed_descriptor = any(v is not None for per_layer in
+                                        self.fixed_descriptors.values() for v in per_layer)
         zero_row = 0
-        for k, name in enumerate(LAYER_FIELDS):
-            size, cap = self.bounds[name]
-            zero_row |= (0 if size is None else min(cap, size)) << (
-                self.descriptor_bits * k + DESCRIPTOR_BITS)
-        self.layer_mem = Memory(shape=self.descriptor_bits * len(LAYER_FIELDS), depth=c.layers,
-                                init=[zero_row] * c.layers, attrs=NO_COLLISION)
+        for k, name in enumerate(self.stored_fields):
+            zero_row |= self.bound_of(name, 0) << (self.descriptor_bits * k + DESCRIPTOR_BITS)
+        self.layer_mem = None if not self.stored_fields else Memory(
+            shape=self.descriptor_bits * len(self.stored_fields), depth=c.layers,
+            init=[zero_row] * c.layers, attrs=NO_COLLISION)
         # the writable scalar registers as fields of one signal: pysim then updates one value
         # per clock edge rather than one per register (the NFU is idle most cycles in a SoC)
         writable = {index: reg for index, reg in self.registers.items()
@@ -153,11 +165,24 @@ class NFU(wiring.Component):
                             else Const(reg.reset, _reg_shape(reg)))
                     for index, reg in self.registers.items()
                     if reg.kind != "ro" and index < LAYER_BASE}
+        rows = self.layer_mem.data if self.layer_mem is not None else []
         for layer in range(c.layers):
-            for k in range(len(LAYER_FIELDS)):
-                start = self.descriptor_bits * k
-                self.cfg[LAYER_BASE + LAYER_STRIDE * layer + k] = self.layer_mem.data[layer][
-                    start:start + DESCRIPTOR_BITS]
+            for k, name in enumerate(LAYER_FIELDS):
+                fixed = self.fixed_descriptors[name][layer]
+                if fixed is not None:
+                    value = Const(fixed, DESCRIPTOR_BITS)
+                else:
+                    start = self.descriptor_bits * self.stored_fields.index(name)
+                    value = rows[layer][start:start + DESCRIPTOR_BITS]
+                self.cfg[LAYER_BASE + LAYER_STRIDE * layer + k] = value
+
+    def bound_of(self, name: str, value: int) -> int:
+        """The bound of descriptor field ``name`` holding the constant ``value``
+        (``descriptor_bounds``; ``_Builder.descriptor_bound`` makes it in gates)."""
+        size, cap = self.bounds[name]
+        if size is not None:
+            value = size - value if value < size else 0
+        return min(value, cap)
 
     def elaborate(self, platform):
         return _Builder(self).build()
@@ -194,11 +219,12 @@ class _Addresses:
 @dataclass
 class _Descriptor:
     """The layer descriptor an operation names (field name -> value, and -> its bound,
-    there in SETUP) and the descriptor memory's write port (a cfgw of a descriptor
-    field)."""
+    there in SETUP), per field whether it is fixed in that layer (a 1-bit value), and
+    the descriptor memory's write port (a cfgw of a stored field; None without one)."""
 
     fields: dict
     bounds: dict
+    fixed: dict
     write: Any                # a lib.memory WritePort
 
 
@@ -447,22 +473,40 @@ class _Builder:
     def layer_descriptor(self, dec_op) -> _Descriptor:
         """The descriptor of the layer an operation names, read from ``layer_mem`` when it
         is accepted (rs1's low bits; a cfgr/cfgw's layer from its index), there in SETUP:
-        field name -> value."""
-        c, port, m = self.c, self.port, self.m
-        read = self.nfu.layer_mem.read_port()
-        m.submodules.layers = self.nfu.layer_mem
+        field name -> value. A field fixed in a layer is its constant, picked by the
+        layer, which is registered beside the read."""
+        c, port, m, nfu = self.c, self.port, self.m, self.nfu
         bits = max(0, (c.layers - 1).bit_length())
         imm_layer = (port.insn[20:32] - LAYER_BASE) >> _log2(LAYER_STRIDE)
         is_cfg = (dec_op == Op.CFGR) | (dec_op == Op.CFGW)
-        m.d.comb += [read.addr.eq(Mux(is_cfg, imm_layer, port.rs1)[:bits]),
-                     read.en.eq(port.valid & port.ready)]
-        width = self.nfu.descriptor_bits
-        layer_write = self.nfu.layer_mem.write_port(granularity=width)
-        chunks = {name: read.data[width * k:width * (k + 1)]
-                  for k, name in enumerate(LAYER_FIELDS)}
-        return _Descriptor({name: chunk[:DESCRIPTOR_BITS] for name, chunk in chunks.items()},
-                           {name: chunk[DESCRIPTOR_BITS:] for name, chunk in chunks.items()},
-                           layer_write)
+        address = Mux(is_cfg, imm_layer, port.rs1)[:bits]
+        accept = port.valid & port.ready
+        layer = Signal(max(1, bits), name="layer")
+        if bits and nfu.any_fixed_descriptor:
+            with m.If(accept):
+                m.d.sync += layer.eq(address)
+        chunks, layer_write = {}, None
+        if nfu.layer_mem is not None:
+            read = nfu.layer_mem.read_port()
+            m.submodules.layers = nfu.layer_mem
+            m.d.comb += [read.addr.eq(address), read.en.eq(accept)]
+            width = nfu.descriptor_bits
+            layer_write = nfu.layer_mem.write_port(granularity=width)
+            chunks = {name: read.data[width * k:width * (k + 1)]
+                      for k, name in enumerate(nfu.stored_fields)}
+        fields, bounds, fixed = {}, {}, {}
+        for name in LAYER_FIELDS:
+            per_layer = nfu.fixed_descriptors[name]
+            stored = chunks.get(name)
+            value = None if stored is None else stored[:DESCRIPTOR_BITS]
+            bound = None if stored is None else stored[DESCRIPTOR_BITS:]
+            fields[name] = _by_layer(layer, [value if v is None else Const(v, DESCRIPTOR_BITS)
+                                             for v in per_layer])
+            bounds[name] = _by_layer(layer, [
+                bound if v is None else Const(nfu.bound_of(name, v), nfu.bound_bits)
+                for v in per_layer])
+            fixed[name] = _by_layer(layer, [Const(v is not None, 1) for v in per_layer])
+        return _Descriptor(fields, bounds, fixed, layer_write)
 
     def ranges(self, descriptor: _Descriptor) -> _Ranges:
         """Neuron ranges (tick: at most 32, clear: at most the memory) and the layer
@@ -795,11 +839,12 @@ class _Builder:
         value, fits = saturated.values[unsigned(DESCRIPTOR_BITS)]
         write = descriptor.write
         bits = max(0, (c.layers - 1).bit_length())
-        # a bound from rs1 itself: the same as from its saturation (every size and cap lies
-        # below the saturation's bound), without the operand's mux and saturation before it
-        m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
-                     write.data.eq(Cat(*[Cat(value, self.descriptor_bound(name, o.rs1))
-                                         for name in LAYER_FIELDS]))]
+        if write is not None:
+            # a bound from rs1 itself: the same as from its saturation (every size and cap
+            # lies below the saturation's bound), without the operand's mux and saturation
+            m.d.comb += [write.addr.eq(((o.imm - LAYER_BASE) >> _log2(LAYER_STRIDE))[:bits]),
+                         write.data.eq(Cat(*[Cat(value, self.descriptor_bound(name, o.rs1))
+                                             for name in nfu.stored_fields]))]
         with m.If(self.in_setup & ((o.op == Op.CFGR) | (o.op == Op.CFGW))):
             with m.If(is_layer):
                 with m.Switch(field):
@@ -807,7 +852,7 @@ class _Builder:
                         with m.Case(k):
                             m.d.comb += cfg_value.eq(descriptor.fields[name])
                 with m.If(o.op == Op.CFGW):
-                    m.d.comb += [write.en.eq(Const(1, 1) << field), set_cfg.eq(~fits)]
+                    self._descriptor_write(field, descriptor, fits, cfg_value, set_cfg)
             with m.Else():
                 with m.Switch(o.imm):
                     for index, reg in nfu.registers.items():
@@ -818,6 +863,22 @@ class _Builder:
                     with m.Default():
                         m.d.comb += set_cfg.eq(1)
         return cfg_value, (set_cfg, status_clear)
+
+    def _descriptor_write(self, field, descriptor, fits, cfg_value, set_cfg):
+        """A cfgw of descriptor field ``field`` (its index in ``LAYER_FIELDS``) in SETUP: into
+        its chunk of ``layer_mem`` (CFG if rs1 saturated), or, where the layer has the field
+        fixed, CFG unless rs1 is its value."""
+        o, m, nfu = self.o, self.m, self.nfu
+        if not nfu.any_fixed_descriptor:
+            # every field stored in every layer: the row's chunk k is field k
+            m.d.comb += [descriptor.write.en.eq(Const(1, 1) << field), set_cfg.eq(~fits)]
+            return
+        is_field = {name: field == k for k, name in enumerate(LAYER_FIELDS)}
+        fixed_here = _or([is_field[name] & descriptor.fixed[name] for name in LAYER_FIELDS])
+        m.d.comb += set_cfg.eq(Mux(fixed_here, o.rs1 != cfg_value, ~fits))
+        if descriptor.write is not None:
+            m.d.comb += descriptor.write.en.eq(Cat(*[is_field[name] & ~descriptor.fixed[name]
+                                                     for name in nfu.stored_fields]))
 
     def descriptor_bound(self, name: str, value):
         """The bound of descriptor field ``name`` holding ``value`` (``descriptor_bounds``),
@@ -1002,6 +1063,19 @@ def _without_lowest(mask):
 def _min(a, b):
     """min(a, b) of two unsigned values."""
     return Mux(a < b, a, b)
+
+
+def _by_layer(layer, values):
+    """values[layer] (one per layer): the value itself when every layer has the same one
+    (a stored field's memory chunk, or one constant)."""
+    if all(v is values[0] or (isinstance(v, Const) and isinstance(values[0], Const)
+                              and v.value == values[0].value and len(v) == len(values[0]))
+           for v in values):
+        return values[0]
+    result = values[-1]
+    for k in reversed(range(len(values) - 1)):
+        result = Mux(layer == k, values[k], result)
+    return result
 
 
 def _capped(value, cap: int):
