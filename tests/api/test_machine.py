@@ -259,3 +259,24 @@ def test_a_track_runs_on_the_machine_with_the_noise_filter_estimates(tmp_path):
     table = accuracy_table(run)
     assert np.allclose(table["Spike-Kal (fixed point, machine)"], table["Spike-Kal (float)"],
                        rtol=0.02)
+
+
+def test_the_firmware_runs_alike_on_the_unit_made_for_its_network():
+    """A unit with the network's layer descriptors fixed too (``network_nfu`` "network",
+    ``spikekal synth --nfu lorenz``) takes the firmware's descriptor writes as the values
+    it holds: the golden model's words are those on the unit Spike-Kal runs on, and the
+    ISS computes them word for word."""
+    from spikekal.engines.simulate import simulate
+    from spikekal.models.fixedpoint.kernels.network import network_nfu
+    from spikekal.nfu.registers import index_of
+
+    build = compile_filter(make("lorenz", 1), steps=120)
+    config = build.program.config
+    unit = network_nfu(config, 1, build.program.nfu or NFUConfig(), fixed="network")
+    assert unit.fixed_value("L1_POST_COUNT") == 1 and unit.fixed_value("L3_PRE_COUNT") == 0
+    golden = run_golden(build.program, nfu=unit)
+    assert golden.words == run_golden(build.program).words
+    model = NFUModel(unit)
+    assert model.state.registers[index_of("L0_POST_COUNT")] == 2    # from reset
+    sim = simulate(build.entry, build.segments, nfu=unit, ram_size=build.ram_size)
+    assert sim.host_trace[:len(golden.words)] == [w & 0xFFFFFFFF for w in golden.words]

@@ -5,7 +5,8 @@ utilisation (``place_and_route``).
 A design is ``nfu``, a core top of ``spikekal.hw.core.synth_tops.TOPS`` (``core``,
 ``core+nfu``, ...) or ``soc``; its NFU is one of ``NFU_KINDS``: the unit Spike-Kal runs
 on (the registers its network never changes fixed at elaboration,
-``network_nfu``), the same with only the shifts fixed, or the general unit. This lives
+``network_nfu``), the same with only the shifts fixed, the general unit, or the unit
+for one built-in scenario's network alone (its layer descriptors fixed too). This lives
 above the gateware because the Spike-Kal unit's registers come from the network's
 configuration.
 """
@@ -18,7 +19,9 @@ from dataclasses import dataclass, replace
 from spikekal.errors import UserError
 from spikekal.nfu.config import LANES, NFUConfig
 
-NFU_KINDS = ("spikekal", "shifts", "general")
+# the units for one built-in scenario's network alone (its layer descriptors fixed too)
+NETWORK_KINDS = ("linear", "lorenz", "uav")
+NFU_KINDS = ("spikekal", "shifts", "general", *NETWORK_KINDS)
 UNITS = ("nfu", "core", "soc")
 SEEDS_MAX = 20
 # the SoC's RAM when none is given: what fits the part's block RAM beside the NFU
@@ -31,9 +34,14 @@ def nfu_config(lanes: int, kind: str = "spikekal") -> NFUConfig:
         raise UserError(f"the NFU kind must be one of {', '.join(NFU_KINDS)}, not {kind!r}")
     if kind == "general":
         return replace(NFUConfig(), lanes=lanes)
-    from spikekal.models.config import NetworkConfig
+    from spikekal.models.config import NetworkConfig, config_for
     from spikekal.models.fixedpoint.kernels.network import network_nfu
 
+    if kind in NETWORK_KINDS:
+        from spikekal.models.scenarios import make
+
+        return network_nfu(config_for(make(kind, 0)), lanes, fixed="network")
+    # the registers are the same for every network (one NFU configuration)
     return network_nfu(NetworkConfig(n_state=1, n_obs=1), lanes,
                        fixed="shifts" if kind == "shifts" else "registers")
 

@@ -45,7 +45,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--nfu", choices=NFU_KINDS, default="spikekal",
                         help="spikekal: the unit Spike-Kal runs on, the registers its network "
                              "never changes fixed at elaboration (default); shifts: only its "
-                             "shifts fixed; general: every register writable")
+                             "shifts fixed; general: every register writable; linear, "
+                             "lorenz, uav: the unit for that scenario's network alone, its "
+                             "layer descriptors fixed too")
     parser.add_argument("--ram-size", metavar="BYTES",
                         help="soc: the RAM (default 64K on ECP5, 4K on iCE40)")
     parser.add_argument("-o", "--output", metavar="FILE",

@@ -12,13 +12,14 @@ from spikekal.models.fixedpoint.kernels.base import KernelBase
 from spikekal.models.fixedpoint.kernels.formats import ALPHA_RANGE, AMPLITUDE_BITS, alpha_of
 from spikekal.models.fixedpoint.linalg import product, sym
 from spikekal.nfu.config import NFUConfig
-from spikekal.nfu.registers import LAYER_BASE, LAYER_STRIDE, index_of, register_map
+from spikekal.nfu.registers import (LAYER_BASE, LAYER_FIELDS, LAYER_STRIDE, index_of,
+                                    register_map)
 
 
 # the NFU's shift registers: a unit with only these fixed is ``network_nfu(..., "shifts")``
 NETWORK_SHIFTS = ("K_V", "K_I", "K_IV", "K_TR", "K_DEC", "K_E", "IN_SHIFT", "E_SHIFT",
                   "LR_SHIFT")
-NETWORK_FIXED = ("registers", "shifts")
+NETWORK_FIXED = ("registers", "shifts", "network")
 
 
 def network_registers(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
@@ -37,14 +38,67 @@ def network_registers(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
         "W_MAX": min(w_hi, int(round(cfg.w_max * (1 << cfg.q_v))))}
 
 
+def network_neurons(cfg: NetworkConfig) -> tuple[int, dict[int, int]]:
+    """(n_in, output gain element -> its neuron): the inputs are neurons 0 .. n_in - 1
+    (the state inputs, then the bias neuron), the outputs follow them, even elements
+    first, then the odd ones."""
+    odd = set(cfg.odd_elements)
+    outputs = [e for e in cfg.gain_elements if e not in odd] + \
+        [e for e in cfg.gain_elements if e in odd]
+    n_in = len(cfg.state_inputs) + 1
+    return n_in, {el: n_in + k for k, el in enumerate(outputs)}
+
+
+def network_layers(cfg: NetworkConfig, nfu: NFUConfig) -> list[tuple]:
+    """The network's layer descriptors, (layer, pre_base, pre_count, post neurons, w_base)
+    (neurons as ``network_neurons`` numbers them): even outputs take the state inputs and
+    the bias neuron, odd outputs the state inputs alone; a layer holds at most the NFU's
+    syn_cols outputs (one synapse column each), so a network with more has several
+    layers over the same inputs, each with its own weight rows."""
+    n_in, neuron = network_neurons(cfg)
+    odd = set(cfg.odd_elements)
+    even_outputs = [e for e in neuron if e not in odd]
+    odd_outputs = [e for e in neuron if e in odd]
+    cols = nfu.syn_cols
+    layers: list[tuple] = []
+    w_base = 0
+    for outputs, pre_count in ((even_outputs, n_in), (odd_outputs, n_in - 1)):
+        for start in range(0, len(outputs), cols):
+            posts = [neuron[e] for e in outputs[start:start + cols]]
+            layers.append((len(layers), 0, pre_count, posts, w_base))
+            w_base += pre_count
+    if len(layers) > nfu.layers or w_base > nfu.syn_rows or len(neuron) + n_in > nfu.neurons:
+        raise ValueError(f"the network ({n_in} inputs, {len(neuron)} outputs in "
+                         f"{len(layers)} layers of at most {cols}, {w_base} weight rows) "
+                         f"does not fit the NFU ({nfu.neurons} neurons, {nfu.layers} "
+                         f"layers, {nfu.syn_rows} rows)")
+    return layers
+
+
+def network_descriptors(cfg: NetworkConfig, nfu: NFUConfig) -> dict[str, int]:
+    """Every layer descriptor field of the NFU as the network sets it (by name; 0 in the
+    layers it does not use, their reset value)."""
+    values = {f"L{layer}_{field}": 0 for layer in range(nfu.layers) for field in LAYER_FIELDS}
+    for layer, pre_base, pre_count, posts, w_base in network_layers(cfg, nfu):
+        for field, value in zip(LAYER_FIELDS, (pre_base, pre_count, posts[0], len(posts),
+                                               w_base), strict=True):
+            values[f"L{layer}_{field}"] = value
+    return values
+
+
 def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig(),
                 fixed: str = "registers") -> NFUConfig:
-    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with the registers the network sets
-    once and never changes fixed at elaboration (``fixed="registers"``: every scalar
-    register of ``network_registers``; ``"shifts"``: its shifts only)."""
+    """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with what the network sets once and
+    never changes fixed at elaboration (``NETWORK_FIXED``): ``"registers"``, every scalar
+    register of ``network_registers`` (the same for every network of one NFU
+    configuration); ``"shifts"``, its shifts only; ``"network"``, the registers and this
+    network's layer descriptors (``network_descriptors``): a unit for this network alone."""
     registers = network_registers(cfg, nfu)
-    names = NETWORK_SHIFTS if fixed == "shifts" else tuple(registers)
-    return replace(nfu, lanes=lanes, fixed=tuple((name, registers[name]) for name in names))
+    values = {name: registers[name] for name in NETWORK_SHIFTS} if fixed == "shifts" \
+        else registers
+    if fixed == "network":
+        values = {**values, **network_descriptors(cfg, nfu)}
+    return replace(nfu, lanes=lanes, fixed=tuple(values.items()))
 
 
 class Network(KernelBase):
@@ -56,10 +110,9 @@ class Network(KernelBase):
         odd = set(cfg.odd_elements)
         self.out_even = [e for e in self.elements if e not in odd]
         self.out_odd = [e for e in self.elements if e in odd]
-        self.outputs = self.out_even + self.out_odd            # neuron order: even, then odd
-        self.n_in = len(cfg.state_inputs) + 1
+        self.n_in, self.neuron = network_neurons(cfg)
+        self.outputs = list(self.neuron)                        # neuron order: even, then odd
         self.bias_neuron = self.n_in - 1
-        self.neuron = {el: self.n_in + k for k, el in enumerate(self.outputs)}
         self.c = {el: self.var(f"c[{el}]", "gain") for el in self.outputs}
         self.knet = {el: self.var(f"knet[{el}]", "gain") for el in self.outputs}
         self.dec = {el: self.var(f"dec[{el}]", "nfu.dec") for el in self.outputs}
@@ -77,25 +130,8 @@ class Network(KernelBase):
         return self.sigma if el in self.cfg.odd_elements else 1
 
     def layers(self):
-        """(layer, pre_base, pre_count, post neurons, w_base): even outputs take the state
-        inputs and the bias neuron, odd outputs the state inputs alone; a layer holds at
-        most the NFU's syn_cols outputs (one synapse column each), so a network with more
-        has several layers over the same inputs, each with its own weight rows."""
-        nfu, cols = self.nfu, self.nfu.syn_cols
-        layers: list[tuple] = []
-        w_base = 0
-        for outputs, pre_count in ((self.out_even, self.n_in), (self.out_odd, self.n_in - 1)):
-            for start in range(0, len(outputs), cols):
-                posts = [self.neuron[e] for e in outputs[start:start + cols]]
-                layers.append((len(layers), 0, pre_count, posts, w_base))
-                w_base += pre_count
-        if len(layers) > nfu.layers or w_base > nfu.syn_rows or \
-                self.n_in + len(self.outputs) > nfu.neurons:
-            raise ValueError(f"the network ({self.n_in} inputs, {len(self.outputs)} outputs in "
-                             f"{len(layers)} layers of at most {cols}, {w_base} weight rows) "
-                             f"does not fit the NFU ({nfu.neurons} neurons, {nfu.layers} "
-                             f"layers, {nfu.syn_rows} rows)")
-        return layers
+        """The network's layer descriptors (``network_layers``)."""
+        return network_layers(self.cfg, self.nfu)
 
     def _network_init(self):
         """Configure the NFU, write the initial weights and the bias neuron's drive."""
