@@ -50,6 +50,37 @@ def test_console_and_trace_stream():
     assert not result.halt.trap          # the exit store retires
 
 
+def test_the_fpga_build_has_no_engine_ports_and_runs_from_its_entry():
+    """``engine=False`` (what ``spikekal synth soc`` builds): the console and trace pins
+    alone, and the program still runs from ``entry`` and prints."""
+    from amaranth.sim import Simulator
+
+    entry, segments = image("""
+        li t0, 0x10000000
+        li t1, 'H'
+        sb t1, 0(t0)
+        li t1, 'i'
+        sw t1, 0(t0)
+    1:  j 1b
+    """)
+    soc = SoC(entry, segments, ram_size=TEST_RAM, engine=False)
+    assert set(soc.signature.members) == {"console_valid", "console_data", "trace_valid",
+                                          "trace_data"}
+    printed = []
+
+    async def bench(ctx):
+        for _ in range(200):
+            await ctx.tick()
+            if ctx.get(soc.console_valid):
+                printed.append(ctx.get(soc.console_data))
+
+    sim = Simulator(soc)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    assert bytes(printed) == b"Hi"
+
+
 @pytest.mark.parametrize("name", HALTS)
 def test_each_halt_reason_is_precise(name):
     body, reason, value = HALTS[name]

@@ -80,24 +80,31 @@ class SoC(wiring.Component):
     sample every cycle; the core's own counter can be written by the program).
     ``reset_pc`` is the first instruction's address, ``entry`` unless driven: a
     compiled model (Verilator) drives it, so one build serves every program.
+
+    ``engine`` false leaves out the ports only a simulation engine uses (``retire``,
+    ``cycles``, ``reset_pc``: the first instruction is ``entry``), as an FPGA build
+    would: Yosys then removes the retirement logic, and ``spikekal synth soc`` measures
+    the machine, not its observation.
     """
 
     def __init__(self, entry: int = RAM_BASE, segments=(), *, ram_size: int = DEFAULT_RAM_SIZE,
-                 nfu: NFUConfig | None = None):
+                 nfu: NFUConfig | None = None, engine: bool = True):
         check_entry(entry, ram_size)
         self.entry = entry
         self.ram_size = ram_size
+        self.engine = engine
         self.init = ram_words(segments, ram_size)
+        engine_ports = {"reset_pc": In(32, init=entry), "retire": Out(Retirement),
+                        "cycles": Out(64)} if engine else {}
         super().__init__({
-            "reset_pc": In(32, init=entry),
-            "retire": Out(Retirement),
-            "cycles": Out(64),
+            **engine_ports,
             "console_valid": Out(1),
             "console_data": Out(8),
             "trace_valid": Out(1),
             "trace_data": Out(32),
         })
-        self.core = Core(memory_map(ram_size), reset_pc=self.reset_pc, nfu=nfu is not None)
+        self.core = Core(memory_map(ram_size), reset_pc=self.reset_pc if engine else entry,
+                         nfu=nfu is not None)
         self.nfu = NFU(nfu) if nfu is not None else None
 
     def elaborate(self, platform):
@@ -134,6 +141,7 @@ class SoC(wiring.Component):
             self.trace_valid.eq(host_write & (dbus.addr == HOST_TRACE)),
             self.trace_data.eq(dbus.wdata),
         ]
-        m.d.comb += self.retire.eq(core.retire)
-        m.d.sync += self.cycles.eq(self.cycles + 1)
+        if self.engine:
+            m.d.comb += self.retire.eq(core.retire)
+            m.d.sync += self.cycles.eq(self.cycles + 1)
         return m

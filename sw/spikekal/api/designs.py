@@ -58,7 +58,8 @@ def component(design: str, lanes: int | None = 1, kind: str = "spikekal",
     if design == "soc":
         from spikekal.hw.soc import SoC
 
-        return SoC(ram_size=ram_size or SOC_RAM["ecp5"], nfu=nfu_config(lanes or 1, kind))
+        return SoC(ram_size=ram_size or SOC_RAM["ecp5"], nfu=nfu_config(lanes or 1, kind),
+                   engine=False)
     from spikekal.hw.core.synth_tops import TOPS, CoreTop
 
     options = dict(TOPS[design])
