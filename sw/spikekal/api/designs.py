@@ -50,7 +50,7 @@ def component(design: str, lanes: int | None = 1, kind: str = "spikekal",
               ram_size: int | None = None):
     """The Amaranth component of a design: ``nfu``, a core top of
     ``spikekal.hw.core.synth_tops.TOPS`` or ``soc`` (core, NFU, ``ram_size`` bytes of RAM,
-    host device)."""
+    host device: the FPGA build, without the engine's ports)."""
     if design == "nfu":
         from spikekal.hw.nfu import NFU
 
