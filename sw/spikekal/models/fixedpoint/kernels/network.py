@@ -90,8 +90,8 @@ def network_nfu(cfg: NetworkConfig, lanes: int = 1, nfu: NFUConfig = NFUConfig()
                 fixed: str = "registers") -> NFUConfig:
     """The NFU Spike-Kal runs on: ``nfu`` at ``lanes`` with what the network sets once and
     never changes fixed at elaboration (``NETWORK_FIXED``): ``"registers"``, every scalar
-    register of ``network_registers`` (the same for every network of one NFU
-    configuration); ``"shifts"``, its shifts only; ``"network"``, the registers and this
+    register of ``network_registers`` (from the network's constants: the same for every
+    built-in scenario); ``"shifts"``, its shifts only; ``"network"``, the registers and this
     network's layer descriptors (``network_descriptors``): a unit for this network alone."""
     registers = network_registers(cfg, nfu)
     values = {name: registers[name] for name in NETWORK_SHIFTS} if fixed == "shifts" \
