@@ -126,6 +126,25 @@ def test_formats_are_fields_of_the_network_configuration():
     assert other.words != run.words
 
 
+def test_fitted_formats_hold_the_float_runs_peaks_and_a_given_config_is_kept():
+    """``formats.fit`` lowers a format whose word cannot hold the float model's peak on
+    the data (with the margin), never raises one; ``build_program`` fits only the
+    configuration it makes itself, so a caller's formats are the ones it runs."""
+    from spikekal.models.fixedpoint import formats
+
+    scenario, steps = make("uav", 0), 300
+    cfg = config_for(scenario)
+    assert formats.fit(scenario, cfg, steps) == cfg      # the a-priori formats suffice here
+    fine = cfg.with_(q_n=26)                             # 5 integer bits: it saturates
+    given = run_golden(build_program(scenario, fine, steps=steps))
+    assert given.program.quantities["normaliser"] == 26 and given.saturations.get("normaliser")
+    fitted = formats.fit(scenario, fine, steps)
+    assert fitted.q_n < 26 and fitted.with_(q_n=cfg.q_n) == cfg    # nothing else moved
+    peak = formats.run_peaks(scenario, fine, steps)["normaliser"]
+    assert 2.0 ** (31 - fitted.q_n) >= formats.MARGIN * peak
+    assert run_golden(build_program(scenario, fitted, steps=steps)).saturations == {}
+
+
 def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
     from dataclasses import fields
 

@@ -4,11 +4,15 @@ Each quantity is a signed 32-bit word read as ``value = word / 2^q``. The format
 are fields of ``NetworkConfig`` (``q_*``); the ones whose range depends on the data
 are derived before the run from what a compiler knows (the observations, P0, R, the
 noise-free model run), each with a margin of 8 over that estimate; the others are
-fixed by the NFU's field widths. ``fixed-point.md`` lists the measured ranges beside
-these limits.
+fixed by the NFU's field widths. ``fit`` then lowers the formats of the quantities
+whose range the data set (the covariances across missed frames, the sensitivities and
+the normaliser, driven by the innovations) where the float model's own run on the
+observations would not fit them with that margin. ``fixed-point.md`` lists the measured
+ranges beside these limits.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -150,3 +154,68 @@ def derive(scenario) -> dict:
     if scenario.nonlinear:
         out["q_f"] = fraction_bits(model_peak(scenario))
     return out
+
+
+def run_peaks(scenario, cfg, steps: int | None = None) -> dict[str, float]:
+    """The largest magnitudes of the float model's run on ``scenario``'s observations
+    (the first ``steps``; None: all) per quantity whose range the data set:
+    ``covariance`` (the teacher KF/EKF's P and S over every step, as the ``kf`` variant
+    computes them; missed frames grow P), ``inverse`` (det S and P H^T adj S),
+    ``adjugate`` (adj S), ``psi`` and ``normaliser`` (the float Spike-Kal's
+    sensitivities, its normaliser and summed gradient, with ``cfg``). A quantity the run
+    took past the float range is left out."""
+    from spikekal.models.filters.base import missing
+    from spikekal.models.filters.kalman import make_kf
+    from spikekal.models.filters.spikekal import SpikeKal
+
+    peaks = {"covariance": 0.0, "inverse": 0.0, "adjugate": 0.0, "psi": 0.0,
+             "normaliser": 0.0}
+    H = np.asarray(scenario.H, dtype=float)
+    m = H.shape[0]
+    kf = make_kf(scenario)
+    spike = SpikeKal(scenario.model, make_kf(scenario), cfg)
+    adapter = spike.adapter
+    with np.errstate(all="ignore"):
+        for z in scenario.obs[:steps]:
+            kf.predict()
+            kf.update(z)
+            spike.predict()
+            spike.update(z)
+            if not missing(z):
+                S = kf.S
+                adj = np.linalg.det(S) * np.linalg.inv(S) if m > 1 else np.ones((1, 1))
+                _raise(peaks, "inverse", abs(np.linalg.det(S)),
+                       np.max(np.abs(kf.P @ H.T @ adj)))
+                _raise(peaks, "adjugate", np.max(np.abs(adj)))
+                _raise(peaks, "covariance", np.max(np.abs(S)))
+            _raise(peaks, "covariance", np.max(np.abs(kf.P)))
+            if adapter is not None:
+                _raise(peaks, "psi", np.max(np.abs(adapter.psi), initial=0.0),
+                       np.max(np.abs(adapter.posterior_psi), initial=0.0))
+                _raise(peaks, "normaliser", np.max(np.abs(adapter.norm), initial=0.0),
+                       np.max(np.abs(adapter.grad), initial=0.0))
+    return {q: v for q, v in peaks.items() if math.isfinite(v)}
+
+
+def _raise(peaks: dict, quantity: str, *values) -> None:
+    """peaks[quantity] = the largest of it and ``values`` (inf once any is not finite)."""
+    for v in values:
+        v = float(v)
+        peaks[quantity] = max(peaks[quantity], v) if math.isfinite(v) else math.inf
+
+
+def fit(scenario, cfg, steps: int | None = None):
+    """``cfg`` (for a run of the first ``steps`` observations) with the formats of the
+    data-driven quantities (``run_peaks``) lowered where their word would not hold
+    MARGIN x the float run's peak; never raised, so a run the a-priori estimates
+    (``derive``) already cover keeps its words."""
+    peaks = run_peaks(scenario, cfg, steps)
+    lowered = {}
+    for field, quantity, floor in (("q_p", "covariance", 0), ("q_s", "inverse", INVERSE_FLOOR),
+                                   ("q_a", "adjugate", INVERSE_FLOOR), ("q_psi", "psi", 0),
+                                   ("q_n", "normaliser", 0)):
+        if quantity in peaks:
+            q = min(getattr(cfg, field), fraction_bits(peaks[quantity], floor=floor))
+            if q != getattr(cfg, field):
+                lowered[field] = q
+    return dataclasses.replace(cfg, **lowered) if lowered else cfg

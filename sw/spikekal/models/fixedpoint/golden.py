@@ -91,13 +91,19 @@ def decode(words, layout: Layout, config: NetworkConfig):
 def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConfig = NFUConfig(),
                   variant: str = "spikekal", steps: int | None = None) -> ir.IntProgram:
     """The fixed-point program of a scenario's first ``steps`` observations (all of them by
-    default) with its network configuration (``config_for(scenario)`` unless given), for
-    an NFU of ``nfu``'s sizes: Spike-Kal, or with ``variant="kf"`` its teacher KF/EKF
-    alone. The golden model runs it, the compiler lowers it: one object, two meanings."""
+    default) with its network configuration, for an NFU of ``nfu``'s sizes: Spike-Kal,
+    or with ``variant="kf"`` its teacher KF/EKF alone. The golden model runs it, the
+    compiler lowers it: one object, two meanings. A given ``config`` is used as it is (its
+    formats are the caller's choice); by default it is ``config_for(scenario)`` with the
+    formats fitted to the float model's run on these observations (``formats.fit``)."""
     from spikekal.models.config import config_for
+    from spikekal.models.fixedpoint.formats import fit
 
     try:
-        return kernels.build(scenario, config or config_for(scenario), nfu, variant, steps)
+        if config is None:
+            kernels.check_steps(scenario, steps)
+            config = fit(scenario, config_for(scenario), steps)
+        return kernels.build(scenario, config, nfu, variant, steps)
     except ir.RangeError as exc:
         raise UserError(f"this scenario does not fit the fixed-point formats: {exc}") from None
     except ValueError as exc:

@@ -128,6 +128,11 @@ class PredictionErrorAdapter:
         self._rows = np.arange(size)
         self._eye_n = np.eye(n)
 
+    @property
+    def posterior_psi(self) -> np.ndarray:
+        """d x / dK_el of the last posterior, which the next ``predict`` carries on."""
+        return self._pending
+
     def predict(self, J: np.ndarray) -> None:
         """Carry the sensitivities to the new prior ``xh = f(x)``; J the sensitivity transition."""
         self.psi = self._pending @ J.T

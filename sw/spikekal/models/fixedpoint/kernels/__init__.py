@@ -12,7 +12,7 @@ the end the weights, the decoder constants and the read-out exponents.
 """
 from spikekal.models.fixedpoint.kernels.formats import (ALPHA_RANGE, AMPLITUDE_BITS, alpha_of,
                                                         quantities, to_fixed)
-from spikekal.models.fixedpoint.kernels.program import VARIANTS, build
+from spikekal.models.fixedpoint.kernels.program import VARIANTS, build, check_steps
 
-__all__ = ["ALPHA_RANGE", "AMPLITUDE_BITS", "VARIANTS", "alpha_of", "build", "quantities",
-           "to_fixed"]
+__all__ = ["ALPHA_RANGE", "AMPLITUDE_BITS", "VARIANTS", "alpha_of", "build", "check_steps",
+           "quantities", "to_fixed"]
