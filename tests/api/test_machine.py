@@ -98,6 +98,24 @@ def test_network_part_is_cheaper_with_the_nfu():
     assert kf.network == kf.adaptation == 0 and kf.cycles > 0
 
 
+def test_the_cost_of_a_step_is_measured_past_a_teacher_phase_of_observations():
+    """With teacher_phase "observations" and missed frames among the first steps, the
+    firmware step_cost runs has the teacher phase's steps (to the 100th observed one)
+    and ``after + 1`` more, and the steps it measures are all trained ones."""
+    from dataclasses import replace
+
+    scenario = make("linear", 0, steps=160)
+    obs = scenario.obs.copy()
+    obs[[3, 4, 50, 98]] = np.nan                          # the 100th observation: step 103
+    scenario = replace(scenario, obs=obs)
+    config = config_for(scenario, teacher_phase="observations")
+    build = cost_build(scenario, after=3, config=config)
+    assert build.program.steps == 104 + 3 + 1
+    cost = step_cost(scenario, after=3, config=config, build=build)
+    trained = run_build(scenario, build).costs.phases["after training"]
+    assert trained.steps == 4 and cost.cycles > 0
+
+
 def test_the_marks_alone_give_the_whole_traces_figures():
     # step_cost keeps only the rows at fx_step and the parts' marks; the whole commit
     # trace of the same run gives the same cycles and instructions per step

@@ -145,14 +145,15 @@ def energy(events: dict[str, int], table: EnergyTable) -> Energy:
 STEP_MARK = "fx_step"   # the firmware's label at the start of every filter step
 
 
-def phase_counters(firmware, steps: int, n_train: int):
-    """ISS counters that snapshot the starts of step 0, ``n_train`` and the last step of a
-    Spike-Kal (or KF/EKF) firmware: the teacher phase is steps 0 .. n_train - 1, the
-    trained filter steps n_train .. steps - 2 (the last step has no successor to end it)."""
+def phase_counters(firmware, steps: int, teacher: int):
+    """ISS counters that snapshot the starts of step 0, ``teacher`` and the last step of a
+    Spike-Kal (or KF/EKF) firmware: the teacher phase is steps 0 .. teacher - 1
+    (``golden.teacher_steps``), the trained filter steps teacher .. steps - 2 (the last
+    step has no successor to end it)."""
     from spikekal.engines.iss.activity import Counters
 
     pc = _step_address(firmware)
-    return Counters({pc: {0, min(n_train, steps - 1), steps - 1}})
+    return Counters({pc: {0, min(teacher, steps - 1), steps - 1}})
 
 
 @dataclass(frozen=True)
@@ -166,15 +167,15 @@ class PhaseEnergy:
     events_per_step: dict[str, float]
 
 
-def phase_energy(counters, firmware, steps: int, n_train: int,
+def phase_energy(counters, firmware, steps: int, teacher: int,
                  nfu=None) -> dict[str, PhaseEnergy]:
     """Per phase that has a step (``"teacher phase"``, ``"after training"``), its energy."""
     table = energy_table(nfu)
     taken = counters.snapshots[_step_address(firmware)]
     last = steps - 1
     out = {}
-    for name, (a, b) in {"teacher phase": (0, min(n_train, last)),
-                         "after training": (n_train, last)}.items():
+    for name, (a, b) in {"teacher phase": (0, min(teacher, last)),
+                         "after training": (teacher, last)}.items():
         if b <= a or a not in taken or b not in taken:
             continue
         events = counters.events(taken[a], taken[b])

@@ -69,17 +69,21 @@ class _MarkRows(list):
 def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
                after: int = AFTER, config: NetworkConfig | None = None,
                nfu: NFUConfig = NFUConfig()):
-    """The firmware ``step_cost`` runs: ``n_train + after + 1`` steps (the last has no
-    successor), with ``config`` or ``config_for(scenario)``, for an NFU of ``nfu``'s
-    sizes and widths; the same for every LANES."""
+    """The firmware ``step_cost`` runs: the teacher phase's steps (``golden.teacher_end``)
+    and ``after + 1`` more (the last has no successor), with ``config`` or
+    ``config_for(scenario)``, for an NFU of ``nfu``'s sizes and widths; the same for every
+    LANES."""
     from spikekal.api.compile import compile_filter
     from spikekal.models.config import config_for
+    from spikekal.models.fixedpoint.golden import teacher_end
 
     config = config or config_for(scenario)
-    steps = config.n_train + after + 1
+    teacher = teacher_end(~np.isnan(scenario.obs).any(axis=1), config)
+    steps = (teacher or scenario.T) + after + 1
     if steps > scenario.T:
         raise UserError(f"{scenario.name}: measuring {after} steps after the teacher phase of "
-                        f"{config.n_train} needs {steps} steps; the scenario has {scenario.T}")
+                        f"{config.n_train} {config.teacher_phase} needs {steps} steps; the "
+                        f"scenario has {scenario.T}")
     return compile_filter(scenario, steps=steps, no_nfu=no_nfu, variant=variant,
                           config=config, nfu=nfu)
 
@@ -87,7 +91,7 @@ def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
 def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bool = False,
               after: int = AFTER, config: NetworkConfig | None = None,
               nfu: NFUConfig = NFUConfig(), build=None) -> StepCost:
-    """The cost of the last ``after`` of ``n_train + after`` steps of ``scenario``, with the
+    """The cost of the ``after`` steps that follow the teacher phase of ``scenario``, with the
     network configuration ``config`` (``config_for(scenario)`` by default) on an NFU of
     ``nfu``'s sizes and widths at ``lanes`` (``build``: that firmware, ``cost_build``'s,
     when it is compiled already)."""
@@ -110,7 +114,7 @@ def step_cost(scenario, *, variant: str = "spikekal", lanes: int = 1, no_nfu: bo
     starts = np.flatnonzero(pc == at["fx_step"])
     if len(starts) != steps:
         raise RuntimeError(f"found {len(starts)} step starts in the trace, expected {steps}")
-    a, b = starts[-after - 1], starts[-1]      # the steps n_train .. n_train + after - 1
+    a, b = starts[-after - 1], starts[-1]      # the after steps past the teacher phase
     parts = {}
     for part, regions in PARTS.items():
         total = 0

@@ -23,7 +23,7 @@ from spikekal.errors import UserError
 from spikekal.machine.outcome import Outcome
 from spikekal.machine.words import signed32
 from spikekal.models.config import NetworkConfig
-from spikekal.models.fixedpoint.golden import GoldenRun, Layout
+from spikekal.models.fixedpoint.golden import GoldenRun, Layout, teacher_completes, teacher_steps
 from spikekal.models.fixedpoint.kernels import VARIANTS
 from spikekal.models.scenarios.base import Scenario
 from spikekal.nfu.config import LANES, NFUConfig
@@ -179,7 +179,8 @@ def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: i
     started = time.monotonic()
     rows = ([] if trace is True else trace) if trace is not False else None
     steps_run = golden.layout.steps
-    counters = (energy_model.phase_counters(build, steps_run, config.n_train) if energy
+    n_teacher = teacher_steps(build.program)
+    counters = (energy_model.phase_counters(build, steps_run, n_teacher) if energy
                 else None)
     sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu, ram_size=build.ram_size,
                    max_insns=INSTRUCTION_LIMIT, trace=rows,
@@ -194,13 +195,13 @@ def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: i
     expected = [w & 0xFFFFFFFF for w in golden.words]
     divergence = first_word_divergence(expected, words[:n_words], golden.layout, config, rows)
     profile = _profile(words[n_words:])
-    costs = _costs(profile, golden, config, outcome, build, no_nfu)
+    costs = _costs(profile, golden, outcome, build, no_nfu)
     if counters is not None:
         if engine != "iss":    # the energy model's counts are the ISS's (exact against the RTL)
             simulate(build.entry, build.segments, nfu=nfu, ram_size=build.ram_size,
                      max_insns=INSTRUCTION_LIMIT, activity=counters)
         costs = replace(costs, energy=energy_model.phase_energy(counters, build, steps_run,
-                                                                config.n_train, nfu))
+                                                                n_teacher, nfu))
     return MachineRun(scenario, config, golden, build, outcome, engine, lanes, words,
                       divergence, profile, costs, rows=rows, no_nfu=no_nfu,
                       variant=build.program.variant, tool=sim.tool)
@@ -293,15 +294,16 @@ def _profile(words) -> dict[str, tuple[int, int]]:
     return out
 
 
-def _costs(profile, golden: GoldenRun, config: NetworkConfig, outcome: Outcome, build: Build,
+def _costs(profile, golden: GoldenRun, outcome: Outcome, build: Build,
            no_nfu: bool) -> MachineCosts:
     """Per-step instructions and cycles per phase, CPI, NFU share, code and data size."""
     steps = golden.layout.steps
     start, teacher, end = profile["start"], profile["teacher"], profile["end"]
     phases = {}
-    trained = steps > config.n_train
-    spans = {"teacher phase": (start, teacher if trained else end, min(steps, config.n_train)),
-             "after training": (teacher, end, steps - config.n_train)}
+    n_teacher = teacher_steps(golden.program)
+    trained = teacher_completes(golden.program) and steps > n_teacher
+    spans = {"teacher phase": (start, teacher if trained else end, n_teacher),
+             "after training": (teacher, end, steps - n_teacher)}
     for name, (a, b, count) in spans.items():
         if count <= 0 or (name == "after training" and not trained):
             continue

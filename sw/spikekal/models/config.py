@@ -18,6 +18,7 @@ from spikekal.errors import UserError
 
 SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
 EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per channel
+TEACHER_PHASES = ("steps", "observations")   # what n_train counts (NetworkConfig.teacher_phase)
 # the evidence inputs' fields (issue 21): only the float model implements them (not the
 # golden model, the compiler or the firmware), so nothing that runs on the machine has them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
@@ -62,6 +63,8 @@ class NetworkConfig:
     k_dec: int = 6               # decoder decay per tick, tau ~ 64 ticks (8 steps)
     # teacher phase
     n_train: int = 100           # teacher-guided steps
+    teacher_phase: str = "steps"   # n_train (and n_settle) count "steps", or "observations"
+                                   # only (a missed frame then does not count; docs/spikekal.md)
     n_settle: int = 50           # first teacher steps: only the decoder constants follow it
     k_lr_settle: int = 0         # decoder constant rate while settling (0: equal the teacher)
     k_lr_c: int = 8              # decoder constant rate 2^-k while the weights learn
@@ -144,6 +147,9 @@ class NetworkConfig:
                      "q_r", "q_sq"):
             _check_int(self, name, 0, 30)
         _check_int(self, "n_train", 1, 1_000_000)
+        if self.teacher_phase not in TEACHER_PHASES:
+            raise UserError(f"config field teacher_phase must be one of "
+                            f"{', '.join(TEACHER_PHASES)}, got {self.teacher_phase!r}")
         _check_int(self, "pem_warmup", 0, 1_000_000)
         _check_int(self, "pem_t0", 0, 1_000_000)
         every_max = 2 ** self.k_pem_lambda

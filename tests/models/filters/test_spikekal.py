@@ -204,6 +204,26 @@ def test_state_follows_the_teacher_during_training_and_the_network_after():
     np.testing.assert_allclose(filt.K.ravel(), expected, atol=1e-15)
 
 
+@pytest.mark.parametrize("phase, steps", [("steps", 100), ("observations", 119)])
+def test_the_teacher_phase_counts_steps_or_observed_steps(phase, steps):
+    """n_train = 100 with 19 missed frames among the first 60 steps: counting steps the
+    teacher stops after step 99; counting observations (a missed frame gives the network
+    no teacher gain to learn) after step 118, the 100th observed one."""
+    from dataclasses import replace
+
+    scenario = make("linear", 0, steps=200)
+    obs = scenario.obs.copy()
+    obs[5:60:3] = np.nan                                  # steps 5, 8, ..., 59
+    scenario = replace(scenario, obs=obs)
+    filt = make_spikekal(scenario, teacher_phase=phase)
+    taught = []
+    for z in scenario.obs:
+        filt.predict()
+        taught.append(filt.training)
+        filt.update(z)
+    assert taught == [True] * steps + [False] * (200 - steps)
+
+
 def test_teacher_phase_brings_the_network_gain_to_the_teachers():
     scenario = make("lorenz", 1)
     filt = make_spikekal(scenario, "teacher-only")
@@ -267,6 +287,7 @@ def test_decoder_only_has_no_network_and_unknown_ablation_is_refused():
     ("k_lr_w", -1, r"k_lr_w must be an integer in \[0, 15\]"),
     ("w_init", 5.0, "w_init must be a number"),
     ("n_train", 0, r"n_train must be an integer in \[1, 1000000\]"),
+    ("teacher_phase", "frames", "teacher_phase must be one of steps, observations"),
     ("n_settle", 300, r"n_settle must be an integer in \[0, 100\]"),
     ("gain_elements", (0, 9), r"gain_elements must be distinct integers in \[0, 7\]"),
     ("odd_elements", (1,), "odd_elements must be a subset of gain_elements"),

@@ -2,11 +2,11 @@
 
 Per step (docs/spikekal.md): prior ``xh = f(x)``; the network, driven by the coded
 prior, gives the gain K; posterior ``x = xh + K dy``. For the first ``n_train`` steps
-the scenario's mismatched KF/EKF runs alongside as teacher: its gain updates the state
-and trains the network (R-STDP with a per-output reward from the gain error, LMS on
-the decoder constants). After it the network gives K alone, and the decoder constants
-of the elements the innovation identifies keep adapting without a teacher by the
-recursive prediction-error method.
+(or observed steps: ``teacher_phase``) the scenario's mismatched KF/EKF runs alongside
+as teacher: its gain updates the state and trains the network (R-STDP with a per-output
+reward from the gain error, LMS on the decoder constants). After it the network gives K
+alone, and the decoder constants of the elements the innovation identifies keep adapting
+without a teacher by the recursive prediction-error method.
 """
 from __future__ import annotations
 
@@ -218,9 +218,10 @@ class SpikeKal:
             np.clip(c, lo - share, hi - share, out=c)
 
     def _next_step(self):
-        """Count the step; at the end of the teacher phase fit the one-multiply's read-out
-        (here, so a missed last teacher step does not skip it), freeze the teacher's gain
-        (for ``frozen-teacher``) and set the box the applied gain stays in."""
+        """Count the step (``t``: every step, or the observed ones only when the teacher
+        phase counts observations); at the end of the teacher phase fit the one-multiply's
+        read-out (here, so a missed last teacher step does not skip it), freeze the
+        teacher's gain (for ``frozen-teacher``) and set the box the applied gain stays in."""
         self.t += 1
         if self.t == self.cfg.n_train:
             if self.affine is not None:
@@ -263,7 +264,8 @@ class SpikeKal:
                 self.affine.beta[j, self.affine.ev.start + col + 1] = -b[j]
 
     def _skip(self):
-        """Missed observation: the posterior is the prior; sensitivities just propagate."""
+        """Missed observation: the posterior is the prior; sensitivities just propagate.
+        It counts as a step of the teacher phase unless that counts observations."""
         if self.training:
             self.teacher.update(None)
         if self.adapter is not None:
@@ -271,7 +273,8 @@ class SpikeKal:
         if self.evidence is not None:
             self.evidence.skip()
         self.x = self.xh.copy()
-        self._next_step()
+        if self.cfg.teacher_phase == "steps":
+            self._next_step()
 
 
 def make_spikekal(scenario, ablation: str = "full", **overrides) -> SpikeKal:

@@ -88,6 +88,33 @@ def decode(words, layout: Layout, config: NetworkConfig):
     return x, K.reshape(layout.steps, n, m), final
 
 
+def teacher_end(observed, config: NetworkConfig) -> int | None:
+    """How many steps the teacher phase lasts over a run whose steps are ``observed``
+    (True where the step has an observation): the first n_train, or when it counts
+    observations (``teacher_phase``) those through the n_train-th observed one; None when
+    the run ends first."""
+    if config.teacher_phase == "steps":
+        return config.n_train if len(observed) >= config.n_train else None
+    seen = np.flatnonzero(observed)
+    return int(seen[config.n_train - 1]) + 1 if len(seen) >= config.n_train else None
+
+
+def teacher_steps(program: ir.IntProgram) -> int:
+    """The steps of the program's teacher phase (``teacher_end``; all of them when the run
+    ends first: ``teacher_completes`` says which)."""
+    end = teacher_end(_observed(program), _config(program))
+    return program.steps if end is None else end
+
+
+def teacher_completes(program: ir.IntProgram) -> bool:
+    """Whether the run reaches the end of its teacher phase."""
+    return teacher_end(_observed(program), _config(program)) is not None
+
+
+def _observed(program: ir.IntProgram) -> list[bool]:
+    return [row is not None for row in program.obs]
+
+
 def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConfig = NFUConfig(),
                   variant: str = "spikekal", steps: int | None = None) -> ir.IntProgram:
     """The fixed-point program of a scenario's first ``steps`` observations (all of them by
@@ -126,9 +153,10 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
         raise UserError("the program was built for another NFU (sizes or widths differ from "
                         "the run's); build it for this one")
     teacher = [(0, 0)]
+    teacher_end = teacher_steps(program)
 
     def step_done(t, ctx):
-        if t + 1 == config.n_train:
+        if t + 1 == teacher_end:
             teacher[0] = (ctx.nfu_ops, ctx.nfu_latency)
         if progress is not None:
             progress(t, ctx)
@@ -137,7 +165,7 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
     layout = layout_of(program)
     x, K, final = decode(ctx.out, layout, config)
     peaks = {q: v / 2.0 ** program.quantities[q] for q, v in ctx.stats.peak.items()}
-    trained = program.steps >= config.n_train
+    trained = teacher_completes(program)
     ops, latency = teacher[0] if trained else (ctx.nfu_ops, ctx.nfu_latency)
     phases = {"teacher": (ops, latency), "after": (ctx.nfu_ops - ops, ctx.nfu_latency - latency)}
     return GoldenRun(x, K, final, list(ctx.out), layout, dict(ctx.stats.saturations), peaks,

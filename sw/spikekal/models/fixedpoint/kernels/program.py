@@ -122,18 +122,26 @@ class Kernels(Teacher, Network, Adaptation):
                     b.mark("adaptation_end")
             else:
                 self._teacher_update(e)
+            if cfg.teacher_phase == "observations":
+                self._count_step(spike)
         with b.otherwise():
             for i in range(n):
                 b.copy(self.x[i], self.xh[i])
             if spike:
                 self._carry_sensitivity()
-        b.add(self.t, self.t, 1)
-        if spike:
-            with b.when(self.flag("teacher_ends", self.t, "eq", cfg.n_train)):
-                self._set_box()
-                b.profile("teacher")
+        if cfg.teacher_phase == "steps":
+            self._count_step(spike)
         for v in self.x:
             b.emit(v)
         for el in self.elements:
             b.emit(self.K[el // m][el % m])
 
+    def _count_step(self, spike: bool):
+        """t += 1 (at every step, or at each observed one: ``teacher_phase``); the teacher
+        phase ends when t reaches n_train."""
+        b, cfg = self.b, self.cfg
+        b.add(self.t, self.t, 1)
+        if spike:
+            with b.when(self.flag("teacher_ends", self.t, "eq", cfg.n_train)):
+                self._set_box()
+                b.profile("teacher")
