@@ -277,6 +277,13 @@ def test_a_track_runs_on_the_machine_with_the_noise_filter_estimates(tmp_path):
     table = accuracy_table(run)
     assert np.allclose(table["Spike-Kal (fixed point, machine)"], table["Spike-Kal (float)"],
                        rtol=0.02)
+    # a track's teacher phase counts observed steps: it ends after the grid step of the
+    # 100th row (the first is step 0), for the cycles and the energy alike
+    teacher = int(keep[99]) + 1
+    assert scenario.network["teacher_phase"] == "observations"
+    assert run.costs.phases["teacher phase"].steps == teacher
+    assert run.costs.phases["after training"].steps == scenario.T - teacher
+    assert run.costs.energy["teacher phase"].steps == teacher
 
 
 def test_the_firmware_runs_alike_on_the_unit_made_for_its_network():

@@ -14,12 +14,8 @@ from spikekal.api.filtering import MEASUREMENTS
 
 TRACKS = Path(__file__).resolve().parents[2] / "tracks"
 TEST_SET = ("kiruna", "vienna", "samu31", "rega_zh", "belevingsvlucht")
-HELD_OUT = ("toulouse", "munich", "nice", "rega_sg", "cardiff", "franconia")
-# the fixed point 2.1 % below the float MSE on E (-0.9 % on N), no saturation: the
-# covariance's one format spans a constant-acceleration model's position variances
-# (7e5 m^2) and its acceleration ones (q_p = 7; q_p = 6 gives +2.0 % / -2.2 %)
-CLOSE_MISS = pytest.param("belevingsvlucht_late", marks=pytest.mark.xfail(
-    strict=True, reason="fixed/float MSE 0.979 on E: the covariance format's resolution"))
+HELD_OUT = ("toulouse", "munich", "nice", "rega_sg", "belevingsvlucht_late", "cardiff",
+            "franconia")
 
 
 @pytest.mark.slow
@@ -67,7 +63,7 @@ def test_the_formats_cover_a_track_whose_gaps_outgrow_the_first_prediction():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", TEST_SET + HELD_OUT + (CLOSE_MISS,))
+@pytest.mark.parametrize("name", TEST_SET + HELD_OUT)
 def test_the_golden_fixed_point_follows_the_float_filter_on_a_recorded_track(name):
     """The machine's arithmetic on a track's scales (5 s steps, r ~130 m, kilometres from
     the first fix; a constant-acceleration model; long gaps): no saturation, the

@@ -21,6 +21,12 @@ from spikekal.models.tracking.gating import Gated, gate
 from spikekal.models.tracking.noise import NoiseFit, fit_noise
 from spikekal.models.tracking.timegrid import TimeGrid, on_grid
 
+# Spike-Kal's constants for a track: its teacher phase is n_train observed steps, since a
+# recording that starts sparse (rega_sg: 12 of its first 100 grid steps observed) would
+# otherwise leave the network a few teacher gains to learn from (docs/decisions.md,
+# "Learning in the teacher phase")
+TRACK_NETWORK = {"teacher_phase": "observations"}
+
 
 @dataclass
 class Track:
@@ -102,7 +108,8 @@ def _scenario(y, truth, grid, positions, model, q, r, origin, times) -> Scenario
     return Scenario(name="csv", state_names=names, dt=grid.dt, model=LinearModel(F, H), Q=Q, R=R,
                     Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth_g, obs=y,
                     reported=reported, burn_in=0, times=times,
-                    params={"q": float(np.max(q)), "r": float(np.max(r)), "model": model})
+                    params={"q": float(np.max(q)), "r": float(np.max(r)), "model": model},
+                    network=dict(TRACK_NETWORK))
 
 
 def start_spread(y: np.ndarray, dt: float, order: int) -> np.ndarray:
