@@ -27,9 +27,12 @@ def test_filter_prints_the_front_end_and_the_measurements_row(tmp_path, capsys):
     assert "noise by maximum likelihood over the innovations" in lines[1]
     assert lines[2].startswith("  fit: NIS mean ")
     assert "gated 1 outliers" in lines[3] and lines[3].endswith("at t = 250 s")
-    assert lines[4].split()[:3] == ["Method", "Neurons", "MSE"]
-    assert lines[5].startswith("(measurements)")
-    assert [line.split()[0] for line in lines[6:8]] == ["KF", "Adaptive"]
+    # the gated step (150) comes after the 100th observation: the teacher's are steps 0-99
+    assert lines[4] == ("  Spike-Kal's teacher phase: the first 100 observations (steps 0-99, "
+                        "t = 100-199 s)")
+    assert lines[5].split()[:3] == ["Method", "Neurons", "MSE"]
+    assert lines[6].startswith("(measurements)")
+    assert [line.split()[0] for line in lines[7:9]] == ["KF", "Adaptive"]
     assert "Traceback" not in err and "site-packages" not in err
     rows = list(csv.reader(out.open()))
     assert rows[0][:3] == ["t", "KF:E", "KF:N"] and len(rows) == 301

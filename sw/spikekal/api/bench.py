@@ -69,16 +69,15 @@ class _MarkRows(list):
 def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
                after: int = AFTER, config: NetworkConfig | None = None,
                nfu: NFUConfig = NFUConfig()):
-    """The firmware ``step_cost`` runs: the teacher phase's steps (``golden.teacher_end``)
-    and ``after + 1`` more (the last has no successor), with ``config`` or
-    ``config_for(scenario)``, for an NFU of ``nfu``'s sizes and widths; the same for every
-    LANES."""
+    """The firmware ``step_cost`` runs: the teacher phase's steps
+    (``NetworkConfig.teacher_end``) and ``after + 1`` more (the last has no successor), with
+    ``config`` or ``config_for(scenario)``, for an NFU of ``nfu``'s sizes and widths; the
+    same for every LANES."""
     from spikekal.api.compile import compile_filter
     from spikekal.models.config import config_for
-    from spikekal.models.fixedpoint.golden import teacher_end
 
     config = config or config_for(scenario)
-    teacher = teacher_end(~np.isnan(scenario.obs).any(axis=1), config)
+    teacher = config.teacher_end(~np.isnan(scenario.obs).any(axis=1))
     steps = (teacher or scenario.T) + after + 1
     if steps > scenario.T:
         raise UserError(f"{scenario.name}: measuring {after} steps after the teacher phase of "

@@ -121,6 +121,24 @@ def _print_track(path, track, scenario, report) -> None:
               + (f" and {more} more" if more > 0 else ""), file=report)
     else:
         print("  no outliers gated", file=report)
+    _print_teacher(scenario, report)
+
+
+def _print_teacher(scenario, report) -> None:
+    """The steps Spike-Kal learns from its teacher in (``NetworkConfig.teacher_phase``)."""
+    from spikekal.models.config import config_for
+
+    config = config_for(scenario)
+    end = config.teacher_end(~np.isnan(scenario.obs).any(axis=1))
+    counted = "observations" if config.teacher_phase == "observations" else "steps"
+    if end is None:
+        span = "the whole run, which ends first"
+    else:
+        times = (np.arange(scenario.T) * scenario.dt if scenario.times is None
+                 else scenario.times)
+        span = f"steps 0-{end - 1}, t = {times[0]:g}-{times[end - 1]:g} s"
+    print(f"  Spike-Kal's teacher phase: the first {config.n_train} {counted} ({span})",
+          file=report)
 
 
 def _print_errors(result, report) -> None:

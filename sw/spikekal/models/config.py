@@ -221,6 +221,16 @@ class NetworkConfig:
         """Neuron count for the tables' Neurons column (the paper's: 14 linear/uav, 7 lorenz)."""
         return self.n_inputs + self.n_outputs
 
+    def teacher_end(self, observed) -> int | None:
+        """How many steps the teacher phase lasts over a run whose steps are ``observed``
+        (True where the step has an observation): the first n_train, or when it counts
+        observations (``teacher_phase``) those through the n_train-th observed one; None
+        when the run ends first."""
+        if self.teacher_phase == "steps":
+            return self.n_train if len(observed) >= self.n_train else None
+        seen = [step for step, known in enumerate(observed) if known]
+        return seen[self.n_train - 1] + 1 if len(seen) >= self.n_train else None
+
     def with_(self, **changes) -> NetworkConfig:
         """A copy with some fields changed (validated again)."""
         known = {f.name for f in fields(self)}

@@ -88,27 +88,16 @@ def decode(words, layout: Layout, config: NetworkConfig):
     return x, K.reshape(layout.steps, n, m), final
 
 
-def teacher_end(observed, config: NetworkConfig) -> int | None:
-    """How many steps the teacher phase lasts over a run whose steps are ``observed``
-    (True where the step has an observation): the first n_train, or when it counts
-    observations (``teacher_phase``) those through the n_train-th observed one; None when
-    the run ends first."""
-    if config.teacher_phase == "steps":
-        return config.n_train if len(observed) >= config.n_train else None
-    seen = np.flatnonzero(observed)
-    return int(seen[config.n_train - 1]) + 1 if len(seen) >= config.n_train else None
-
-
 def teacher_steps(program: ir.IntProgram) -> int:
-    """The steps of the program's teacher phase (``teacher_end``; all of them when the run
-    ends first: ``teacher_completes`` says which)."""
-    end = teacher_end(_observed(program), _config(program))
+    """The steps of the program's teacher phase (``NetworkConfig.teacher_end``; all of them
+    when the run ends first: ``teacher_completes`` says which)."""
+    end = _config(program).teacher_end(_observed(program))
     return program.steps if end is None else end
 
 
 def teacher_completes(program: ir.IntProgram) -> bool:
     """Whether the run reaches the end of its teacher phase."""
-    return teacher_end(_observed(program), _config(program)) is not None
+    return _config(program).teacher_end(_observed(program)) is not None
 
 
 def _observed(program: ir.IntProgram) -> list[bool]:
