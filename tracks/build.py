@@ -128,13 +128,15 @@ def build(track: Track) -> tuple[str, dict]:
     """The CSV text of a track and a summary of what was dropped."""
     t, lat, lon = recording(track.sample)
     inside = (t >= track.start) & (t <= track.stop)
-    t, lat, lon = t[inside] - t[inside][0], lat[inside], lon[inside]
+    t, lat, lon = t[inside], lat[inside], lon[inside]
     fresh = fresh_fixes(lat, lon)
     t, lat, lon = t[fresh], lat[fresh], lon[fresh]
-    east, north = east_north(lat, lon, (lat[0], lon[0]))
-    bad = glitches(t, east, north)
+    bad = glitches(t, *east_north(lat, lon, (lat[0], lon[0])))
     keep = np.setdiff1d(np.arange(len(t)), bad)
-    t, east, north = t[keep], east[keep], north[keep]
+    # time and position from the first fix that is kept (a stale or glitched first row
+    # of the stretch is not the track's start)
+    t, lat, lon = t[keep] - t[keep][0], lat[keep], lon[keep]
+    east, north = east_north(lat, lon, (lat[0], lon[0]))
     jitter = recording_jitter(t, east, north)
     sigma = max(track.sigma, 5.0 * math.ceil(JITTER_MARGIN * jitter / 5.0))
     rng = np.random.default_rng(track.seed)
