@@ -19,6 +19,7 @@ from spikekal.errors import UserError
 SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
 EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per channel
 TEACHER_PHASES = ("steps", "observations")   # what n_train counts (NetworkConfig.teacher_phase)
+GAP_CLASSES_MAX = 16   # NetworkConfig.gap_classes: the last class from 2^15 - 1 missed frames
 # the evidence inputs' fields (issue 21): only the float model implements them (not the
 # golden model, the compiler or the firmware), so nothing that runs on the machine has them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
@@ -26,7 +27,8 @@ FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range",
 _SHIFT_FIELDS = (
     "k_mem", "k_cur", "k_trace", "k_elig", "k_dec",
     "k_ev_var", "k_ev_range", "k_lag_range", "k_pem_ev",
-    "k_lr_w", "k_lr_c", "k_lr_settle", "k_pem_mu", "k_pem_lambda", "k_pem_ridge", "k_box",
+    "k_lr_w", "k_lr_c", "k_lr_settle", "k_lr_gap", "k_pem_mu", "k_pem_lambda", "k_pem_ridge",
+    "k_box",
 )
 
 
@@ -66,6 +68,11 @@ class NetworkConfig:
     teacher_phase: str = "steps"   # n_train (and n_settle) count "steps", or "observations"
                                    # only (a missed frame then does not count; docs/spikekal.md)
     n_settle: int = 50           # first teacher steps: only the decoder constants follow it
+    # gap classes: an observed step after g missed frames is of class
+    # min(floor(log2(g + 1)), gap_classes - 1), each with its own decoder constants and box
+    # (docs/spikekal.md, "Gap classes"; 1: one class, the constants of every step)
+    gap_classes: int = 1
+    k_lr_gap: int = 2            # a class above 0 follows the teacher at 2^-k after its first
     k_lr_settle: int = 0         # decoder constant rate while settling (0: equal the teacher)
     k_lr_c: int = 8              # decoder constant rate 2^-k while the weights learn
     k_lr_w: int = 5              # weight rate 2^-k of R-STDP
@@ -150,6 +157,7 @@ class NetworkConfig:
         if self.teacher_phase not in TEACHER_PHASES:
             raise UserError(f"config field teacher_phase must be one of "
                             f"{', '.join(TEACHER_PHASES)}, got {self.teacher_phase!r}")
+        _check_int(self, "gap_classes", 1, GAP_CLASSES_MAX)
         _check_int(self, "pem_warmup", 0, 1_000_000)
         _check_int(self, "pem_t0", 0, 1_000_000)
         every_max = 2 ** self.k_pem_lambda

@@ -224,6 +224,54 @@ def test_the_teacher_phase_counts_steps_or_observed_steps(phase, steps):
     assert taught == [True] * steps + [False] * (200 - steps)
 
 
+def test_gap_classes_change_nothing_where_no_frame_is_missed():
+    """Every step of a fully observed run is of class 0: the filter is the one with a
+    single class to the last bit."""
+    scenario = make("linear", 0, steps=400)
+    assert not np.isnan(scenario.obs).any()
+    one = make_spikekal(scenario)
+    eight = make_spikekal(scenario, gap_classes=8)
+    for z in scenario.obs:
+        for filt in (one, eight):
+            filt.predict()
+            filt.update(z)
+        np.testing.assert_array_equal(eight.x, one.x)
+        np.testing.assert_array_equal(eight.K, one.K)
+
+
+def _sparse_track(tmp_path, seed):
+    """A turning target seen every 1-8 s on a 1 s grid (about 80 % missed frames)."""
+    from spikekal.models.observations import read_track
+    from tests.models.tracking.simulate import track_csv, turning_track
+
+    truth, obs = turning_track(1500, seed=seed)
+    keep = np.cumsum(np.random.default_rng(100 + seed).integers(1, 9, size=1500))
+    keep = np.concatenate([[0], keep[keep < 1500]])
+    path = track_csv(tmp_path / "sparse.csv", keep * 1.0, obs[keep], truth[keep])
+    return read_track(path).scenario
+
+
+@pytest.mark.parametrize("seed", [0])
+def test_gap_classes_give_a_sparse_track_the_kfs_accuracy(tmp_path, seed):
+    """The gain after a gap of g missed frames is its class's (log2 of the interval):
+    within 8 % of the KF's MSE on a target seen every 1-8 s, where one constant for
+    every gap is 30-50 % above it (seed 0: 295 / 207 against the KF's 200 / 179)."""
+    from spikekal.models.filters.base import run_filter
+    from spikekal.models.filters.kalman import make_kf
+
+    scenario = _sparse_track(tmp_path, seed)
+
+    known = ~np.isnan(scenario.truth[:, 0])             # the grid steps with a fix
+
+    def mse(filt):
+        x = run_filter(filt, scenario)[0]
+        return np.mean((x[known, :2] - scenario.truth[known, :2]) ** 2, axis=0)
+
+    kf = mse(make_kf(scenario))
+    assert np.all(mse(make_spikekal(scenario, gap_classes=8)) <= 1.08 * kf), f"seed {seed}"
+    assert np.max(mse(make_spikekal(scenario, gap_classes=1)) / kf) > 1.25, f"seed {seed}"
+
+
 def test_teacher_phase_brings_the_network_gain_to_the_teachers():
     scenario = make("lorenz", 1)
     filt = make_spikekal(scenario, "teacher-only")
@@ -288,6 +336,8 @@ def test_decoder_only_has_no_network_and_unknown_ablation_is_refused():
     ("w_init", 5.0, "w_init must be a number"),
     ("n_train", 0, r"n_train must be an integer in \[1, 1000000\]"),
     ("teacher_phase", "frames", "teacher_phase must be one of steps, observations"),
+    ("gap_classes", 0, r"gap_classes must be an integer in \[1, 16\]"),
+    ("k_lr_gap", 16, r"k_lr_gap must be an integer in \[0, 15\]"),
     ("n_settle", 300, r"n_settle must be an integer in \[0, 100\]"),
     ("gain_elements", (0, 9), r"gain_elements must be distinct integers in \[0, 7\]"),
     ("odd_elements", (1,), "odd_elements must be a subset of gain_elements"),

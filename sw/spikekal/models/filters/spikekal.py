@@ -16,6 +16,7 @@ from spikekal.models.config import EVIDENCE_KINDS, NetworkConfig, config_for
 from spikekal.errors import UserError
 from spikekal.models.filters.base import missing
 from spikekal.models.filters.one_multiply import AffineGain
+from spikekal.models.snn.gaps import GapTable, gap_class
 from spikekal.models.snn.inputs import EvidenceCoder
 from spikekal.models.snn.network import GainNetwork
 from spikekal.models.snn.pem import PredictionErrorAdapter
@@ -69,6 +70,8 @@ class SpikeKal:
         self.gain_error: list[float] = []          # max |K - K*| per teacher step
         self._settle_power = np.zeros(len(self.elements))   # sum of K*^2 while settling
         self._slopes_set = False
+        self.gap = 0                            # missed frames since the last observation
+        self.gaps = GapTable(cfg, len(self.elements)) if cfg.gap_classes > 1 else None
 
     @property
     def training(self) -> bool:
@@ -104,11 +107,23 @@ class SpikeKal:
         n, m = self.cfg.n_state, self.cfg.n_obs
         dy = np.asarray(z, dtype=float).reshape(m) - self.H @ self.xh
         evidence = self.evidence.observe(dy) if self.evidence is not None else None
+        k_class = gap_class(self.gap, self.cfg.gap_classes)
+        if self.gaps is not None:       # this class's constants (and box) in use
+            self._constants()[:] = self.gaps.constants[k_class]
+            if self.gaps.boxes:
+                self.box = self.gaps.boxes[k_class]
         k, parity = self._network_gain(evidence)
         if self.training:
             self.teacher.update(z)
             target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
-            self._teach(k, target, parity)
+            if self.gaps is not None:
+                self.gaps.last[k_class] = parity * target[self.elements]
+            if k_class:
+                self._teach_gap(k, target, parity, k_class)
+            else:
+                self._teach(k, target, parity)
+            if self.gaps is not None:
+                self.gaps.seen[k_class] = True
             self.K = target.reshape(n, m)
             x = np.array(self.teacher.x, dtype=float).reshape(n)
         else:
@@ -125,9 +140,16 @@ class SpikeKal:
             step = self.adapter.step(dy, self.K, parity[self._adapted], since,
                                      self._regressors())
             if step is not None and not self.training:
-                self._adapt(step)
+                self._adapt(step, k_class)
+        if self.gaps is not None:
+            self.gaps.constants[k_class] = self._constants()
         self.x = x
+        self.gap = 0
         self._next_step()
+
+    def _constants(self) -> np.ndarray:
+        """The decoder constants in use (the network's, or the ablations' without one)."""
+        return self.c if self.net is None else self.net.decoder.c
 
     def _regressors(self) -> np.ndarray | None:
         """The evidence coefficients' regressors of this step: the low-passed evidence
@@ -183,17 +205,33 @@ class SpikeKal:
             self._slopes_set = True     # the first observed step from n_settle on
             rms = np.sqrt(self._settle_power / max(cfg.n_settle, 1))
             size = np.where(dec.odd, rms, np.asarray(cfg.gain_scale or rms))
+            before = dec.c.copy()
             dec.set_slope(size, self.net.pop.dec[self.net.post])
+            if self.gaps is not None:   # every class's constants absorb the same change
+                self.gaps.constants[1:] += dec.c - before
         dec.c += 2.0 ** -cfg.k_lr_c * error * ~dec.odd
         self.net.reinforce(error * 2.0 ** cfg.k_reward)
 
-    def _adapt(self, step: np.ndarray):
+    def _teach_gap(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray,
+                   k_class: int):
+        """A teacher step after a gap (class k_class > 0): only the class's constants learn
+        (``GapTable.teach``); the network and class 0 learn from the steps of class 0."""
+        assert self.gaps is not None, "a class above 0 needs gap_classes > 1"
+        self.gain_error.append(float(np.max(np.abs(target - k))))
+        error = parity * (target - k)[self.elements]
+        learns = ~self.net.decoder.odd if self.net is not None else np.ones(len(error), bool)
+        self.gaps.teach(self._constants(), error, learns, k_class)
+
+    def _adapt(self, step: np.ndarray, k_class: int = 0):
         """Teacher-free phase: the prediction-error step moves the decoder constants,
-        kept so that the applied gain stays inside the box (no wind-up at its edge)."""
-        c = self.c if self.net is None else self.net.decoder.c
+        kept so that the applied gain stays inside the box (no wind-up at its edge); with
+        gap classes every class's constants move alike."""
+        c = self._constants()
         a = self.adapter
         assert a is not None, "only the adaptation steps"
-        c[self._adapted] += step[:a.constants]
+        moved = np.zeros(len(c))
+        moved[self._adapted] = step[:a.constants]
+        c += moved
         if len(step) > a.constants:      # the evidence coefficients
             assert self._ev_mean is not None, "the regressors came before the step"
             out = self._adapted[a.owner[a.constants:]]
@@ -216,6 +254,8 @@ class SpikeKal:
                      if self.net is not None else self.affine.part()
                      if self.affine is not None else np.zeros(len(self.elements)))
             np.clip(c, lo - share, hi - share, out=c)
+            if self.gaps is not None:
+                self.gaps.spread(k_class, moved, share)
 
     def _next_step(self):
         """Count the step (``t``: every step, or the observed ones only when the teacher
@@ -231,12 +271,19 @@ class SpikeKal:
             parity = (self.net.parity if self.net is not None else self.affine.parity
                       if self.affine is not None else np.ones(len(self.elements)))
             k = parity * last[self.elements]
-            b = 2.0 ** self.cfg.k_box
-            odd = np.isin(self.elements, self.cfg.odd_elements)
-            lo = np.where(odd, 0.0, np.minimum(k / b, k * b))     # an odd element may reach 0
-            self.box = (lo, np.maximum(k / b, k * b))
+            self.box = self._box_around(k)
+            if self.gaps is not None:
+                self.gaps.finish(self._box_around)
             if self.cfg.lag_prior > 0 and self.evidence is not None:
+                odd = np.isin(self.elements, self.cfg.odd_elements)
                 self._set_lag_prior(np.abs(k) * ~odd)
+
+    def _box_around(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The box [K/8, 8 K] around a gain (parity frame; an odd element's starts at 0)."""
+        b = 2.0 ** self.cfg.k_box
+        odd = np.isin(self.elements, self.cfg.odd_elements)
+        lo = np.where(odd, 0.0, np.minimum(k / b, k * b))
+        return lo, np.maximum(k / b, k * b)
 
     def _set_lag_prior(self, size: np.ndarray):
         """The lag pair's coefficients of each even element set to +-lag_prior |K*_j|
@@ -273,6 +320,7 @@ class SpikeKal:
         if self.evidence is not None:
             self.evidence.skip()
         self.x = self.xh.copy()
+        self.gap += 1
         if self.cfg.teacher_phase == "steps":
             self._next_step()
 
