@@ -276,13 +276,15 @@ class Adaptation(KernelBase):
         return det, extra
 
     def _apply_step(self, el, d, step_max) -> None:
-        """c += d clamped at +-step_max, then kept so the applied gain stays in the box."""
+        """c += d clamped at +-step_max, then kept so the applied gain stays in the box
+        (``_constant_moved``: the gap classes' constants take the same step)."""
         b = self.b
         b.clamp(d, d, -step_max, step_max)
         b.add(self.c[el], self.c[el], d)
         lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
         hi = b.sub(self.var(f"wind_hi[{el}]", "gain"), self.hi[el], self.knet[el])
         b.clamp(self.c[el], self.c[el], lo, hi)
+        self._constant_moved(el, d)
 
     def _ldl_step(self, block, Nr, ridge, mu) -> list:
         """mu N^-1 g for a block larger than two (``spikekal.models.snn.pem.ldl_solve``):

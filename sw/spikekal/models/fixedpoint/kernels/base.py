@@ -51,6 +51,10 @@ class KernelBase:
     def flag(self, name: str, a, relation: str, b) -> ir.Var:
         return self.b.compare(self.var(name, "integer"), a, relation, b)
 
+    def _constant_moved(self, el, step) -> None:
+        """The adaptation moved decoder constant ``el`` by ``step`` (before its box);
+        with gap classes every class's constant moves alike (``kernels.gaps``)."""
+
     def mul_vec(self, A, x) -> list[Form]:
         return [row[0] for row in matmul(A, [[v] for v in x])]
 

@@ -273,20 +273,25 @@ class Network(KernelBase):
             b.sub(self.c[el], self.c[el], self.knet[el])
 
     def _set_box(self):
-        """The box [K*/8, 8 K*] (parity frame; an odd element's starts at 0) around the
-        teacher's last gain."""
-        cfg, b, m = self.cfg, self.b, self.m
+        """The box around the teacher's last gain (``_box``)."""
+        b, m = self.b, self.m
         for el in self.outputs:
             kp = b.dot(self.var(f"box_k[{el}]", "gain"),
                        [(self.K[el // m][el % m], self._parity(el))])
-            small = b.scale(self.var(f"box_small[{el}]", "gain"), kp, cfg.k_box)
-            big = b.scale(self.var(f"box_big[{el}]", "gain"), kp, -cfg.k_box)
-            positive = self.flag(f"box_pos[{el}]", kp, "ge", 0)
-            b.select(self.hi[el], positive, big, small)
-            if el in cfg.odd_elements:
-                b.copy(self.lo[el], 0)
-            else:
-                b.select(self.lo[el], positive, small, big)
+            self._box(el, kp, self.lo[el], self.hi[el])
+
+    def _box(self, el, kp, lo, hi):
+        """lo, hi = the box [K/8, 8 K] around the gain kp (parity frame; an odd element's
+        starts at 0)."""
+        cfg, b = self.cfg, self.b
+        small = b.scale(self.var(f"box_small[{el}]", "gain"), kp, cfg.k_box)
+        big = b.scale(self.var(f"box_big[{el}]", "gain"), kp, -cfg.k_box)
+        positive = self.flag(f"box_pos[{el}]", kp, "ge", 0)
+        b.select(hi, positive, big, small)
+        if el in cfg.odd_elements:
+            b.copy(lo, 0)
+        else:
+            b.select(lo, positive, small, big)
 
     # ---- the end -----------------------------------------------------------------------
     def _final(self):

@@ -16,7 +16,7 @@ from spikekal.nfu.config import NFUConfig
 from spikekal.models.fixedpoint.kernels.adaptation import Adaptation
 from spikekal.models.fixedpoint.kernels.formats import quantities, to_fixed
 from spikekal.models.fixedpoint.kernels.lowering import lowering_for
-from spikekal.models.fixedpoint.kernels.network import Network
+from spikekal.models.fixedpoint.kernels.gaps import GapClasses
 from spikekal.models.fixedpoint.kernels.teacher import Teacher
 from spikekal.models.patterns import covariance_pattern
 
@@ -51,7 +51,7 @@ def check_steps(scenario, steps) -> None:
                         f"steps of scenario {scenario.name})")
 
 
-class Kernels(Teacher, Network, Adaptation):
+class Kernels(Teacher, GapClasses, Adaptation):
     """Builds the blocks of one program (init, step, final)."""
 
     # ---- program ------------------------------------------------------------------------
@@ -110,16 +110,31 @@ class Kernels(Teacher, Network, Adaptation):
             e = [self.mat.assign(sym(z[j]) + negate(self.h_row(j, self.xh)),
                                  self.var(f"e[{j}]", "state")) for j in range(m)]
             if training is not None:
+                gaps = self._gap_begin() if cfg.gap_classes > 1 else None
                 self._network_step(training)
                 with b.when(training):
                     self._teacher_update(e)
-                    self._learn()
+                    if gaps:
+                        after_gap, is_class = gaps
+                        with b.when(after_gap):
+                            self._learn_gap(is_class)
+                        with b.otherwise():
+                            self._learn()
+                        self._record_teacher(after_gap, is_class)
+                    else:
+                        self._learn()
                     self._adaptation_step(e, learning=False)
                 with b.otherwise():
+                    if gaps:
+                        self._gap_box_in(*gaps)
                     self._apply_network_gain(e)
                     b.mark("adaptation_begin")
                     self._adaptation_step(e, learning=True)
                     b.mark("adaptation_end")
+                    if gaps:
+                        self._gap_box_out(gaps[0])
+                if gaps:
+                    self._gap_end(*gaps)
             else:
                 self._teacher_update(e)
             if cfg.teacher_phase == "observations":
@@ -129,6 +144,8 @@ class Kernels(Teacher, Network, Adaptation):
                 b.copy(self.x[i], self.xh[i])
             if spike:
                 self._carry_sensitivity()
+                if cfg.gap_classes > 1:
+                    b.add(self.gap, self.gap, 1)
         if cfg.teacher_phase == "steps":
             self._count_step(spike)
         for v in self.x:
@@ -144,4 +161,6 @@ class Kernels(Teacher, Network, Adaptation):
         if spike:
             with b.when(self.flag("teacher_ends", self.t, "eq", cfg.n_train)):
                 self._set_box()
+                if cfg.gap_classes > 1:
+                    self._finish_classes()
                 b.profile("teacher")
