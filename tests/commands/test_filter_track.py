@@ -29,7 +29,7 @@ def test_filter_prints_the_front_end_and_the_measurements_row(tmp_path, capsys):
     assert "gated 1 outliers" in lines[3] and lines[3].endswith("at t = 250 s")
     # the gated step (150) comes after the 100th observation: the teacher's are steps 0-99
     assert lines[4] == ("  Spike-Kal's teacher phase: the first 100 observations (steps 0-99, "
-                        "t = 100-199 s)")
+                        "t = 100-199 s; 8 gap classes)")
     assert lines[5].split()[:3] == ["Method", "Neurons", "MSE"]
     assert lines[6].startswith("(measurements)")
     assert [line.split()[0] for line in lines[7:9]] == ["KF", "Adaptive"]

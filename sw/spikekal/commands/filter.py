@@ -125,7 +125,8 @@ def _print_track(path, track, scenario, report) -> None:
 
 
 def _print_teacher(scenario, report) -> None:
-    """The steps Spike-Kal learns from its teacher in (``NetworkConfig.teacher_phase``)."""
+    """The steps Spike-Kal learns from its teacher in (``NetworkConfig.teacher_phase``) and
+    its gap classes (``gap_classes``)."""
     from spikekal.models.config import config_for
 
     config = config_for(scenario)
@@ -137,8 +138,9 @@ def _print_teacher(scenario, report) -> None:
         times = (np.arange(scenario.T) * scenario.dt if scenario.times is None
                  else scenario.times)
         span = f"steps 0-{end - 1}, t = {times[0]:g}-{times[end - 1]:g} s"
-    print(f"  Spike-Kal's teacher phase: the first {config.n_train} {counted} ({span})",
-          file=report)
+    classes = f"; {config.gap_classes} gap classes" if config.gap_classes > 1 else ""
+    print(f"  Spike-Kal's teacher phase: the first {config.n_train} {counted} ({span}"
+          f"{classes})", file=report)
 
 
 def _print_errors(result, report) -> None:

@@ -21,11 +21,12 @@ from spikekal.models.tracking.gating import Gated, gate
 from spikekal.models.tracking.noise import NoiseFit, fit_noise
 from spikekal.models.tracking.timegrid import TimeGrid, on_grid
 
-# Spike-Kal's constants for a track: its teacher phase is n_train observed steps, since a
-# recording that starts sparse (rega_sg: 12 of its first 100 grid steps observed) would
-# otherwise leave the network a few teacher gains to learn from (docs/decisions.md,
-# "Learning in the teacher phase")
-TRACK_NETWORK = {"teacher_phase": "observations"}
+# Spike-Kal's constants for a track (docs/decisions.md, "Learning in the teacher phase"):
+# its teacher phase is n_train observed steps, since a recording that starts sparse
+# (rega_sg: 12 of its first 100 grid steps observed) would otherwise leave the network a
+# few teacher gains to learn from; and the gain after a gap is its gap class's, since a
+# recording's gaps have every length (a glider's fixes every 4-8 s, pauses of minutes)
+TRACK_NETWORK = {"teacher_phase": "observations", "gap_classes": 8}
 
 
 @dataclass
