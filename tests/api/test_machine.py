@@ -288,18 +288,16 @@ def test_a_track_runs_on_the_machine_with_the_noise_filter_estimates(tmp_path):
 
 def test_a_sparse_track_runs_on_the_machine_with_its_gap_classes(tmp_path):
     """A target seen every 1-8 s on a 1 s grid: the gain of each gap class (the float
-    model's ``test_gap_classes_give_a_sparse_track_the_kfs_accuracy``) on the machine,
-    bit for bit on the ISS, its accuracy within 2 % of the float filter's."""
+    model's ``test_gap_classes_give_a_sparse_track_the_kfs_accuracy``) and det S at a
+    run-time scale on the machine, bit for bit on the ISS, its accuracy within 2 % of the
+    float filter's."""
     from spikekal.api import choose_scenario, run_on_machine
     from spikekal.api.machine import accuracy_table
-    from tests.models.tracking.simulate import track_csv, turning_track
+    from tests.models.tracking.simulate import sparse_track_csv
 
-    truth, obs = turning_track(1500, seed=0)
-    keep = np.cumsum(np.random.default_rng(100).integers(1, 9, size=1500))
-    keep = np.concatenate([[0], keep[keep < 1500]])
-    path = track_csv(tmp_path / "sparse.csv", keep * 1.0, obs[keep], truth[keep])
+    path = sparse_track_csv(tmp_path / "sparse.csv", 0)
     run = run_on_machine(choose_scenario("linear", obs=path))
-    assert run.equal
+    assert run.equal and run.config.scale_det_s
     assert {"class_c[1][0]", "class_c[7][3]"} <= set(run.golden.final)
     table = accuracy_table(run)
     assert np.allclose(table["Spike-Kal (fixed point, machine)"], table["Spike-Kal (float)"],

@@ -123,6 +123,8 @@ class NetworkConfig:
     q_n: int = 10                # normaliser N and gradient g
     q_s: int = 16                # the determinant of S (m >= 2) and P H^T adj(S); may be < 0
     q_a: int = 16                # the adjugate (cofactors) of S (m >= 2); may be < 0
+    scale_det_s: bool = False    # m = 2: det S and P H^T adj S shifted right at run time
+                                 # (a sparse track's det S spans 1e6-1e17; docs/fixed-point.md)
     q_k: int = 24                # gains, decoder constants, adaptation steps, the box
     q_f: int = 24                # model constants and Jacobian entries
     q_v: int = 14                # NFU membrane, current, drive and weights (V_TH = 2^q_v)
@@ -134,7 +136,7 @@ class NetworkConfig:
 
     def __post_init__(self):
         for name in ("adapt", "pem_stagger", "evidence_plastic", "pem_evidence",
-                     "pem_tie_lag"):
+                     "pem_tie_lag", "scale_det_s"):
             if not isinstance(getattr(self, name), bool):
                 raise UserError(f"config field {name} must be true or false, got "
                                 f"{getattr(self, name)!r}")

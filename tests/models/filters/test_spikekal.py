@@ -240,15 +240,10 @@ def test_gap_classes_change_nothing_where_no_frame_is_missed():
 
 
 def _sparse_track(tmp_path, seed):
-    """A turning target seen every 1-8 s on a 1 s grid (about 80 % missed frames)."""
     from spikekal.models.observations import read_track
-    from tests.models.tracking.simulate import track_csv, turning_track
+    from tests.models.tracking.simulate import sparse_track_csv
 
-    truth, obs = turning_track(1500, seed=seed)
-    keep = np.cumsum(np.random.default_rng(100 + seed).integers(1, 9, size=1500))
-    keep = np.concatenate([[0], keep[keep < 1500]])
-    path = track_csv(tmp_path / "sparse.csv", keep * 1.0, obs[keep], truth[keep])
-    return read_track(path).scenario
+    return read_track(sparse_track_csv(tmp_path / "sparse.csv", seed)).scenario
 
 
 @pytest.mark.parametrize("seed", [0])

@@ -145,6 +145,32 @@ def test_fitted_formats_hold_the_float_runs_peaks_and_a_given_config_is_kept():
     assert run_golden(build_program(scenario, fitted, steps=steps)).saturations == {}
 
 
+def test_det_s_at_a_run_time_scale_holds_what_one_format_cannot(tmp_path):
+    """A target seen every 1-8 s: det S spans the step after a fix to the step after an
+    8 s gap. At the a-priori q_s (0) one format of det S saturates and the golden run
+    diverges; held at a run-time scale (``scale_det_s``: det S and P H^T adj S shifted
+    alike by a shift from the bit lengths of S's diagonal) the same q_s runs without a
+    saturation within 0.5 % of the float filter's MSE, and ``formats.fit`` chooses the
+    scale for this track rather than lowering q_s."""
+    from spikekal.models.observations import read_track
+    from tests.models.tracking.simulate import sparse_track_csv
+
+    scenario = read_track(sparse_track_csv(tmp_path / "sparse.csv", 0)).scenario
+    fitted = build_program(scenario).config
+    assert fitted.scale_det_s and fitted.q_s == config_for(scenario).q_s == 0
+    known = ~np.isnan(scenario.truth[:, 0])
+
+    def mse(x):
+        return np.mean((x[known, :2] - scenario.truth[known, :2]) ** 2, axis=0)
+
+    one = run_golden(build_program(scenario, fitted.with_(scale_det_s=False)))
+    assert one.saturations.get("inverse", 0) > 100
+    scaled = run_golden(build_program(scenario, fitted))
+    assert scaled.saturations == {}
+    ratio = mse(scaled.x) / mse(run_filter(make_spikekal(scenario), scenario)[0])
+    assert np.all(np.abs(ratio - 1) < 0.005), ratio
+
+
 def test_the_formats_table_in_the_docs_names_every_field_and_quantity():
     from dataclasses import fields
 

@@ -41,3 +41,13 @@ def track_csv(path, t, xy, truth):
                                        for a, b, c in zip(t, xy, truth, strict=True)]
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def sparse_track_csv(path, seed: int, steps: int = 1500):
+    """A CSV of the turning target seen every 1-8 s (drawn with seed 100 + seed) on a
+    1 s grid: about 80 % of the grid's steps are missed frames."""
+    truth, obs = turning_track(steps, seed=seed)
+    keep = np.cumsum(np.random.default_rng(100 + seed).integers(1, 9, size=steps))
+    keep = np.concatenate([[0], keep[keep < steps]])
+    return track_csv(path, keep * 1.0, obs[keep], truth[keep])
+

@@ -208,14 +208,22 @@ def fit(scenario, cfg, steps: int | None = None):
     """``cfg`` (for a run of the first ``steps`` observations) with the formats of the
     data-driven quantities (``run_peaks``) lowered where their word would not hold
     MARGIN x the float run's peak; never raised, so a run the a-priori estimates
-    (``derive``) already cover keeps its words."""
+    (``derive``) already cover keeps its words. With two observations, det S that
+    outgrows its format is held at a run-time scale instead (``scale_det_s``): its peak
+    comes after the longest gap, and a format lowered to it leaves the det S of a step
+    after a fix a few units or none."""
     peaks = run_peaks(scenario, cfg, steps)
-    lowered = {}
+    lowered: dict = {}
+    two = np.asarray(scenario.H).shape[0] == 2
     for field, quantity, floor in (("q_p", "covariance", 0), ("q_s", "inverse", INVERSE_FLOOR),
                                    ("q_a", "adjugate", INVERSE_FLOOR), ("q_psi", "psi", 0),
                                    ("q_n", "normaliser", 0)):
         if quantity in peaks:
             q = min(getattr(cfg, field), fraction_bits(peaks[quantity], floor=floor))
-            if q != getattr(cfg, field):
+            if q == getattr(cfg, field):
+                continue
+            if field == "q_s" and two:
+                lowered["scale_det_s"] = True
+            else:
                 lowered[field] = q
     return dataclasses.replace(cfg, **lowered) if lowered else cfg

@@ -93,8 +93,11 @@ class Teacher(KernelBase):
             else:
                 adj, det_form = self._adjugate3(S)
             adj = mat.matrix(adj, "adjS", "adjugate", symmetric=True)
-            det = mat(det_form, "detS", "inverse")
-            T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "inverse")
+            if m == 2 and self.cfg.scale_det_s:
+                det, T = self._scaled_inverse(det_form, matmul(PHt, adj), S)
+            else:
+                det = mat(det_form, "detS", "inverse")
+                T = mat.matrix(matmul(PHt, adj), "PHt_adjS", "inverse")
         r = self.var("recipS", "reciprocal")
         exponent = self.var("recipS_exp", "integer")
         b.recip(r, exponent, det)
@@ -102,6 +105,31 @@ class Teacher(KernelBase):
             for j in range(m):
                 if isinstance(self.K[i][j], ir.Var) and isinstance(T[i][j], ir.Var):
                     b.dot(self.K[i][j], [(T[i][j], r)], 30 - self.cfg.q_k, shift_var=exponent)
+
+    def _scaled_inverse(self, det_form, T_forms, S):
+        """(det S, P H^T adj S) of a 2 x 2 S, both shifted right by the same
+        extra = max(0, bitlen S00 + bitlen S11 - 29 - (2 q_p - q_s)), chosen at run time
+        (``scale_det_s``): their ratio, the gain, is unchanged, and det S spans the
+        ~1e6 of a step after a fix and the 1e17 after a pause of minutes, which no one
+        format of 32 bits does. det <= S00 S11 < 2^(bitlen00 + bitlen11) on the product
+        format 2 q_p; P H^T adj S is of det's size (P <= S), the 29 leaving it a bit."""
+        b, q_s = self.b, self.cfg.q_s
+        q_p, q_a = self.p.quantities["covariance"], self.p.quantities["adjugate"]
+        bits = [b.bitlen(self.var(f"detS_bits[{i}]", "integer"), S[i][i]) for i in range(2)]
+        extra = b.add(self.var("detS_extra", "integer"), bits[0], bits[1])
+        b.add(extra, extra, -29 - 2 * q_p + q_s)
+        b.clamp(extra, extra, 0, 32)
+
+        def scaled(form, name, shift):
+            if form.lin or form.const:
+                raise ValueError(f"{name}: a sum of products of variables only")
+            terms = [(a, c, s) if s < 0 else (a, c) for a, c, s in form.quad]
+            return b.dot(self.var(name, "inverse"), terms, shift, shift_var=extra)
+
+        det = scaled(det_form, "detS", 2 * q_p - q_s)
+        T = [[scaled(f, f"PHt_adjS[{i}][{j}]", q_p + q_a - q_s) if not f.empty else 0.0
+              for j, f in enumerate(row)] for i, row in enumerate(T_forms)]
+        return det, T
 
     def _gain_ldl(self, PHt, S):
         """K = P H^T S^-1 for m > 3, row by row: S = L D L^T (U = L D in the covariance's
