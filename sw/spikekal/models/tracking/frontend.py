@@ -24,9 +24,18 @@ from spikekal.models.tracking.timegrid import TimeGrid, on_grid
 # Spike-Kal's constants for a track (docs/decisions.md, "Learning in the teacher phase"):
 # its teacher phase is n_train observed steps, since a recording that starts sparse
 # (rega_sg: 12 of its first 100 grid steps observed) would otherwise leave the network a
-# few teacher gains to learn from; and the gain after a gap is its gap class's, since a
-# recording's gaps have every length (a glider's fixes every 4-8 s, pauses of minutes)
-TRACK_NETWORK = {"teacher_phase": "observations", "gap_classes": 8}
+# few teacher gains to learn from; and, on a track with missed frames, the gain after a
+# gap is its gap class's, since a recording's gaps have every length (a glider's fixes
+# every 4-8 s, pauses of minutes). A track without one keeps one class: the same filter
+# without the classes' cost on the machine.
+TRACK_NETWORK = {"teacher_phase": "observations"}
+TRACK_GAP_CLASSES = 8
+
+
+def track_network(obs: np.ndarray) -> dict:
+    """Spike-Kal's constants for a track of these observations (``TRACK_NETWORK``)."""
+    gaps = bool(np.isnan(obs).any())
+    return {**TRACK_NETWORK, **({"gap_classes": TRACK_GAP_CLASSES} if gaps else {})}
 
 
 @dataclass
@@ -77,6 +86,7 @@ def prepare(obs: np.ndarray, truth: dict, grid: TimeGrid, positions, model: str 
         scenario = _scenario(y, truth, grid, positions, model, q, r, origin, times)
         gated = gate(scenario)
     scenario.obs = gated.obs
+    scenario.network = track_network(scenario.obs)      # a gated outlier is a missed frame
     scenario.r_fitted = given[1] is None
     return Track(scenario, grid, model, tuple(float(v) for v in q), tuple(float(v) for v in r),
                  fit, gated, nis_check(gated.nis, gated.normalised), origin, y)
