@@ -250,7 +250,7 @@ def _sparse_track(tmp_path, seed):
 def test_gap_classes_give_a_sparse_track_the_kfs_accuracy(tmp_path, seed):
     """The gain after a gap of g missed frames is its class's (log2 of the interval):
     within 8 % of the KF's MSE on a target seen every 1-8 s, where one constant for
-    every gap is 30-50 % above it (seed 0: 295 / 207 against the KF's 200 / 179)."""
+    every gap is 16-48 % above it (seed 0: 295 / 207 against the KF's 200 / 179)."""
     from spikekal.models.filters.base import run_filter
     from spikekal.models.filters.kalman import make_kf
 
