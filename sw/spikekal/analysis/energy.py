@@ -148,7 +148,7 @@ STEP_MARK = "fx_step"   # the firmware's label at the start of every filter step
 def phase_counters(firmware, steps: int, teacher: int):
     """ISS counters that snapshot the starts of step 0, ``teacher`` and the last step of a
     Spike-Kal (or KF/EKF) firmware: the teacher phase is steps 0 .. teacher - 1
-    (``golden.teacher_steps``), the trained filter steps teacher .. steps - 2 (the last
+    (``golden.teacher_end``), the trained filter steps teacher .. steps - 2 (the last
     step has no successor to end it)."""
     from spikekal.engines.iss.activity import Counters
 

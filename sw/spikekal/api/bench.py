@@ -77,7 +77,7 @@ def cost_build(scenario, *, variant: str = "spikekal", no_nfu: bool = False,
     from spikekal.models.config import config_for
 
     config = config or config_for(scenario)
-    teacher = config.teacher_end(~np.isnan(scenario.obs).any(axis=1))
+    teacher = config.teacher_end(scenario.observed)
     steps = (teacher or scenario.T) + after + 1
     if steps > scenario.T:
         raise UserError(f"{scenario.name}: measuring {after} steps after the teacher phase of "

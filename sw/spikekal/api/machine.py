@@ -23,7 +23,7 @@ from spikekal.errors import UserError
 from spikekal.machine.outcome import Outcome
 from spikekal.machine.words import signed32
 from spikekal.models.config import NetworkConfig
-from spikekal.models.fixedpoint.golden import GoldenRun, Layout, teacher_completes, teacher_steps
+from spikekal.models.fixedpoint.golden import GoldenRun, Layout, teacher_end
 from spikekal.models.fixedpoint.kernels import VARIANTS
 from spikekal.models.scenarios.base import Scenario
 from spikekal.nfu.config import LANES, NFUConfig
@@ -179,7 +179,7 @@ def run_build(scenario: Scenario, build: Build, *, engine: str = "iss", lanes: i
     started = time.monotonic()
     rows = ([] if trace is True else trace) if trace is not False else None
     steps_run = golden.layout.steps
-    n_teacher = teacher_steps(build.program)
+    n_teacher = teacher_end(build.program) or steps_run
     counters = (energy_model.phase_counters(build, steps_run, n_teacher) if energy
                 else None)
     sim = simulate(build.entry, build.segments, engine=engine, nfu=nfu, ram_size=build.ram_size,
@@ -300,8 +300,9 @@ def _costs(profile, golden: GoldenRun, outcome: Outcome, build: Build,
     steps = golden.layout.steps
     start, teacher, end = profile["start"], profile["teacher"], profile["end"]
     phases = {}
-    n_teacher = teacher_steps(golden.program)
-    trained = teacher_completes(golden.program) and steps > n_teacher
+    taught = teacher_end(golden.program)
+    n_teacher = taught or steps
+    trained = taught is not None and steps > taught
     spans = {"teacher phase": (start, teacher if trained else end, n_teacher),
              "after training": (teacher, end, steps - n_teacher)}
     for name, (a, b, count) in spans.items():

@@ -130,7 +130,7 @@ def _print_teacher(scenario, report) -> None:
     from spikekal.models.config import config_for
 
     config = config_for(scenario)
-    end = config.teacher_end(~np.isnan(scenario.obs).any(axis=1))
+    end = config.teacher_end(scenario.observed)
     counted = "observations" if config.teacher_phase == "observations" else "steps"
     if end is None:
         span = "the whole run, which ends first"

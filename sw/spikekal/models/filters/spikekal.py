@@ -116,14 +116,12 @@ class SpikeKal:
         if self.training:
             self.teacher.update(z)
             target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
-            if self.gaps is not None:
-                self.gaps.last[k_class] = parity * target[self.elements]
             if k_class:
                 self._teach_gap(k, target, parity, k_class)
             else:
                 self._teach(k, target, parity)
             if self.gaps is not None:
-                self.gaps.seen[k_class] = True
+                self.gaps.record(k_class, parity * target[self.elements])
             self.K = target.reshape(n, m)
             x = np.array(self.teacher.x, dtype=float).reshape(n)
         else:

@@ -214,7 +214,7 @@ def fit(scenario, cfg, steps: int | None = None):
     after a fix a few units or none."""
     peaks = run_peaks(scenario, cfg, steps)
     lowered: dict = {}
-    two = np.asarray(scenario.H).shape[0] == 2
+    two = scenario.m == 2
     for field, quantity, floor in (("q_p", "covariance", 0), ("q_s", "inverse", INVERSE_FLOOR),
                                    ("q_a", "adjugate", INVERSE_FLOOR), ("q_psi", "psi", 0),
                                    ("q_n", "normaliser", 0)):

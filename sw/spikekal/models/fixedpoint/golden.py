@@ -88,20 +88,10 @@ def decode(words, layout: Layout, config: NetworkConfig):
     return x, K.reshape(layout.steps, n, m), final
 
 
-def teacher_steps(program: ir.IntProgram) -> int:
-    """The steps of the program's teacher phase (``NetworkConfig.teacher_end``; all of them
-    when the run ends first: ``teacher_completes`` says which)."""
-    end = _config(program).teacher_end(_observed(program))
-    return program.steps if end is None else end
-
-
-def teacher_completes(program: ir.IntProgram) -> bool:
-    """Whether the run reaches the end of its teacher phase."""
-    return _config(program).teacher_end(_observed(program)) is not None
-
-
-def _observed(program: ir.IntProgram) -> list[bool]:
-    return [row is not None for row in program.obs]
+def teacher_end(program: ir.IntProgram) -> int | None:
+    """The steps of the program's teacher phase (``NetworkConfig.teacher_end`` over its
+    observed rows); None when the run ends first."""
+    return _config(program).teacher_end([row is not None for row in program.obs])
 
 
 def build_program(scenario, config: NetworkConfig | None = None, *, nfu: NFUConfig = NFUConfig(),
@@ -142,10 +132,10 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
         raise UserError("the program was built for another NFU (sizes or widths differ from "
                         "the run's); build it for this one")
     teacher = [(0, 0)]
-    teacher_end = teacher_steps(program)
+    end = teacher_end(program)
 
     def step_done(t, ctx):
-        if t + 1 == teacher_end:
+        if t + 1 == end:
             teacher[0] = (ctx.nfu_ops, ctx.nfu_latency)
         if progress is not None:
             progress(t, ctx)
@@ -154,7 +144,7 @@ def run_golden(program: ir.IntProgram, *, nfu: NFUConfig | None = None,
     layout = layout_of(program)
     x, K, final = decode(ctx.out, layout, config)
     peaks = {q: v / 2.0 ** program.quantities[q] for q, v in ctx.stats.peak.items()}
-    trained = teacher_completes(program)
+    trained = end is not None
     ops, latency = teacher[0] if trained else (ctx.nfu_ops, ctx.nfu_latency)
     phases = {"teacher": (ops, latency), "after": (ctx.nfu_ops - ops, ctx.nfu_latency - latency)}
     return GoldenRun(x, K, final, list(ctx.out), layout, dict(ctx.stats.saturations), peaks,

@@ -59,6 +59,11 @@ class Scenario:
         return self.obs.shape[0]
 
     @property
+    def observed(self) -> np.ndarray:
+        """Per step, whether it has an observation (a row with a NaN is a missed frame)."""
+        return ~np.isnan(self.obs).any(axis=1)
+
+    @property
     def reported_names(self) -> tuple[str, ...]:
         return tuple(self.state_names[i] for i in self.reported)
 

@@ -49,6 +49,11 @@ class GapTable:
         rate = 2.0 ** -self.cfg.k_lr_gap if self.seen[k] else 1.0
         live += rate * error * learns
 
+    def record(self, k: int, gain: np.ndarray) -> None:
+        """After a teacher step of class k: the teacher's gain (parity frame) is its last."""
+        self.last[k] = gain
+        self.seen[k] = True
+
     def finish(self, box_around) -> None:
         """The end of the teacher phase: a class that had no teacher step takes the
         nearest one's constants and last gain; every class gets its box."""

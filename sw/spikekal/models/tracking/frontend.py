@@ -28,14 +28,15 @@ from spikekal.models.tracking.timegrid import TimeGrid, on_grid
 # gap is its gap class's, since a recording's gaps have every length (a glider's fixes
 # every 4-8 s, pauses of minutes). A track without one keeps one class: the same filter
 # without the classes' cost on the machine.
-TRACK_NETWORK = {"teacher_phase": "observations"}
 TRACK_GAP_CLASSES = 8
 
 
-def track_network(obs: np.ndarray) -> dict:
-    """Spike-Kal's constants for a track of these observations (``TRACK_NETWORK``)."""
-    gaps = bool(np.isnan(obs).any())
-    return {**TRACK_NETWORK, **({"gap_classes": TRACK_GAP_CLASSES} if gaps else {})}
+def track_network(scenario: Scenario) -> dict:
+    """Spike-Kal's constants for a track (the comment above)."""
+    network: dict = {"teacher_phase": "observations"}
+    if not scenario.observed.all():
+        network["gap_classes"] = TRACK_GAP_CLASSES
+    return network
 
 
 @dataclass
@@ -86,7 +87,7 @@ def prepare(obs: np.ndarray, truth: dict, grid: TimeGrid, positions, model: str 
         scenario = _scenario(y, truth, grid, positions, model, q, r, origin, times)
         gated = gate(scenario)
     scenario.obs = gated.obs
-    scenario.network = track_network(scenario.obs)      # a gated outlier is a missed frame
+    scenario.network = track_network(scenario)      # a gated outlier is a missed frame
     scenario.r_fitted = given[1] is None
     return Track(scenario, grid, model, tuple(float(v) for v in q), tuple(float(v) for v in r),
                  fit, gated, nis_check(gated.nis, gated.normalised), origin, y)
@@ -119,8 +120,7 @@ def _scenario(y, truth, grid, positions, model, q, r, origin, times) -> Scenario
     return Scenario(name="csv", state_names=names, dt=grid.dt, model=LinearModel(F, H), Q=Q, R=R,
                     Q_true=None, R_true=None, x0=x0, P0=P0, truth=truth_g, obs=y,
                     reported=reported, burn_in=0, times=times,
-                    params={"q": float(np.max(q)), "r": float(np.max(r)), "model": model},
-                    network=dict(TRACK_NETWORK))
+                    params={"q": float(np.max(q)), "r": float(np.max(r)), "model": model})
 
 
 def start_spread(y: np.ndarray, dt: float, order: int) -> np.ndarray:
