@@ -21,17 +21,13 @@ from typing import Any
 
 from spikekal.analysis.hardware import HardwareSettings, check_settings
 from spikekal.errors import UserError
-from spikekal.models.config import FLOAT_ONLY_FIELDS
+from spikekal.models.config import DERIVED_FIELDS, FLOAT_ONLY_FIELDS
 
 # the NFU's fields a space may sweep: LANES, and the weight width, which the golden
 # model, the firmware and the gateware take as a parameter (bit-exact at every width:
 # tests/api/test_machine.py, tests/hw/test_spikekal_rtl.py)
 NFU_KNOBS = ("lanes", "w_bits")
 INPUTS_KNOB = "state_inputs"
-# NetworkConfig fields a knob may not set: the dimensions and what the scenario's
-# structure derives (models.structure); state_inputs is a knob of its own
-FIXED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
-                "parity_state", "adapted_elements", "state_inputs", "input_range")
 TOP_KEYS = ("scenarios", "seeds", "steps", "after", "knobs", "hardware", "search")
 HARDWARE_KEYS = ("measure", "device", "seeds", "target", "timeout")
 SEARCH_KEYS = ("method", "trials", "population", "seed")
@@ -83,11 +79,12 @@ class Space:
 
 
 def network_knobs() -> tuple[str, ...]:
-    """The NetworkConfig fields a knob may set."""
+    """The NetworkConfig fields a knob may set: neither what the scenario's model gives
+    (``DERIVED_FIELDS``; state_inputs is a knob of its own) nor a float-only field."""
     from spikekal.models.config import NetworkConfig
 
     return tuple(f.name for f in fields(NetworkConfig)
-                 if f.name not in FIXED_FIELDS + FLOAT_ONLY_FIELDS)
+                 if f.name not in DERIVED_FIELDS + FLOAT_ONLY_FIELDS)
 
 
 def allowed_knobs() -> tuple[str, ...]:

@@ -20,6 +20,10 @@ SHIFT_RANGE = (0, 15)  # a decay or rate shift the 16-bit-shift unit can do
 EVIDENCE_KINDS = {"nu": 1, "lag": 2}   # evidence kind -> input neurons per channel
 TEACHER_PHASES = ("steps", "observations")   # what n_train counts (NetworkConfig.teacher_phase)
 GAP_CLASSES_MAX = 16   # NetworkConfig.gap_classes: the last class from 2^15 - 1 missed frames
+# the fields the scenario's model gives (the dimensions, and spikekal.models.structure's):
+# no model file's [network] table or exploration knob sets them
+DERIVED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
+                  "parity_state", "adapted_elements", "state_inputs", "input_range")
 # the evidence inputs' fields (issue 21): only the float model implements them (not the
 # golden model, the compiler or the firmware), so nothing that runs on the machine has them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",

@@ -430,12 +430,10 @@ class _Reader:
         building the configuration."""
         from dataclasses import fields
 
-        from spikekal.models.config import FLOAT_ONLY_FIELDS, NetworkConfig
+        from spikekal.models.config import DERIVED_FIELDS, FLOAT_ONLY_FIELDS, NetworkConfig
 
         table = self._get(("network",), {})
-        derived = {"n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
-                   "parity_state", "adapted_elements", "state_inputs", "input_range"}
-        known = {f.name for f in fields(NetworkConfig)} - derived
+        known = {f.name for f in fields(NetworkConfig)} - set(DERIVED_FIELDS)
         for key, value in table.items():
             if key in FLOAT_ONLY_FIELDS:
                 raise self.fail(("network", key), "an evidence-input setting, which only the "
