@@ -286,19 +286,23 @@ def test_a_track_runs_on_the_machine_with_the_noise_filter_estimates(tmp_path):
     assert run.costs.energy["teacher phase"].steps == teacher
 
 
-def test_a_sparse_track_runs_on_the_machine_with_its_gap_classes(tmp_path):
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_sparse_track_runs_on_the_machine_with_its_gap_classes(tmp_path, seed):
     """A target seen every 1-8 s on a 1 s grid: the gain of each gap class (the float
     model's ``test_gap_classes_give_a_sparse_track_the_kfs_accuracy``) and det S at a
     run-time scale on the machine, bit for bit on the ISS, its accuracy within 2 % of the
-    float filter's."""
+    float filter's; on seed 1 the position gains reach their box's top of 1
+    (``test_a_measured_states_gain_stays_at_most_one``), exactly."""
     from spikekal.api import choose_scenario, run_on_machine
     from spikekal.api.machine import accuracy_table
     from tests.models.tracking.simulate import sparse_track_csv
 
-    path = sparse_track_csv(tmp_path / "sparse.csv", 0)
+    path = sparse_track_csv(tmp_path / "sparse.csv", seed)
     run = run_on_machine(choose_scenario("linear", obs=path))
     assert run.equal and run.config.scale_det_s
     assert {"class_c[1][0]", "class_c[7][3]"} <= set(run.golden.final)
+    own = run.golden.K[:, [0, 1], [0, 1]]              # the measured elements (0, 3)
+    assert own.max() <= 1.0 and (seed != 1 or own.max() == 1.0), seed
     table = accuracy_table(run)
     assert np.allclose(table["Spike-Kal (fixed point, machine)"], table["Spike-Kal (float)"],
                        rtol=0.02), table

@@ -23,7 +23,8 @@ GAP_CLASSES_MAX = 16   # NetworkConfig.gap_classes: the last class from 2^15 - 1
 # the fields the scenario's model gives (the dimensions, and spikekal.models.structure's):
 # no model file's [network] table or exploration knob sets them
 DERIVED_FIELDS = ("n_state", "n_obs", "gain_elements", "gain_scale", "odd_elements",
-                  "parity_state", "adapted_elements", "state_inputs", "input_range")
+                  "parity_state", "adapted_elements", "measured_elements", "state_inputs",
+                  "input_range")
 # the evidence inputs' fields (issue 21): only the float model implements them (not the
 # golden model, the compiler or the firmware), so nothing that runs on the machine has them
 FLOAT_ONLY_FIELDS = ("evidence_inputs", "k_ev_var", "k_ev_range", "k_lag_range", "w_evidence",
@@ -48,6 +49,8 @@ class NetworkConfig:
     odd_elements: tuple[int, ...] = ()       # elements odd under the model's sign symmetry
     parity_state: int = -1                   # state whose sign gives the parity (-1: none)
     adapted_elements: tuple[int, ...] = ()   # elements the teacher-free adaptation moves
+    measured_elements: tuple[int, ...] = ()  # K_ij of a state i that observation j measures
+                                             # alone: the box's top is at most 1
     state_inputs: tuple[int, ...] = ()       # state components coded by input neurons
     input_range: tuple[float, ...] = ()      # |x_c| that drives an input neuron at drive_max
     # neuron dynamics (integrate-and-fire, reset by subtraction: a linear rate code)
@@ -186,14 +189,17 @@ class NetworkConfig:
         _check_float(self, "pem_step_max", 1e-9, 10.0)
         _check_float(self, "pem_outlier", 1.0, 1e3)
         size = self.n_state * self.n_obs
-        for name in ("gain_elements", "odd_elements", "adapted_elements"):
+        for name in ("gain_elements", "odd_elements", "adapted_elements", "measured_elements"):
             _check_indices(self, name, size)
         if self.gain_scale and len(self.gain_scale) != len(self.gain_elements):
             raise UserError(f"config field gain_scale needs one value per gain element "
                             f"({len(self.gain_elements)}), got {len(self.gain_scale)}")
-        for name in ("odd_elements", "adapted_elements"):
+        for name in ("odd_elements", "adapted_elements", "measured_elements"):
             if not set(getattr(self, name)) <= set(self.gain_elements):
                 raise UserError(f"config field {name} must be a subset of gain_elements")
+        if set(self.measured_elements) & set(self.odd_elements):
+            raise UserError("config field measured_elements must not hold an odd element (a "
+                            "measured state's own gain is even)")
         if self.odd_elements and self.parity_state < 0:
             raise UserError("config field parity_state must name a state when odd_elements is "
                             "not empty")

@@ -13,6 +13,10 @@
   sees state i within one step to first order in dt (column i of H or of H J_s, J_s the
   sensitivity transition, is nonzero). States seen only through another state (Lorenz
   X3, through X2) are not identifiable by the prediction error at this step size.
+- **Measured elements**: K_ij where observation j measures state i alone (row j of H is
+  the unit vector e_i) and R is diagonal. Then (H K)_jj = K_ij, and for any Kalman gain
+  H K = I - R S^-1 with R <= S, so 0 <= K_ij < 1: a larger gain would put the posterior
+  beyond the measurement. The box the adaptation keeps the gain in has its top at 1 there.
 - **Inputs**: the state components the model's transition depends on, each coded as a
   magnitude (in the frame of the sign symmetry the pair x+ / x- reduces to |x|) and
   scaled by the range the noise-free model reaches.
@@ -84,6 +88,17 @@ def adapted_elements(model, x, elements, m: int) -> tuple[int, ...]:
     return tuple(e for e in elements if seen[e // m])
 
 
+def measured_elements(H, R, elements) -> tuple[int, ...]:
+    """The gain elements K_ij (flat i*m + j) whose observation j measures state i alone
+    with unit weight (row j of H is e_i), when R is diagonal: the ones bounded by 1."""
+    H, R = np.asarray(H, dtype=float), np.asarray(R, dtype=float)
+    if np.any(R != np.diag(np.diag(R))):
+        return ()
+    m = H.shape[0]
+    unit = np.eye(H.shape[1])
+    return tuple(e for e in elements if np.array_equal(H[e % m], unit[e // m]))
+
+
 def input_range(scenario, components, margin: float = 1.0) -> tuple[float, ...]:
     """Per coded component, ``margin`` x the largest |x_c| of the noise-free model run
     from x0 over the scenario's length (the range the compiler can know in advance)."""
@@ -110,4 +125,5 @@ def derive(scenario) -> dict:
     x = np.asarray(scenario.x0, dtype=float) + 1.0      # a generic point for the structure
     return dict(gain_elements=elements, gain_scale=scale, odd_elements=odd, parity_state=parity,
                 adapted_elements=adapted_elements(model, x, elements, m),
+                measured_elements=measured_elements(scenario.H, scenario.R, elements),
                 state_inputs=inputs, input_range=input_range(scenario, inputs))

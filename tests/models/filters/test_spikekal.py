@@ -61,6 +61,41 @@ def test_gate_sees_states_within_one_step_hand_worked():
     assert structure.adapted_elements(model, np.zeros(3), (0, 1, 2), 1) == (0, 1)
 
 
+def test_measured_elements_are_a_unit_rows_own_gains_under_a_diagonal_r():
+    """Row j of H the unit vector e_i and R diagonal: K_ij is (H K)_jj = 1 - R_jj S^-1_jj,
+    in [0, 1) for every Kalman gain (hand-worked: the constant-velocity pair)."""
+    H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    R = np.diag([4.0, 9.0])
+    assert structure.measured_elements(H, R, (0, 3, 4, 7)) == (0, 3)
+    assert structure.measured_elements(H, R, (3, 4, 7)) == (3,)
+    assert structure.measured_elements(H, R + [[0, 1.0], [1.0, 0]], (0, 3, 4, 7)) == ()
+    mixed = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 2.0, 0.0, 0.0]])   # a sum, a weight of 2
+    assert structure.measured_elements(mixed, R, (0, 3, 4, 7)) == ()
+    # the bound itself, on the steady gain of a scenario's KF
+    K, _ = structure.steady_gain(make("uav", 0, steps=2))
+    assert 0 < K[0, 0] < 1 and 0 < K[1, 1] < 1
+
+
+def test_a_measured_states_gain_stays_at_most_one(tmp_path):
+    """The box's top at a measured element is min(8 K*, 1): on a target seen every 1-8 s
+    (seed 1) the adaptation takes the position gain after a long gap to 1.03 without it;
+    with it the gain reaches 1 and stops there."""
+    scenario = _sparse_track(tmp_path, 1)
+    assert config_for(scenario).measured_elements == (0, 3)
+
+    def largest(filt):
+        top = 0.0
+        for z in scenario.obs:
+            filt.predict()
+            filt.update(z)
+            if not filt.training:
+                top = max(top, filt.K[0, 0], filt.K[1, 1])
+        return top
+
+    assert largest(make_spikekal(scenario)) == 1.0
+    assert largest(make_spikekal(scenario, measured_elements=())) > 1.02
+
+
 def test_odd_elements_need_a_flip_that_keeps_h_up_to_sign():
     model = make("lorenz", 0, steps=2).model
     assert structure.odd_elements(model, (0, 1, 2)) == ((2,), 0)
@@ -337,6 +372,7 @@ def test_decoder_only_has_no_network_and_unknown_ablation_is_refused():
     ("gain_elements", (0, 9), r"gain_elements must be distinct integers in \[0, 7\]"),
     ("odd_elements", (1,), "odd_elements must be a subset of gain_elements"),
     ("odd_elements", (0,), "parity_state must name a state"),
+    ("measured_elements", (1,), "measured_elements must be a subset of gain_elements"),
     ("state_inputs", (4,), r"state_inputs must be distinct integers in \[0, 3\]"),
     ("input_range", (1.0,), "input_range needs one value per state input"),
     ("pem_every", 3, r"pem_every must be a power of two in \[1, 256\]"),
@@ -348,6 +384,12 @@ def test_config_validation_names_the_field_and_range(field, value, message):
     good[field] = value
     with pytest.raises(UserError, match=message):
         NetworkConfig(**good)
+
+
+def test_a_measured_element_cannot_be_odd():
+    with pytest.raises(UserError, match="measured_elements must not hold an odd element"):
+        NetworkConfig(n_state=4, n_obs=2, gain_elements=(0, 3), odd_elements=(0,),
+                      parity_state=0, measured_elements=(0,))
 
 
 def test_config_with_rejects_unknown_fields():

@@ -277,11 +277,14 @@ class SpikeKal:
                 self._set_lag_prior(np.abs(k) * ~odd)
 
     def _box_around(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The box [K/8, 8 K] around a gain (parity frame; an odd element's starts at 0)."""
+        """The box [K/8, 8 K] around a gain (parity frame; an odd element's starts at 0, a
+        measured element's top is at most 1: ``structure.measured_elements``)."""
         b = 2.0 ** self.cfg.k_box
         odd = np.isin(self.elements, self.cfg.odd_elements)
+        measured = np.isin(self.elements, self.cfg.measured_elements)
         lo = np.where(odd, 0.0, np.minimum(k / b, k * b))
-        return lo, np.maximum(k / b, k * b)
+        hi = np.maximum(k / b, k * b)
+        return lo, np.where(measured, np.minimum(hi, 1.0), hi)
 
     def _set_lag_prior(self, size: np.ndarray):
         """The lag pair's coefficients of each even element set to +-lag_prior |K*_j|

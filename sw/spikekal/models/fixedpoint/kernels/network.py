@@ -282,7 +282,7 @@ class Network(KernelBase):
 
     def _box(self, el, kp, lo, hi):
         """lo, hi = the box [K/8, 8 K] around the gain kp (parity frame; an odd element's
-        starts at 0)."""
+        starts at 0, a measured element's top is at most 1)."""
         cfg, b = self.cfg, self.b
         small = b.scale(self.var(f"box_small[{el}]", "gain"), kp, cfg.k_box)
         big = b.scale(self.var(f"box_big[{el}]", "gain"), kp, -cfg.k_box)
@@ -292,6 +292,8 @@ class Network(KernelBase):
             b.copy(lo, 0)
         else:
             b.select(lo, positive, small, big)
+        if el in cfg.measured_elements:      # lo <= kp <= 1 (the teacher's gain)
+            b.clamp(hi, hi, lo, self.word(1.0, "gain", "a measured element's box top"))
 
     # ---- the end -----------------------------------------------------------------------
     def _final(self):
