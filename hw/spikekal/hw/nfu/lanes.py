@@ -118,12 +118,13 @@ def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
               c: NFUConfig) -> TickLane:
     """The LIF tick of the neuron row ``row`` (fields by index, from bank b's memory):
 
-    stage 1: V - V_REST, the leaks of I, tr and dec, cnt + 1 (saturating);
-    stage 2: V_REST + leak(V - V_REST) as V - ((V - V_REST) >> K_V) - borrow, I' + bias,
-             tr and dec plus their spike increments (saturating);
+    stage 1: V - V_REST, the leaks of I, tr and dec;
+    stage 2: V_REST + leak(V - V_REST) as V - ((V - V_REST) >> K_V) - borrow, I' + bias;
     stage 3: the membrane sum u = that + rshr(I' + bias, K_IV);
     stage 4: u >= V_TH, u < V_min; min(max(u, V_min), V_max) - (V_TH - V_RESET); the spike;
-             the traces and count to write;
+             the traces and count to write: tr and dec plus their spike increments and
+             cnt + 1 (each saturating), formed beside the spike decision and chosen by it,
+             so only the unchanged fields ride the pipeline;
     stage 5: V (kept, reset to V_RESET, or reduced by subtraction and saturated).
     """
     shapes = [Shape.cast(s) for s in (signed(c.v_bits), signed(c.i_bits),
@@ -141,31 +142,30 @@ def tick_lane(regs: Registers, comb: Module, row: list, b: int, cfg: Config,
         "i": w(fit(leak(cur, cfg["K_I"]), i_shape), "i1"),
         "tr": w(fit(leak(tr, cfg["K_TR"]), tr_shape), "tr1"),
         "dec": w(fit(leak(dc, cfg["K_DEC"]), dec_shape), "dec1"),
-        "cnt": cnt, "cnt1": w(fit(cnt + ~cnt.all(), cnt_shape), "cnt1"),   # saturating
-        "bias": bias}.items()}
+        "cnt": cnt, "bias": bias}.items()}
     vd = s1["vd"]
     s2 = {n: regs.add(f"s2_{n}", e) for n, e in {
         "t": w(fit(minus(s1["v"], vd >> cfg["K_V"], leak_borrow(vd, cfg["K_V"])), v_shape),
                "t"),
         "sum": w(s1["i"] + s1["bias"], "sum"),
-        "tr_up": w(saturate(s1["tr"] + cfg["A_TR"], tr_shape), "tr_up"),
-        "dec_up": w(saturate(s1["dec"] + cfg["A_DEC"], dec_shape), "dec_up"),
-        "i": s1["i"], "tr": s1["tr"], "dec": s1["dec"], "cnt": s1["cnt"],
-        "cnt1": s1["cnt1"]}.items()}
+        **{k: s1[k] for k in ("i", "tr", "dec", "cnt")}}.items()}
     total = s2["sum"]
     s3 = {n: regs.add(f"s3_{n}", e) for n, e in {
         "u": w(s2["t"] + (total >> cfg["K_IV"]) + round_bit(total, cfg["K_IV"]), "u"),
-        **{k: s2[k] for k in ("tr_up", "dec_up", "i", "tr", "dec", "cnt", "cnt1")}}.items()}
+        **{k: s2[k] for k in ("i", "tr", "dec", "cnt")}}.items()}
     u = s3["u"]
     bounded, fits = saturate_fits(u, v_shape)         # min(max(u, V_min), V_max)
     bounded = w(bounded, "bounded")
     below = ~fits & u[-1]
     fired = w((u >= cfg["V_TH"]) | (below & d["th_is_lo"]), "fired")
+    tr_up = w(saturate(s3["tr"] + cfg["A_TR"], tr_shape), "tr_up")
+    dec_up = w(saturate(s3["dec"] + cfg["A_DEC"], dec_shape), "dec_up")
+    cnt_up = w(fit(s3["cnt"] + ~s3["cnt"].all(), cnt_shape), "cnt_up")     # saturating
     s4 = {n: regs.add(f"s4_{n}", e) for n, e in {
         "fired": fired, "v": bounded, "sub": w(bounded - d["step"], "sub"), "i": s3["i"],
-        "tr": w(Mux(fired, s3["tr_up"], s3["tr"]), "tr_out"),
-        "dec": w(Mux(fired, s3["dec_up"], s3["dec"]), "dec_out"),
-        "cnt": w(Mux(fired, s3["cnt1"], s3["cnt"]), "cnt_out")}.items()}
+        "tr": w(Mux(fired, tr_up, s3["tr"]), "tr_out"),
+        "dec": w(Mux(fired, dec_up, s3["dec"]), "dec_out"),
+        "cnt": w(Mux(fired, cnt_up, s3["cnt"]), "cnt_out")}.items()}
     # not fired: u < V_TH <= V_max, so the bounded u is max(u, V_min), what golden keeps
     reset = Mux(cfg["RESET_MODE"], saturate(s4["sub"], v_shape), cfg["V_RESET"])
     fields = {V: w(Mux(s4["fired"], reset, s4["v"]), "v_out"), I: s4["i"], TR: s4["tr"],
