@@ -116,10 +116,7 @@ class SpikeKal:
         if self.training:
             self.teacher.update(z)
             target = np.asarray(self.teacher.K, dtype=float).reshape(-1)
-            if k_class:
-                self._teach_gap(k, target, parity, k_class)
-            else:
-                self._teach(k, target, parity)
+            self._teach(k, target, parity, k_class)
             if self.gaps is not None:
                 self.gaps.record(k_class, parity * target[self.elements])
             self.K = target.reshape(n, m)
@@ -184,11 +181,18 @@ class SpikeKal:
         self.network_share = self.net.network_part()
         return k, self.net.parity
 
-    def _teach(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray):
-        """Teacher phase: LMS on the decoder constants, R-STDP from the gain error."""
+    def _teach(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray, k_class: int = 0):
+        """Teacher phase: LMS on the decoder constants, R-STDP from the gain error. At a
+        step after a gap (class k_class > 0) only the class's constants learn
+        (``GapTable.teach``); the network and class 0 learn from the steps of class 0."""
         cfg = self.cfg
         self.gain_error.append(float(np.max(np.abs(target - k))))
         error = parity * (target - k)[self.elements]         # in the parity frame
+        if k_class:
+            assert self.gaps is not None, "a class above 0 needs gap_classes > 1"
+            learns = ~self.net.decoder.odd if self.net is not None else np.ones(len(error), bool)
+            self.gaps.teach(self._constants(), error, learns, k_class)
+            return
         if self.net is None:
             self.c += 2.0 ** -cfg.k_lr_settle * error
             if self.affine is not None and self.t >= cfg.n_settle:
@@ -209,16 +213,6 @@ class SpikeKal:
                 self.gaps.constants[1:] += dec.c - before
         dec.c += 2.0 ** -cfg.k_lr_c * error * ~dec.odd
         self.net.reinforce(error * 2.0 ** cfg.k_reward)
-
-    def _teach_gap(self, k: np.ndarray, target: np.ndarray, parity: np.ndarray,
-                   k_class: int):
-        """A teacher step after a gap (class k_class > 0): only the class's constants learn
-        (``GapTable.teach``); the network and class 0 learn from the steps of class 0."""
-        assert self.gaps is not None, "a class above 0 needs gap_classes > 1"
-        self.gain_error.append(float(np.max(np.abs(target - k))))
-        error = parity * (target - k)[self.elements]
-        learns = ~self.net.decoder.odd if self.net is not None else np.ones(len(error), bool)
-        self.gaps.teach(self._constants(), error, learns, k_class)
 
     def _adapt(self, step: np.ndarray, k_class: int = 0):
         """Teacher-free phase: the prediction-error step moves the decoder constants,

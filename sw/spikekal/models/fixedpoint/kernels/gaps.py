@@ -54,9 +54,12 @@ class GapClasses(Network):
         self.saved_lo = {el: self.var(f"saved_lo[{el}]", "gain") for el in outputs}
         self.saved_hi = {el: self.var(f"saved_hi[{el}]", "gain") for el in outputs}
 
-    def _gap_begin(self) -> tuple[ir.Var, list]:
-        """(after a gap, per class above 0 whether the step is of it): at a step after a
-        gap, class 0's constants put aside and the class's taken."""
+    def _gap_begin(self) -> tuple[ir.Var, list] | None:
+        """(after a gap, per class above 0 whether the step is of it), or None with one
+        class: at a step after a gap, class 0's constants put aside and the class's taken.
+        Every hook below takes what this returns and does nothing with None."""
+        if self.cfg.gap_classes == 1:
+            return None
         b = self.b
         after_gap = self.after_gap = self.flag("after_gap", self.gap, "ne", 0)
         is_class: list = [None]
@@ -79,21 +82,29 @@ class GapClasses(Network):
                 for el in self.outputs:
                     b.copy(live[el], rows[k][el])
 
-    def _gap_box_in(self, after_gap, is_class) -> None:
+    def _gap_box_in(self, gaps) -> None:
         """After the teacher, at a step after a gap: the class's box in use."""
+        if gaps is None:
+            return
+        after_gap, is_class = gaps
         with self.b.when(after_gap):
             self._swap_in(is_class, self.lo, self.saved_lo, self.class_lo)
             self._swap_in(is_class, self.hi, self.saved_hi, self.class_hi)
 
-    def _gap_box_out(self, after_gap) -> None:
+    def _gap_box_out(self, gaps) -> None:
+        if gaps is None:
+            return
         b = self.b
-        with b.when(after_gap):
+        with b.when(gaps[0]):
             for el in self.outputs:
                 b.copy(self.lo[el], self.saved_lo[el])
                 b.copy(self.hi[el], self.saved_hi[el])
 
-    def _gap_end(self, after_gap, is_class) -> None:
+    def _gap_end(self, gaps) -> None:
         """The class's constants back into its row, class 0's back in use; gap = 0."""
+        if gaps is None:
+            return
+        after_gap, is_class = gaps
         b = self.b
         with b.when(after_gap):
             for k in range(1, self.cfg.gap_classes):
@@ -103,6 +114,19 @@ class GapClasses(Network):
             for el in self.outputs:
                 b.copy(self.c[el], self.saved_c[el])
         b.copy(self.gap, 0)
+
+    def _learn_by_class(self, gaps) -> None:
+        """A teacher step: class 0's learning (``_learn``), or at a step after a gap its
+        class's (``_learn_gap``); then the teacher's gain recorded as its class's last."""
+        if gaps is None:
+            self._learn()
+            return
+        after_gap, is_class = gaps
+        with self.b.when(after_gap):
+            self._learn_gap(is_class)
+        with self.b.otherwise():
+            self._learn()
+        self._record_teacher(after_gap, is_class)
 
     def _learn_gap(self, is_class) -> None:
         """A teacher step of a class above 0: its constants take the gain error whole at

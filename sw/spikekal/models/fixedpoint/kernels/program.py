@@ -110,31 +110,20 @@ class Kernels(Teacher, GapClasses, Adaptation):
             e = [self.mat.assign(sym(z[j]) + negate(self.h_row(j, self.xh)),
                                  self.var(f"e[{j}]", "state")) for j in range(m)]
             if training is not None:
-                gaps = self._gap_begin() if cfg.gap_classes > 1 else None
+                gaps = self._gap_begin()
                 self._network_step(training)
                 with b.when(training):
                     self._teacher_update(e)
-                    if gaps:
-                        after_gap, is_class = gaps
-                        with b.when(after_gap):
-                            self._learn_gap(is_class)
-                        with b.otherwise():
-                            self._learn()
-                        self._record_teacher(after_gap, is_class)
-                    else:
-                        self._learn()
+                    self._learn_by_class(gaps)
                     self._adaptation_step(e, learning=False)
                 with b.otherwise():
-                    if gaps:
-                        self._gap_box_in(*gaps)
+                    self._gap_box_in(gaps)
                     self._apply_network_gain(e)
                     b.mark("adaptation_begin")
                     self._adaptation_step(e, learning=True)
                     b.mark("adaptation_end")
-                    if gaps:
-                        self._gap_box_out(gaps[0])
-                if gaps:
-                    self._gap_end(*gaps)
+                    self._gap_box_out(gaps)
+                self._gap_end(gaps)
             else:
                 self._teacher_update(e)
             if cfg.teacher_phase == "observations":
