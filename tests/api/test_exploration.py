@@ -142,6 +142,24 @@ def test_a_failing_point_is_recorded_with_its_reason_and_stops_no_other(quick_co
     assert not table[table["status"] != "ok"]["pareto"].any()
 
 
+def unroutable_hardware(nfu, settings):
+    """The stand-in, except that LANES 2 does not route."""
+    if nfu.lanes == 2:
+        raise UserError("the machine does not fit ecp5-25k: no seed routed")
+    return stand_in_hardware(nfu, settings)
+
+
+def test_cell_counts_stay_whole_numbers_in_the_csv_beside_a_failed_row(quick_cost, tmp_path):
+    space = parse_space(ONE_SEED.replace("ticks = [4, 8]", "ticks = [4]"))
+    table = explore(space, out=tmp_path, workers=1, plots=False,
+                    hardware=unroutable_hardware).table
+    assert list(table["status"]) == ["ok", "failed"]
+    assert "no seed routed" in table["error"].iloc[1]
+    header, ok, failed = (tmp_path / "points.csv").read_text().splitlines()[:3]
+    luts = header.split(",").index("luts")
+    assert ok.split(",")[luts] == "5160" and failed.split(",")[luts] == ""
+
+
 def test_a_point_that_does_not_build_fails_alone(quick_cost):
     space = parse_space(ONE_SEED.replace("ticks = [4, 8]", "q_v = [14, 24]")
                         .replace("lanes = [1, 2]", "lanes = [1]"))

@@ -39,6 +39,7 @@ COST_FIELDS = {"cycles": "cycles", "worst": "cycles_worst", "instructions": "ins
                "network": "network_cycles", "adaptation": "adaptation_cycles", "nj": "nj",
                "nfu_nj": "nfu_nj"}
 HARDWARE_FIELDS = ("luts", "ffs", "dsps", "brams", "fmax_mhz", "fmax_low_mhz")
+CELL_COUNTS = ("luts", "ffs", "dsps")  # whole numbers in points.csv, also beside a failed row
 
 
 @dataclass(frozen=True)
@@ -359,7 +360,8 @@ def write_table(folder: Path, frame, meta: dict) -> list[Path]:
     pq.write_table(table, buffer)
     parquet, csv = folder / f"{TABLE}.parquet", folder / f"{TABLE}.csv"
     write_file(parquet, buffer.getvalue(), "--out")
-    write_file(csv, frame.to_csv(index=False), "--out")
+    counts = {name: "Int64" for name in CELL_COUNTS if name in frame.columns}
+    write_file(csv, frame.astype(counts).to_csv(index=False), "--out")
     return [parquet, csv]
 
 
