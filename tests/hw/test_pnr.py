@@ -203,8 +203,32 @@ def test_a_seed_that_does_not_route_in_time_is_left_out(monkeypatch):
     assert calls == [900]
     report = _timing_report(fmaxes=(50.0, 51.0))
     report.seeds[1].seed, report.unrouted = 3, [2]
-    assert "seeds 1, 3: 50.00, 51.00 MHz; not routed within 900 s: seed 2" in \
-        timing_report.render([report])
+    assert "seeds 1, 3: 50.00, 51.00 MHz; not routed within 900 s by either router: seed 2" \
+        in timing_report.render([report])
+
+
+def test_a_seed_router1_does_not_finish_is_routed_again_with_router2(monkeypatch):
+    """router1 stopped after SEED_SECONDS: the same seed again with ``--router router2``
+    under the same limit, and the report names the router; both stopped: unrouted."""
+    calls = []
+
+    def tool(argv, **options):
+        calls.append((argv[argv.index("--seed") + 1], argv[-2:], options["timeout"]))
+        if "router2" not in argv or argv[argv.index("--seed") + 1] == "2":
+            raise subprocess.TimeoutExpired(argv, options["timeout"])
+        return subprocess.CompletedProcess(argv, 0, stdout="", stderr="")
+    monkeypatch.setattr(pnr, "run_tool", tool)
+    said = []
+    device = pnr.DEVICES["ecp5-25k"]
+    assert pnr.route_seed(device, 1, ".", said.append) == "router2"
+    with pytest.raises(pnr._ToolTimedOut):
+        pnr.route_seed(device, 2, ".", said.append)
+    assert [(seed, timeout) for seed, _, timeout in calls] == [("1", 900)] * 2 + [("2", 900)] * 2
+    assert calls[1][1] == ["--router", "router2"] and calls[0][1] != calls[1][1]
+    assert said[0] == "seed 1 not routed within 900 s; again with router2"
+    report = _timing_report(fmaxes=(50.0, 51.0))
+    report.seeds[1].router = "router2"
+    assert "seeds 1, 2: 50.00, 51.00 (router2) MHz" in timing_report.render([report])
 
 
 def test_a_failing_tool_is_reported_from_its_own_log_else_by_its_exit_code(monkeypatch,

@@ -21,7 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from amaranth import Cat, Module, Signal, Value
 from amaranth.lib import wiring
@@ -141,8 +141,12 @@ def tool_versions(device: Device) -> dict[str, str]:
 
 # One seed's place and route at most this long: nextpnr's router can circle without end on
 # a congested placement (iCE40 UP5K, the core, seed 3: 2,450 wires overused for 20 minutes,
-# where seeds 1 and 2 route in two); such a seed is reported as unrouted, the others stand.
+# where seeds 1 and 2 route in two); such a seed is placed and routed again with
+# FALLBACK_ROUTER (ECP5-25F, core + NFU at LANES 8: router1 left 600-800 wires overused
+# after 900 s on seeds 1 and 2, router2 routed seed 1 in 290 s), and reported as unrouted
+# only when that does not finish either; the others stand.
 SEED_SECONDS = 900
+FALLBACK_ROUTER = "router2"
 
 
 def yosys_script(device: Device) -> str:
@@ -191,6 +195,7 @@ class SeedResult:
     end: PathEnd
     logic_levels: int
     path_ns: float
+    router: str = "router1"     # nextpnr's default, or FALLBACK_ROUTER
 
 
 @dataclass
@@ -208,7 +213,7 @@ class TimingReport:
     utilisation: dict[str, tuple[int, int]]   # (used, available) per bel, whole wrapped design
     seeds: list[SeedResult] = field(default_factory=list)   # the seeds that routed
     error: str = ""
-    unrouted: list[int] = field(default_factory=list)   # seeds stopped after SEED_SECONDS
+    unrouted: list[int] = field(default_factory=list)   # seeds no router finished in time
     flow: dict = field(default_factory=dict)  # Yosys script, nextpnr options, tool versions
 
     @property
@@ -394,6 +399,20 @@ def synthesise(rtlil: str, dev: Device, folder: str) -> None:
         raise UserError(str(failed)) from None
 
 
+def route_seed(dev: Device, seed: int, folder: str, say) -> str:
+    """nextpnr on ``folder``'s netlist with ``seed``: the router that finished, nextpnr's
+    default (router1) or, when that runs past SEED_SECONDS, FALLBACK_ROUTER; raises
+    _ToolTimedOut when neither finishes, _ToolFailed when the design does not fit."""
+    argv = [*nextpnr_command(dev.family), *nextpnr_arguments(dev, seed)]
+    try:
+        _run(argv, folder, "nextpnr", SEED_SECONDS)
+        return "router1"
+    except _ToolTimedOut:
+        say(f"seed {seed} not routed within {SEED_SECONDS} s; again with {FALLBACK_ROUTER}")
+    _run([*argv, "--router", FALLBACK_ROUTER], folder, "nextpnr", SEED_SECONDS)
+    return FALLBACK_ROUTER
+
+
 def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1, 2, 3),
                     name: str = "design", lanes: int | None = None, nfu: str | None = None,
                     progress=None) -> TimingReport:
@@ -405,6 +424,8 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
     report = TimingReport(name, lanes, nfu, dev.name, dev.part, fingerprint(rtlil), True, {}, {},
                           flow={"yosys": yosys_script(dev),
                                 "nextpnr": nextpnr_arguments(dev, "N"),
+                                "fallback": f"--router {FALLBACK_ROUTER} for a seed not "
+                                            f"routed within {SEED_SECONDS} s",
                                 "versions": tool_versions(dev)})
     with tempfile.TemporaryDirectory(prefix="spikekal-pnr-") as tmp:
         say(f"{name}: synthesis for {dev.name}")
@@ -415,10 +436,10 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
         for seed in seeds:
             say(f"{name}: place and route on {dev.name}, seed {seed}")
             try:
-                _run([*nextpnr_command(dev.family), *nextpnr_arguments(dev, seed)], tmp,
-                     "nextpnr", SEED_SECONDS)
+                router = route_seed(dev, seed, tmp, lambda text: say(f"{name}: {text}"))
             except _ToolTimedOut:
-                say(f"{name}: seed {seed} not routed within {SEED_SECONDS} s; left out")
+                say(f"{name}: seed {seed} not routed within {SEED_SECONDS} s by either "
+                    "router; left out")
                 report.unrouted.append(seed)
                 continue
             except _ToolFailed as failed:
@@ -430,7 +451,7 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
                 result = json.load(f)
             netlist = netlist or _Netlist(os.path.join(tmp, "netlist.json"))
             report.utilisation = _utilisation(result, dev.family)
-            report.seeds.append(_critical_path(result, netlist, seed))
+            report.seeds.append(replace(_critical_path(result, netlist, seed), router=router))
     if not report.seeds:
         report.fits = False
         report.error = f"no seed routed within {SEED_SECONDS} s (seeds {report.unrouted})"

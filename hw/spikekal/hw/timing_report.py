@@ -55,8 +55,10 @@ def render(reports: list[TimingReport]) -> str:
             continue
         lines += ["", f"{r.design}{'' if r.lanes is None else f' LANES {r.lanes}'} on {r.device} "
                   f"({r.part}), seeds {', '.join(str(s.seed) for s in r.seeds)}: "
-                  + ", ".join(f"{s.fmax_mhz:.2f}" for s in r.seeds) + " MHz"
-                  + (f"; not routed within {SEED_SECONDS} s: seed "
+                  + ", ".join(f"{s.fmax_mhz:.2f}" + ("" if s.router == "router1" else
+                                                      f" ({s.router})") for s in r.seeds)
+                  + " MHz"
+                  + (f"; not routed within {SEED_SECONDS} s by either router: seed "
                      f"{', '.join(map(str, r.unrouted))}" if r.unrouted else ""),
                   f"  start: {best.start.name} ({best.start.cell_type}, {best.start.src or '?'})",
                   f"  end:   {best.end.name} ({best.end.cell_type}, {best.end.src or '?'})"]
@@ -70,5 +72,6 @@ def render(reports: list[TimingReport]) -> str:
         lines += ["", f"flow: {flow.get('versions', {}).get('yosys', '?')}; "
                   f"{flow.get('versions', {}).get('nextpnr', '?')}",
                   f"  yosys -p \"{flow.get('yosys', '')}\"",
-                  f"  nextpnr {' '.join(flow.get('nextpnr', []))} (--seed N for each seed)"]
+                  f"  nextpnr {' '.join(flow.get('nextpnr', []))} (--seed N for each seed"
+                  + (f"; {flow['fallback']})" if "fallback" in flow else ")")]
     return "\n".join(lines)
