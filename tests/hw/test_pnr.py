@@ -299,6 +299,7 @@ def test_a_small_design_through_yosys_and_nextpnr(device):
     assert report.fits and report.fmax_mhz > 50
     assert report.resources["ff"] == 9 and report.resources["lut4"] >= 8
     assert report.best.end.name.startswith(("total", "captured", "folded"))
+    assert report.best.router == "router1" and not report.unrouted
 
 
 def test_missing_nextpnr_is_a_user_error(monkeypatch):
