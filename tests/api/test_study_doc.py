@@ -26,10 +26,6 @@ def hardware_lines(rows: list[dict]) -> list[str]:
     for lanes in LANES:
         for w_bits in ("12", "16"):
             r = _one(rows, scenario="linear", lanes=lanes, ticks="4", w_bits=w_bits)
-            if r["status"] != "ok":
-                lines.append(f"| {lanes} | {w_bits} | {r['error'].removeprefix('hardware: ')} "
-                             "| | | | | |")
-                continue
             lines.append(f"| {lanes} | {w_bits} | {int(r['luts']):,} | {int(r['ffs']):,} | "
                          f"{r['dsps']} | {int(float(r['brams']))} | "
                          f"{float(r['fmax_mhz']):.1f} MHz | {float(r['hardware_s']):.0f} s |")
@@ -49,8 +45,7 @@ def point_lines(rows: list[dict]) -> list[str]:
                 ratios = {f"{float(r['ratio_kf']):.4f}" for r in by.values()}
                 assert len(ratios) == 1, (scenario, ticks, w_bits, ratios)
                 cycles = " / ".join(f"{float(by[n]['cycles']):,.0f}" for n in ("1", "8"))
-                us = " / ".join(f"{float(by[n]['us_per_step']):.1f}" if by[n]["us_per_step"]
-                                else "-" for n in LANES)
+                us = " / ".join(f"{float(by[n]['us_per_step']):.1f}" for n in LANES)
                 nj = " / ".join(f"{float(by[n]['nj']):.1f}" for n in ("1", "8"))
                 front = ", ".join(n for n in LANES if by[n]["pareto"] == "True") or "-"
                 lines.append(f"| {scenario} | {ticks} | {w_bits} | {ratios.pop()} | {cycles} "
@@ -60,12 +55,7 @@ def point_lines(rows: list[dict]) -> list[str]:
 
 def test_the_study_is_the_whole_space_measured():
     rows = _rows()
-    assert len(rows) == 72
-    # a row fails only where its machine did not place and route: the accuracy and the
-    # cycles are measured on every row
-    for r in rows:
-        assert r["status"] == "ok" or (r["error"].startswith("hardware: ")
-                                       and r["ratio_kf"] and r["cycles"]), r["key"]
+    assert len(rows) == 72 and {r["status"] for r in rows} == {"ok"}
     assert {r["hardware"] for r in rows} == {"pnr ecp5-25k x1"}
     assert len({r["code_version"] for r in rows}) == 1
 

@@ -146,6 +146,7 @@ def tool_versions(device: Device) -> dict[str, str]:
 # after 900 s on seeds 1 and 2, router2 routed seed 1 in 290 s), and reported as unrouted
 # only when that does not finish either; the others stand.
 SEED_SECONDS = 900
+DEFAULT_ROUTER = "router1"      # nextpnr's own default
 FALLBACK_ROUTER = "router2"
 
 
@@ -195,7 +196,7 @@ class SeedResult:
     end: PathEnd
     logic_levels: int
     path_ns: float
-    router: str = "router1"     # nextpnr's default, or FALLBACK_ROUTER
+    router: str = DEFAULT_ROUTER    # or FALLBACK_ROUTER
 
 
 @dataclass
@@ -400,13 +401,13 @@ def synthesise(rtlil: str, dev: Device, folder: str) -> None:
 
 
 def route_seed(dev: Device, seed: int, folder: str, say) -> str:
-    """nextpnr on ``folder``'s netlist with ``seed``: the router that finished, nextpnr's
-    default (router1) or, when that runs past SEED_SECONDS, FALLBACK_ROUTER; raises
+    """nextpnr on ``folder``'s netlist with ``seed``: the router that finished,
+    DEFAULT_ROUTER or, when that runs past SEED_SECONDS, FALLBACK_ROUTER; raises
     _ToolTimedOut when neither finishes, _ToolFailed when the design does not fit."""
     argv = [*nextpnr_command(dev.family), *nextpnr_arguments(dev, seed)]
     try:
         _run(argv, folder, "nextpnr", SEED_SECONDS)
-        return "router1"
+        return DEFAULT_ROUTER
     except _ToolTimedOut:
         say(f"seed {seed} not routed within {SEED_SECONDS} s; again with {FALLBACK_ROUTER}")
     _run([*argv, "--router", FALLBACK_ROUTER], folder, "nextpnr", SEED_SECONDS)

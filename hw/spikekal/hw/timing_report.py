@@ -2,7 +2,7 @@
 critical paths with their source locations and the flow that measured them."""
 from __future__ import annotations
 
-from spikekal.hw.pnr import SEED_SECONDS, TimingReport
+from spikekal.hw.pnr import DEFAULT_ROUTER, SEED_SECONDS, TimingReport
 
 
 def _used(report: TimingReport, cls: str) -> str:
@@ -55,7 +55,7 @@ def render(reports: list[TimingReport]) -> str:
             continue
         lines += ["", f"{r.design}{'' if r.lanes is None else f' LANES {r.lanes}'} on {r.device} "
                   f"({r.part}), seeds {', '.join(str(s.seed) for s in r.seeds)}: "
-                  + ", ".join(f"{s.fmax_mhz:.2f}" + ("" if s.router == "router1" else
+                  + ", ".join(f"{s.fmax_mhz:.2f}" + ("" if s.router == DEFAULT_ROUTER else
                                                       f" ({s.router})") for s in r.seeds)
                   + " MHz"
                   + (f"; not routed within {SEED_SECONDS} s by either router: seed "
