@@ -184,7 +184,9 @@ def test_synth_device_runs_place_and_route_writes_both_reports_and_caches(
     data = json.loads((tmp_path / "timing.md.json").read_text())
     assert [(d["design"], d["fmax_mhz"]) for d in data] == [("core", 53.25), ("core+nfu", 53.25)]
     cached = sorted(p.name for p in (tmp_path / "cache" / "timing").iterdir())
-    assert cached == ["core+nfu-L1-spikekal-up5k-abcd.json", "core-L0-none-up5k-abcd.json"]
+    flow = pnr.flow_key({"yosys": "synth_ecp5", "nextpnr": ["--25k"]})   # the reports' flow
+    assert cached == [f"core+nfu-L1-spikekal-up5k-abcd-{flow}.json",
+                      f"core-L0-none-up5k-abcd-{flow}.json"]
 
 
 def test_a_seed_that_does_not_route_in_time_is_left_out(monkeypatch):
@@ -262,10 +264,14 @@ def test_clock_comes_from_the_users_run_else_the_table_and_only_for_this_gatewar
         monkeypatch, tmp_path):
     monkeypatch.setenv("SPIKEKAL_CACHE", str(tmp_path))
     monkeypatch.setattr(clock, "current_fingerprint", lambda design, lanes, nfu: "now")
-    entry = clock._entry(_timing_report())
+    report = _timing_report()
+    flow = {"yosys": report.flow["yosys"], "nextpnr": report.flow["nextpnr"]}
+    monkeypatch.setattr(clock, "current_flow", lambda device: flow)
+    entry = clock._entry(report)
     entry["fingerprint"] = "now"
     table = {"core+nfu-L1-spikekal-ecp5-25k": entry}
     monkeypatch.setattr(clock, "table", lambda: table)
+    monkeypatch.setattr(clock, "table_flow", lambda device: flow)
     measured = clock.measured_clock("core+nfu", 1)
     assert measured.mhz == 53.25 and measured.source.startswith("table of ")
     assert measured.microseconds(1065) == pytest.approx(20.0)
@@ -274,13 +280,51 @@ def test_clock_comes_from_the_users_run_else_the_table_and_only_for_this_gatewar
     clock.record(report)
     assert clock.measured_clock("core+nfu", 1).mhz == 60.0     # the user's own run first
     entry["fingerprint"] = "older"
-    (tmp_path / "timing" / "core+nfu-L1-spikekal-ecp5-25k-now.json").unlink()
+    (ran,) = (tmp_path / "timing").glob("core+nfu-L1-spikekal-ecp5-25k-now-*.json")
+    ran.unlink()
     stale = clock.measured_clock("core+nfu", 1)
     assert stale.mhz is None and "measured on other gateware" in stale.note
     assert stale.microseconds(100) is None
     assert "not in the table" in clock.measured_clock("core+nfu", 2).note
     assert clock.design_of(no_nfu=True, variant="spikekal") == "core"
     assert clock.design_of(no_nfu=False, variant="kf") == "core"
+
+
+def test_a_figure_measured_with_another_flow_is_not_quoted(monkeypatch, tmp_path):
+    """The same gateware through another Yosys script (here with ``-dff``): neither the
+    user's cached run nor the table's figure is the clock of the flow as it is now."""
+    monkeypatch.setenv("SPIKEKAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(clock, "current_fingerprint", lambda design, lanes, nfu: "now")
+    report = _timing_report()
+    report.fingerprint = "now"
+    clock.record(report)                      # measured with report.flow
+    entry = clock._entry(report)
+    monkeypatch.setattr(clock, "table", lambda: {"core+nfu-L1-spikekal-ecp5-25k": entry})
+    measured_with = {"yosys": report.flow["yosys"], "nextpnr": report.flow["nextpnr"]}
+    monkeypatch.setattr(clock, "table_flow", lambda device: measured_with)
+    monkeypatch.setattr(clock, "current_flow", lambda device: measured_with)
+    assert clock.measured_clock("core+nfu", 1).mhz == 53.25
+    now = {**measured_with, "yosys": measured_with["yosys"] + " -dff"}
+    monkeypatch.setattr(clock, "current_flow", lambda device: now)
+    other = clock.measured_clock("core+nfu", 1)
+    assert other.mhz is None and "another Yosys script or nextpnr arguments" in other.note
+
+
+def test_the_flow_key_follows_the_yosys_script_and_nextpnrs_arguments(monkeypatch):
+    up5k = DEVICES["up5k"]
+    key = pnr.flow_key(pnr.measurement_flow(up5k))
+    assert key == pnr.flow_key(pnr.measurement_flow(up5k))
+    assert key != pnr.flow_key(pnr.measurement_flow(DEVICES["ecp5-25k"]))
+    monkeypatch.setitem(pnr.yosys_flows.STANDARD, "ice40", "synth_ice40 -dsp -dff -top {top}")
+    assert pnr.flow_key(pnr.measurement_flow(up5k)) != key
+
+
+def test_the_committed_table_was_measured_with_the_flow_as_it_is():
+    """The table's flow on each part is the one ``spikekal.hw.pnr`` runs now: a change to
+    the Yosys script or nextpnr's arguments without ``python -m spikekal.api.clock``
+    fails here (runs would then print no clock rather than another flow's)."""
+    for device in clock.PARTS:
+        assert clock.table_flow(device) == clock.current_flow(device), device
 
 
 def require_nextpnr():

@@ -166,6 +166,17 @@ def yosys_script(device: Device) -> str:
     ])
 
 
+def measurement_flow(device: Device) -> dict:
+    """The flow a figure on ``device`` is measured with: the Yosys script and nextpnr's
+    arguments (for seed N). A figure belongs to it as much as to the gateware."""
+    return {"yosys": yosys_script(device), "nextpnr": nextpnr_arguments(device, "N")}
+
+
+def flow_key(flow: dict) -> str:
+    """A short hash of a ``measurement_flow``, for the names of cached figures."""
+    return hashlib.sha256(json.dumps(flow, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def nextpnr_arguments(device: Device, seed: int | str) -> list[str]:
     """nextpnr's options for one seed (the netlist and report in the working folder)."""
     args = [*device.options, "--json", "netlist.json", "--report", f"report{seed}.json",
@@ -423,8 +434,7 @@ def place_and_route(design: wiring.Component, device: str | Device, *, seeds=(1,
     say = progress or (lambda text: None)
     rtlil = wrapped_rtlil(design)
     report = TimingReport(name, lanes, nfu, dev.name, dev.part, fingerprint(rtlil), True, {}, {},
-                          flow={"yosys": yosys_script(dev),
-                                "nextpnr": nextpnr_arguments(dev, "N"),
+                          flow={**measurement_flow(dev),
                                 "fallback": f"--router {FALLBACK_ROUTER} for a seed not "
                                             f"routed within {SEED_SECONDS} s",
                                 "versions": tool_versions(dev)})

@@ -107,7 +107,8 @@ def hardware_figures(nfu: NFUConfig,
         raise UserError("hardware.measure = none: no hardware figures to measure")
     fingerprint = _fingerprint(nfu, wrapped=settings.measure == "pnr")
     flow = settings.label.replace(" ", "-")
-    path = cache_dir() / f"{DESIGN}-{flow}-{fingerprint}-{_tools_key(settings)}.json"
+    path = (cache_dir() / f"{DESIGN}-{flow}-{fingerprint}-{_tools_key(settings)}"
+            f"-{_script_key(settings)}.json")
     cached = read_cache_json(path)
     if isinstance(cached, dict) and set(cached) == {f.name for f in fields(HardwareFigures)}:
         return HardwareFigures(**cached)        # (an entry of another shape is measured again)
@@ -187,6 +188,17 @@ def _tools_key(settings: HardwareSettings) -> str:
         except importlib.metadata.PackageNotFoundError:
             key += "-nextpnr-path"
     return key
+
+
+def _script_key(settings: HardwareSettings) -> str:
+    """The flow's own commands: the Yosys script (and for place and route nextpnr's
+    arguments), so that a figure is not reused after the flow changed."""
+    from spikekal.hw import pnr, yosys_flows
+    from spikekal.hw.devices import DEVICES
+
+    if settings.measure == "pnr":
+        return pnr.flow_key(pnr.measurement_flow(DEVICES[settings.device]))
+    return pnr.flow_key({"yosys": yosys_flows.script(settings.target)})
 
 
 def _yosys_key() -> str:

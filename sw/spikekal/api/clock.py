@@ -2,12 +2,13 @@
 synthesising.
 
 ``measured_clock(design, lanes, device)`` is the best fmax that place and route measured
-for the gateware *as it is now*: a figure belongs to the RTLIL fingerprint of the design it
-was measured on (``pnr.fingerprint``), and a figure for other gateware is never
-returned. It looks in the user's cache of ``spikekal synth`` runs first
-(``$SPIKEKAL_CACHE/timing``, the folder rule of the Verilator cache), then in the
-committed table ``fmax_table.json`` beside this module, which
-``python -m spikekal.api.clock [PATH]`` regenerates (every design of ``TABLE`` with
+for the gateware and the flow *as they are now*: a figure belongs to the RTLIL
+fingerprint of the design it was measured on (``pnr.fingerprint``) and to the flow that
+measured it (``pnr.measurement_flow``: the Yosys script and nextpnr's arguments), and a
+figure for other gateware or another flow is never returned. It looks in the user's
+cache of ``spikekal synth`` runs first (``$SPIKEKAL_CACHE/timing``, the folder rule of
+the Verilator cache), then in the committed table ``fmax_table.json`` beside this module,
+which ``python -m spikekal.api.clock [PATH]`` regenerates (every design of ``TABLE`` with
 three seeds; about half an hour on a 2-core machine). Working out the current fingerprint means
 elaborating the design (seconds), so it is memoised in the cache under a hash of the
 package's sources.
@@ -97,15 +98,36 @@ def _entry(report) -> dict:
             "measured": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
 
 
+def _cached(key: str, fingerprint: str, flow: dict) -> Path:
+    """Where the user cache keeps the figure of design ``key`` for this gateware and flow."""
+    from spikekal.hw import pnr
+
+    return cache_dir() / f"{key}-{fingerprint}-{pnr.flow_key(flow)}.json"
+
+
+def current_flow(device: str) -> dict:
+    """The place-and-route flow on ``device`` as the sources have it now."""
+    from spikekal.hw import pnr
+    from spikekal.hw.devices import DEVICES
+
+    return pnr.measurement_flow(DEVICES[device])
+
+
 def record(report) -> None:
     """Keep a ``spikekal synth`` result in the user cache, for ``measured_clock``."""
     key = _key(report.design, report.lanes, report.device, report.nfu)
-    write_cache_json(cache_dir() / f"{key}-{report.fingerprint}.json", _entry(report))
+    flow = {name: report.flow[name] for name in ("yosys", "nextpnr")}
+    write_cache_json(_cached(key, report.fingerprint, flow), _entry(report))
 
 
 def table() -> dict[str, dict]:
     """The committed table: key -> entry (empty if the file is missing)."""
     return (read_cache_json(TABLE_PATH) or {}).get("designs", {})
+
+
+def table_flow(device: str) -> dict | None:
+    """The flow the committed table's figures on ``device`` were measured with."""
+    return (read_cache_json(TABLE_PATH) or {}).get("flow", {}).get(device)
 
 
 def _clock(entry: dict, source: str) -> Clock:
@@ -124,20 +146,23 @@ def _clock(entry: dict, source: str) -> Clock:
 def measured_clock(design: str, lanes: int | None, device: str = "ecp5-25k",
           nfu: str | None = "spikekal") -> Clock:
     """The measured clock of ``design`` (``core``, ``core+nfu``, ``nfu``) at ``lanes`` on
-    ``device`` for the gateware as it is now, from the user's synth runs or the table."""
+    ``device`` for the gateware and the flow as they are now, from the user's synth runs or
+    the table."""
     key = _key(design, lanes, device, nfu)
     fingerprint = current_fingerprint(design, lanes, nfu)
-    cached = cache_dir() / f"{key}-{fingerprint}.json"
-    entry = read_cache_json(cached)
+    flow = current_flow(device)
+    entry = read_cache_json(_cached(key, fingerprint, flow))
     if entry is not None and "measured" in entry:
         return _clock(entry, f"your synth run of {entry['measured']}")
     entry = table().get(key)
-    if entry is not None and entry["fingerprint"] == fingerprint:
+    same_flow = table_flow(device) == flow
+    if entry is not None and entry["fingerprint"] == fingerprint and same_flow:
         return _clock(entry, f"table of {entry['measured'][:10]}")
     flags = f"--lanes {lanes} " if lanes else ""
     unit = "nfu" if design == "nfu" else "core"
-    why = ("measured on other gateware" if entry is not None
-           else "not in the table")
+    why = ("not in the table" if entry is None
+           else "measured on other gateware" if entry["fingerprint"] != fingerprint
+           else "measured with another Yosys script or nextpnr arguments")
     return Clock(design, lanes, device, None, None, 0, "",
                  f"no fmax ({why}; `spikekal synth {unit} {flags}--device {device}` "
                  "measures it)")
@@ -212,8 +237,8 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
     for design, lanes, device in TABLE:
         nfu = _kind(design, "spikekal")
         key = _key(design, lanes, device, nfu)
-        cached = cache_dir() / f"{key}-{current_fingerprint(design, lanes, nfu)}.json"
-        entry = read_cache_json(cached)
+        entry = read_cache_json(_cached(key, current_fingerprint(design, lanes, nfu),
+                                        current_flow(device)))
         if entry is None or len(entry["seeds"]) + len(entry["unrouted"]) != seeds:
             report = pnr.place_and_route(component(design, lanes, nfu or "spikekal"), device,
                                          seeds=range(1, seeds + 1), name=design, lanes=lanes,
@@ -222,11 +247,7 @@ def regenerate(path: Path = TABLE_PATH, seeds: int = 3, progress=None) -> dict:
             entry = _entry(report)
         designs[key] = entry
         say(f"{design} L{lanes} {device}: {entry['fmax_mhz']} MHz")
-    from spikekal.hw.devices import DEVICES
-
-    flow = {device: {"yosys": pnr.yosys_script(DEVICES[device]),
-                     "nextpnr": pnr.nextpnr_arguments(DEVICES[device], "N")}
-            for device in PARTS}
+    flow = {device: current_flow(device) for device in PARTS}
     data = {"about": "fmax of each design, best of the seeds, measured by "
                      "`python -m spikekal.api.clock` (spikekal.hw.pnr's flow below)",
             "flow": flow,
