@@ -48,7 +48,7 @@ def test_each_configuration_is_synthesised_once(quick_netlist, monkeypatch):
     assert [target for _, target in runs] == ["ice40", "ice40", "xilinx"]
     assert len(list((quick_netlist / "hardware").glob("core+nfu-*.json"))) == 3
     from spikekal.hw import yosys_flows     # another Yosys script: the figure is measured again
-    monkeypatch.setitem(yosys_flows.STANDARD, "ice40", "synth_ice40 -dsp -dff -top {top}")
+    monkeypatch.setitem(yosys_flows.STANDARD, "ice40", "synth_ice40 -top {top}")
     assert hardware.hardware_figures(narrow, SYNTH).luts == 104 and len(runs) == 4
 
 

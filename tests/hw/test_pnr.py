@@ -291,7 +291,7 @@ def test_clock_comes_from_the_users_run_else_the_table_and_only_for_this_gatewar
 
 
 def test_a_figure_measured_with_another_flow_is_not_quoted(monkeypatch, tmp_path):
-    """The same gateware through another Yosys script (here with ``-dff``): neither the
+    """The same gateware through another Yosys script (one more option): neither the
     user's cached run nor the table's figure is the clock of the flow as it is now."""
     monkeypatch.setenv("SPIKEKAL_CACHE", str(tmp_path))
     monkeypatch.setattr(clock, "current_fingerprint", lambda design, lanes, nfu: "now")
@@ -315,7 +315,7 @@ def test_the_flow_key_follows_the_yosys_script_and_nextpnrs_arguments(monkeypatc
     key = pnr.flow_key(pnr.measurement_flow(up5k))
     assert key == pnr.flow_key(pnr.measurement_flow(up5k))
     assert key != pnr.flow_key(pnr.measurement_flow(DEVICES["ecp5-25k"]))
-    monkeypatch.setitem(pnr.yosys_flows.STANDARD, "ice40", "synth_ice40 -dsp -dff -top {top}")
+    monkeypatch.setitem(pnr.yosys_flows.STANDARD, "ice40", "synth_ice40 -top {top}")
     assert pnr.flow_key(pnr.measurement_flow(up5k)) != key
 
 

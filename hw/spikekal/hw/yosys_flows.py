@@ -1,6 +1,7 @@
-"""The Yosys scripts behind ``spikekal synth``: each family's ``synth_*`` as is, or without
-its ``share`` pass, and with memories' read/write collisions left undefined where the
-design says so.
+"""The Yosys scripts behind ``spikekal synth``: each family's ``synth_*`` (iCE40's with
+``-dff``: ABC9 maps the logic with its flip-flops, 1-9 % fewer LUTs and up to 9 % more
+fmax on the UP5K, docs/hardware.md), whole or without its ``share`` pass, and with
+memories' read/write collisions left undefined where the design says so.
 
 ``share`` (SAT-based sharing of mutually exclusive multipliers, shifters and memory
 ports) never terminated on the NFU at LANES 8 (over an hour on iCE40, over 30 min on
@@ -23,7 +24,7 @@ write delay and a bypass (on the NFU at LANES 1, 339 flip-flops and about 250 LU
 from __future__ import annotations
 
 STANDARD = {
-    "ice40": "synth_ice40 -dsp -top {top}",
+    "ice40": "synth_ice40 -dsp -dff -top {top}",
     "xilinx": "synth_xilinx -flatten -noiopad -top {top}",
     "ecp5": "synth_ecp5 -top {top}",
 }
