@@ -295,15 +295,16 @@ def test_a_figure_measured_with_another_flow_is_not_quoted(monkeypatch, tmp_path
     user's cached run nor the table's figure is the clock of the flow as it is now."""
     monkeypatch.setenv("SPIKEKAL_CACHE", str(tmp_path))
     monkeypatch.setattr(clock, "current_fingerprint", lambda design, lanes, nfu: "now")
-    report = _timing_report()
-    report.fingerprint = "now"
-    clock.record(report)                      # measured with report.flow
-    entry = clock._entry(report)
+    ran = _timing_report(fmaxes=(60.0,))
+    ran.fingerprint = "now"
+    clock.record(ran)                         # the user's run, measured with ran.flow
+    entry = clock._entry(_timing_report())    # the table's, 53.25 MHz, the same flow
+    entry["fingerprint"] = "now"
     monkeypatch.setattr(clock, "table", lambda: {"core+nfu-L1-spikekal-ecp5-25k": entry})
-    measured_with = {"yosys": report.flow["yosys"], "nextpnr": report.flow["nextpnr"]}
+    measured_with = {"yosys": ran.flow["yosys"], "nextpnr": ran.flow["nextpnr"]}
     monkeypatch.setattr(clock, "table_flow", lambda device: measured_with)
     monkeypatch.setattr(clock, "current_flow", lambda device: measured_with)
-    assert clock.measured_clock("core+nfu", 1).mhz == 53.25
+    assert clock.measured_clock("core+nfu", 1).mhz == 60.0
     now = {**measured_with, "yosys": measured_with["yosys"] + " -dff"}
     monkeypatch.setattr(clock, "current_flow", lambda device: now)
     other = clock.measured_clock("core+nfu", 1)
