@@ -388,3 +388,28 @@ def test_synthesis_tops_convert_to_rtlil():
         top = CoreTop(**options)
         assert ("retire" in top.signature.members) == options["trace"]
         assert "module \\top\n" in rtlil.convert(top, name="top")
+
+
+def test_instret_carries_into_its_high_half_between_reads():
+    """A read of either half of instret counts the instruction ahead, carry included: from
+    0xFFFFFFFE, two retirements take the low half through zero and the high half to 1;
+    from all ones, one retirement wraps both halves to zero."""
+    result = run_asm("""
+        li t0, -2
+        csrw minstret, t0
+        rdinstret a0
+        rdinstreth a1
+        rdinstreth a2
+        rdinstret a3
+        li t0, -1
+        csrw minstret, t0
+        csrw minstreth, t0
+        rdinstreth a4
+        rdinstret a5
+    """ + EXIT)
+    regs = final_registers(result)
+    v = [regs[R[n]] for n in ("a0", "a1", "a2", "a3", "a4", "a5")]
+    # the write sets the counter; each later instruction counts once before the next read
+    assert v[:4] == [0xFFFFFFFE, 0, 1, 1]
+    # all ones in both halves: the read after the write sees it, the next one the wrap
+    assert v[4:] == [0xFFFFFFFF, 0]
