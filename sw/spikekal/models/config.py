@@ -99,6 +99,9 @@ class NetworkConfig:
     pem_warmup: int = 64         # steps of sensitivity build-up before the first step
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
+    k_pem_fall: int = 0          # a step that takes a gain towards zero (against the sign of
+                                 # the teacher's last gain) is scaled by 2^-k: a gain falls
+                                 # slower than it rises (0: alike)
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
     pem_every: int = 8           # D: normaliser, variance and block steps every D-th step
                                  # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient
@@ -169,6 +172,7 @@ class NetworkConfig:
         _check_int(self, "gap_classes", 1, GAP_CLASSES_MAX)
         _check_int(self, "pem_warmup", 0, 1_000_000)
         _check_int(self, "pem_t0", 0, 1_000_000)
+        _check_int(self, "k_pem_fall", 0, 16)
         every_max = 2 ** self.k_pem_lambda
         _check_int(self, "pem_every", 1, every_max)
         if self.pem_every & (self.pem_every - 1):

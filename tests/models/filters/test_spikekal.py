@@ -224,6 +224,33 @@ def test_decimated_step_is_the_block_solve_of_the_summed_gradient(stagger):
         x = xh + K @ e
 
 
+def test_a_step_towards_a_zero_gain_is_scaled_by_the_fall():
+    # two adapters on the same innovations, one with k_pem_fall = 2: each of its steps is
+    # the other's, a quarter of it where it goes against the element's gain sign
+    scenario = make("linear", 3, steps=120)
+    K = np.array([[0.3, 0.0], [0.0, 0.25], [1.5, 0.0], [0.0, 1.2]])
+    elements, sign = (0, 3, 4, 7), np.array([1.0, -1.0, 1.0, -1.0])
+    common = dict(n_state=4, n_obs=2, gain_elements=elements, adapted_elements=elements,
+                  pem_warmup=16, pem_outlier=1e3, k_pem_mu=3, pem_step_max=10.0, pem_every=4)
+    same = PredictionErrorAdapter(NetworkConfig(**common), scenario.H)
+    falls = PredictionErrorAdapter(NetworkConfig(**common, k_pem_fall=2), scenario.H)
+    x, scaled, kept = np.array(scenario.x0, dtype=float), 0, 0
+    for t, z in enumerate(scenario.obs, start=1):
+        for a in (same, falls):
+            a.predict(scenario.model.F)
+        xh = scenario.model.f(x)
+        e = z - scenario.H @ xh
+        d = same.step(e, K, np.ones(4), since_teacher=5, sign=sign)
+        d_fall = falls.step(e, K, np.ones(4), since_teacher=5, sign=sign)
+        if d is not None:
+            against = d * sign < 0
+            np.testing.assert_allclose(d_fall, np.where(against, d / 4, d), rtol=1e-12,
+                                       err_msg=f"step {t}")
+            scaled, kept = scaled + (against & (d != 0)).sum(), kept + (~against & (d != 0)).sum()
+        x = xh + K @ e
+    assert scaled > 0 and kept > 0         # both kinds of step were taken
+
+
 # ---- the filter ----------------------------------------------------------------------------
 
 def test_state_follows_the_teacher_during_training_and_the_network_after():

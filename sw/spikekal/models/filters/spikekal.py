@@ -132,8 +132,10 @@ class SpikeKal:
             x = self.xh + self.K @ dy
         if self.adapter is not None:
             since = None if self.training else self.t - self.cfg.n_train
+            sign = (np.where(self.box[1][self._adapted] > 0, 1.0, -1.0)
+                    if self.box is not None else None)
             step = self.adapter.step(dy, self.K, parity[self._adapted], since,
-                                     self._regressors())
+                                     self._regressors(), sign)
             if step is not None and not self.training:
                 self._adapt(step, k_class)
         if self.gaps is not None:

@@ -117,6 +117,7 @@ class PredictionErrorAdapter:
         self.ridge = 2.0 ** -cfg.k_pem_ridge
         self.warmup, self.outlier = cfg.pem_warmup, cfg.pem_outlier
         self.step_max = cfg.pem_step_max * cfg.pem_every
+        self.fall = 2.0 ** -cfg.k_pem_fall          # a step towards a zero gain is scaled by it
         self.phase = np.arange(m) % cfg.pem_every if cfg.pem_stagger else np.zeros(m, dtype=int)
         self.psi = np.zeros((size, n))            # d xh / d K_el of the prior
         self._pending = np.zeros((size, n))       # the same for the last posterior
@@ -138,11 +139,14 @@ class PredictionErrorAdapter:
         self.psi = self._pending @ J.T
 
     def step(self, e: np.ndarray, K: np.ndarray, parity: np.ndarray, since_teacher: int | None,
-             phi: np.ndarray | None = None):
+             phi: np.ndarray | None = None, sign: np.ndarray | None = None):
         """One observed step: e the innovation, K (n x m) the gain this step used, parity
         the read-out sign of each adapted element. ``since_teacher`` is None during the
         teacher phase (sensitivities and normaliser only), else the steps since it ended.
         ``phi`` the evidence regressors of this step's gain (with evidence coefficients).
+        ``sign`` each adapted element's gain sign in the parity frame (+1 where the top of
+        its box is above zero, else -1): a constant's step against it is scaled by
+        2^-k_pem_fall (None: no box yet, no scaling).
         Returns the change of the decoder constants of the adapted elements (then of the
         evidence coefficients), or None on a
         step where no channel's block step is due (never when pem_every is 1)."""
@@ -160,7 +164,7 @@ class PredictionErrorAdapter:
         if due.any():
             d = np.zeros(len(self.owner))
             if since_teacher is not None and learn:
-                self._block_steps(d, due, parity, since_teacher)
+                self._block_steps(d, due, parity, since_teacher, sign)
         # d x / dK of the posterior x = xh + K e, with the gain this step used
         rows = self.psi @ (self._eye_n - K @ self.H).T
         reg = e[self.obs]
@@ -194,8 +198,9 @@ class PredictionErrorAdapter:
         return var_e
 
     def _block_steps(self, d: np.ndarray, due: np.ndarray, parity: np.ndarray,
-                     since_teacher: int) -> None:
-        """Into d: the due blocks' guarded Gauss-Newton steps on the summed gradient."""
+                     since_teacher: int, sign: np.ndarray | None) -> None:
+        """Into d: the due blocks' guarded Gauss-Newton steps on the summed gradient, a
+        constant's step towards a zero gain scaled by 2^-k_pem_fall (``step``'s sign)."""
         mu = 2.0 ** -self.k_mu
         if self.t0:                                # a power-of-two 1/t start: no division
             mu = max(mu, pow2_reciprocal(since_teacher + self.t0))
@@ -206,6 +211,9 @@ class PredictionErrorAdapter:
                 d[B] = mu * block_solve(N + ridge * np.eye(len(B)), self.grad[B], ridge)
                 self.grad[B] = 0.0
         d[self.constants:] *= self.ev_rate
+        if sign is not None and self.fall != 1.0:
+            c = d[:self.constants]
+            c[c * sign < 0] *= self.fall
         np.clip(d, -self.step_max, self.step_max, out=d)
 
     def skip(self) -> None:
