@@ -100,8 +100,8 @@ class NetworkConfig:
     pem_step_max: float = 0.02   # guard: largest change of one K element per step
     pem_outlier: float = 4.0     # guard: skip steps whose innovation exceeds this many sigma
     k_pem_fall: int = 0          # a step that takes a gain towards zero (against the sign of
-                                 # the teacher's last gain) is scaled by 2^-k: a gain falls
-                                 # slower than it rises (0: alike)
+                                 # its box's top) is scaled by 1 - 2^-k (1: a half, 2: three
+                                 # quarters): a gain falls slower than it rises (0: alike)
     k_box: int = 3               # guard: K stays within 2^+-k of the teacher's last gain
     pem_every: int = 8           # D: normaliser, variance and block steps every D-th step
                                  # (a power of two, 2^k <= 2^k_pem_lambda) on the gradient

@@ -226,7 +226,7 @@ def test_decimated_step_is_the_block_solve_of_the_summed_gradient(stagger):
 
 def test_a_step_towards_a_zero_gain_is_scaled_by_the_fall():
     # two adapters on the same innovations, one with k_pem_fall = 2: each of its steps is
-    # the other's, a quarter of it where it goes against the element's gain sign
+    # the other's, three quarters of it where it goes against the element's gain sign
     scenario = make("linear", 3, steps=120)
     K = np.array([[0.3, 0.0], [0.0, 0.25], [1.5, 0.0], [0.0, 1.2]])
     elements, sign = (0, 3, 4, 7), np.array([1.0, -1.0, 1.0, -1.0])
@@ -244,7 +244,7 @@ def test_a_step_towards_a_zero_gain_is_scaled_by_the_fall():
         d_fall = falls.step(e, K, np.ones(4), since_teacher=5, sign=sign)
         if d is not None:
             against = d * sign < 0
-            np.testing.assert_allclose(d_fall, np.where(against, d / 4, d), rtol=1e-12,
+            np.testing.assert_allclose(d_fall, np.where(against, 0.75 * d, d), rtol=1e-12,
                                        err_msg=f"step {t}")
             scaled, kept = scaled + (against & (d != 0)).sum(), kept + (~against & (d != 0)).sum()
         x = xh + K @ e

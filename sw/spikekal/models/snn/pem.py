@@ -117,7 +117,8 @@ class PredictionErrorAdapter:
         self.ridge = 2.0 ** -cfg.k_pem_ridge
         self.warmup, self.outlier = cfg.pem_warmup, cfg.pem_outlier
         self.step_max = cfg.pem_step_max * cfg.pem_every
-        self.fall = 2.0 ** -cfg.k_pem_fall          # a step towards a zero gain is scaled by it
+        # a step towards a zero gain is scaled by this
+        self.fall = 1.0 - 2.0 ** -cfg.k_pem_fall if cfg.k_pem_fall else 1.0
         self.phase = np.arange(m) % cfg.pem_every if cfg.pem_stagger else np.zeros(m, dtype=int)
         self.psi = np.zeros((size, n))            # d xh / d K_el of the prior
         self._pending = np.zeros((size, n))       # the same for the last posterior
@@ -146,7 +147,7 @@ class PredictionErrorAdapter:
         ``phi`` the evidence regressors of this step's gain (with evidence coefficients).
         ``sign`` each adapted element's gain sign in the parity frame (+1 where the top of
         its box is above zero, else -1): a constant's step against it is scaled by
-        2^-k_pem_fall (None: no box yet, no scaling).
+        1 - 2^-k_pem_fall (None: no box yet, no scaling).
         Returns the change of the decoder constants of the adapted elements (then of the
         evidence coefficients), or None on a
         step where no channel's block step is due (never when pem_every is 1)."""
@@ -200,7 +201,7 @@ class PredictionErrorAdapter:
     def _block_steps(self, d: np.ndarray, due: np.ndarray, parity: np.ndarray,
                      since_teacher: int, sign: np.ndarray | None) -> None:
         """Into d: the due blocks' guarded Gauss-Newton steps on the summed gradient, a
-        constant's step towards a zero gain scaled by 2^-k_pem_fall (``step``'s sign)."""
+        constant's step towards a zero gain scaled by 1 - 2^-k_pem_fall (``step``'s sign)."""
         mu = 2.0 ** -self.k_mu
         if self.t0:                                # a power-of-two 1/t start: no division
             mu = max(mu, pow2_reciprocal(since_teacher + self.t0))

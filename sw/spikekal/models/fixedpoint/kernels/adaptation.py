@@ -277,16 +277,16 @@ class Adaptation(KernelBase):
 
     def _apply_step(self, el, d, step_max) -> None:
         """c += d, a step towards a zero gain (against the sign of the box's top) scaled
-        by 2^-k_pem_fall, clamped at +-step_max, then kept so the applied gain stays in
-        the box (``_constant_moved``: the gap classes' constants take the same step)."""
-        b, fall = self.b, self.cfg.k_pem_fall
-        if fall:
+        by 1 - 2^-k_pem_fall, clamped at +-step_max, then kept so the applied gain stays
+        in the box (``_constant_moved``: the gap classes' constants take the same step)."""
+        b, k = self.b, self.cfg.k_pem_fall
+        if k:
             with b.when(self.flag(f"gain_up[{el}]", self.hi[el], "gt", 0)):
                 with b.when(self.flag(f"falls[{el}]", d, "lt", 0)):
-                    b.scale(d, d, fall)
+                    b.dot(d, [(d, (1 << k) - 1)], k)
             with b.otherwise():
                 with b.when(self.flag(f"rises[{el}]", d, "gt", 0)):
-                    b.scale(d, d, fall)
+                    b.dot(d, [(d, (1 << k) - 1)], k)
         b.clamp(d, d, -step_max, step_max)
         b.add(self.c[el], self.c[el], d)
         lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
