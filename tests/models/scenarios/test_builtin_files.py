@@ -128,9 +128,9 @@ def test_the_lorenz_model_is_the_papers_taylor_series():
 
 
 @pytest.mark.parametrize("name, tuned", [
-    ("linear", {"k_pem_mu": 10, "k_pem_ridge": 6, "pem_t0": 0}),
-    ("lorenz", {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15}),
-    ("uav", {"k_pem_mu": 8, "k_pem_ridge": 15, "pem_t0": 0}),
+    ("linear", {"k_pem_mu": 10, "k_pem_ridge": 6, "pem_t0": 0, "k_pem_fall": 0}),
+    ("lorenz", {"k_pem_mu": 6, "k_pem_ridge": 2, "pem_t0": 15, "k_pem_fall": 0}),
+    ("uav", {"k_pem_mu": 8, "k_pem_ridge": 15, "pem_t0": 0, "k_pem_fall": 1}),
 ])
 def test_the_tuned_constants_come_with_the_model(name, tuned):
     cfg = config_for(make(name, 0, steps=300))

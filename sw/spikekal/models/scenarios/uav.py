@@ -80,7 +80,8 @@ def _trajectory(rng: np.random.Generator, p: dict) -> np.ndarray:
     return truth
 
 
-NETWORK = {"k_pem_mu": 8, "k_pem_ridge": 15}    # tuned on seeds 100-109 (docs/spikekal.md)
+# tuned on seeds 100-109 (docs/spikekal.md); k_pem_fall on 100-119 (docs/decisions.md)
+NETWORK = {"k_pem_mu": 8, "k_pem_ridge": 15, "k_pem_fall": 1}
 Q_GRID = np.logspace(-1, 3, 49)     # candidate WNA intensities for the oracle, px/s^2/sqrt(Hz)
 
 
