@@ -132,10 +132,8 @@ class SpikeKal:
             x = self.xh + self.K @ dy
         if self.adapter is not None:
             since = None if self.training else self.t - self.cfg.n_train
-            sign = (np.where(self.box[1][self._adapted] > 0, 1.0, -1.0)
-                    if self.box is not None else None)
             step = self.adapter.step(dy, self.K, parity[self._adapted], since,
-                                     self._regressors(), sign)
+                                     self._regressors(), self._gain_sign())
             if step is not None and not self.training:
                 self._adapt(step, k_class)
         if self.gaps is not None:
@@ -143,6 +141,13 @@ class SpikeKal:
         self.x = x
         self.gap = 0
         self._next_step()
+
+    def _gain_sign(self) -> np.ndarray | None:
+        """Each adapted element's gain sign in the parity frame, from its box's top, for
+        the adaptation's slower fall; None without a box or without the fall."""
+        if self.box is None or not self.cfg.k_pem_fall:
+            return None
+        return np.where(self.box[1][self._adapted] > 0, 1.0, -1.0)
 
     def _constants(self) -> np.ndarray:
         """The decoder constants in use (the network's, or the ablations' without one)."""

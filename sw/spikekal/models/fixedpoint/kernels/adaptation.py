@@ -281,12 +281,14 @@ class Adaptation(KernelBase):
         in the box (``_constant_moved``: the gap classes' constants take the same step)."""
         b, k = self.b, self.cfg.k_pem_fall
         if k:
+            def fall():
+                b.dot(d, [(d, (1 << k) - 1)], k)     # d (1 - 2^-k)
             with b.when(self.flag(f"gain_up[{el}]", self.hi[el], "gt", 0)):
                 with b.when(self.flag(f"falls[{el}]", d, "lt", 0)):
-                    b.dot(d, [(d, (1 << k) - 1)], k)
+                    fall()
             with b.otherwise():
                 with b.when(self.flag(f"rises[{el}]", d, "gt", 0)):
-                    b.dot(d, [(d, (1 << k) - 1)], k)
+                    fall()
         b.clamp(d, d, -step_max, step_max)
         b.add(self.c[el], self.c[el], d)
         lo = b.sub(self.var(f"wind_lo[{el}]", "gain"), self.lo[el], self.knet[el])
